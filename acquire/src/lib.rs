@@ -1,0 +1,1 @@
+//! The recorder: iceoryx2 services of a rig into lossless, self-describing MCAP files.

@@ -1,0 +1,1 @@
+//! Figures and HTML/Markdown validation reports from nullstiff analysis results, including the seed paper's figures.
