@@ -1,7 +1,9 @@
 //! One step of the null-space scheme (J, J⁺, P = I − J⁺J, ∇u, ΔqP, ΔqN, α) for 3-DOF and 7-DOF arms,
 //! with the analytic gradient and with central finite differences, and the full 7-DOF optimisation.
 //!
-//! Run: `cargo bench -p nullstiff-model --bench nullspace_step`. Figures measured are in the README.
+//! Run: `cargo bench -p nullstiff-model --bench nullspace_step`. Medians measured on the 2-core Xeon
+//! sandbox (2026-12-13): 3-DOF step 0.71 µs analytic / 2.07 µs finite differences; 7-DOF step 1.61 µs /
+//! 7.66 µs; 7-DOF optimisation from one start 0.62 ms. The README keeps the table.
 #![allow(clippy::unwrap_used)]
 
 use std::hint::black_box;

@@ -22,7 +22,8 @@ pub struct SelfMotionOptions {
     pub corrector_iterations: usize,
     /// Projected-gradient iterations per start (r > 1).
     pub max_iterations: usize,
-    /// Projected-gradient stops when ‖P∇c‖ falls below this.
+    /// Projected-gradient stops when ‖P∇c‖ ≤ this · ‖∇c‖ (the gradient has no component left along
+    /// the self-motion, relative to its size).
     pub gradient_tolerance: f64,
     /// Starting step of the projected-gradient line search (rad).
     pub initial_step_rad: f64,
@@ -40,7 +41,7 @@ impl Default for SelfMotionOptions {
             corrector_tolerance: 1e-12,
             corrector_iterations: 20,
             max_iterations: 500,
-            gradient_tolerance: 1e-9,
+            gradient_tolerance: 1e-7,
             initial_step_rad: 0.1,
             starts: 9,
             start_offset_rad: 0.5,
@@ -358,7 +359,9 @@ fn optimize_projected_gradient(
     })
 }
 
-/// Projected gradient with Armijo backtracking, each trial point corrected back onto the manifold.
+/// Projected gradient with Barzilai–Borwein steps and Armijo backtracking; each trial point is corrected
+/// back onto the manifold. BB steps adapt to the curvature along the self-motion, which plain gradient
+/// descent needs hundreds of iterations to feel its way through.
 fn descend(
     robot: &Robot,
     mut q: DVector<f64>,
@@ -366,37 +369,50 @@ fn descend(
     criterion: &Criterion,
     opts: &SelfMotionOptions,
 ) -> Result<(f64, DVector<f64>, usize)> {
-    let mut step = opts.initial_step_rad;
     let (mut value, mut grad) = criterion.value_gradient(robot, &q)?;
+    let mut previous: Option<(DVector<f64>, DVector<f64>)> = None;
     for iteration in 0..opts.max_iterations {
         let j = robot.kinematics_unchecked(&q).jacobian();
         let jp = pinv(&j, &PinvOptions::default())?.matrix;
-        let direction = -(crate::linalg::null_projector(&j, &jp) * &grad);
-        let slope = direction.norm_squared();
-        if slope.sqrt() < opts.gradient_tolerance {
+        let projected = crate::linalg::null_projector(&j, &jp) * &grad;
+        let slope = projected.norm_squared();
+        if slope.sqrt() <= opts.gradient_tolerance * grad.norm() {
             return Ok((value, q, iteration));
         }
-        let mut accepted = false;
-        while step > 1e-12 {
-            let scale = step / direction.norm().max(1.0);
-            if let Ok(candidate) = correct_onto(robot, &(&q + &direction * scale), target, opts)
+        let mut t = match &previous {
+            Some((q_prev, pg_prev)) => {
+                let s = &q - q_prev;
+                let y = &projected - pg_prev;
+                let sy = s.dot(&y);
+                if sy > 0.0 {
+                    s.norm_squared() / sy
+                } else {
+                    opts.initial_step_rad / slope.sqrt()
+                }
+            }
+            None => opts.initial_step_rad / slope.sqrt(),
+        };
+        // Never move further than the initial step in one go.
+        t = t.min(opts.initial_step_rad / slope.sqrt());
+        let mut accepted = None;
+        while t * slope.sqrt() > 1e-14 {
+            if let Ok(candidate) = correct_onto(robot, &(&q - &projected * t), target, opts)
                 && robot.within_limits(&candidate)
             {
                 let (v, g) = criterion.value_gradient(robot, &candidate)?;
-                if v <= value - 1e-4 * scale * slope {
-                    q = candidate;
-                    value = v;
-                    grad = g;
-                    accepted = true;
-                    step *= 2.0;
+                if v <= value - 1e-4 * t * slope {
+                    accepted = Some((candidate, v, g));
                     break;
                 }
             }
-            step *= 0.5;
+            t *= 0.5;
         }
-        if !accepted {
+        let Some((candidate, v, g)) = accepted else {
             return Ok((value, q, iteration));
-        }
+        };
+        previous = Some((std::mem::replace(&mut q, candidate), projected));
+        value = v;
+        grad = g;
     }
     Ok((value, q, opts.max_iterations))
 }
