@@ -1,1 +1,79 @@
-//! One definition of every nullstiff message: iceoryx2 payloads, ROS 2 schemas with CDR, topic and service names, MCAP metadata keys.
+//! One definition of every nullstiff message: iceoryx2 payloads, ROS 2 schemas with CDR, topic and
+//! service names, MCAP metadata keys.
+//!
+//! # Main types
+//!
+//! * [`Role`]: what a stream is (`joint_state`, `wrench`, `tcp_pose`, `tcp_displacement`, `events`,
+//!   `recorder_stats`), with its default MCAP topic, ROS 2 type and iceoryx2 service name
+//!   `nullstiff/<rig>/<role>`.
+//! * [`live`]: the `#[repr(C)]` iceoryx2 payloads ([`live::JointStateSample`], [`live::WrenchSample`],
+//!   [`live::TcpPoseSample`], [`live::TcpDisplacementSample`], [`live::TrialEventSample`]); every one
+//!   carries `stamp_ns` and a per-publisher `sequence`.
+//! * [`service`]: opening a role's service with [`service::ServiceSettings`] under which a subscriber
+//!   never loses samples silently (the settings and their trade-off are documented there).
+//! * [`ros`]: the ROS 2 messages (`sensor_msgs/msg/JointState`, `geometry_msgs/msg/WrenchStamped`,
+//!   `PoseStamped`, `Vector3Stamped`, `nullstiff_msgs/msg/TrialEvent`, `RecorderStats`),
+//!   [`ros::encode`], [`ros::decode`], [`ros::decode_any`] by schema name, and live ⇄ ROS conversions.
+//! * [`schema`]: [`schema::schema_text`], the rosbag2-style concatenated `ros2msg` definitions, and the
+//!   encoding strings (`ros2msg`, `cdr`, profile `ros2`).
+//! * [`file`]: [`file::TrialWriter`], an MCAP writer with a channel per role.
+//! * [`metadata`]: MCAP metadata record names and keys ([`metadata::TRIAL_RECORD`] `nullstiff.trial`,
+//!   [`metadata::GROUND_TRUTH_RECORD`] `nullstiff.ground_truth`, [`metadata::RECORDER_SUMMARY_RECORD`]
+//!   `nullstiff.recorder_summary`), the robot-description attachment, and typed views
+//!   ([`metadata::TrialMetadata`], [`metadata::GroundTruth`]).
+//! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
+//!
+//! # File conventions
+//!
+//! * Header: profile `ros2`, library [`file::LIBRARY`].
+//! * One schema (`ros2msg`, named e.g. `sensor_msgs/msg/JointState`) and one channel (`cdr`) per role,
+//!   on [`Role::default_topic`] unless overridden; channel metadata `nullstiff.role` = role name.
+//! * Message `publish_time` = source stamp, `log_time` = receive time, `sequence` = publisher sequence.
+//! * Joint states say their position side in `header.frame_id`: `link_side` or `motor_side`.
+//! * Metadata records and the `robot_description/<file>` attachment: see [`metadata`].
+//!
+//! # Example
+//!
+//! ```
+//! use std::io::Cursor;
+//! use nullstiff_schemas::file::TrialWriterOptions;
+//! use nullstiff_schemas::live::WrenchSample;
+//! use nullstiff_schemas::metadata::TrialMetadata;
+//! use nullstiff_schemas::ros::{decode_any, AnyMessage};
+//! use nullstiff_schemas::Role;
+//!
+//! # fn main() -> Result<(), nullstiff_schemas::SchemaError> {
+//! let mut writer = TrialWriterOptions::new().create(Cursor::new(Vec::new()))?;
+//! writer.write_metadata(&TrialMetadata { rig: "lab1".into(), ..Default::default() })?;
+//! let sample = WrenchSample::new(1_000_000_000, 0, "ft_sensor", [0.0, 0.0, 5.0], [0.0; 3])?;
+//! writer.write_sample(&sample, 1_000_200_000)?;
+//! writer.finish()?;
+//! let bytes = writer.into_inner()?.into_inner();
+//!
+//! for message in mcap::MessageStream::new(&bytes)? {
+//!     let message = message?;
+//!     let schema = message.channel.schema.as_ref().map(|s| s.name.as_str()).unwrap_or_default();
+//!     if let AnyMessage::Wrench(w) = decode_any(schema, &message.data)? {
+//!         assert_eq!(w.wrench.force.z, 5.0);
+//!         assert_eq!(message.channel.topic, Role::Wrench.default_topic());
+//!     }
+//! }
+//! # Ok(())
+//! # }
+//! ```
+
+#![warn(missing_docs)]
+#![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+
+mod error;
+pub mod file;
+pub mod live;
+pub mod metadata;
+mod role;
+pub mod ros;
+pub mod schema;
+pub mod service;
+
+pub use error::{Result, SchemaError};
+pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX};
+pub use schema::{schema_name, schema_text};

@@ -1,0 +1,656 @@
+//! ROS 2 message structs, CDR encoding and decoding, and conversions from and to live samples.
+//!
+//! The structs mirror the ROS 2 types field for field (same names, same order), so the serde
+//! derive plus [`cdr_encoding`] produce exactly the bytes `rmw` does: a 4-byte encapsulation header
+//! (`00 01 00 00`, CDR little endian) and then the plain-CDR body, where every primitive is aligned
+//! to its size counted from the end of the header, strings are a `u32` length including the NUL,
+//! and sequences a `u32` element count.
+//!
+//! [`decode`] picks the type statically; [`decode_any`] picks it from an MCAP schema name, never from
+//! a topic name. Both accept little- and big-endian encapsulation and up to
+//! [`MAX_TRAILING_PADDING`] trailing padding bytes (some `rmw` implementations pad to 4 or 8).
+
+use byteorder::{BigEndian, ByteOrder, LittleEndian};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+
+use crate::live::{
+    FixedString, JointStateSample, MAX_JOINTS, PositionSide, TcpDisplacementSample, TcpPoseSample,
+    TrialEventSample, WrenchSample,
+};
+use crate::{Result, Role, SchemaError};
+
+/// Largest encoded message [`decode`] accepts (4 MiB); larger input is [`SchemaError::Oversized`].
+pub const MAX_MESSAGE_BYTES: usize = 4 << 20;
+/// Trailing bytes after a message that [`decode`] treats as padding.
+pub const MAX_TRAILING_PADDING: usize = 7;
+/// Encapsulation header nullstiff writes: CDR little endian, no options.
+pub const CDR_LE_HEADER: [u8; 4] = [0x00, 0x01, 0x00, 0x00];
+
+const NS_PER_S: u64 = 1_000_000_000;
+
+/// `builtin_interfaces/msg/Time`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash, Default, Serialize, Deserialize)]
+pub struct Time {
+    /// Seconds since the Unix epoch.
+    pub sec: i32,
+    /// Nanoseconds within the second, 0 to 999 999 999.
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// The time `stamp_ns` nanoseconds after the epoch; fails after 2038-01-19 (`sec` is `int32`).
+    pub fn from_ns(stamp_ns: u64) -> Result<Self> {
+        let sec =
+            i32::try_from(stamp_ns / NS_PER_S).map_err(|_| SchemaError::StampOutOfRange { stamp_ns })?;
+        Ok(Self {
+            sec,
+            nanosec: (stamp_ns % NS_PER_S) as u32,
+        })
+    }
+
+    /// Nanoseconds since the epoch; fails for negative times or `nanosec` >= 1e9.
+    pub fn to_ns(self) -> Result<u64> {
+        let invalid = SchemaError::InvalidTime {
+            sec: self.sec,
+            nanosec: self.nanosec,
+        };
+        match u64::try_from(self.sec) {
+            Ok(sec) if u64::from(self.nanosec) < NS_PER_S => Ok(sec * NS_PER_S + u64::from(self.nanosec)),
+            _ => Err(invalid),
+        }
+    }
+}
+
+/// `std_msgs/msg/Header`.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct Header {
+    /// Source stamp.
+    pub stamp: Time,
+    /// Frame the data is expressed in.
+    pub frame_id: String,
+}
+
+impl Header {
+    /// A header from a stamp in ns and a frame.
+    pub fn new(stamp_ns: u64, frame_id: impl Into<String>) -> Result<Self> {
+        Ok(Self {
+            stamp: Time::from_ns(stamp_ns)?,
+            frame_id: frame_id.into(),
+        })
+    }
+}
+
+/// `geometry_msgs/msg/Vector3` (and, with the same layout, `geometry_msgs/msg/Point`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Vector3 {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+}
+
+impl From<[f64; 3]> for Vector3 {
+    fn from([x, y, z]: [f64; 3]) -> Self {
+        Self { x, y, z }
+    }
+}
+
+impl From<Vector3> for [f64; 3] {
+    fn from(v: Vector3) -> Self {
+        [v.x, v.y, v.z]
+    }
+}
+
+/// `geometry_msgs/msg/Point` (m).
+pub type Point = Vector3;
+
+/// `geometry_msgs/msg/Quaternion`, x y z w.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    /// x.
+    pub x: f64,
+    /// y.
+    pub y: f64,
+    /// z.
+    pub z: f64,
+    /// w (1 for the identity, the `.msg` default).
+    pub w: f64,
+}
+
+impl Default for Quaternion {
+    fn default() -> Self {
+        Self {
+            x: 0.0,
+            y: 0.0,
+            z: 0.0,
+            w: 1.0,
+        }
+    }
+}
+
+/// `geometry_msgs/msg/Wrench`: force (N), torque (N·m).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Wrench {
+    /// Force (N).
+    pub force: Vector3,
+    /// Torque (N·m).
+    pub torque: Vector3,
+}
+
+/// `geometry_msgs/msg/Pose`: position (m), orientation.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Pose {
+    /// Position (m).
+    pub position: Point,
+    /// Orientation, unit quaternion.
+    pub orientation: Quaternion,
+}
+
+/// `sensor_msgs/msg/JointState`: positions (rad), velocities (rad/s), efforts (N·m).
+///
+/// nullstiff writes `header.frame_id` = `link_side` or `motor_side` ([`PositionSide::frame_id`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointState {
+    /// Stamp; frame marks the position side.
+    pub header: Header,
+    /// Joint names.
+    pub name: Vec<String>,
+    /// Positions (rad).
+    pub position: Vec<f64>,
+    /// Velocities (rad/s); empty if not measured.
+    pub velocity: Vec<f64>,
+    /// Efforts (N·m); empty if not measured.
+    pub effort: Vec<f64>,
+}
+
+/// `geometry_msgs/msg/WrenchStamped`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct WrenchStamped {
+    /// Stamp and the frame of the wrench.
+    pub header: Header,
+    /// Force (N) and torque (N·m).
+    pub wrench: Wrench,
+}
+
+/// `geometry_msgs/msg/PoseStamped`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PoseStamped {
+    /// Stamp and the parent frame.
+    pub header: Header,
+    /// TCP pose.
+    pub pose: Pose,
+}
+
+/// `geometry_msgs/msg/Vector3Stamped`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Vector3Stamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// The vector (m for a TCP displacement).
+    pub vector: Vector3,
+}
+
+/// `nullstiff_msgs/msg/TrialEvent`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrialEvent {
+    /// Source stamp; frame of `commanded_force`.
+    pub header: Header,
+    /// Null-space posture index; -1 if none.
+    pub posture_index: i32,
+    /// Load-step label; empty if none.
+    pub load_step: String,
+    /// Commanded TCP force (N).
+    pub commanded_force: Vector3,
+    /// Free text.
+    pub note: String,
+}
+
+/// `nullstiff_msgs/msg/RecorderStats`: per-topic counters, parallel arrays.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct RecorderStats {
+    /// When the counters were taken.
+    pub header: Header,
+    /// MCAP topic names.
+    pub topics: Vec<String>,
+    /// Samples received and written.
+    pub received: Vec<u64>,
+    /// Samples missing according to sequence numbers.
+    pub sequence_gaps: Vec<u64>,
+    /// Samples received but not written.
+    pub dropped: Vec<u64>,
+    /// Samples with a non-zero sensor status word.
+    pub flagged: Vec<u64>,
+}
+
+/// Counters of one topic: one column of [`RecorderStats`].
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct TopicStats {
+    /// MCAP topic name.
+    pub topic: String,
+    /// Samples received and written.
+    pub received: u64,
+    /// Samples missing according to sequence numbers.
+    pub sequence_gaps: u64,
+    /// Samples received but not written.
+    pub dropped: u64,
+    /// Samples with a non-zero sensor status word.
+    pub flagged: u64,
+}
+
+impl RecorderStats {
+    /// Stats from per-topic counters.
+    pub fn from_topics(stamp_ns: u64, topics: &[TopicStats]) -> Result<Self> {
+        Ok(Self {
+            header: Header::new(stamp_ns, "")?,
+            topics: topics.iter().map(|t| t.topic.clone()).collect(),
+            received: topics.iter().map(|t| t.received).collect(),
+            sequence_gaps: topics.iter().map(|t| t.sequence_gaps).collect(),
+            dropped: topics.iter().map(|t| t.dropped).collect(),
+            flagged: topics.iter().map(|t| t.flagged).collect(),
+        })
+    }
+
+    /// Per-topic counters; fails if the arrays differ in length.
+    pub fn to_topics(&self) -> Result<Vec<TopicStats>> {
+        let n = self.topics.len();
+        for (field, len) in [
+            ("received", self.received.len()),
+            ("sequence_gaps", self.sequence_gaps.len()),
+            ("dropped", self.dropped.len()),
+            ("flagged", self.flagged.len()),
+        ] {
+            if len != n {
+                return Err(SchemaError::LengthMismatch {
+                    field,
+                    len,
+                    expected: n,
+                });
+            }
+        }
+        Ok((0..n)
+            .map(|i| TopicStats {
+                topic: self.topics[i].clone(),
+                received: self.received[i],
+                sequence_gaps: self.sequence_gaps[i],
+                dropped: self.dropped[i],
+                flagged: self.flagged[i],
+            })
+            .collect())
+    }
+}
+
+/// A ROS 2 message type this crate encodes and decodes.
+pub trait RosMessage: Serialize + DeserializeOwned {
+    /// The role whose file channel carries this type.
+    const ROLE: Role;
+    /// The MCAP schema name, e.g. `sensor_msgs/msg/JointState`.
+    const SCHEMA_NAME: &'static str = Self::ROLE.ros_type();
+}
+
+impl RosMessage for JointState {
+    const ROLE: Role = Role::JointState;
+}
+impl RosMessage for WrenchStamped {
+    const ROLE: Role = Role::Wrench;
+}
+impl RosMessage for PoseStamped {
+    const ROLE: Role = Role::TcpPose;
+}
+impl RosMessage for Vector3Stamped {
+    const ROLE: Role = Role::TcpDisplacement;
+}
+impl RosMessage for TrialEvent {
+    const ROLE: Role = Role::Events;
+}
+impl RosMessage for RecorderStats {
+    const ROLE: Role = Role::RecorderStats;
+}
+
+/// Encodes a message as CDR little endian with the encapsulation header `00 01 00 00`.
+pub fn encode<T: RosMessage>(msg: &T) -> Result<Vec<u8>> {
+    let mut out = Vec::with_capacity(128);
+    out.extend_from_slice(&CDR_LE_HEADER);
+    cdr_encoding::to_writer::<T, LittleEndian, _>(&mut out, msg)?;
+    Ok(out)
+}
+
+/// Decodes a CDR message (with encapsulation header) of a statically known type.
+pub fn decode<T: RosMessage>(data: &[u8]) -> Result<T> {
+    if data.len() > MAX_MESSAGE_BYTES {
+        return Err(SchemaError::Oversized {
+            len: data.len(),
+            max: MAX_MESSAGE_BYTES,
+        });
+    }
+    let Some((header, body)) = data.split_first_chunk::<4>() else {
+        return Err(SchemaError::Truncated {
+            needed: 4,
+            available: data.len(),
+        });
+    };
+    let kind = u16::from_be_bytes([header[0], header[1]]);
+    let (msg, consumed) = match kind {
+        0x0000 => from_body::<T, BigEndian>(body)?,
+        0x0001 => from_body::<T, LittleEndian>(body)?,
+        kind => return Err(SchemaError::UnsupportedEncapsulation { kind }),
+    };
+    let trailing = body.len().saturating_sub(consumed);
+    if trailing > MAX_TRAILING_PADDING {
+        return Err(SchemaError::TrailingBytes {
+            schema: T::SCHEMA_NAME,
+            count: trailing,
+            max: MAX_TRAILING_PADDING,
+        });
+    }
+    Ok(msg)
+}
+
+fn from_body<T: RosMessage, BO: ByteOrder>(body: &[u8]) -> Result<(T, usize)> {
+    cdr_encoding::from_bytes::<T, BO>(body).map_err(|e| match e {
+        cdr_encoding::Error::Eof => SchemaError::UnexpectedEnd {
+            schema: T::SCHEMA_NAME,
+            len: body.len(),
+        },
+        e => SchemaError::Cdr(e),
+    })
+}
+
+/// Any message this crate decodes, tagged by type.
+#[derive(Debug, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum AnyMessage {
+    /// `sensor_msgs/msg/JointState`.
+    JointState(JointState),
+    /// `geometry_msgs/msg/WrenchStamped`.
+    Wrench(WrenchStamped),
+    /// `geometry_msgs/msg/PoseStamped`.
+    TcpPose(PoseStamped),
+    /// `geometry_msgs/msg/Vector3Stamped`.
+    TcpDisplacement(Vector3Stamped),
+    /// `nullstiff_msgs/msg/TrialEvent`.
+    Event(TrialEvent),
+    /// `nullstiff_msgs/msg/RecorderStats`.
+    RecorderStats(RecorderStats),
+}
+
+impl AnyMessage {
+    /// The role of the message's type.
+    pub fn role(&self) -> Role {
+        match self {
+            AnyMessage::JointState(_) => Role::JointState,
+            AnyMessage::Wrench(_) => Role::Wrench,
+            AnyMessage::TcpPose(_) => Role::TcpPose,
+            AnyMessage::TcpDisplacement(_) => Role::TcpDisplacement,
+            AnyMessage::Event(_) => Role::Events,
+            AnyMessage::RecorderStats(_) => Role::RecorderStats,
+        }
+    }
+}
+
+/// Decodes a message by its MCAP schema name (e.g. `geometry_msgs/msg/WrenchStamped`).
+///
+/// This is the entry point for foreign rosbag2 files: the schema text is not parsed (comments,
+/// default values and constants in it do not matter), only the name selects the decoder.
+pub fn decode_any(schema_name: &str, data: &[u8]) -> Result<AnyMessage> {
+    let role = Role::from_schema_name(schema_name)
+        .ok_or_else(|| SchemaError::UnknownSchema(schema_name.to_owned()))?;
+    Ok(match role {
+        Role::JointState => AnyMessage::JointState(decode(data)?),
+        Role::Wrench => AnyMessage::Wrench(decode(data)?),
+        Role::TcpPose => AnyMessage::TcpPose(decode(data)?),
+        Role::TcpDisplacement => AnyMessage::TcpDisplacement(decode(data)?),
+        Role::Events => AnyMessage::Event(decode(data)?),
+        Role::RecorderStats => AnyMessage::RecorderStats(decode(data)?),
+    })
+}
+
+/// Conversion of a live sample into its file message (stamp ns → `Time`).
+pub trait ToRos {
+    /// The ROS 2 message type.
+    type Msg: RosMessage;
+    /// The message; fails on invalid shared-memory contents or stamps past 2038.
+    fn to_ros(&self) -> Result<Self::Msg>;
+}
+
+impl ToRos for JointStateSample {
+    type Msg = JointState;
+    fn to_ros(&self) -> Result<JointState> {
+        Ok(JointState {
+            header: Header::new(self.stamp_ns, self.side()?.frame_id())?,
+            name: self.joint_names()?.into_iter().map(str::to_owned).collect(),
+            position: self.positions_rad()?.to_vec(),
+            velocity: self
+                .velocities_rad_per_s()?
+                .map(<[f64]>::to_vec)
+                .unwrap_or_default(),
+            effort: self.efforts_nm()?.map(<[f64]>::to_vec).unwrap_or_default(),
+        })
+    }
+}
+
+impl ToRos for WrenchSample {
+    type Msg = WrenchStamped;
+    fn to_ros(&self) -> Result<WrenchStamped> {
+        Ok(WrenchStamped {
+            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            wrench: Wrench {
+                force: self.force_n.into(),
+                torque: self.torque_nm.into(),
+            },
+        })
+    }
+}
+
+impl ToRos for TcpPoseSample {
+    type Msg = PoseStamped;
+    fn to_ros(&self) -> Result<PoseStamped> {
+        let [x, y, z, w] = self.orientation_xyzw;
+        Ok(PoseStamped {
+            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            pose: Pose {
+                position: self.position_m.into(),
+                orientation: Quaternion { x, y, z, w },
+            },
+        })
+    }
+}
+
+impl ToRos for TcpDisplacementSample {
+    type Msg = Vector3Stamped;
+    fn to_ros(&self) -> Result<Vector3Stamped> {
+        Ok(Vector3Stamped {
+            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            vector: self.displacement_m.into(),
+        })
+    }
+}
+
+impl ToRos for TrialEventSample {
+    type Msg = TrialEvent;
+    fn to_ros(&self) -> Result<TrialEvent> {
+        Ok(TrialEvent {
+            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            posture_index: self.posture_index,
+            load_step: self.load_step.as_str()?.to_owned(),
+            commanded_force: self.commanded_force_n.into(),
+            note: self.note.as_str()?.to_owned(),
+        })
+    }
+}
+
+impl JointState {
+    /// The live sample of this message, with a sequence number (files keep it in the MCAP record).
+    ///
+    /// Velocity and effort may be empty; otherwise every array must have one entry per joint, and
+    /// there may be at most [`MAX_JOINTS`] joints with names of at most 31 bytes. The position side
+    /// comes from `header.frame_id` ([`PositionSide::from_frame_id`]).
+    pub fn to_live(&self, sequence: u64) -> Result<JointStateSample> {
+        let count = self.name.len().max(self.position.len());
+        if count > MAX_JOINTS {
+            return Err(SchemaError::TooManyJoints {
+                count,
+                max: MAX_JOINTS,
+            });
+        }
+        fn optional<'a>(field: &'static str, v: &'a [f64], count: usize) -> Result<Option<&'a [f64]>> {
+            match v.len() {
+                0 => Ok(None),
+                n if n == count => Ok(Some(v)),
+                len => Err(SchemaError::LengthMismatch {
+                    field,
+                    len,
+                    expected: count,
+                }),
+            }
+        }
+        let names: Vec<&str> = if self.name.is_empty() {
+            vec![""; count]
+        } else {
+            self.name.iter().map(String::as_str).collect()
+        };
+        JointStateSample::new(
+            self.header.stamp.to_ns()?,
+            sequence,
+            PositionSide::from_frame_id(&self.header.frame_id),
+            &names,
+            &self.position,
+            optional("velocity", &self.velocity, count)?,
+            optional("effort", &self.effort, count)?,
+        )
+    }
+}
+
+impl WrenchStamped {
+    /// The live sample (status 0: files carry no status word).
+    pub fn to_live(&self, sequence: u64) -> Result<WrenchSample> {
+        WrenchSample::new(
+            self.header.stamp.to_ns()?,
+            sequence,
+            &self.header.frame_id,
+            self.wrench.force.into(),
+            self.wrench.torque.into(),
+        )
+    }
+}
+
+impl PoseStamped {
+    /// The live sample.
+    pub fn to_live(&self, sequence: u64) -> Result<TcpPoseSample> {
+        let q = self.pose.orientation;
+        TcpPoseSample::new(
+            self.header.stamp.to_ns()?,
+            sequence,
+            &self.header.frame_id,
+            self.pose.position.into(),
+            [q.x, q.y, q.z, q.w],
+        )
+    }
+}
+
+impl Vector3Stamped {
+    /// The live sample.
+    pub fn to_live(&self, sequence: u64) -> Result<TcpDisplacementSample> {
+        TcpDisplacementSample::new(
+            self.header.stamp.to_ns()?,
+            sequence,
+            &self.header.frame_id,
+            self.vector.into(),
+        )
+    }
+}
+
+impl TrialEvent {
+    /// The live sample; strings that do not fit fail with [`SchemaError::StringTooLong`].
+    pub fn to_live(&self, sequence: u64) -> Result<TrialEventSample> {
+        Ok(TrialEventSample {
+            stamp_ns: self.header.stamp.to_ns()?,
+            sequence,
+            posture_index: self.posture_index,
+            reserved: 0,
+            commanded_force_n: self.commanded_force.into(),
+            frame_id: FixedString::new(&self.header.frame_id)?,
+            load_step: FixedString::new(&self.load_step)?,
+            note: FixedString::new(&self.note)?,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stamps_convert_both_ways_and_reject_what_does_not_fit() {
+        let t = Time::from_ns(1_700_000_000_123_456_789).unwrap();
+        assert_eq!(
+            t,
+            Time {
+                sec: 1_700_000_000,
+                nanosec: 123_456_789
+            }
+        );
+        assert_eq!(t.to_ns().unwrap(), 1_700_000_000_123_456_789);
+        assert!(Time::from_ns(u64::MAX).is_err());
+        assert!(Time { sec: -1, nanosec: 0 }.to_ns().is_err());
+        assert!(
+            Time {
+                sec: 0,
+                nanosec: 1_000_000_000
+            }
+            .to_ns()
+            .is_err()
+        );
+    }
+
+    #[test]
+    fn decode_rejects_bad_headers_and_trailing_garbage() {
+        let bytes = encode(&Vector3Stamped::default()).unwrap();
+        assert!(matches!(
+            decode::<Vector3Stamped>(&bytes[..2]),
+            Err(SchemaError::Truncated {
+                needed: 4,
+                available: 2
+            })
+        ));
+        assert!(matches!(
+            decode::<Vector3Stamped>(&bytes[..bytes.len() - 1]),
+            Err(SchemaError::UnexpectedEnd { .. })
+        ));
+        let mut xcdr2 = bytes.clone();
+        xcdr2[1] = 0x07;
+        assert!(matches!(
+            decode::<Vector3Stamped>(&xcdr2),
+            Err(SchemaError::UnsupportedEncapsulation { kind: 7 })
+        ));
+        let mut padded = bytes.clone();
+        padded.extend_from_slice(&[0; 4]);
+        assert!(decode::<Vector3Stamped>(&padded).is_ok());
+        padded.extend_from_slice(&[0; 4]);
+        assert!(matches!(
+            decode::<Vector3Stamped>(&padded),
+            Err(SchemaError::TrailingBytes { count: 8, .. })
+        ));
+        assert!(matches!(
+            decode::<Vector3Stamped>(&vec![0; MAX_MESSAGE_BYTES + 1]),
+            Err(SchemaError::Oversized { .. })
+        ));
+        assert!(matches!(
+            decode_any("std_msgs/msg/String", &bytes),
+            Err(SchemaError::UnknownSchema(_))
+        ));
+    }
+
+    #[test]
+    fn big_endian_input_decodes() {
+        let msg = Vector3Stamped {
+            header: Header::new(5_000_000_007, "base").unwrap(),
+            vector: [1.0, -2.0, 0.5].into(),
+        };
+        let mut be = vec![0x00, 0x00, 0x00, 0x00];
+        be.extend(cdr_encoding::to_vec::<_, BigEndian>(&msg).unwrap());
+        assert_eq!(decode::<Vector3Stamped>(&be).unwrap(), msg);
+    }
+}
