@@ -312,3 +312,77 @@ pub fn decode_message(message: &mcap::Message<'_>) -> Result<crate::ros::AnyMess
     let name = schema.map(|s| s.name.as_str()).unwrap_or_default();
     crate::ros::decode_any(name, &message.data)
 }
+
+/// An attachment read from a file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AttachmentData {
+    /// Attachment name, e.g. `robot_description/sia10f.urdf`.
+    pub name: String,
+    /// Media type.
+    pub media_type: String,
+    /// Contents.
+    pub data: Vec<u8>,
+}
+
+/// The metadata records and attachments of a file: what `analyze` needs besides the messages.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct FileExtras {
+    /// Metadata records by name (a later record of the same name replaces an earlier one).
+    pub metadata: BTreeMap<String, BTreeMap<String, String>>,
+    /// Attachments, in file order.
+    pub attachments: Vec<AttachmentData>,
+}
+
+impl FileExtras {
+    /// The `nullstiff.trial` record, if present.
+    pub fn trial(&self) -> Option<TrialMetadata> {
+        self.metadata.get(TRIAL_RECORD).map(TrialMetadata::from_map)
+    }
+
+    /// The `nullstiff.ground_truth` record, if present.
+    pub fn ground_truth(&self) -> Result<Option<GroundTruth>> {
+        self.metadata
+            .get(GROUND_TRUTH_RECORD)
+            .map(GroundTruth::from_map)
+            .transpose()
+    }
+
+    /// The `nullstiff.recorder_summary` record, if present.
+    pub fn recorder_summary(&self) -> Result<Option<RecorderSummary>> {
+        self.metadata
+            .get(RECORDER_SUMMARY_RECORD)
+            .map(RecorderSummary::from_map)
+            .transpose()
+    }
+
+    /// The first attachment named `robot_description/...`, if any.
+    pub fn robot_description(&self) -> Option<&AttachmentData> {
+        self.attachments
+            .iter()
+            .find(|a| a.name.starts_with(ROBOT_DESCRIPTION_PREFIX))
+    }
+}
+
+/// Reads metadata records and attachments by scanning the file's top-level records, so it also works
+/// on files without a summary section or end magic (as long as the records themselves are whole).
+pub fn read_extras(mcap_bytes: &[u8]) -> Result<FileExtras> {
+    let mut extras = FileExtras::default();
+    let reader =
+        mcap::read::LinearReader::new_with_options(mcap_bytes, mcap::read::Options::IgnoreEndMagic.into())?;
+    for record in reader {
+        match record? {
+            mcap::records::Record::Metadata(m) => {
+                extras.metadata.insert(m.name, m.metadata);
+            }
+            mcap::records::Record::Attachment { header, data, .. } => {
+                extras.attachments.push(AttachmentData {
+                    name: header.name,
+                    media_type: header.media_type,
+                    data: data.into_owned(),
+                })
+            }
+            _ => {}
+        }
+    }
+    Ok(extras)
+}

@@ -23,6 +23,11 @@
 //!   existing service with different settings fails (iceoryx2 verifies them), instead of silently
 //!   running with a smaller buffer or with overflow.
 //!
+//! * A subscriber's side of a connection is set up by its first `receive` (iceoryx2 does it lazily).
+//!   Until then samples queue in its buffer, but once the buffer is full they are not delivered and
+//!   `send` reports 0 recipients rather than an error. Subscribers therefore poll from the moment they
+//!   are created, well within the stall budget.
+//!
 //! The trade-off: a recorder that stalls for longer than the stall budget causes losses (counted, never
 //! hidden), and every publisher preallocates `max_subscribers × buffer` samples of shared memory
 //! (joint states at 1 kHz, 2 s, 4 subscribers: about 7.5 MB).

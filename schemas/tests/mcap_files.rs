@@ -154,6 +154,13 @@ fn a_written_trial_reads_back_through_the_generic_reader_and_our_decoders() {
     assert_eq!(attachment.name, "robot_description/robot.toml");
     assert_eq!(attachment.media_type, "application/toml");
     assert_eq!(&*attachment.data, b"[chain]\n");
+
+    // The same through our scan, which does not need the summary.
+    let extras = file::read_extras(&bytes).unwrap();
+    assert_eq!(extras.trial(), Some(trial_metadata()));
+    assert_eq!(extras.ground_truth().unwrap(), Some(truth));
+    assert_eq!(extras.recorder_summary().unwrap(), Some(summary_record));
+    assert_eq!(extras.robot_description().unwrap().data, b"[chain]\n");
 }
 
 #[test]
