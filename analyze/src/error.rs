@@ -9,14 +9,9 @@ pub enum AnalyzeError {
     /// The model refused the request (bad robot, singular posture, …).
     #[error(transparent)]
     Model(#[from] ModelError),
-    /// A robot file could not be read.
-    #[error("cannot read robot file `{path}`: {source}")]
-    RobotFile {
-        /// The path given.
-        path: String,
-        /// The I/O error.
-        source: std::io::Error,
-    },
+    /// A robot could not be loaded (unreadable file, bad description).
+    #[error(transparent)]
+    Robot(#[from] nullstiff_datasets::DatasetsError),
     /// A command-line list of numbers could not be parsed.
     #[error("`{flag}`: cannot parse `{text}` as a comma-separated list of numbers")]
     BadNumbers {
@@ -26,10 +21,10 @@ pub enum AnalyzeError {
         text: String,
     },
     /// Writing output failed.
-    #[error("cannot write output: {0}")]
+    #[error("cannot write output")]
     Output(#[from] std::io::Error),
     /// JSON encoding failed.
-    #[error("cannot encode JSON: {0}")]
+    #[error("cannot encode JSON")]
     Json(#[from] serde_json::Error),
 }
 

@@ -1,29 +1,12 @@
-//! Resolving `--robot PRESET|FILE` into a model robot.
+//! Resolving `--robot PRESET|FILE` and parsing number lists from flags.
 
-use std::path::Path;
-
-use nullstiff_model::{Preset, Robot, RobotFile};
+use nullstiff_model::Robot;
 
 use crate::error::{AnalyzeError, Result};
 
-/// A preset name, or a path to a robot file (TOML) whose URDF path is relative to the file.
+/// A preset name or a path to a robot file (TOML); see [`nullstiff_datasets::load_robot`].
 pub fn load_robot(spec: &str) -> Result<Robot> {
-    let path = Path::new(spec);
-    if Preset::find(spec).is_ok() || !(path.exists() || spec.ends_with(".toml")) {
-        return Ok(Robot::preset(spec)?);
-    }
-    let read = |p: &Path| {
-        std::fs::read_to_string(p).map_err(|source| AnalyzeError::RobotFile {
-            path: p.display().to_string(),
-            source,
-        })
-    };
-    let file = RobotFile::parse(&read(path)?)?;
-    let urdf = match file.urdf_path() {
-        Some(rel) => Some(read(&path.parent().unwrap_or(Path::new(".")).join(rel))?),
-        None => None,
-    };
-    Ok(file.build(urdf.as_deref())?)
+    Ok(nullstiff_datasets::load_robot(spec)?.robot)
 }
 
 /// Parses `1.0,2.5,-3` into numbers.

@@ -74,7 +74,7 @@ fn bad_input_names_the_cause() {
     let (ok, _, err) = analyze(&["predict", "--robot", "/nonexistent/arm.toml", "--q", "0"]);
     assert!(!ok);
     assert!(
-        err.contains("cannot read robot file `/nonexistent/arm.toml`"),
+        err.contains("`/nonexistent/arm.toml`") && err.contains("No such file"),
         "{err}"
     );
 }

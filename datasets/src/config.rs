@@ -1,0 +1,272 @@
+//! The trial configuration: postures, load protocol, joint stiffness, sensor and clock models, rates.
+//! Every field has a default (the paper's experiment); a TOML file overrides any of them.
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::{DatasetsError, Result};
+
+/// Everything that defines a synthetic trial besides the robot.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct TrialConfig {
+    /// Number of null-space postures (ignored when `explicit_postures` is set).
+    pub postures: usize,
+    /// Reference posture whose TCP point fixes the self-motion manifold (rad); a default per robot.
+    pub q0_rad: Option<Vec<f64>>,
+    /// Explicit postures (rad), used as given instead of sampling the manifold.
+    pub explicit_postures: Option<Vec<Vec<f64>>>,
+    /// Largest accepted condition number σ_max/σ_min of J at a chosen posture.
+    pub max_condition: f64,
+    /// True diagonal joint stiffness (N·m/rad); the robot's nominal one when absent.
+    pub joint_stiffness_nm_per_rad: Option<Vec<f64>>,
+    /// Load protocol.
+    pub protocol: Protocol,
+    /// Sensor noise models.
+    pub sensors: Sensors,
+    /// Clock effects.
+    pub clock: Clock,
+    /// Publishing rates.
+    pub rates: Rates,
+    /// Seed of every random stream.
+    pub seed: u64,
+    /// Source stamp of the trial start (ns since the Unix epoch); fixed so output is reproducible.
+    pub start_ns: u64,
+}
+
+impl Default for TrialConfig {
+    fn default() -> Self {
+        Self {
+            postures: 4,
+            q0_rad: None,
+            explicit_postures: None,
+            max_condition: 25.0,
+            joint_stiffness_nm_per_rad: None,
+            protocol: Protocol::default(),
+            sensors: Sensors::default(),
+            clock: Clock::default(),
+            rates: Rates::default(),
+            seed: 1,
+            // 2026-01-01T00:00:00Z
+            start_ns: 1_767_225_600_000_000_000,
+        }
+    }
+}
+
+/// The load protocol at each posture: a zero plateau, then for each load a ramp up, a hold and a ramp
+/// back, each followed by a zero plateau. Moves between postures are self-motions.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Protocol {
+    /// Loads, in order; empty means ±`force_n` along each task position axis (the paper: ±40 N in X, Y).
+    pub loads: Vec<Load>,
+    /// Magnitude of the default loads (N).
+    pub force_n: f64,
+    /// Ramp duration (s).
+    pub ramp_s: f64,
+    /// Hold duration (s).
+    pub hold_s: f64,
+    /// Zero-load plateau duration (s).
+    pub zero_s: f64,
+    /// Self-motion between postures (s).
+    pub move_s: f64,
+}
+
+impl Default for Protocol {
+    fn default() -> Self {
+        Self {
+            loads: Vec::new(),
+            force_n: 40.0,
+            ramp_s: 0.5,
+            hold_s: 2.0,
+            zero_s: 1.0,
+            move_s: 2.0,
+        }
+    }
+}
+
+/// One load step.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Load {
+    /// Label in trial events, e.g. `x+`.
+    pub label: String,
+    /// Force at the TCP in the base frame (N).
+    pub force_n: [f64; 3],
+}
+
+/// Sensor models.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Sensors {
+    /// F/T force noise, standard deviation per axis (N).
+    pub force_noise_n: f64,
+    /// F/T torque noise (N·m).
+    pub torque_noise_nm: f64,
+    /// F/T bias drift rate, per axis in a random direction (N/s).
+    pub force_drift_n_per_s: f64,
+    /// Tracker position noise, per axis (m).
+    pub tracker_noise_m: f64,
+    /// Tracker drift rate in a random direction (m/s).
+    pub tracker_drift_m_per_s: f64,
+    /// Encoder noise (rad).
+    pub encoder_noise_rad: f64,
+    /// Encoder resolution (rad); 0 for none.
+    pub encoder_resolution_rad: f64,
+    /// Where the encoders sit: `link` sees the joint deflection, `motor` does not.
+    pub encoder_side: EncoderSide,
+}
+
+impl Default for Sensors {
+    fn default() -> Self {
+        Self {
+            force_noise_n: 0.05,
+            torque_noise_nm: 0.005,
+            force_drift_n_per_s: 0.002,
+            tracker_noise_m: 5e-6,
+            tracker_drift_m_per_s: 2e-7,
+            encoder_noise_rad: 2e-6,
+            encoder_resolution_rad: 2.0 * std::f64::consts::PI / (1 << 20) as f64,
+            encoder_side: EncoderSide::Motor,
+        }
+    }
+}
+
+impl Sensors {
+    /// No noise, no drift, no quantisation.
+    pub fn ideal() -> Self {
+        Self {
+            force_noise_n: 0.0,
+            torque_noise_nm: 0.0,
+            force_drift_n_per_s: 0.0,
+            tracker_noise_m: 0.0,
+            tracker_drift_m_per_s: 0.0,
+            encoder_noise_rad: 0.0,
+            encoder_resolution_rad: 0.0,
+            encoder_side: EncoderSide::Link,
+        }
+    }
+}
+
+/// Encoder placement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderSide {
+    /// After the joint elasticity: reads the loaded posture.
+    Link,
+    /// Before it: reads the commanded posture.
+    Motor,
+}
+
+/// Clock effects of each source relative to true time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Clock {
+    /// Clock offset of the robot controller (ns).
+    pub robot_offset_ns: i64,
+    /// Clock offset of the F/T sensor (ns).
+    pub wrench_offset_ns: i64,
+    /// Clock offset of the tracker (ns).
+    pub tracker_offset_ns: i64,
+    /// Stamp jitter, standard deviation (ns).
+    pub jitter_ns: f64,
+    /// Mean receive latency, log_time after the true time (ns).
+    pub latency_ns: f64,
+    /// Probability that a sample is lost in transport (its sequence number is skipped).
+    pub dropout_probability: f64,
+}
+
+impl Default for Clock {
+    fn default() -> Self {
+        Self {
+            robot_offset_ns: 0,
+            wrench_offset_ns: 150_000,
+            tracker_offset_ns: -300_000,
+            jitter_ns: 20_000.0,
+            latency_ns: 200_000.0,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+impl Clock {
+    /// Perfect clocks, no latency, no dropouts.
+    pub fn ideal() -> Self {
+        Self {
+            robot_offset_ns: 0,
+            wrench_offset_ns: 0,
+            tracker_offset_ns: 0,
+            jitter_ns: 0.0,
+            latency_ns: 0.0,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+/// Publishing rates (Hz).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Rates {
+    /// F/T sensor.
+    pub wrench_hz: f64,
+    /// Robot joint states.
+    pub joint_state_hz: f64,
+    /// Tracker poses.
+    pub tracker_hz: f64,
+}
+
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            wrench_hz: 1000.0,
+            joint_state_hz: 250.0,
+            tracker_hz: 250.0,
+        }
+    }
+}
+
+impl TrialConfig {
+    /// Parses a TOML configuration; absent fields keep their defaults.
+    pub fn from_toml(text: &str) -> Result<Self> {
+        toml::from_str(text).map_err(|e| DatasetsError::Config(e.to_string()))
+    }
+
+    /// A noise-free, perfectly clocked variant (for tests and ground-truth checks).
+    pub fn ideal(mut self) -> Self {
+        self.sensors = Sensors::ideal();
+        self.clock = Clock::ideal();
+        self
+    }
+
+    /// Rejects values that cannot make a trial.
+    pub fn validate(&self) -> Result<()> {
+        let p = &self.protocol;
+        let positive = [
+            ("protocol.ramp_s", p.ramp_s),
+            ("protocol.hold_s", p.hold_s),
+            ("protocol.zero_s", p.zero_s),
+            ("rates.wrench_hz", self.rates.wrench_hz),
+            ("rates.joint_state_hz", self.rates.joint_state_hz),
+            ("rates.tracker_hz", self.rates.tracker_hz),
+        ];
+        for (name, v) in positive {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(DatasetsError::Config(format!("{name} must be > 0, got {v}")));
+            }
+        }
+        if !(p.move_s.is_finite() && p.move_s >= 0.0) {
+            return Err(DatasetsError::Config(format!(
+                "protocol.move_s must be ≥ 0, got {}",
+                p.move_s
+            )));
+        }
+        if !(0.0..1.0).contains(&self.clock.dropout_probability) {
+            return Err(DatasetsError::Config(
+                "clock.dropout_probability must be in [0, 1)".into(),
+            ));
+        }
+        if self.postures == 0 && self.explicit_postures.is_none() {
+            return Err(DatasetsError::Config("at least one posture is needed".into()));
+        }
+        Ok(())
+    }
+}

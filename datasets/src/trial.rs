@@ -1,0 +1,694 @@
+//! Planning a synthetic trial (postures, schedule, ground truth) and generating its samples in the order
+//! a recorder would receive them.
+
+use nalgebra::{DVector, Vector3};
+use nullstiff_model::{
+    EquilibriumOptions, PinvOptions, Robot, SelfMotionOptions, StiffnessMap, TaskAxis, correct_onto,
+    null_basis, pinv, rows, static_equilibrium, tcp_stiffness, trace_self_motion,
+};
+use nullstiff_schemas::live::{
+    JointStateSample, PositionSide, TcpPoseSample, TrialEventSample, WrenchSample,
+};
+use nullstiff_schemas::metadata::{GroundTruth, PostureTruth};
+use rand::{RngExt, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use rand_distr::{Distribution, Exp, Normal};
+
+use crate::config::{EncoderSide, Load, TrialConfig};
+use crate::error::{DatasetsError, Result};
+
+/// The frame every synthetic wrench and pose is expressed in.
+pub const BASE_FRAME: &str = "base_link";
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum PhaseKind {
+    Move,
+    Zero,
+    RampUp(usize),
+    Hold(usize),
+    RampDown(usize),
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Phase {
+    start_ns: u64,
+    end_ns: u64,
+    posture: usize,
+    kind: PhaseKind,
+}
+
+/// A planned trial: everything needed to generate its samples deterministically.
+#[derive(Debug, Clone)]
+pub struct Trial {
+    robot: Robot,
+    config: TrialConfig,
+    k_joint: DVector<f64>,
+    postures: Vec<DVector<f64>>,
+    /// Dense self-motion paths from posture p−1 to p (index p; empty for p = 0).
+    moves: Vec<Vec<DVector<f64>>>,
+    loads: Vec<Load>,
+    phases: Vec<Phase>,
+    joint_names: Vec<String>,
+}
+
+/// A default reference posture for a robot: known good ones for the presets.
+pub fn default_q0(robot: &Robot) -> DVector<f64> {
+    match robot.name.as_str() {
+        "mrr-r1" => nullstiff_model::paper::mrr_r1_start_q(),
+        "sia10f-planar" => DVector::from_vec(vec![0.3, 1.2, -0.9]),
+        "sia10f" => DVector::from_vec(vec![0.0, 0.7, 0.0, -1.3, 0.0, 0.9, 0.0]),
+        _ => DVector::from_fn(robot.dof(), |i, _| if i % 2 == 0 { 0.3 } else { 0.9 }),
+    }
+}
+
+fn seconds_ns(s: f64) -> u64 {
+    (s * 1e9).round() as u64
+}
+
+impl Trial {
+    /// Plans a trial: chooses the postures, builds the schedule and checks the joint stiffness.
+    pub fn plan(robot: Robot, config: TrialConfig) -> Result<Self> {
+        config.validate()?;
+        let n = robot.dof();
+        let k_joint = match (&config.joint_stiffness_nm_per_rad, &robot.nominal_joint_stiffness) {
+            (Some(k), _) => DVector::from_column_slice(k),
+            (None, Some(k)) => k.clone(),
+            (None, None) => {
+                return Err(DatasetsError::Config(
+                    "the robot has no nominal joint stiffness; set joint_stiffness_nm_per_rad".into(),
+                ));
+            }
+        };
+        nullstiff_model::check_joint_stiffness(&k_joint, n)?;
+        let (postures, moves) = match &config.explicit_postures {
+            Some(list) => {
+                let postures: Vec<DVector<f64>> =
+                    list.iter().map(|q| DVector::from_column_slice(q)).collect();
+                for q in &postures {
+                    robot.check_q(q)?;
+                }
+                let moves = (0..postures.len())
+                    .map(|p| {
+                        if p == 0 {
+                            Vec::new()
+                        } else {
+                            vec![postures[p - 1].clone(), postures[p].clone()]
+                        }
+                    })
+                    .collect();
+                (postures, moves)
+            }
+            None => {
+                let q0 = config
+                    .q0_rad
+                    .as_ref()
+                    .map(|q| DVector::from_column_slice(q))
+                    .unwrap_or_else(|| default_q0(&robot));
+                robot.check_q(&q0)?;
+                choose_postures(&robot, &q0, config.postures, config.max_condition)?
+            }
+        };
+        let loads = if config.protocol.loads.is_empty() {
+            default_loads(&robot, config.protocol.force_n)
+        } else {
+            config.protocol.loads.clone()
+        };
+        let p = &config.protocol;
+        let mut phases = Vec::new();
+        let mut t = 0u64;
+        let mut push = |posture, kind, duration_s: f64, phases: &mut Vec<Phase>| {
+            let d = seconds_ns(duration_s);
+            phases.push(Phase {
+                start_ns: t,
+                end_ns: t + d,
+                posture,
+                kind,
+            });
+            t += d;
+        };
+        for posture in 0..postures.len() {
+            if posture > 0 && p.move_s > 0.0 {
+                push(posture, PhaseKind::Move, p.move_s, &mut phases);
+            }
+            push(posture, PhaseKind::Zero, p.zero_s, &mut phases);
+            for l in 0..loads.len() {
+                push(posture, PhaseKind::RampUp(l), p.ramp_s, &mut phases);
+                push(posture, PhaseKind::Hold(l), p.hold_s, &mut phases);
+                push(posture, PhaseKind::RampDown(l), p.ramp_s, &mut phases);
+                push(posture, PhaseKind::Zero, p.zero_s, &mut phases);
+            }
+        }
+        let joint_names = robot.joints().iter().map(|j| j.name.clone()).collect();
+        Ok(Self {
+            robot,
+            config,
+            k_joint,
+            postures,
+            moves,
+            loads,
+            phases,
+            joint_names,
+        })
+    }
+
+    /// The robot.
+    pub fn robot(&self) -> &Robot {
+        &self.robot
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &TrialConfig {
+        &self.config
+    }
+
+    /// The chosen postures (rad).
+    pub fn postures(&self) -> &[DVector<f64>] {
+        &self.postures
+    }
+
+    /// The loads of the protocol.
+    pub fn loads(&self) -> &[Load] {
+        &self.loads
+    }
+
+    /// Trial duration (ns).
+    pub fn duration_ns(&self) -> u64 {
+        self.phases.last().map(|p| p.end_ns).unwrap_or(0)
+    }
+
+    /// The ground truth: joint stiffness and the true Kx per posture by series compliance at the
+    /// unloaded posture.
+    pub fn ground_truth(&self) -> Result<GroundTruth> {
+        let mut postures = Vec::with_capacity(self.postures.len());
+        for (i, q) in self.postures.iter().enumerate() {
+            let j = self.robot.kinematics(q)?.jacobian();
+            let kx = tcp_stiffness(&j, &self.k_joint, StiffnessMap::SeriesCompliance)?;
+            postures.push(PostureTruth {
+                index: i as i32,
+                q_rad: q.iter().copied().collect(),
+                kx_n_per_m: rows(&kx),
+                task: self.robot.task().name(),
+            });
+        }
+        let protocol = serde_json::json!({
+            "loads": self.loads,
+            "ramp_s": self.config.protocol.ramp_s,
+            "hold_s": self.config.protocol.hold_s,
+            "zero_s": self.config.protocol.zero_s,
+            "move_s": self.config.protocol.move_s,
+            "physics": "exact static equilibrium K(q - q_cmd) = J(q)^T F at every sample",
+        });
+        let noise = serde_json::json!({
+            "sensors": self.config.sensors,
+            "clock": self.config.clock,
+            "rates": self.config.rates,
+            "seed": self.config.seed,
+        });
+        Ok(GroundTruth {
+            joint_stiffness_nm_per_rad: self.k_joint.iter().copied().collect(),
+            postures,
+            protocol,
+            noise,
+        })
+    }
+
+    fn phase_at(&self, t_ns: u64) -> Option<&Phase> {
+        let i = self.phases.partition_point(|p| p.end_ns <= t_ns);
+        self.phases.get(i)
+    }
+
+    /// Commanded posture and applied TCP force (N, base frame) at true time `t_ns`.
+    pub fn state_at(&self, t_ns: u64) -> Option<(DVector<f64>, [f64; 3])> {
+        let phase = self.phase_at(t_ns)?;
+        let frac = (t_ns - phase.start_ns) as f64 / (phase.end_ns - phase.start_ns).max(1) as f64;
+        let scaled = |l: usize, s: f64| self.loads[l].force_n.map(|f| f * s);
+        let q = match phase.kind {
+            PhaseKind::Move => interpolate(&self.moves[phase.posture], frac),
+            _ => self.postures[phase.posture].clone(),
+        };
+        let force = match phase.kind {
+            PhaseKind::Move | PhaseKind::Zero => [0.0; 3],
+            PhaseKind::RampUp(l) => scaled(l, frac),
+            PhaseKind::Hold(l) => scaled(l, 1.0),
+            PhaseKind::RampDown(l) => scaled(l, 1.0 - frac),
+        };
+        Some((q, force))
+    }
+
+    /// The loaded (link-side) posture under a base-frame force.
+    pub fn loaded_posture(&self, q_cmd: &DVector<f64>, force_n: [f64; 3]) -> Result<DVector<f64>> {
+        if force_n == [0.0; 3] {
+            return Ok(q_cmd.clone());
+        }
+        let f = task_force(&self.robot, force_n);
+        Ok(static_equilibrium(
+            &self.robot,
+            q_cmd,
+            &self.k_joint,
+            &f,
+            &EquilibriumOptions::default(),
+        )?
+        .q)
+    }
+
+    /// The trial events: one per phase start except holds and ramp-downs.
+    fn events(&self) -> Vec<(u64, TrialEventSample)> {
+        let mut out = Vec::new();
+        for phase in &self.phases {
+            let (label, force, note) = match phase.kind {
+                PhaseKind::Move => (
+                    "move".to_string(),
+                    [0.0; 3],
+                    format!("self-motion to posture {}", phase.posture),
+                ),
+                PhaseKind::Zero => ("zero".to_string(), [0.0; 3], String::new()),
+                PhaseKind::RampUp(l) => (self.loads[l].label.clone(), self.loads[l].force_n, String::new()),
+                PhaseKind::Hold(_) | PhaseKind::RampDown(_) => continue,
+            };
+            let seq = out.len() as u64;
+            let stamp = self.config.start_ns + phase.start_ns;
+            let sample =
+                TrialEventSample::new(stamp, seq, phase.posture as i32, &label, force, BASE_FRAME, &note);
+            if let Ok(sample) = sample {
+                out.push((phase.start_ns, sample));
+            }
+        }
+        out
+    }
+
+    /// All samples of the trial, merged in receive (log-time) order.
+    pub fn samples(&self) -> SampleStream<'_> {
+        let c = &self.config;
+        let make = |role: StreamRole, rate_hz: f64, offset_ns: i64, stream_id: u64| StreamGen {
+            role,
+            period_ns: 1e9 / rate_hz,
+            index: 0,
+            sequence: 0,
+            offset_ns,
+            last_log_ns: 0,
+            rng: {
+                let mut rng = ChaCha8Rng::seed_from_u64(c.seed);
+                rng.set_stream(stream_id);
+                rng
+            },
+        };
+        let mut bias_rng = ChaCha8Rng::seed_from_u64(c.seed);
+        bias_rng.set_stream(100);
+        let force_drift = random_direction(&mut bias_rng) * c.sensors.force_drift_n_per_s;
+        let tracker_drift = random_direction(&mut bias_rng) * c.sensors.tracker_drift_m_per_s;
+        let generators = vec![
+            make(
+                StreamRole::JointState,
+                c.rates.joint_state_hz,
+                c.clock.robot_offset_ns,
+                1,
+            ),
+            make(StreamRole::Wrench, c.rates.wrench_hz, c.clock.wrench_offset_ns, 2),
+            make(
+                StreamRole::TcpPose,
+                c.rates.tracker_hz,
+                c.clock.tracker_offset_ns,
+                3,
+            ),
+        ];
+        let mut events = self.events();
+        events.reverse();
+        SampleStream {
+            trial: self,
+            generators,
+            heads: vec![None; 3],
+            events,
+            force_drift,
+            tracker_drift,
+            started: false,
+        }
+    }
+}
+
+fn random_direction(rng: &mut ChaCha8Rng) -> Vector3<f64> {
+    let v = Vector3::new(
+        rng.random::<f64>() - 0.5,
+        rng.random::<f64>() - 0.5,
+        rng.random::<f64>() - 0.5,
+    );
+    if v.norm() > 1e-9 {
+        v.normalize()
+    } else {
+        Vector3::x()
+    }
+}
+
+/// The task-space force vector of a base-frame TCP force: position axes take their component, rotation
+/// axes get no moment.
+pub fn task_force(robot: &Robot, force_n: [f64; 3]) -> DVector<f64> {
+    DVector::from_iterator(
+        robot.task().dim(),
+        robot.task().axes().iter().map(|a| match a {
+            TaskAxis::X => force_n[0],
+            TaskAxis::Y => force_n[1],
+            TaskAxis::Z => force_n[2],
+            _ => 0.0,
+        }),
+    )
+}
+
+/// ± `force_n` along each task position axis: x+, x−, y+, y−, (z+, z−).
+pub fn default_loads(robot: &Robot, force_n: f64) -> Vec<Load> {
+    let mut loads = Vec::new();
+    for axis in robot.task().axes() {
+        let i = match axis {
+            TaskAxis::X => 0,
+            TaskAxis::Y => 1,
+            TaskAxis::Z => 2,
+            _ => continue,
+        };
+        for sign in [1.0, -1.0] {
+            let mut f = [0.0; 3];
+            f[i] = sign * force_n;
+            loads.push(Load {
+                label: format!("{}{}", axis.name(), if sign > 0.0 { "+" } else { "-" }),
+                force_n: f,
+            });
+        }
+    }
+    loads
+}
+
+fn interpolate(path: &[DVector<f64>], frac: f64) -> DVector<f64> {
+    match path.len() {
+        0 => DVector::zeros(0),
+        1 => path[0].clone(),
+        len => {
+            let x = frac.clamp(0.0, 1.0) * (len - 1) as f64;
+            let i = (x.floor() as usize).min(len - 2);
+            let s = x - i as f64;
+            &path[i] * (1.0 - s) + &path[i + 1] * s
+        }
+    }
+}
+
+/// Chosen postures and the dense self-motion path into each (empty for the first).
+pub type PosturePlan = (Vec<DVector<f64>>, Vec<Vec<DVector<f64>>>);
+
+/// Chooses `count` well-conditioned postures spread along the self-motion manifold of `q0`'s TCP point,
+/// with the dense self-motion path between consecutive ones.
+pub fn choose_postures(
+    robot: &Robot,
+    q0: &DVector<f64>,
+    count: usize,
+    max_condition: f64,
+) -> Result<PosturePlan> {
+    let curve = self_motion_curve(robot, q0)?;
+    let condition = |q: &DVector<f64>| -> f64 {
+        robot
+            .kinematics(q)
+            .ok()
+            .and_then(|s| pinv(&s.jacobian(), &PinvOptions::default()).ok())
+            .map_or(f64::INFINITY, |p| p.condition())
+    };
+    let good: Vec<usize> = (0..curve.len())
+        .filter(|&i| condition(&curve[i]) <= max_condition && robot.within_limits(&curve[i]))
+        .collect();
+    if good.len() < count {
+        return Err(DatasetsError::TooFewPostures {
+            wanted: count,
+            found: good.len(),
+            limit: max_condition,
+        });
+    }
+    // Evenly spread over the acceptable points, ends included (or the middle one for a single posture).
+    let picks: Vec<usize> = if count == 1 {
+        vec![good[good.len() / 2]]
+    } else {
+        (0..count)
+            .map(|k| good[k * (good.len() - 1) / (count - 1)])
+            .collect()
+    };
+    let postures: Vec<DVector<f64>> = picks.iter().map(|&i| curve[i].clone()).collect();
+    let moves = (0..picks.len())
+        .map(|p| {
+            if p == 0 {
+                Vec::new()
+            } else {
+                curve[picks[p - 1]..=picks[p]].to_vec()
+            }
+        })
+        .collect();
+    Ok((postures, moves))
+}
+
+/// A one-dimensional self-motion curve through `q0`, ordered along it: the full traced curve for
+/// redundancy 1, otherwise a continuation along the first null direction, kept consistent from step
+/// to step.
+fn self_motion_curve(robot: &Robot, q0: &DVector<f64>) -> Result<Vec<DVector<f64>>> {
+    let opts = SelfMotionOptions {
+        max_points: 700,
+        ..SelfMotionOptions::default()
+    };
+    if robot.redundancy() == 1 {
+        let curve = trace_self_motion(robot, q0, &opts)?;
+        return Ok(curve.points.into_iter().map(|p| DVector::from_vec(p.q)).collect());
+    }
+    if robot.redundancy() < 1 {
+        return Err(nullstiff_model::ModelError::NoRedundancy {
+            joints: robot.dof(),
+            task_dims: robot.task().dim(),
+        }
+        .into());
+    }
+    let target = robot.kinematics(q0)?.base_from_tcp;
+    let first = null_basis(&robot.kinematics(q0)?.jacobian(), &PinvOptions::default())?
+        .column(0)
+        .into_owned();
+    let mut sides = Vec::new();
+    for sign in [1.0, -1.0] {
+        let mut q = q0.clone();
+        let mut t = &first * sign;
+        let mut side = Vec::new();
+        for _ in 0..opts.max_points {
+            let j = robot.kinematics(&q)?.jacobian();
+            let jp = pinv(&j, &PinvOptions::default())?.matrix;
+            let projected = nullstiff_model::null_projector(&j, &jp) * &t;
+            if projected.norm() < 1e-9 {
+                break;
+            }
+            t = projected.normalize();
+            let next = correct_onto(robot, &(&q + &t * opts.step_rad), &target, &opts)?;
+            if !robot.within_limits(&next) {
+                break;
+            }
+            q = next;
+            side.push(q.clone());
+        }
+        sides.push(side);
+    }
+    let mut curve: Vec<DVector<f64>> = sides.pop().unwrap_or_default().into_iter().rev().collect();
+    curve.push(q0.clone());
+    curve.extend(sides.pop().unwrap_or_default());
+    Ok(curve)
+}
+
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum StreamRole {
+    JointState,
+    Wrench,
+    TcpPose,
+}
+
+#[derive(Debug, Clone)]
+struct StreamGen {
+    role: StreamRole,
+    period_ns: f64,
+    index: u64,
+    sequence: u64,
+    offset_ns: i64,
+    last_log_ns: u64,
+    rng: ChaCha8Rng,
+}
+
+/// One generated sample with the time a recorder receives it.
+// Samples live one at a time on their way to a writer or publisher; boxing the large joint state
+// would cost an allocation per sample for no memory saved.
+#[allow(clippy::large_enum_variant)]
+#[derive(Debug, Clone, Copy)]
+pub enum Sample {
+    /// Robot joint state.
+    JointState(JointStateSample),
+    /// F/T wrench.
+    Wrench(WrenchSample),
+    /// Tracker pose.
+    TcpPose(TcpPoseSample),
+    /// Trial event.
+    Event(TrialEventSample),
+}
+
+/// The merged, log-time-ordered samples of a trial: `(log_time_ns, sample)`.
+pub struct SampleStream<'a> {
+    trial: &'a Trial,
+    generators: Vec<StreamGen>,
+    heads: Vec<Option<(u64, Sample)>>,
+    events: Vec<(u64, TrialEventSample)>,
+    force_drift: Vector3<f64>,
+    tracker_drift: Vector3<f64>,
+    started: bool,
+}
+
+impl SampleStream<'_> {
+    fn produce(&mut self, g: usize) -> Result<Option<(u64, Sample)>> {
+        let trial = self.trial;
+        let c = &trial.config;
+        let duration = trial.duration_ns();
+        let gen_ = &mut self.generators[g];
+        loop {
+            let t = (gen_.index as f64 * gen_.period_ns).round() as u64;
+            if t >= duration {
+                return Ok(None);
+            }
+            gen_.index += 1;
+            let sequence = gen_.sequence;
+            gen_.sequence += 1;
+            if c.clock.dropout_probability > 0.0 && gen_.rng.random::<f64>() < c.clock.dropout_probability {
+                continue;
+            }
+            let jitter = if c.clock.jitter_ns > 0.0 {
+                Normal::new(0.0, c.clock.jitter_ns)
+                    .map(|d| d.sample(&mut gen_.rng))
+                    .unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            let stamp = (c.start_ns as i128 + t as i128 + gen_.offset_ns as i128 + jitter.round() as i128)
+                .max(0) as u64;
+            let latency = if c.clock.latency_ns > 0.0 {
+                Exp::new(1.0 / c.clock.latency_ns)
+                    .map(|d| d.sample(&mut gen_.rng))
+                    .unwrap_or(0.0)
+            } else {
+                0.0
+            };
+            let log = (c.start_ns + t + latency.round() as u64).max(gen_.last_log_ns);
+            gen_.last_log_ns = log;
+            let Some((q_cmd, force)) = trial.state_at(t) else {
+                return Ok(None);
+            };
+            let ts = t as f64 * 1e-9;
+            let normal = |rng: &mut ChaCha8Rng, sd: f64| {
+                if sd > 0.0 {
+                    Normal::new(0.0, sd).map(|d| d.sample(rng)).unwrap_or(0.0)
+                } else {
+                    0.0
+                }
+            };
+            let sample = match gen_.role {
+                StreamRole::JointState => {
+                    let q_link = trial.loaded_posture(&q_cmd, force)?;
+                    let measured = match c.sensors.encoder_side {
+                        EncoderSide::Link => &q_link,
+                        EncoderSide::Motor => &q_cmd,
+                    };
+                    let res = c.sensors.encoder_resolution_rad;
+                    let position: Vec<f64> = measured
+                        .iter()
+                        .map(|&v| {
+                            let v = v + normal(&mut gen_.rng, c.sensors.encoder_noise_rad);
+                            if res > 0.0 { (v / res).round() * res } else { v }
+                        })
+                        .collect();
+                    let effort: Vec<f64> = trial
+                        .k_joint
+                        .component_mul(&(&q_link - &q_cmd))
+                        .iter()
+                        .copied()
+                        .collect();
+                    let names: Vec<&str> = trial.joint_names.iter().map(String::as_str).collect();
+                    let side = match c.sensors.encoder_side {
+                        EncoderSide::Link => PositionSide::Link,
+                        EncoderSide::Motor => PositionSide::Motor,
+                    };
+                    Sample::JointState(JointStateSample::new(
+                        stamp,
+                        sequence,
+                        side,
+                        &names,
+                        &position,
+                        None,
+                        Some(&effort),
+                    )?)
+                }
+                StreamRole::Wrench => {
+                    let s = c.sensors.force_noise_n;
+                    let f = Vector3::from(force) + self.force_drift * ts;
+                    let measured = [
+                        f.x + normal(&mut gen_.rng, s),
+                        f.y + normal(&mut gen_.rng, s),
+                        f.z + normal(&mut gen_.rng, s),
+                    ];
+                    let st = c.sensors.torque_noise_nm;
+                    let torque = [
+                        normal(&mut gen_.rng, st),
+                        normal(&mut gen_.rng, st),
+                        normal(&mut gen_.rng, st),
+                    ];
+                    Sample::Wrench(WrenchSample::new(stamp, sequence, BASE_FRAME, measured, torque)?)
+                }
+                StreamRole::TcpPose => {
+                    let q_link = trial.loaded_posture(&q_cmd, force)?;
+                    let pose = trial.robot.kinematics(&q_link)?.base_from_tcp;
+                    let p = pose.translation.vector + self.tracker_drift * ts;
+                    let s = c.sensors.tracker_noise_m;
+                    let position = [
+                        p.x + normal(&mut gen_.rng, s),
+                        p.y + normal(&mut gen_.rng, s),
+                        p.z + normal(&mut gen_.rng, s),
+                    ];
+                    let r = pose.rotation.coords;
+                    Sample::TcpPose(TcpPoseSample::new(
+                        stamp,
+                        sequence,
+                        BASE_FRAME,
+                        position,
+                        [r.x, r.y, r.z, r.w],
+                    )?)
+                }
+            };
+            return Ok(Some((log, sample)));
+        }
+    }
+}
+
+impl Iterator for SampleStream<'_> {
+    type Item = Result<(u64, Sample)>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if !self.started {
+            self.started = true;
+            for g in 0..self.generators.len() {
+                match self.produce(g) {
+                    Ok(head) => self.heads[g] = head,
+                    Err(e) => return Some(Err(e)),
+                }
+            }
+        }
+        let best = self
+            .heads
+            .iter()
+            .enumerate()
+            .filter_map(|(i, h)| h.as_ref().map(|(t, _)| (*t, i)))
+            .min();
+        let start = self.trial.config.start_ns;
+        // Events go first at equal times, so a segment is announced before its samples.
+        if let Some(&(t_rel, _)) = self.events.last()
+            && best.is_none_or(|(t, _)| start + t_rel <= t)
+        {
+            let (t_rel, event) = self.events.pop()?;
+            return Some(Ok((start + t_rel, Sample::Event(event))));
+        }
+        let (_, g) = best?;
+        let head = self.heads[g].take();
+        match self.produce(g) {
+            Ok(next) => self.heads[g] = next,
+            Err(e) => return Some(Err(e)),
+        }
+        head.map(Ok)
+    }
+}

@@ -1,0 +1,162 @@
+//! Writing a planned trial into a self-describing MCAP file.
+
+use std::collections::BTreeMap;
+use std::io::{Seek, Write};
+use std::path::Path;
+
+use nullstiff_schemas::Role;
+use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
+use nullstiff_schemas::metadata::TrialMetadata;
+
+use crate::error::{Result, io_error};
+use crate::robot::RobotSource;
+use crate::trial::{Sample, Trial};
+
+/// What a generation wrote.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Written {
+    /// Messages per MCAP topic.
+    pub messages: BTreeMap<String, u64>,
+    /// Trial duration (s).
+    pub duration_s: f64,
+    /// File size (bytes), when written to a file.
+    pub bytes: u64,
+}
+
+impl std::fmt::Display for Written {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let topics: Vec<String> = self.messages.iter().map(|(t, n)| format!("{t} {n}")).collect();
+        write!(
+            f,
+            "{:.1} s of trial, {}; {:.2} MB",
+            self.duration_s,
+            topics.join(", "),
+            self.bytes as f64 / 1e6
+        )
+    }
+}
+
+/// The roles a synthetic trial publishes.
+pub const TRIAL_ROLES: [Role; 4] = [Role::JointState, Role::Wrench, Role::TcpPose, Role::Events];
+
+/// The trial metadata record of a synthetic trial.
+pub fn trial_metadata(trial: &Trial, source: &RobotSource) -> TrialMetadata {
+    TrialMetadata {
+        rig: "simulated".into(),
+        operator: "nullstiff datasets".into(),
+        robot_preset: source.label.clone(),
+        date: iso8601(trial.config().start_ns),
+        notes: format!(
+            "synthetic trial: {} postures, {} loads, seed {}",
+            trial.postures().len(),
+            trial.loads().len(),
+            trial.config().seed
+        ),
+        extra: BTreeMap::from([("synthetic".to_string(), "true".to_string())]),
+    }
+}
+
+/// Writes the whole trial to `w`; `on_message` is called after each message (for progress).
+pub fn write_trial<W: Write + Seek>(
+    trial: &Trial,
+    source: &RobotSource,
+    w: W,
+    mut on_message: impl FnMut(),
+) -> Result<(Written, W)> {
+    let mut writer: TrialWriter<W> = TrialWriterOptions::new().roles(&TRIAL_ROLES).create(w)?;
+    writer.write_metadata(&trial_metadata(trial, source))?;
+    writer.write_ground_truth(&trial.ground_truth()?)?;
+    for (name, media_type, bytes) in &source.description {
+        writer.attach_robot_description(name, media_type, bytes)?;
+    }
+    let mut written = Written {
+        duration_s: trial.duration_ns() as f64 * 1e-9,
+        ..Written::default()
+    };
+    for item in trial.samples() {
+        let (log_ns, sample) = item?;
+        let role = match sample {
+            Sample::JointState(s) => {
+                writer.write_sample(&s, log_ns)?;
+                Role::JointState
+            }
+            Sample::Wrench(s) => {
+                writer.write_sample(&s, log_ns)?;
+                Role::Wrench
+            }
+            Sample::TcpPose(s) => {
+                writer.write_sample(&s, log_ns)?;
+                Role::TcpPose
+            }
+            Sample::Event(s) => {
+                writer.write_sample(&s, log_ns)?;
+                Role::Events
+            }
+        };
+        *written
+            .messages
+            .entry(role.default_topic().to_string())
+            .or_default() += 1;
+        on_message();
+    }
+    writer.finish()?;
+    let w = writer.into_inner()?;
+    Ok((written, w))
+}
+
+/// Writes the trial to a file, with an optional progress bar.
+pub fn generate_file(trial: &Trial, source: &RobotSource, path: &Path, progress: bool) -> Result<Written> {
+    let file = std::fs::File::create(path).map_err(io_error(path))?;
+    let bar = if progress {
+        indicatif::ProgressBar::new(expected_messages(trial))
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    bar.set_style(
+        indicatif::ProgressStyle::with_template("{bar:40} {pos}/{len} messages ({eta} left)")
+            .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
+    );
+    let mut count = 0u64;
+    let (mut written, file) = write_trial(trial, source, std::io::BufWriter::new(file), || {
+        count += 1;
+        if count.is_multiple_of(4096) {
+            bar.set_position(count);
+        }
+    })?;
+    bar.finish_and_clear();
+    let file = file.into_inner().map_err(|e| crate::DatasetsError::Io {
+        path: path.display().to_string(),
+        source: e.into_error(),
+    })?;
+    file.sync_all().map_err(io_error(path))?;
+    written.bytes = file.metadata().map_err(io_error(path))?.len();
+    Ok(written)
+}
+
+/// Roughly how many messages a trial has (for the progress bar).
+pub fn expected_messages(trial: &Trial) -> u64 {
+    let r = &trial.config().rates;
+    (trial.duration_ns() as f64 * 1e-9 * (r.wrench_hz + r.joint_state_hz + r.tracker_hz)) as u64
+}
+
+/// `YYYY-MM-DDTHH:MM:SSZ` of a Unix time in ns (proleptic Gregorian, UTC).
+pub fn iso8601(unix_ns: u64) -> String {
+    let secs = unix_ns / 1_000_000_000;
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // Howard Hinnant's days-from-civil inverse.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
