@@ -48,6 +48,13 @@ pub enum Command {
         /// Wait up to this many seconds for a subscriber on every service before starting.
         #[arg(long, default_value_t = 0.0)]
         wait_for_subscribers: f64,
+        /// Simulate a driver restart after this many seconds of trial time: the publishers close,
+        /// `--restart-pause` of trial time is skipped (lost), new publishers continue the numbering.
+        #[arg(long)]
+        restart_after: Option<f64>,
+        /// Seconds of trial time a restart skips.
+        #[arg(long, default_value_t = 1.0)]
+        restart_pause: f64,
     },
     /// Regenerate the committed sample trials into a folder.
     Samples {
@@ -143,12 +150,16 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
             rig,
             speed,
             wait_for_subscribers,
+            restart_after,
+            restart_pause,
         } => {
             let (trial, _) = trial.plan()?;
             let opts = PublishOptions {
                 rig: rig.clone(),
                 speed,
                 wait_for_subscribers: Duration::from_secs_f64(wait_for_subscribers.max(0.0)),
+                restart_after: restart_after.map(|s| Duration::from_secs_f64(s.max(0.0))),
+                restart_pause: Duration::from_secs_f64(restart_pause.max(0.0)),
             };
             eprintln!(
                 "publishing {:.1} s of trial on nullstiff/{rig}/* at speed {speed}",

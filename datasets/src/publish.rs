@@ -22,6 +22,37 @@ pub struct PublishOptions {
     pub speed: f64,
     /// Wait up to this long for at least one subscriber on every service before starting.
     pub wait_for_subscribers: Duration,
+    /// Simulate a rig driver that dies and comes back: after this much trial time, close every
+    /// publisher (and the node), skip `restart_pause` of trial time (those samples are lost, as on a
+    /// real rig whose driver was down), then publish the rest from new publishers that keep the
+    /// sequence numbering, so a recorder sees the outage as a sequence gap.
+    pub restart_after: Option<Duration>,
+    /// Trial time skipped by a restart.
+    pub restart_pause: Duration,
+}
+
+struct Ports {
+    // Field order: the ports must go before the node that owns them.
+    joints: Port<nullstiff_schemas::live::JointStateSample>,
+    wrench: Port<nullstiff_schemas::live::WrenchSample>,
+    pose: Port<nullstiff_schemas::live::TcpPoseSample>,
+    events: Port<nullstiff_schemas::live::TrialEventSample>,
+    _node: iceoryx2::node::Node<ipc::Service>,
+}
+
+impl Ports {
+    fn open(rig: &str) -> Result<Self> {
+        let node = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| DatasetsError::Ipc(format!("create node: {e:?}")))?;
+        Ok(Self {
+            joints: Port::open(&node, rig)?,
+            wrench: Port::open(&node, rig)?,
+            pose: Port::open(&node, rig)?,
+            events: Port::open(&node, rig)?,
+            _node: node,
+        })
+    }
 }
 
 struct Port<T: LivePayload> {
@@ -52,13 +83,14 @@ impl<T: LivePayload> Port<T> {
 
 /// Publishes the trial's samples, paced by their receive times; stops early when `stop` is set.
 pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Result<Written> {
-    let node = NodeBuilder::new()
-        .create::<ipc::Service>()
-        .map_err(|e| DatasetsError::Ipc(format!("create node: {e:?}")))?;
-    let joints = Port::open(&node, &opts.rig)?;
-    let wrench = Port::open(&node, &opts.rig)?;
-    let pose = Port::open(&node, &opts.rig)?;
-    let events = Port::open(&node, &opts.rig)?;
+    let mut ports = Ports::open(&opts.rig)?;
+    let Ports {
+        joints,
+        wrench,
+        pose,
+        events,
+        ..
+    } = &ports;
     let deadline = Instant::now() + opts.wait_for_subscribers;
     while [
         joints.subscribers(),
@@ -78,11 +110,51 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
     };
     let t0 = Instant::now();
     let mut first_log = None;
+    let mut restart = opts.restart_after.map(|after| {
+        (
+            after.as_nanos() as u64,
+            (after + opts.restart_pause).as_nanos() as u64,
+        )
+    });
+    let mut skipped = std::collections::BTreeMap::<&str, u64>::new();
     for item in trial.samples() {
         if stop.load(Ordering::Relaxed) {
             break;
         }
         let (log_ns, sample) = item?;
+        if let Some((down_ns, up_ns)) = restart {
+            let trial_ns = log_ns - *first_log.get_or_insert(log_ns);
+            if trial_ns >= down_ns {
+                if trial_ns < up_ns {
+                    let role = match sample {
+                        Sample::JointState(_) => nullstiff_schemas::Role::JointState,
+                        Sample::Wrench(_) => nullstiff_schemas::Role::Wrench,
+                        Sample::TcpPose(_) => nullstiff_schemas::Role::TcpPose,
+                        Sample::Event(_) => nullstiff_schemas::Role::Events,
+                    };
+                    *skipped.entry(role.default_topic()).or_default() += 1;
+                    continue;
+                }
+                // Down for the pause (in wall time at this speed), then back with new publishers.
+                drop(ports);
+                let pause_s = opts.restart_pause.as_secs_f64();
+                std::thread::sleep(Duration::from_secs_f64(if opts.speed > 0.0 {
+                    pause_s / opts.speed
+                } else {
+                    0.1
+                }));
+                ports = Ports::open(&opts.rig)?;
+                eprintln!("restarted the publishers; skipped while down: {skipped:?}");
+                restart = None;
+            }
+        }
+        let Ports {
+            joints,
+            wrench,
+            pose,
+            events,
+            ..
+        } = &ports;
         if opts.speed > 0.0 {
             let first = *first_log.get_or_insert(log_ns);
             let due = Duration::from_secs_f64((log_ns - first) as f64 * 1e-9 / opts.speed);
