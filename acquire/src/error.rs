@@ -1,0 +1,111 @@
+//! The crate's one error type.
+
+use std::path::PathBuf;
+
+use nullstiff_schemas::SchemaError;
+
+/// Result alias used throughout the crate.
+pub type Result<T, E = AcquireError> = std::result::Result<T, E>;
+
+/// Everything that can stop a recording, a mark or a recovery.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum AcquireError {
+    /// A file could not be created, opened, read, written or synced.
+    #[error("{operation} {path}: {source}")]
+    Io {
+        /// What was attempted (`create`, `write`, `read`, ...).
+        operation: &'static str,
+        /// The file.
+        path: PathBuf,
+        /// The operating system's error.
+        source: std::io::Error,
+    },
+    /// Writing the recording failed (disk full, device gone, ...). The file is readable up to the last
+    /// flush; `acquire recover` indexes it.
+    #[error("writing {path}: {source}")]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The writer's error.
+        source: SchemaError,
+    },
+    /// A message, metadata record or the MCAP layer failed.
+    #[error(transparent)]
+    Schema(#[from] SchemaError),
+    /// The MCAP library failed outside the trial writer (recovery).
+    #[error("MCAP: {0}")]
+    Mcap(#[from] mcap::McapError),
+    /// iceoryx2 refused an operation.
+    #[error("iceoryx2 {operation} failed: {message}")]
+    Ipc {
+        /// What was attempted.
+        operation: String,
+        /// iceoryx2's error, formatted.
+        message: String,
+    },
+    /// A command-line value or config file is not valid.
+    #[error("invalid configuration: {0}")]
+    Config(String),
+    /// The robot description could not be loaded.
+    #[error("robot {spec}: {message}")]
+    Robot {
+        /// What `--robot` said.
+        spec: String,
+        /// Why it failed.
+        message: String,
+    },
+    /// `acquire mark` found no recorder on the events service.
+    #[error("no subscriber on {service} after {waited_s:.1} s: is `acquire record` running with this --rig?")]
+    NoRecorder {
+        /// The events service.
+        service: String,
+        /// How long it waited.
+        waited_s: f64,
+    },
+    /// The file to recover has no MCAP magic at its start.
+    #[error("{path} is not an MCAP file (no magic in its first {len} bytes)")]
+    NotMcap {
+        /// The file.
+        path: PathBuf,
+        /// Bytes it has.
+        len: usize,
+    },
+    /// Recovery found no message to keep.
+    #[error("nothing to recover from {path}: {damaged} damaged chunks, {skipped_bytes} bytes skipped")]
+    NothingRecovered {
+        /// The file.
+        path: PathBuf,
+        /// Damaged chunks met.
+        damaged: usize,
+        /// Bytes that could not be parsed.
+        skipped_bytes: u64,
+    },
+    /// A worker thread stopped by panicking (a bug, never outside data).
+    #[error("the {thread} thread panicked")]
+    ThreadPanicked {
+        /// Which thread.
+        thread: &'static str,
+    },
+}
+
+/// Maps an I/O error on `path` during `operation`.
+pub(crate) fn io_error(
+    operation: &'static str,
+    path: impl Into<PathBuf>,
+) -> impl FnOnce(std::io::Error) -> AcquireError {
+    let path = path.into();
+    move |source| AcquireError::Io {
+        operation,
+        path,
+        source,
+    }
+}
+
+/// Maps an iceoryx2 error.
+pub(crate) fn ipc_error(operation: impl Into<String>, error: impl std::fmt::Debug) -> AcquireError {
+    AcquireError::Ipc {
+        operation: operation.into(),
+        message: format!("{error:?}"),
+    }
+}

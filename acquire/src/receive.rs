@@ -1,0 +1,343 @@
+//! The receive thread: drains the rig's iceoryx2 subscribers, counts sequence gaps per publisher,
+//! encodes samples as CDR and queues them for the write thread.
+//!
+//! It never waits on the disk for long. When the queue is full it stops taking samples, so they wait
+//! in the subscribers' shared-memory buffers (sized for a 2 s stall, see
+//! [`nullstiff_schemas::service`]); if the queue is still full after `max_queue_wait`, it takes them
+//! anyway and counts each one as dropped, so that a slow disk shows as counted losses in the
+//! recorder rather than as a blocked or failing rig driver.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use iceoryx2::node::Node;
+use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::prelude::{NodeBuilder, SignalHandlingMode, ipc};
+use nullstiff_schemas::Role;
+use nullstiff_schemas::live::{
+    JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
+};
+use nullstiff_schemas::ros::{ToRos, encode};
+use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_service};
+
+use crate::error::{Result, ipc_error};
+use crate::queue::{Batch, BatchQueue};
+use crate::stats::{Counters, TopicCounters};
+
+/// Most samples taken from one subscriber per round, so that one busy topic cannot starve the rest.
+const ROUND_LIMIT: usize = 512;
+/// Sleep when a round found nothing: far below the subscribers' stall budget.
+const IDLE_SLEEP: Duration = Duration::from_millis(1);
+/// Publishers remembered per topic for gap accounting.
+const MAX_TRACKED_PUBLISHERS: usize = 16;
+
+/// Nanoseconds since the Unix epoch.
+pub fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+/// A live payload the recorder can write.
+trait Recordable: LivePayload + ToRos {
+    /// Whether the sensor flagged this sample.
+    fn flagged(&self) -> bool {
+        false
+    }
+}
+impl Recordable for JointStateSample {}
+impl Recordable for TcpPoseSample {}
+impl Recordable for TcpDisplacementSample {}
+impl Recordable for TrialEventSample {}
+impl Recordable for WrenchSample {
+    fn flagged(&self) -> bool {
+        self.is_flagged()
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Track {
+    publisher: u128,
+    next: u64,
+}
+
+/// Sequence accounting of one topic, per publisher.
+///
+/// Several publishers may share a service (the rig driver and `acquire mark` on the events service),
+/// each with its own numbering, so gaps are counted per publisher. A publisher that appears with a
+/// sequence number past where an earlier publisher of the topic stopped is taken as that publisher
+/// restarted (a driver that keeps its counter): the numbers in between are a gap. A restarted
+/// publisher that counts from 0 again leaves no measurable gap; it is still counted as a joined
+/// publisher.
+#[derive(Debug, Default)]
+pub(crate) struct Tracks {
+    tracks: Vec<Track>,
+    seen_any: bool,
+}
+
+impl Tracks {
+    /// Accounts one sample; returns the gap it reveals.
+    pub(crate) fn observe(&mut self, publisher: u128, sequence: u64, counters: &TopicCounters) -> u64 {
+        let mut gap = 0;
+        if let Some(track) = self.tracks.iter_mut().find(|t| t.publisher == publisher) {
+            if sequence >= track.next {
+                gap = sequence - track.next;
+                track.next = sequence + 1;
+            } else {
+                counters.out_of_order.fetch_add(1, Ordering::Relaxed);
+            }
+        } else {
+            if self.seen_any {
+                counters.publishers_joined.fetch_add(1, Ordering::Relaxed);
+                let continued = (self.tracks.iter().enumerate())
+                    .filter(|(_, t)| t.next <= sequence)
+                    .max_by_key(|(_, t)| t.next)
+                    .map(|(i, _)| i);
+                if let Some(i) = continued {
+                    gap = sequence - self.tracks[i].next;
+                    self.tracks.remove(i);
+                }
+            }
+            if self.tracks.len() >= MAX_TRACKED_PUBLISHERS {
+                self.tracks.remove(0);
+            }
+            self.tracks.push(Track {
+                publisher,
+                next: sequence + 1,
+            });
+            self.seen_any = true;
+        }
+        if gap > 0 {
+            counters.sequence_gaps.fetch_add(gap, Ordering::Relaxed);
+        }
+        gap
+    }
+}
+
+/// What one round of polling may do.
+struct Round<'a> {
+    batch: &'a mut Batch,
+    /// Samples that may still be queued this round.
+    room: usize,
+    /// Take samples even without room, counting them as dropped.
+    drop_excess: bool,
+}
+
+trait Input {
+    /// Takes up to [`ROUND_LIMIT`] samples; returns how many it took.
+    fn poll(&mut self, round: &mut Round<'_>, counters: &Counters) -> Result<usize>;
+}
+
+struct TopicInput<T: Recordable> {
+    index: u16,
+    subscriber: Subscriber<ipc::Service, T, ()>,
+    tracks: Tracks,
+    warned_invalid: bool,
+}
+
+impl<T: Recordable> Input for TopicInput<T> {
+    fn poll(&mut self, round: &mut Round<'_>, counters: &Counters) -> Result<usize> {
+        let Some(topic) = counters.topics.get(usize::from(self.index)) else {
+            return Ok(0);
+        };
+        let c = &topic.counters;
+        let mut taken = 0;
+        while taken < ROUND_LIMIT && (round.room > 0 || round.drop_excess) {
+            let sample = match self.subscriber.receive() {
+                Ok(Some(sample)) => sample,
+                Ok(None) => break,
+                Err(e) => return Err(ipc_error(format!("receive on {}", T::ROLE), e)),
+            };
+            let log_ns = now_ns();
+            let payload = *sample.payload();
+            let origin = sample.origin().value();
+            drop(sample);
+            taken += 1;
+            c.arrived.fetch_add(1, Ordering::Relaxed);
+            self.tracks.observe(origin, payload.sequence(), c);
+            if payload.flagged() {
+                c.flagged.fetch_add(1, Ordering::Relaxed);
+            }
+            if round.room == 0 {
+                c.dropped.fetch_add(1, Ordering::Relaxed);
+                continue;
+            }
+            match payload.to_ros().and_then(|msg| encode(&msg)) {
+                Ok(cdr) => {
+                    // MCAP sequence numbers are 32 bits; gaps were counted on all 64 above.
+                    round.batch.push(
+                        self.index,
+                        payload.stamp_ns(),
+                        log_ns,
+                        payload.sequence() as u32,
+                        &cdr,
+                    );
+                    round.room -= 1;
+                }
+                Err(e) => {
+                    c.dropped.fetch_add(1, Ordering::Relaxed);
+                    if !self.warned_invalid {
+                        self.warned_invalid = true;
+                        eprintln!(
+                            "warning: {}: dropping a sample with invalid contents (counted as dropped): {e}",
+                            T::ROLE
+                        );
+                    }
+                }
+            }
+        }
+        Ok(taken)
+    }
+}
+
+fn open_input<T: Recordable>(node: &Node<ipc::Service>, rig: &str, index: u16) -> Result<Box<dyn Input>> {
+    let settings = ServiceSettings::for_role(T::ROLE);
+    let service = open_service::<_, T>(node, rig, &settings)?;
+    let subscriber = create_subscriber(&service, &settings)?;
+    Ok(Box::new(TopicInput {
+        index,
+        subscriber,
+        tracks: Tracks::default(),
+        warned_invalid: false,
+    }))
+}
+
+/// The node and the subscribers it owns.
+type Inputs = (Node<ipc::Service>, Vec<Box<dyn Input>>);
+
+/// What the receive thread needs.
+#[derive(Debug, Clone)]
+pub(crate) struct ReceiveOptions {
+    /// Rig namespace.
+    pub rig: String,
+    /// Roles to subscribe to, in the order of the counters' topics.
+    pub roles: Vec<Role>,
+    /// How long a full queue may hold samples back in iceoryx2 before they are dropped.
+    pub max_queue_wait: Duration,
+}
+
+/// Receives until `stop` is non-zero, then takes what the subscribers still hold and closes the queue.
+///
+/// `ready` is called once the subscribers exist (with the error if they could not be created), so the
+/// caller can fail before it reports that recording started.
+pub(crate) fn receive_loop(
+    opts: &ReceiveOptions,
+    queue: &BatchQueue,
+    counters: &Counters,
+    stop: &AtomicUsize,
+    ready: impl FnOnce(Result<()>),
+) -> Result<()> {
+    let setup = || -> Result<Inputs> {
+        let node = NodeBuilder::new()
+            // The recorder handles SIGINT/SIGTERM itself (to finish the file).
+            .signal_handling_mode(SignalHandlingMode::Disabled)
+            .create::<ipc::Service>()
+            .map_err(|e| ipc_error("create node", e))?;
+        let mut inputs = Vec::with_capacity(opts.roles.len());
+        for (i, role) in opts.roles.iter().enumerate() {
+            let index = i as u16;
+            let input = match role {
+                Role::JointState => open_input::<JointStateSample>(&node, &opts.rig, index)?,
+                Role::Wrench => open_input::<WrenchSample>(&node, &opts.rig, index)?,
+                Role::TcpPose => open_input::<TcpPoseSample>(&node, &opts.rig, index)?,
+                Role::TcpDisplacement => open_input::<TcpDisplacementSample>(&node, &opts.rig, index)?,
+                Role::Events => open_input::<TrialEventSample>(&node, &opts.rig, index)?,
+                Role::RecorderStats => continue,
+            };
+            inputs.push(input);
+        }
+        Ok((node, inputs))
+    };
+    let (_node, mut inputs) = match setup() {
+        Ok(ok) => {
+            ready(Ok(()));
+            ok
+        }
+        Err(e) => {
+            // The caller reports it; this thread just ends.
+            ready(Err(e));
+            queue.close();
+            return Ok(());
+        }
+    };
+
+    let result = (|| -> Result<()> {
+        let mut full_since: Option<Instant> = None;
+        let mut stopping_since: Option<Instant> = None;
+        loop {
+            let stopping = stop.load(Ordering::Relaxed) != 0;
+            if stopping && stopping_since.is_none() {
+                stopping_since = Some(Instant::now());
+            }
+            let room = queue.free();
+            let drop_excess = match (room, full_since) {
+                (0, None) => {
+                    full_since = Some(Instant::now());
+                    opts.max_queue_wait.is_zero()
+                }
+                (0, Some(since)) => since.elapsed() >= opts.max_queue_wait,
+                _ => {
+                    full_since = None;
+                    false
+                }
+            };
+            let mut batch = queue.take_empty();
+            let mut round = Round {
+                batch: &mut batch,
+                room,
+                drop_excess,
+            };
+            let mut taken = 0;
+            for input in &mut inputs {
+                taken += input.poll(&mut round, counters)?;
+            }
+            if let Err(batch) = queue.push(batch) {
+                // Cannot happen with one producer; count rather than lose silently.
+                for entry in &batch.entries {
+                    if let Some(t) = counters.topics.get(usize::from(entry.topic)) {
+                        t.counters.dropped.fetch_add(1, Ordering::Relaxed);
+                    }
+                }
+            }
+            if let Some(since) = stopping_since {
+                // Take what the publishers had sent before the stop, within a bound: a publisher that
+                // keeps sending must not keep the recorder alive.
+                let drained = taken == 0 && room > 0;
+                if drained || since.elapsed() > Duration::from_secs(2) {
+                    return Ok(());
+                }
+            }
+            if taken == 0 {
+                std::thread::sleep(IDLE_SLEEP);
+            }
+        }
+    })();
+    queue.close();
+    result
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn gaps_are_counted_per_publisher_and_across_restarts() {
+        let c = TopicCounters::default();
+        let mut t = Tracks::default();
+        // The recording may start mid-stream: no gap before the first sample.
+        assert_eq!(t.observe(1, 10, &c), 0);
+        assert_eq!(t.observe(1, 11, &c), 0);
+        assert_eq!(t.observe(1, 14, &c), 2);
+        // A second publisher on the same topic (acquire mark) numbers from 0: not a gap.
+        assert_eq!(t.observe(2, 0, &c), 0);
+        assert_eq!(t.observe(1, 15, &c), 0);
+        // Publisher 1 restarts as publisher 3 and keeps its numbering: 16..=19 are missing.
+        assert_eq!(t.observe(3, 20, &c), 4);
+        assert_eq!(t.observe(3, 21, &c), 0);
+        assert_eq!(t.observe(3, 21, &c), 0, "a duplicate is not a gap");
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 6);
+        assert_eq!(c.publishers_joined.load(Ordering::Relaxed), 2);
+        assert_eq!(c.out_of_order.load(Ordering::Relaxed), 1);
+    }
+}
