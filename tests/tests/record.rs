@@ -1,0 +1,177 @@
+//! `acquire record` against `datasets publish`, both as separate processes over iceoryx2.
+
+use std::time::Duration;
+
+use anyhow::{Result, ensure};
+use nullstiff_e2e::{expected_trial, messages_by_topic, rig, start_publisher, start_recorder, status_topics};
+use nullstiff_schemas::file::read_extras;
+use nullstiff_schemas::ros::{AnyMessage, decode_any};
+
+const WATCHDOG: Duration = Duration::from_secs(120);
+
+#[test]
+fn a_published_trial_arrives_exactly_once_with_its_content_and_stamps() -> Result<()> {
+    let rig = rig("complete");
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("trial.mcap");
+    let expected = expected_trial(2)?;
+    let total: u64 = expected.values().map(|v| v.len() as u64).sum();
+    let started_ns = nullstiff_schemas_now();
+    let mut recorder = start_recorder(
+        &out,
+        &rig,
+        &[
+            "--robot",
+            "mrr-r1",
+            "--operator",
+            "e2e",
+            "--flush-interval",
+            "0.2",
+            "--status-interval",
+            "0.2",
+        ],
+    )?;
+    let publisher = start_publisher(&rig, 2, 0.0, &[])?;
+    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
+    ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
+    recorder.wait_status(WATCHDOG, |s| {
+        status_topics(s)
+            .values()
+            .map(|(received, _, _)| received)
+            .sum::<u64>()
+            >= total
+    })?;
+    recorder.signal("INT")?;
+    let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("0 samples lost"), "final summary:\n{stdout}");
+    let ended_ns = nullstiff_schemas_now();
+
+    let bytes = std::fs::read(&out)?;
+    ensure!(mcap::Summary::read(&bytes)?.is_some(), "the file is indexed");
+    let got = messages_by_topic(&bytes)?;
+    for (topic, want) in &expected {
+        let have = got.get(topic).map(Vec::as_slice).unwrap_or_default();
+        ensure!(
+            have.len() == want.len(),
+            "{topic}: {} messages, expected {}",
+            have.len(),
+            want.len()
+        );
+        for (h, w) in have.iter().zip(want) {
+            ensure!(
+                h.sequence == w.sequence,
+                "{topic}: sequence {} where {} was expected",
+                h.sequence,
+                w.sequence
+            );
+            ensure!(
+                h.publish_ns == w.publish_ns,
+                "{topic} #{}: publish_time is the source stamp",
+                h.sequence
+            );
+            ensure!(h.data == w.data, "{topic} #{}: content differs", h.sequence);
+            ensure!(
+                (started_ns..=ended_ns).contains(&h.log_ns),
+                "{topic} #{}: log_time {} is not a receive time in this run",
+                h.sequence,
+                h.log_ns
+            );
+        }
+    }
+    ensure!(
+        !got.contains_key("/tcp_displacement"),
+        "nothing was published there"
+    );
+
+    // The stats topic, periodically and at the end, says 0 gaps.
+    let stats = got.get("/recorder/stats").map(Vec::as_slice).unwrap_or_default();
+    ensure!(stats.len() >= 2, "stats messages: {}", stats.len());
+    let Some(last) = stats.last() else { unreachable!() };
+    let AnyMessage::RecorderStats(last) = decode_any("nullstiff_msgs/msg/RecorderStats", &last.data)? else {
+        anyhow::bail!("not a RecorderStats")
+    };
+    ensure!(last.sequence_gaps.iter().all(|&g| g == 0) && last.dropped.iter().all(|&d| d == 0));
+    ensure!(
+        last.received.iter().sum::<u64>() == total,
+        "stats topic received {:?}",
+        last.received
+    );
+
+    let extras = read_extras(&bytes)?;
+    let trial = extras.trial().unwrap_or_default();
+    ensure!(
+        trial.rig == rig && trial.operator == "e2e" && trial.robot_preset == "mrr-r1",
+        "{trial:?}"
+    );
+    ensure!(
+        extras
+            .robot_description()
+            .is_some_and(|a| a.name == "robot_description/mrr-r1.toml"),
+        "robot description attached"
+    );
+    let summary = extras.recorder_summary()?.unwrap_or_default();
+    ensure!(summary.stop_reason == "ctrl-c", "{}", summary.stop_reason);
+    for t in &summary.topics {
+        let want = expected.get(&t.topic).map_or(0, |v| v.len() as u64);
+        ensure!(
+            t.received == want && t.sequence_gaps == 0 && t.dropped == 0,
+            "{t:?}, expected {want}"
+        );
+    }
+    Ok(())
+}
+
+fn nullstiff_schemas_now() -> u64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
+
+#[test]
+fn a_mark_from_a_second_process_lands_in_the_recording() -> Result<()> {
+    let rig = rig("mark");
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("marked.mcap");
+    let recorder = start_recorder(&out, &rig, &["--topics", "events,wrench"])?;
+    let acquire = nullstiff_e2e::bin("acquire")?;
+    let mark = std::process::Command::new(&acquire)
+        .args([
+            "mark",
+            "--rig",
+            &rig,
+            "--posture",
+            "3",
+            "--load-step",
+            "step_1",
+            "--force",
+            "1,-2,3",
+        ])
+        .args(["--note", "operator pushed", "--wait", "30"])
+        .output()?;
+    ensure!(
+        mark.status.success(),
+        "mark failed: {}",
+        String::from_utf8_lossy(&mark.stderr)
+    );
+    recorder.signal("TERM")?;
+    let (status, _, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    let got = messages_by_topic(&std::fs::read(&out)?)?;
+    let events = got.get("/trial/events").map(Vec::as_slice).unwrap_or_default();
+    ensure!(events.len() == 1, "{} events", events.len());
+    let AnyMessage::Event(event) = decode_any("nullstiff_msgs/msg/TrialEvent", &events[0].data)? else {
+        anyhow::bail!("not a TrialEvent")
+    };
+    ensure!(event.posture_index == 3 && event.load_step == "step_1" && event.note == "operator pushed");
+    ensure!(event.commanded_force.y == -2.0);
+
+    // Without a recorder, mark says so instead of pretending.
+    let lonely = std::process::Command::new(&acquire)
+        .args(["mark", "--rig", &format!("{rig}-none"), "--wait", "0.2"])
+        .output()?;
+    ensure!(!lonely.status.success());
+    ensure!(String::from_utf8_lossy(&lonely.stderr).contains("is `acquire record` running"));
+    Ok(())
+}
