@@ -78,3 +78,74 @@ fn bad_input_names_the_cause() {
         "{err}"
     );
 }
+
+fn sample(name: &str) -> String {
+    format!("{}/../datasets/samples/{name}", env!("CARGO_MANIFEST_DIR"))
+}
+
+#[test]
+fn fit_and_compare_give_the_documented_json_shapes() {
+    let file = sample("sia10f-planar.mcap");
+    let (ok, json, err) = analyze(&["fit", &file, "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let postures = v["postures"].as_array().unwrap();
+    assert_eq!(postures.len(), 4);
+    for (i, p) in postures.iter().enumerate() {
+        assert_eq!(p["index"].as_u64().unwrap(), i as u64);
+        assert_eq!(p["q"].as_array().unwrap().len(), 3);
+        assert_eq!(p["kx"].as_array().unwrap().len(), 2);
+        assert_eq!(p["kx_stderr"][1].as_array().unwrap().len(), 2);
+        assert!(p["samples"].as_u64().unwrap() > 100);
+    }
+    let (ok, json, err) = analyze(&["compare", &file, "--identify", "--kxd", "30000,20000", "--json"]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(v["joint_stiffness"]["source"], "identified");
+    assert_eq!(v["joint_stiffness"]["values"].as_array().unwrap().len(), 3);
+    assert_eq!(v["joint_stiffness"]["stderr"].as_array().unwrap().len(), 3);
+    let p0 = &v["postures"][0];
+    assert_eq!(p0["kx_predicted"].as_array().unwrap().len(), 2);
+    assert!(p0["error_rel"].as_f64().unwrap() < 0.02);
+    assert_eq!(v["optimum"]["optima"].as_array().unwrap().len(), 2);
+    // The terminal table names the error columns.
+    let (ok, table, _) = analyze(&["compare", &file]);
+    assert!(
+        ok && table.contains("err series") && table.contains("joint stiffness nominal"),
+        "{table}"
+    );
+}
+
+#[test]
+fn optimize_and_batch_work_from_the_command_line() {
+    let (ok, json, err) = analyze(&[
+        "optimize",
+        "--robot",
+        "sia10f-planar",
+        "--kxd",
+        "30000,15000",
+        "--q0",
+        "0.2,1.1,0.9",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let o = &v["optima"][0];
+    assert_eq!(o["criterion"], "offdiag");
+    assert!(o["value"].as_f64().unwrap() <= o["start_value"].as_f64().unwrap());
+    let out = format!("{}/batch-{}.csv", env!("CARGO_TARGET_TMPDIR"), std::process::id());
+    let pattern = sample("*.mcap");
+    let bogus = format!("{}/not-a-trial.mcap", env!("CARGO_TARGET_TMPDIR"));
+    std::fs::write(&bogus, b"garbage").unwrap();
+    let (ok, stdout, err) = analyze(&["batch", &pattern, &bogus, "--out", &out]);
+    assert!(ok, "{err}");
+    assert!(
+        stdout.contains("3 files, 10 postures")
+            && stdout.contains("failed:")
+            && stdout.contains("not-a-trial.mcap"),
+        "{stdout}"
+    );
+    let csv = std::fs::read_to_string(&out).unwrap();
+    assert_eq!(csv.lines().count(), 11, "header + one row per (file, posture)");
+    assert!(csv.lines().next().unwrap().starts_with("file,posture,"));
+}

@@ -1,0 +1,363 @@
+//! The whole analysis of one or many recordings: fits, comparison with the model, null-space optimum.
+
+use std::path::Path;
+
+use nalgebra::{DMatrix, DVector};
+use nullstiff_model::{
+    Criterion, JointStiffnessChoice, Robot, RobotFile, SelfMotionOptions, StiffnessMap, optimize_self_motion,
+    rows, self_motion_coordinate,
+};
+use nullstiff_schemas::metadata::{GroundTruth, MEDIA_TYPE_TOML, ROBOT_DESCRIPTION_PREFIX, TrialMetadata};
+use serde::Serialize;
+
+use crate::compare::{
+    JointStiffness, identify, predict_cct, predict_series, relative_error, stiffness_for_cct,
+};
+use crate::error::{AnalyzeError, Result};
+use crate::fit::{PostureFit, fit_posture, matrix, task_components};
+use crate::read::{Recording, TopicMap, read_recording};
+use crate::segment::{SegmentOptions, align, segment};
+
+/// What an analysis needs besides the files.
+#[derive(Debug, Clone, Default)]
+pub struct AnalysisOptions {
+    /// `--topic ROLE=NAME` mapping.
+    pub topics: TopicMap,
+    /// `--robot`: overrides the robot the file describes.
+    pub robot: Option<String>,
+    /// Segmentation thresholds.
+    pub segment: SegmentOptions,
+}
+
+/// The fits of one file.
+#[derive(Debug, Clone, Serialize)]
+pub struct FileFit {
+    /// The file.
+    pub file: String,
+    /// Robot used.
+    pub robot: String,
+    /// Task coordinates.
+    pub task: String,
+    /// `events` or `automatic`.
+    pub segmentation: &'static str,
+    /// Per-posture fits.
+    pub postures: Vec<PostureFit>,
+    /// Problems that did not stop the analysis.
+    pub warnings: Vec<String>,
+    /// Trial metadata, when the file has it.
+    pub trial: Option<TrialMetadata>,
+    /// Ground truth of synthetic trials.
+    pub ground_truth: Option<GroundTruth>,
+    /// The recorder's per-topic counters, when recorded by `acquire`.
+    pub recorder_summary: Option<serde_json::Value>,
+}
+
+/// The robot of a recording: `--robot` if given, else the description attached to the file, else the
+/// preset its trial metadata names.
+pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
+    if let Some(spec) = flag {
+        return crate::robot::load_robot(spec);
+    }
+    let attachments = &rec.extras.attachments;
+    if let Some(toml) = attachments
+        .iter()
+        .find(|a| a.name.starts_with(ROBOT_DESCRIPTION_PREFIX) && a.media_type == MEDIA_TYPE_TOML)
+    {
+        let text = String::from_utf8_lossy(&toml.data);
+        let file = RobotFile::parse(&text)?;
+        let urdf = file.urdf_path().and_then(|p| {
+            attachments
+                .iter()
+                .find(|a| a.name == format!("{ROBOT_DESCRIPTION_PREFIX}{p}"))
+                .map(|a| String::from_utf8_lossy(&a.data).into_owned())
+        });
+        return Ok(file.build(urdf.as_deref())?);
+    }
+    match rec
+        .extras
+        .trial()
+        .map(|t| t.robot_preset)
+        .filter(|p| !p.is_empty())
+    {
+        Some(preset) => crate::robot::load_robot(&preset),
+        None => Err(AnalyzeError::NoRobot {
+            path: rec.path.clone(),
+        }),
+    }
+}
+
+/// Reads, aligns, segments and fits one file.
+pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
+    let rec = read_recording(path, &opts.topics)?;
+    let robot = robot_for(&rec, opts.robot.as_deref())?;
+    let components = task_components(&robot)?;
+    let (aligned, mut warnings) = align(&rec, &robot)?;
+    let (segments, how) = segment(&rec, &aligned, &opts.segment)?;
+    let damaged = !rec.warnings.is_empty();
+    let mut postures = Vec::with_capacity(segments.len());
+    let mut all_warnings = rec.warnings.clone();
+    for s in &segments {
+        match fit_posture(&aligned, s, &components) {
+            Ok(fit) => postures.push(fit),
+            // A truncated recording may end inside a posture: keep what is complete.
+            Err(e) if damaged => all_warnings.push(format!("posture {} skipped: {e}", s.index)),
+            Err(e) => return Err(e),
+        }
+    }
+    if postures.is_empty() {
+        return Err(AnalyzeError::Segmentation(format!(
+            "no posture of `{}` could be fitted",
+            rec.path
+        )));
+    }
+    all_warnings.append(&mut warnings);
+    for p in &postures {
+        if p.r2 < 0.99 {
+            all_warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
+        }
+        if p.load_condition > 10.0 {
+            all_warnings.push(format!(
+                "posture {}: ill-conditioned load set (condition {:.1})",
+                p.index, p.load_condition
+            ));
+        }
+    }
+    let ground_truth = rec.extras.ground_truth().ok().flatten();
+    let recorder_summary = rec
+        .extras
+        .recorder_summary()
+        .ok()
+        .flatten()
+        .and_then(|s| serde_json::to_value(s).ok());
+    Ok((
+        FileFit {
+            file: rec.path.clone(),
+            robot: robot.name.clone(),
+            task: robot.task().name(),
+            segmentation: how,
+            postures,
+            warnings: all_warnings,
+            trial: rec.extras.trial(),
+            ground_truth,
+            recorder_summary,
+        },
+        robot,
+    ))
+}
+
+/// One posture compared with the model.
+#[derive(Debug, Clone, Serialize)]
+pub struct ComparedPosture {
+    /// File the posture comes from.
+    pub file: String,
+    /// The fit.
+    #[serde(flatten)]
+    pub fit: PostureFit,
+    /// Predicted Kx by series compliance of the joint stiffness (N/m).
+    pub kx_predicted: Vec<Vec<f64>>,
+    /// Predicted Kx including the loaded (CCT) correction at the applied loads (N/m).
+    pub kx_predicted_cct: Vec<Vec<f64>>,
+    /// ‖Kx − Kx_predicted‖_F / ‖Kx_predicted‖_F.
+    pub error_rel: f64,
+    /// The same against the CCT prediction.
+    pub error_rel_cct: f64,
+    /// Self-motion coordinate of the posture (rad), where the robot has a natural one.
+    pub self_motion_coordinate: Option<f64>,
+    /// True Kx of a synthetic trial.
+    pub kx_true: Option<Vec<Vec<f64>>>,
+    /// ‖Kx − Kx_true‖_F / ‖Kx_true‖_F.
+    pub error_rel_true: Option<f64>,
+}
+
+/// The optimum for one criterion.
+#[derive(Debug, Clone, Serialize)]
+pub struct CriterionOptimum {
+    /// `offdiag` or `mismatch`.
+    pub criterion: &'static str,
+    /// Optimal posture (rad).
+    pub q: Vec<f64>,
+    /// Criterion value there.
+    pub value: f64,
+    /// At the start posture.
+    pub start_value: f64,
+    /// Predicted Kx at the optimum (series compliance of the joint stiffness used).
+    pub kx_predicted: Vec<Vec<f64>>,
+    /// Self-motion coordinate of the optimum.
+    pub self_motion_coordinate: Option<f64>,
+    /// The criterion along the traced self-motion curve (arc length rad, value), for r = 1.
+    pub curve: Option<Vec<(f64, f64)>>,
+}
+
+/// The null-space optimum of the trial's TCP point for a desired Kxd.
+#[derive(Debug, Clone, Serialize)]
+pub struct OptimumReport {
+    /// Desired TCP stiffness (N/m).
+    pub kxd: Vec<Vec<f64>>,
+    /// One optimum per criterion.
+    pub optima: Vec<CriterionOptimum>,
+}
+
+/// Measured vs predicted over all files.
+#[derive(Debug, Clone, Serialize)]
+pub struct Comparison {
+    /// Every posture of every file.
+    pub postures: Vec<ComparedPosture>,
+    /// The joint stiffness used for the predictions.
+    pub joint_stiffness: JointStiffness,
+    /// Null-space optimum, when a Kxd was given.
+    pub optimum: Option<OptimumReport>,
+    /// Robot used.
+    pub robot: String,
+    /// Task coordinates.
+    pub task: String,
+    /// The per-file fits (postures repeated in `postures`).
+    #[serde(skip)]
+    pub files: Vec<FileFit>,
+    /// Warnings of all files.
+    pub warnings: Vec<String>,
+}
+
+/// Where the joint stiffness of a comparison comes from.
+#[derive(Debug, Clone)]
+pub enum StiffnessSource {
+    /// The robot's nominal stiffness, or this one when given.
+    Nominal(Option<DVector<f64>>),
+    /// Identified from all postures.
+    Identified,
+}
+
+/// Compares every posture of `files` with the model; optionally finds the optimum for `kxd`.
+pub fn compare_files(
+    files: &[&Path],
+    opts: &AnalysisOptions,
+    source: &StiffnessSource,
+    kxd: Option<&DMatrix<f64>>,
+) -> Result<Comparison> {
+    let mut fits = Vec::new();
+    let mut robot: Option<Robot> = None;
+    for path in files {
+        let (fit, r) = fit_file(path, opts)?;
+        if let Some(first) = &robot
+            && (first.dof() != r.dof() || first.task() != r.task())
+        {
+            return Err(AnalyzeError::MixedRobots {
+                first: first.name.clone(),
+                other: r.name.clone(),
+                file: fit.file.clone(),
+            });
+        }
+        robot.get_or_insert(r);
+        fits.push(fit);
+    }
+    let robot = robot.ok_or(AnalyzeError::NoFiles)?;
+    let all: Vec<PostureFit> = fits.iter().flat_map(|f| f.postures.iter().cloned()).collect();
+    let nominal = robot.nominal_joint_stiffness.clone();
+    let joint_stiffness = match source {
+        StiffnessSource::Identified => identify(&robot, &all)?,
+        StiffnessSource::Nominal(Some(k)) => {
+            nullstiff_model::check_joint_stiffness(k, robot.dof())?;
+            JointStiffness::nominal(k)
+        }
+        StiffnessSource::Nominal(None) => {
+            JointStiffness::nominal(nominal.as_ref().ok_or(AnalyzeError::NoJointStiffness)?)
+        }
+    };
+    let compliances = joint_stiffness.compliances();
+    let k_cct = stiffness_for_cct(&joint_stiffness, nominal.as_ref());
+    let mut postures = Vec::new();
+    for file in &fits {
+        for fit in &file.postures {
+            let q = DVector::from_column_slice(&fit.q);
+            let kx = matrix(&fit.kx);
+            let predicted = predict_series(&robot, &q, &compliances)?;
+            let loads: Vec<DVector<f64>> = fit
+                .loads
+                .iter()
+                .map(|l| DVector::from_column_slice(&l.force_n))
+                .collect();
+            let cct = predict_cct(&robot, &q, &k_cct, &loads)?;
+            let truth = file
+                .ground_truth
+                .as_ref()
+                .and_then(|t| t.postures.iter().find(|p| p.index as usize == fit.index))
+                .map(|p| p.kx_n_per_m.clone());
+            postures.push(ComparedPosture {
+                file: file.file.clone(),
+                error_rel: relative_error(&kx, &predicted),
+                error_rel_cct: relative_error(&kx, &cct),
+                kx_predicted: rows(&predicted),
+                kx_predicted_cct: rows(&cct),
+                self_motion_coordinate: self_motion_coordinate(&robot, &q)?,
+                error_rel_true: truth.as_ref().map(|t| relative_error(&kx, &matrix(t))),
+                kx_true: truth,
+                fit: fit.clone(),
+            });
+        }
+    }
+    let optimum = match (kxd, postures.first()) {
+        (Some(kxd), Some(first)) => Some(optimum(
+            &robot,
+            &DVector::from_column_slice(&first.fit.q),
+            kxd,
+            &k_cct,
+        )?),
+        _ => None,
+    };
+    let warnings = fits
+        .iter()
+        .flat_map(|f| f.warnings.iter().map(move |w| format!("{}: {w}", f.file)))
+        .collect();
+    Ok(Comparison {
+        postures,
+        joint_stiffness,
+        optimum,
+        robot: robot.name.clone(),
+        task: robot.task().name(),
+        files: fits,
+        warnings,
+    })
+}
+
+/// The optimum posture on the self-motion manifold of `q0`'s TCP point, for both criteria.
+pub fn optimum(
+    robot: &Robot,
+    q0: &DVector<f64>,
+    kxd: &DMatrix<f64>,
+    k_joint: &DVector<f64>,
+) -> Result<OptimumReport> {
+    let m = robot.task().dim();
+    if kxd.shape() != (m, m) {
+        return Err(AnalyzeError::BadKxd {
+            expected: m,
+            found: kxd.nrows(),
+        });
+    }
+    let criteria = [
+        Criterion::OffDiagonal { kxd: kxd.clone() },
+        Criterion::Mismatch {
+            kxd: kxd.clone(),
+            joint_stiffness: JointStiffnessChoice::Given(k_joint.clone()),
+            map: StiffnessMap::SeriesCompliance,
+        },
+    ];
+    let mut optima = Vec::new();
+    for criterion in &criteria {
+        let o = optimize_self_motion(robot, q0, criterion, &SelfMotionOptions::default())?;
+        let q = DVector::from_column_slice(&o.q);
+        let j = robot.kinematics(&q)?.jacobian();
+        let kx = nullstiff_model::tcp_stiffness(&j, k_joint, StiffnessMap::SeriesCompliance)?;
+        optima.push(CriterionOptimum {
+            criterion: criterion.name(),
+            self_motion_coordinate: self_motion_coordinate(robot, &q)?,
+            q: o.q,
+            value: o.value,
+            start_value: o.start_value,
+            kx_predicted: rows(&kx),
+            curve: o.curve,
+        });
+    }
+    Ok(OptimumReport {
+        kxd: rows(kxd),
+        optima,
+    })
+}

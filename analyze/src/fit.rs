@@ -1,0 +1,289 @@
+//! The per-posture fit of the TCP compliance C (and Kx = C⁻¹) from load plateaus: Δx = C F + offset.
+
+use nalgebra::{DMatrix, DVector, Vector3};
+use nullstiff_model::{Robot, TaskAxis, invert_spd};
+use serde::Serialize;
+
+use crate::error::{AnalyzeError, Result};
+use crate::segment::{Aligned, PostureSegment, Span};
+
+/// Two-sided 95 % normal quantile.
+const Z95: f64 = 1.959_963_984_540_054;
+
+/// Loads whose smallest singular value is below this fraction of the largest do not span the task.
+const SPAN_RATIO: f64 = 0.05;
+
+/// One load plateau as fitted: mean force and displacement after drift compensation.
+#[derive(Debug, Clone, Serialize)]
+pub struct LoadPoint {
+    /// Load label.
+    pub label: String,
+    /// Mean task force (N).
+    pub force_n: Vec<f64>,
+    /// Mean task displacement relative to the unloaded pose (m).
+    pub displacement_m: Vec<f64>,
+    /// Samples in the hold.
+    pub samples: usize,
+}
+
+/// The fit at one posture.
+#[derive(Debug, Clone, Serialize)]
+pub struct PostureFit {
+    /// Posture index.
+    pub index: usize,
+    /// Mean joint posture at zero load (rad).
+    pub q: Vec<f64>,
+    /// TCP stiffness Kx (N/m), row-major.
+    pub kx: Vec<Vec<f64>>,
+    /// Standard errors of Kx (N/m).
+    pub kx_stderr: Vec<Vec<f64>>,
+    /// Lower 95 % confidence bound of each Kx element.
+    pub kx_ci95_low: Vec<Vec<f64>>,
+    /// Upper 95 % confidence bound.
+    pub kx_ci95_high: Vec<Vec<f64>>,
+    /// The compliance C = Kx⁻¹ (m/N).
+    pub compliance_m_per_n: Vec<Vec<f64>>,
+    /// Standard errors of C.
+    pub compliance_stderr: Vec<Vec<f64>>,
+    /// Wrench samples used.
+    pub samples: usize,
+    /// Coefficient of determination of Δx.
+    pub r2: f64,
+    /// Residual RMS (m).
+    pub residual_rms_m: f64,
+    /// Condition number of the load set.
+    pub load_condition: f64,
+    /// The load plateaus.
+    pub loads: Vec<LoadPoint>,
+}
+
+/// Position rows of the task; rotation axes cannot be fitted from a force and a tracked position.
+pub fn task_components(robot: &Robot) -> Result<Vec<usize>> {
+    robot
+        .task()
+        .axes()
+        .iter()
+        .map(|a| match a {
+            TaskAxis::X => Ok(0),
+            TaskAxis::Y => Ok(1),
+            TaskAxis::Z => Ok(2),
+            other => Err(AnalyzeError::UnsupportedTask(other.name().into())),
+        })
+        .collect()
+}
+
+struct Reference {
+    t0: f64,
+    x0: Vector3<f64>,
+    f0: Vector3<f64>,
+    slope_x: Vector3<f64>,
+    slope_f: Vector3<f64>,
+}
+
+impl Reference {
+    fn new(a: &Aligned, before: Span, after: Option<Span>) -> Self {
+        let mean = |s: Span| {
+            let n = (s.end - s.start).max(1) as f64;
+            let t = (s.start..s.end).map(|i| a.t_ns[i] as f64).sum::<f64>() / n;
+            let x = (s.start..s.end).map(|i| a.position_m[i]).sum::<Vector3<f64>>() / n;
+            let f = (s.start..s.end).map(|i| a.force_n[i]).sum::<Vector3<f64>>() / n;
+            (t, x, f)
+        };
+        let (t0, x0, f0) = mean(before);
+        // Drift and bias are interpolated linearly between the zero plateaus around the load.
+        let (slope_x, slope_f) = match after {
+            Some(s) if s.end > s.start => {
+                let (t1, x1, f1) = mean(s);
+                let dt = (t1 - t0).max(1.0);
+                ((x1 - x0) / dt, (f1 - f0) / dt)
+            }
+            _ => (Vector3::zeros(), Vector3::zeros()),
+        };
+        Self {
+            t0,
+            x0,
+            f0,
+            slope_x,
+            slope_f,
+        }
+    }
+
+    fn at(&self, t: f64) -> (Vector3<f64>, Vector3<f64>) {
+        (
+            self.x0 + self.slope_x * (t - self.t0),
+            self.f0 + self.slope_f * (t - self.t0),
+        )
+    }
+}
+
+fn unique_index(m: usize, i: usize, j: usize) -> usize {
+    let (i, j) = if i <= j { (i, j) } else { (j, i) };
+    // Row-major upper triangle: (0,0) (0,1) … (0,m−1) (1,1) …
+    i * m - i * (i + 1) / 2 + j
+}
+
+/// Fits Kx at one posture.
+pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) -> Result<PostureFit> {
+    let m = components.len();
+    let u = m * (m + 1) / 2;
+    let p = u + m;
+    let take = |v: &Vector3<f64>| DVector::from_iterator(m, components.iter().map(|&c| v[c]));
+    // Per-plateau means decide whether the loads span the task space.
+    let mut loads = Vec::new();
+    let mut samples: Vec<(f64, DVector<f64>, DVector<f64>, i64)> = Vec::new();
+    for plateau in &segment.plateaus {
+        let reference = Reference::new(a, plateau.zero_before, plateau.zero_after);
+        let (mut fsum, mut xsum) = (DVector::zeros(m), DVector::zeros(m));
+        for i in plateau.span.start..plateau.span.end {
+            let t = a.t_ns[i] as f64;
+            let (x_ref, f_ref) = reference.at(t);
+            let f = take(&(a.force_n[i] - f_ref));
+            let dx = take(&(a.position_m[i] - x_ref));
+            fsum += &f;
+            xsum += &dx;
+            samples.push((t, f, dx, a.tracker_t_ns[i]));
+        }
+        let n = (plateau.span.end - plateau.span.start).max(1) as f64;
+        loads.push(LoadPoint {
+            label: plateau.label.clone(),
+            force_n: (fsum / n).iter().copied().collect(),
+            displacement_m: (xsum / n).iter().copied().collect(),
+            samples: plateau.span.end - plateau.span.start,
+        });
+    }
+    let load_matrix = DMatrix::from_fn(loads.len(), m, |r, c| loads[r].force_n[c]);
+    let svd = load_matrix.clone().svd(false, true);
+    let s = &svd.singular_values;
+    let (smax, smin) = (s.max(), if s.len() < m { 0.0 } else { s.min() });
+    let load_condition = if smin > 0.0 { smax / smin } else { f64::INFINITY };
+    if loads.len() < m || smin < SPAN_RATIO * smax {
+        let names = ["x", "y", "z"];
+        let mut missing = Vec::new();
+        if let Some(v_t) = &svd.v_t {
+            for (k, &sk) in s.iter().enumerate() {
+                if sk < SPAN_RATIO * smax {
+                    missing.push(direction_name(&v_t.row(k).transpose(), components, &names));
+                }
+            }
+        }
+        // Directions beyond the number of distinct loads are missing too.
+        if missing.is_empty() || loads.len() < m {
+            let covered: Vec<usize> = (0..m)
+                .filter(|&c| loads.iter().any(|l| l.force_n[c].abs() > SPAN_RATIO * smax))
+                .collect();
+            for c in 0..m {
+                if !covered.contains(&c) && !missing.contains(&names[components[c]].to_string()) {
+                    missing.push(names[components[c]].to_string());
+                }
+            }
+        }
+        return Err(AnalyzeError::LoadsDoNotSpan {
+            posture: segment.index,
+            missing,
+            condition: load_condition,
+        });
+    }
+    // Normal equations of the stacked samples: unknowns are C's upper triangle, then the offsets.
+    let mut ata = DMatrix::<f64>::zeros(p, p);
+    let mut aty = DVector::<f64>::zeros(p);
+    let mut row = DVector::<f64>::zeros(p);
+    for (_, f, dx, _) in &samples {
+        for axis in 0..m {
+            row.fill(0.0);
+            for b in 0..m {
+                row[unique_index(m, axis, b)] += f[b];
+            }
+            row[u + axis] = 1.0;
+            ata.syger(1.0, &row, &row, 1.0);
+            aty.axpy(dx[axis], &row, 1.0);
+        }
+    }
+    let ata = DMatrix::from_fn(p, p, |r, c| if r >= c { ata[(r, c)] } else { ata[(c, r)] });
+    let Some(cholesky) = ata.clone().cholesky() else {
+        return Err(AnalyzeError::LoadsDoNotSpan {
+            posture: segment.index,
+            missing: vec!["(singular normal equations)".into()],
+            condition: load_condition,
+        });
+    };
+    let theta = cholesky.solve(&aty);
+    let c = DMatrix::from_fn(m, m, |i, j| theta[unique_index(m, i, j)]);
+    // Residuals, R², σ².
+    let (mut rss, mut tss) = (0.0, 0.0);
+    let mut means = DVector::zeros(m);
+    for (_, _, dx, _) in &samples {
+        means += dx;
+    }
+    means /= samples.len().max(1) as f64;
+    for (_, f, dx, _) in &samples {
+        let predicted = &c * f + theta.rows(u, m);
+        rss += (dx - predicted).norm_squared();
+        tss += (dx - &means).norm_squared();
+    }
+    let observations = samples.len() * m;
+    let dof = observations.saturating_sub(p).max(1);
+    let sigma2 = rss / dof as f64;
+    // Wrench samples outnumber tracker samples; repeated tracker samples are not independent.
+    let mut tracker_stamps: Vec<i64> = samples.iter().map(|s| s.3).collect();
+    tracker_stamps.dedup();
+    let duplication = samples.len() as f64 / tracker_stamps.len().max(1) as f64;
+    let cov = cholesky.inverse() * (sigma2 * duplication.max(1.0));
+    let kx = invert_spd(&c, "fitted compliance C").map_err(|_| AnalyzeError::NotPositiveDefinite {
+        posture: segment.index,
+    })?;
+    // Delta method: dK = −K dC K for each unique compliance entry.
+    let basis: Vec<DMatrix<f64>> = (0..u)
+        .map(|k| DMatrix::from_fn(m, m, |i, j| if unique_index(m, i, j) == k { 1.0 } else { 0.0 }))
+        .collect();
+    let dk: Vec<DMatrix<f64>> = basis.iter().map(|e| -(&kx * e * &kx)).collect();
+    let kx_var = DMatrix::from_fn(m, m, |i, j| {
+        let mut v = 0.0;
+        for a in 0..u {
+            for b in 0..u {
+                v += dk[a][(i, j)] * cov[(a, b)] * dk[b][(i, j)];
+            }
+        }
+        v.max(0.0)
+    });
+    let kx_stderr = kx_var.map(f64::sqrt);
+    let c_stderr = DMatrix::from_fn(m, m, |i, j| {
+        cov[(unique_index(m, i, j), unique_index(m, i, j))]
+            .max(0.0)
+            .sqrt()
+    });
+    let rows = nullstiff_model::rows;
+    Ok(PostureFit {
+        index: segment.index,
+        q: segment.q_rad.iter().copied().collect(),
+        kx: rows(&kx),
+        kx_stderr: rows(&kx_stderr),
+        kx_ci95_low: rows(&(&kx - &kx_stderr * Z95)),
+        kx_ci95_high: rows(&(&kx + &kx_stderr * Z95)),
+        compliance_m_per_n: rows(&c),
+        compliance_stderr: rows(&c_stderr),
+        samples: samples.len(),
+        r2: if tss > 0.0 { 1.0 - rss / tss } else { 1.0 },
+        residual_rms_m: (rss / observations.max(1) as f64).sqrt(),
+        load_condition,
+        loads,
+    })
+}
+
+fn direction_name(v: &DVector<f64>, components: &[usize], names: &[&str; 3]) -> String {
+    if let Some((k, _)) = v.iter().enumerate().find(|(_, x)| x.abs() > 0.95) {
+        return names[components[k]].to_string();
+    }
+    let parts: Vec<String> = v
+        .iter()
+        .zip(components)
+        .map(|(x, &c)| format!("{x:+.2}{}", names[c]))
+        .collect();
+    parts.join(" ")
+}
+
+/// A row-major nested list as a matrix.
+pub fn matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
+    let n = rows.len();
+    let m = rows.first().map_or(0, Vec::len);
+    DMatrix::from_fn(n, m, |r, c| rows[r][c])
+}

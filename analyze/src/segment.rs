@@ -1,0 +1,507 @@
+//! Alignment onto the wrench timeline and segmentation into postures, load plateaus and zero plateaus.
+
+use nalgebra::{DVector, Vector3};
+use nullstiff_model::Robot;
+use polars::prelude::{
+    AsOfOptions, AsofStrategy, DataFrame, DataFrameJoinOps, JoinArgs, JoinType, NamedFrom, Series,
+};
+
+use crate::error::{AnalyzeError, Result};
+use crate::read::{Recording, f64_column, time_column};
+
+/// The recording on the wrench timeline: every wrench sample with the nearest tracker and joint sample.
+#[derive(Debug, Clone)]
+pub struct Aligned {
+    /// Wrench stamps (ns).
+    pub t_ns: Vec<i64>,
+    /// Force in the base frame (N).
+    pub force_n: Vec<Vector3<f64>>,
+    /// Tracked TCP position or displacement (m).
+    pub position_m: Vec<Vector3<f64>>,
+    /// Stamp of the tracker sample matched to each wrench sample (ns): repeated values are one sample.
+    pub tracker_t_ns: Vec<i64>,
+    /// Joint positions matched to each wrench sample (rad), one column per joint.
+    pub q_rad: Vec<Vec<f64>>,
+}
+
+impl Aligned {
+    /// Joint vector of sample `i`.
+    pub fn q(&self, i: usize) -> DVector<f64> {
+        DVector::from_iterator(self.q_rad.len(), self.q_rad.iter().map(|c| c[i]))
+    }
+}
+
+fn asof_nearest(left: &DataFrame, right: &DataFrame) -> Result<DataFrame> {
+    let opts = AsOfOptions {
+        strategy: AsofStrategy::Nearest,
+        ..Default::default()
+    };
+    Ok(left.join(
+        right,
+        ["t_ns"],
+        ["t_ns"],
+        JoinArgs::new(JoinType::AsOf(Box::new(opts))),
+        None,
+    )?)
+}
+
+/// Frames whose forces are already in the base frame.
+fn is_base_frame(frame: &str, robot_base: &str) -> bool {
+    matches!(frame, "" | "base_link" | "base" | "world" | "map") || frame == robot_base
+}
+
+/// Aligns tracker and joints onto the wrench timeline (as-of, nearest) and rotates tool- or sensor-frame
+/// forces into the base frame with the robot model at the matched posture.
+pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
+    let mut warnings = Vec::new();
+    let (tracker, cols) = match (&rec.pose, &rec.displacement) {
+        (Some(p), _) => (p, ["x", "y", "z"]),
+        (None, Some(d)) => (d, ["dx", "dy", "dz"]),
+        (None, None) => {
+            return Err(AnalyzeError::MissingRole {
+                role: nullstiff_schemas::Role::TcpPose,
+                path: rec.path.clone(),
+                available: rec.topics.clone(),
+            });
+        }
+    };
+    let mut tracker = tracker.select(["t_ns", cols[0], cols[1], cols[2]])?;
+    let tt = Series::new("t_tracker".into(), time_column(&tracker)?.to_vec());
+    tracker.with_column(tt.into())?;
+    let joined = asof_nearest(&asof_nearest(&rec.wrench, &tracker)?, &rec.joints)?;
+    let n = joined.height();
+    let col = |name: &str| -> Result<Vec<f64>> {
+        let c = joined.column(name)?.f64()?;
+        if c.null_count() > 0 {
+            return Err(AnalyzeError::Segmentation(format!(
+                "no {name} sample near some wrench samples"
+            )));
+        }
+        Ok(c.into_no_null_iter().collect())
+    };
+    let (fx, fy, fz) = (col("fx")?, col("fy")?, col("fz")?);
+    let (x, y, z) = (col(cols[0])?, col(cols[1])?, col(cols[2])?);
+    let tracker_t: Vec<i64> = joined.column("t_tracker")?.i64()?.into_no_null_iter().collect();
+    let mut q_rad = Vec::with_capacity(rec.joint_names.len());
+    for i in 0..rec.joint_names.len() {
+        q_rad.push(col(&format!("q{i}"))?);
+    }
+    if q_rad.len() != robot.dof() {
+        return Err(AnalyzeError::JointCountMismatch {
+            robot: robot.name.clone(),
+            robot_joints: robot.dof(),
+            file_joints: q_rad.len(),
+            names: rec.joint_names.clone(),
+        });
+    }
+    let t_ns: Vec<i64> = time_column(&joined)?.to_vec();
+    let mut force_n: Vec<Vector3<f64>> = (0..n).map(|i| Vector3::new(fx[i], fy[i], fz[i])).collect();
+    let position_m: Vec<Vector3<f64>> = (0..n).map(|i| Vector3::new(x[i], y[i], z[i])).collect();
+    let aligned_q = Aligned {
+        t_ns,
+        force_n: Vec::new(),
+        position_m,
+        tracker_t_ns: tracker_t,
+        q_rad,
+    };
+    if !is_base_frame(
+        &rec.wrench_frame,
+        robot.joints().first().map(|_| "base_link").unwrap_or("base_link"),
+    ) {
+        if rec.wrench_frame.contains("tool")
+            || rec.wrench_frame.contains("tcp")
+            || rec.wrench_frame.contains("sensor")
+            || rec.wrench_frame.contains("flange")
+        {
+            for (i, f) in force_n.iter_mut().enumerate() {
+                let rotation = robot.kinematics(&aligned_q.q(i))?.base_from_tcp.rotation;
+                *f = rotation * *f;
+            }
+            warnings.push(format!(
+                "forces in frame `{}` were rotated into the base frame with the robot model",
+                rec.wrench_frame
+            ));
+        } else {
+            warnings.push(format!(
+                "unknown wrench frame `{}`: taken as the base frame",
+                rec.wrench_frame
+            ));
+        }
+    }
+    Ok((Aligned { force_n, ..aligned_q }, warnings))
+}
+
+/// A contiguous run of aligned samples, `[start, end)`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Span {
+    /// First sample.
+    pub start: usize,
+    /// One past the last sample.
+    pub end: usize,
+}
+
+impl Span {
+    fn len(&self) -> usize {
+        self.end - self.start
+    }
+}
+
+/// A load plateau with the zero plateaus around it.
+#[derive(Debug, Clone)]
+pub struct Plateau {
+    /// Load label, e.g. `x+`.
+    pub label: String,
+    /// Samples of the hold (ramps excluded).
+    pub span: Span,
+    /// Zero plateau before the load.
+    pub zero_before: Span,
+    /// Zero plateau after the load, if any.
+    pub zero_after: Option<Span>,
+}
+
+/// One null-space posture of the trial.
+#[derive(Debug, Clone)]
+pub struct PostureSegment {
+    /// Posture index (from events, or in order of appearance).
+    pub index: usize,
+    /// Mean joint posture over its zero plateaus (rad).
+    pub q_rad: DVector<f64>,
+    /// Its load plateaus.
+    pub plateaus: Vec<Plateau>,
+}
+
+/// Thresholds of automatic segmentation; `None` derives them from the data.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct SegmentOptions {
+    /// Joint speed (rad per joint sample) above which the robot is moving.
+    pub motion_threshold_rad: Option<f64>,
+    /// Stationary runs closer than this (rad, max over joints) are one posture.
+    pub posture_tolerance_rad: Option<f64>,
+    /// Ignore trial events even when present.
+    pub ignore_events: bool,
+}
+
+fn span_of(t: &[i64], from: i64, to: i64) -> Span {
+    Span {
+        start: t.partition_point(|&x| x < from),
+        end: t.partition_point(|&x| x < to),
+    }
+}
+
+/// Postures and plateaus from trial events when present, otherwise from the data.
+pub fn segment(
+    rec: &Recording,
+    a: &Aligned,
+    opts: &SegmentOptions,
+) -> Result<(Vec<PostureSegment>, &'static str)> {
+    let segments = match (&rec.events, opts.ignore_events) {
+        (Some(events), false) => (from_events(events, a)?, "events"),
+        _ => (automatic(rec, a, opts)?, "automatic"),
+    };
+    if segments.0.is_empty() {
+        return Err(AnalyzeError::Segmentation(
+            "no posture with load plateaus was found".into(),
+        ));
+    }
+    Ok(segments)
+}
+
+fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
+    let t = time_column(events)?;
+    let postures: Vec<i32> = events.column("posture")?.i32()?.into_no_null_iter().collect();
+    let label_column = events.column("load_step")?.str()?;
+    let labels: Vec<String> = (0..label_column.len())
+        .map(|i| label_column.get(i).unwrap_or("").to_string())
+        .collect();
+    let end_of_data = a.t_ns.last().copied().unwrap_or(0) + 1;
+    // Windows [t_e, t_next) per event, grouped by posture in order.
+    let mut out: Vec<(usize, Vec<(String, Span)>)> = Vec::new();
+    for i in 0..t.len() {
+        let next = if i + 1 < t.len() { t[i + 1] } else { end_of_data };
+        let label = labels[i].as_str();
+        if label == "move" || postures[i] < 0 {
+            continue;
+        }
+        let p = postures[i] as usize;
+        if out.last().is_none_or(|(q, _)| *q != p) {
+            out.push((p, Vec::new()));
+        }
+        if let Some((_, windows)) = out.last_mut() {
+            windows.push((label.to_string(), span_of(&a.t_ns, t[i], next)));
+        }
+    }
+    out.into_iter()
+        .map(|(p, windows)| posture_from_windows(p, &windows, a))
+        .filter(|r| r.as_ref().map_or(true, |s| !s.plateaus.is_empty()))
+        .collect()
+}
+
+fn is_zero_label(label: &str) -> bool {
+    label.is_empty() || label == "zero"
+}
+
+/// Trims a zero window to its settled part (drops the first and last 10 %).
+fn settled(span: Span) -> Span {
+    let trim = span.len() / 10;
+    Span {
+        start: span.start + trim,
+        end: span.end - trim,
+    }
+}
+
+/// The hold of a load window: samples at ≥ 97 % of the window's 90th-percentile force magnitude.
+fn hold_of(window: Span, a: &Aligned) -> Option<Span> {
+    let mags: Vec<f64> = (window.start..window.end).map(|i| a.force_n[i].norm()).collect();
+    if mags.len() < 3 {
+        return None;
+    }
+    let mut sorted = mags.clone();
+    sorted.sort_by(f64::total_cmp);
+    let level = sorted[(sorted.len() * 9) / 10];
+    let first = mags.iter().position(|&m| m >= 0.97 * level)?;
+    let last = mags.iter().rposition(|&m| m >= 0.97 * level)?;
+    (last > first).then_some(Span {
+        start: window.start + first,
+        end: window.start + last + 1,
+    })
+}
+
+fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -> Result<PostureSegment> {
+    let mut plateaus = Vec::new();
+    let mut zeros = Vec::new();
+    for (k, (label, span)) in windows.iter().enumerate() {
+        if span.len() == 0 {
+            continue;
+        }
+        if is_zero_label(label) {
+            zeros.push(settled(*span));
+            continue;
+        }
+        let before = windows[..k]
+            .iter()
+            .rev()
+            .find(|(l, s)| is_zero_label(l) && s.len() > 0)
+            .map(|(_, s)| settled(*s));
+        let after = windows[k + 1..]
+            .iter()
+            .find(|(l, s)| is_zero_label(l) && s.len() > 0)
+            .map(|(_, s)| settled(*s));
+        let (Some(zero_before), Some(hold)) = (before.or(after), hold_of(*span, a)) else {
+            continue;
+        };
+        plateaus.push(Plateau {
+            label: label.clone(),
+            span: hold,
+            zero_before,
+            zero_after: after.filter(|_| before.is_some()),
+        });
+    }
+    Ok(PostureSegment {
+        index,
+        q_rad: mean_q(a, &zeros),
+        plateaus,
+    })
+}
+
+fn mean_q(a: &Aligned, spans: &[Span]) -> DVector<f64> {
+    let n = a.q_rad.len();
+    let mut sum = DVector::zeros(n);
+    let mut count = 0usize;
+    for s in spans {
+        for i in s.start..s.end {
+            sum += a.q(i);
+            count += 1;
+        }
+    }
+    if count > 0 {
+        sum / count as f64
+    } else {
+        DVector::zeros(n)
+    }
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+/// Automatic segmentation: stationary clusters of joint positions, then load and zero plateaus of the
+/// force magnitude within each.
+fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<PostureSegment>> {
+    let jt = time_column(&rec.joints)?;
+    let cols: Vec<&[f64]> = (0..rec.joint_names.len())
+        .map(|i| f64_column(&rec.joints, &format!("q{i}")))
+        .collect::<Result<_>>()?;
+    let n = jt.len();
+    let speed: Vec<f64> = (1..n)
+        .map(|k| cols.iter().map(|c| (c[k] - c[k - 1]).abs()).fold(0.0, f64::max))
+        .collect();
+    // At rest the step is encoder noise or deflection under load; moving is orders of magnitude more.
+    let threshold = opts
+        .motion_threshold_rad
+        .unwrap_or_else(|| (20.0 * median(speed.clone())).max(1e-5));
+    let tolerance = opts.posture_tolerance_rad.unwrap_or(0.01);
+    let min_run = 10;
+    let mut runs: Vec<(usize, usize)> = Vec::new();
+    let mut start = 0;
+    for k in 0..=speed.len() {
+        let moving = k < speed.len() && speed[k] > threshold;
+        if moving || k == speed.len() {
+            if k + 1 - start >= min_run {
+                runs.push((start, k + 1));
+            }
+            start = k + 1;
+        }
+    }
+    let mean_of = |(s, e): (usize, usize)| -> DVector<f64> {
+        DVector::from_iterator(
+            cols.len(),
+            cols.iter().map(|c| c[s..e].iter().sum::<f64>() / (e - s) as f64),
+        )
+    };
+    // Merge neighbouring runs of the same posture (deflection under load moves link-side encoders a little).
+    let mut clusters: Vec<((usize, usize), DVector<f64>)> = Vec::new();
+    for run in runs {
+        let m = mean_of(run);
+        match clusters.last_mut() {
+            Some((span, q)) if (&m - &*q).amax() < tolerance => span.1 = run.1,
+            _ => clusters.push((run, m)),
+        }
+    }
+    let mut out = Vec::new();
+    for (index, ((s, e), _)) in clusters.into_iter().enumerate() {
+        let span = span_of(&a.t_ns, jt[s], jt[e - 1] + 1);
+        let windows = force_windows(a, span);
+        let segment = posture_from_windows(index, &windows, a)?;
+        if !segment.plateaus.is_empty() {
+            out.push(PostureSegment {
+                index: out.len(),
+                ..segment
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// Splits a posture's samples into zero and load windows by the force magnitude.
+fn force_windows(a: &Aligned, span: Span) -> Vec<(String, Span)> {
+    let mags: Vec<f64> = (span.start..span.end).map(|i| a.force_n[i].norm()).collect();
+    if mags.is_empty() {
+        return Vec::new();
+    }
+    let mut sorted = mags.clone();
+    sorted.sort_by(f64::total_cmp);
+    let peak = sorted[(sorted.len() * 99) / 100];
+    let loaded = |m: f64| m > 0.1 * peak;
+    let mut windows: Vec<(String, Span)> = Vec::new();
+    let mut k = 0;
+    while k < mags.len() {
+        let state = loaded(mags[k]);
+        let mut j = k;
+        while j < mags.len() && loaded(mags[j]) == state {
+            j += 1;
+        }
+        let s = Span {
+            start: span.start + k,
+            end: span.start + j,
+        };
+        if s.len() >= 5 {
+            let label = if state {
+                direction_label(a, s)
+            } else {
+                "zero".to_string()
+            };
+            windows.push((label, s));
+        }
+        k = j;
+    }
+    windows
+}
+
+/// `x+`, `y-`, … from the dominant component of the mean force.
+fn direction_label(a: &Aligned, s: Span) -> String {
+    let mean: Vector3<f64> = (s.start..s.end).map(|i| a.force_n[i]).sum::<Vector3<f64>>() / s.len() as f64;
+    let (axis, value) = mean
+        .iter()
+        .enumerate()
+        .max_by(|x, y| x.1.abs().total_cmp(&y.1.abs()))
+        .map(|(i, v)| (i, *v))
+        .unwrap_or((0, 0.0));
+    format!(
+        "{}{}",
+        ["x", "y", "z"][axis],
+        if value >= 0.0 { "+" } else { "-" }
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use nullstiff_schemas::file::FileExtras;
+    use polars::prelude::{DataFrame, NamedFrom, Series};
+
+    use super::*;
+
+    fn frame(cols: Vec<(&str, Vec<f64>)>, t: Vec<i64>) -> DataFrame {
+        let mut c: Vec<polars::prelude::Column> = vec![Series::new("t_ns".into(), t).into()];
+        c.extend(cols.into_iter().map(|(n, v)| Series::new(n.into(), v).into()));
+        DataFrame::new_infer_height(c).unwrap()
+    }
+
+    fn recording(wrench_frame: &str) -> Recording {
+        let t = vec![0, 1_000_000, 2_000_000];
+        Recording {
+            path: "test".into(),
+            wrench: frame(
+                vec![
+                    ("fx", vec![1.0; 3]),
+                    ("fy", vec![0.0; 3]),
+                    ("fz", vec![0.0; 3]),
+                    ("tx", vec![0.0; 3]),
+                    ("ty", vec![0.0; 3]),
+                    ("tz", vec![0.0; 3]),
+                ],
+                t.clone(),
+            ),
+            wrench_frame: wrench_frame.into(),
+            joints: frame(
+                vec![("q0", vec![0.5; 3]), ("q1", vec![0.5; 3]), ("q2", vec![0.5; 3])],
+                t.clone(),
+            ),
+            joint_names: vec!["a".into(), "b".into(), "c".into()],
+            joint_side: nullstiff_schemas::live::PositionSide::Link,
+            pose: Some(frame(
+                vec![
+                    ("x", vec![0.5; 3]),
+                    ("y", vec![0.1; 3]),
+                    ("z", vec![0.0; 3]),
+                    ("qx", vec![0.0; 3]),
+                    ("qy", vec![0.0; 3]),
+                    ("qz", vec![0.0; 3]),
+                    ("qw", vec![1.0; 3]),
+                ],
+                t,
+            )),
+            displacement: None,
+            events: None,
+            extras: FileExtras::default(),
+            warnings: vec![],
+            topics: vec![],
+        }
+    }
+
+    #[test]
+    fn tool_frame_forces_are_rotated_into_the_base_frame_and_base_forces_are_not() {
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        // The planar tool frame is rotated by q0 + q1 + q2 = 1.5 rad about z.
+        let (a, warnings) = align(&recording("tool0"), &robot).unwrap();
+        let expected = Vector3::new(1.5f64.cos(), 1.5f64.sin(), 0.0);
+        assert!((a.force_n[1] - expected).norm() < 1e-12, "{}", a.force_n[1]);
+        assert!(warnings[0].contains("rotated"));
+        let (a, warnings) = align(&recording("base_link"), &robot).unwrap();
+        assert_eq!(a.force_n[1], Vector3::new(1.0, 0.0, 0.0));
+        assert!(warnings.is_empty());
+    }
+}

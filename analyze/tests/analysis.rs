@@ -1,0 +1,246 @@
+//! Accuracy of the analysis on synthetic trials with known truth, and its errors on bad input.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{keep, trial_file};
+use nullstiff_analyze::AnalyzeError;
+use nullstiff_analyze::analysis::{AnalysisOptions, StiffnessSource, compare_files, fit_file};
+use nullstiff_analyze::read::TopicMap;
+use nullstiff_analyze::segment::SegmentOptions;
+use nullstiff_datasets::{Load, Sample, TrialConfig};
+
+fn identified(path: &Path) -> nullstiff_analyze::analysis::Comparison {
+    compare_files(
+        &[path],
+        &AnalysisOptions::default(),
+        &StiffnessSource::Identified,
+        None,
+    )
+    .unwrap()
+}
+
+fn check_accuracy(name: &str, config: TrialConfig, kx_tol: f64, k_tol: f64) {
+    let (path, trial) = trial_file(name, "sia10f-planar", config, keep);
+    let c = identified(&path);
+    assert_eq!(c.postures.len(), trial.postures().len());
+    for p in &c.postures {
+        let e = p.error_rel_true.unwrap();
+        assert!(
+            e < kx_tol,
+            "{name}: posture {} Kx off the truth by {:.4} %",
+            p.fit.index,
+            100.0 * e
+        );
+        // The stated uncertainty covers the actual error (within 5 standard errors).
+        let se = p.fit.kx_stderr[0][0];
+        let truth = p.kx_true.as_ref().unwrap()[0][0];
+        assert!(
+            (p.fit.kx[0][0] - truth).abs() < 5.0 * se + 1e-6 * truth,
+            "{name}: error beyond 5σ ({se})"
+        );
+    }
+    let truth = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    for (i, v) in c.joint_stiffness.values.iter().enumerate() {
+        let v = v.unwrap();
+        assert!(
+            (v - truth[i]).abs() / truth[i] < k_tol,
+            "{name}: joint {i} identified {v} vs {}",
+            truth[i]
+        );
+    }
+    assert_eq!(c.joint_stiffness.source, "identified");
+    let id = c.joint_stiffness.identifiability.as_ref().unwrap();
+    assert_eq!(id.rank, 3);
+}
+
+#[test]
+fn default_noise_kx_within_1_percent_and_joint_stiffness_within_2() {
+    check_accuracy("default", TrialConfig::default(), 0.01, 0.02);
+}
+
+#[test]
+fn zero_noise_both_within_0_1_percent() {
+    check_accuracy("ideal", TrialConfig::default().ideal(), 0.001, 0.001);
+}
+
+#[test]
+fn automatic_segmentation_finds_the_generated_postures_and_loads_without_events() {
+    let (path, trial) = trial_file(
+        "no-events",
+        "sia10f-planar",
+        TrialConfig::default(),
+        |s| match s {
+            Sample::Event(_) => None,
+            other => Some(other),
+        },
+    );
+    let (fit, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
+    assert_eq!(fit.segmentation, "automatic");
+    assert_eq!(fit.postures.len(), trial.postures().len());
+    for (p, q) in fit.postures.iter().zip(trial.postures()) {
+        let labels: Vec<&str> = p.loads.iter().map(|l| l.label.as_str()).collect();
+        assert_eq!(labels, ["x+", "x-", "y+", "y-"], "posture {}", p.index);
+        let dq: f64 =
+            p.q.iter()
+                .zip(q.iter())
+                .map(|(a, b)| (a - b).abs())
+                .fold(0.0, f64::max);
+        assert!(
+            dq < 1e-3,
+            "posture {} found at a different posture (Δq {dq})",
+            p.index
+        );
+    }
+    let c = compare_files(
+        &[&path],
+        &AnalysisOptions::default(),
+        &StiffnessSource::Nominal(None),
+        None,
+    )
+    .unwrap();
+    assert!(c.postures.iter().all(|p| p.error_rel_true.unwrap() < 0.01));
+}
+
+#[test]
+fn a_rosbag2_file_with_other_topic_names_is_analysed_through_topic_mapping() {
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/rosbag2_trial.mcap");
+    let mut opts = AnalysisOptions {
+        robot: Some("mrr-r1".into()),
+        ..AnalysisOptions::default()
+    };
+    // Two PoseStamped topics: the analysis refuses to guess.
+    let err = fit_file(&fixture, &opts).unwrap_err();
+    assert!(matches!(err, AnalyzeError::AmbiguousRole { .. }), "{err}");
+    assert!(
+        err.to_string().contains("/vicon/tcp/pose") && err.to_string().contains("--topic tcp_pose=NAME"),
+        "{err}"
+    );
+    opts.topics = TopicMap::parse(&["tcp_pose=/vicon/tcp/pose".to_string()]).unwrap();
+    let (fit, _) = fit_file(&fixture, &opts).unwrap();
+    assert_eq!(fit.segmentation, "automatic");
+    // The same trial as our own file (the committed sample it was made from), analysed with events.
+    let sample = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../datasets/samples/mrr-r1.mcap");
+    let (ours, _) = fit_file(&sample, &AnalysisOptions::default()).unwrap();
+    assert_eq!(fit.postures.len(), ours.postures.len());
+    let truth = ours.ground_truth.as_ref().unwrap();
+    for (p, t) in fit.postures.iter().zip(&truth.postures) {
+        let e = (p.kx[0][0] - t.kx_n_per_m[0][0]).abs() / t.kx_n_per_m[0][0];
+        assert!(e < 0.01, "posture {}: {:.3} % off the truth", p.index, 100.0 * e);
+    }
+}
+
+#[test]
+fn bad_input_gets_its_error() {
+    let opts = AnalysisOptions::default();
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    // A corrupt file.
+    let corrupt = dir.join("corrupt.mcap");
+    std::fs::write(&corrupt, b"\x89MCAP0\r\nthis is not an mcap file at all").unwrap();
+    assert!(matches!(
+        fit_file(&corrupt, &opts),
+        Err(AnalyzeError::Corrupt { .. })
+    ));
+    // A missing topic: the error lists what the file has.
+    let (no_pose, _) = trial_file(
+        "no-pose",
+        "mrr-r1",
+        TrialConfig {
+            postures: 2,
+            ..TrialConfig::default()
+        },
+        |s| match s {
+            Sample::TcpPose(_) => None,
+            other => Some(other),
+        },
+    );
+    let err = fit_file(&no_pose, &opts).unwrap_err().to_string();
+    assert!(
+        err.contains("no tcp_pose data") && err.contains("/wrench (geometry_msgs/msg/WrenchStamped"),
+        "{err}"
+    );
+    // Loads along one direction only.
+    let mut one_dir = TrialConfig {
+        postures: 2,
+        ..TrialConfig::default()
+    };
+    one_dir.protocol.loads = vec![
+        Load {
+            label: "x+".into(),
+            force_n: [40.0, 0.0, 0.0],
+        },
+        Load {
+            label: "x-".into(),
+            force_n: [-40.0, 0.0, 0.0],
+        },
+    ];
+    let (path, _) = trial_file("one-direction", "sia10f-planar", one_dir, keep);
+    let err = fit_file(&path, &opts).unwrap_err();
+    assert!(
+        matches!(&err, AnalyzeError::LoadsDoNotSpan { missing, .. } if missing == &["y"]),
+        "{err}"
+    );
+    // NaNs in the stream.
+    let (path, _) = trial_file(
+        "nan",
+        "mrr-r1",
+        TrialConfig {
+            postures: 2,
+            ..TrialConfig::default()
+        },
+        |s| match s {
+            Sample::Wrench(mut w) if w.sequence == 500 => {
+                w.force_n[0] = f64::NAN;
+                Some(Sample::Wrench(w))
+            }
+            other => Some(other),
+        },
+    );
+    let err = fit_file(&path, &opts).unwrap_err();
+    assert!(matches!(err, AnalyzeError::NonFinite { count: 1, .. }), "{err}");
+    // A robot that does not match the joint count.
+    let (path, _) = trial_file(
+        "mismatch",
+        "sia10f-planar",
+        TrialConfig {
+            postures: 2,
+            ..TrialConfig::default()
+        },
+        keep,
+    );
+    let wrong = AnalysisOptions {
+        robot: Some("mrr-r1".into()),
+        ..AnalysisOptions::default()
+    };
+    let err = fit_file(&path, &wrong).unwrap_err();
+    assert!(
+        matches!(
+            err,
+            AnalyzeError::JointCountMismatch {
+                robot_joints: 2,
+                file_joints: 3,
+                ..
+            }
+        ),
+        "{err}"
+    );
+    // A truncated file is read up to the damage, with a warning.
+    let bytes = std::fs::read(&path).unwrap();
+    let truncated = dir.join("truncated.mcap");
+    std::fs::write(&truncated, &bytes[..bytes.len() * 7 / 10]).unwrap();
+    let (fit, _) = fit_file(
+        &truncated,
+        &AnalysisOptions {
+            segment: SegmentOptions::default(),
+            ..AnalysisOptions::default()
+        },
+    )
+    .unwrap();
+    assert!(
+        fit.warnings.iter().any(|w| w.contains("damaged")),
+        "{:?}",
+        fit.warnings
+    );
+    assert!(!fit.postures.is_empty());
+}
