@@ -66,6 +66,8 @@ pub mod stop {
     pub const WRITE_FAILED: usize = 5;
     /// The subscribers could not be set up.
     pub const SETUP_FAILED: usize = 6;
+    /// Receiving from iceoryx2 failed.
+    pub const RECEIVE_FAILED: usize = 7;
 
     /// The `stop_reason` text of a code.
     pub fn reason(code: usize) -> &'static str {
@@ -77,6 +79,7 @@ pub mod stop {
             MAX_SIZE => "max-size",
             WRITE_FAILED => "write-failed",
             SETUP_FAILED => "setup-failed",
+            RECEIVE_FAILED => "receive-failed",
             _ => "unknown",
         }
     }

@@ -28,6 +28,10 @@ use crate::stats::{Counters, TopicCounters};
 const ROUND_LIMIT: usize = 512;
 /// Sleep when a round found nothing: far below the subscribers' stall budget.
 const IDLE_SLEEP: Duration = Duration::from_millis(1);
+/// A batch is queued when it holds this many messages...
+const PUSH_MESSAGES: usize = 1024;
+/// ... or is this old, so the write thread wakes up rarely (it costs CPU at lab rates).
+const PUSH_AGE: Duration = Duration::from_millis(10);
 /// Publishers remembered per topic for gap accounting.
 const MAX_TRACKED_PUBLISHERS: usize = 16;
 
@@ -265,12 +269,14 @@ pub(crate) fn receive_loop(
     let result = (|| -> Result<()> {
         let mut full_since: Option<Instant> = None;
         let mut stopping_since: Option<Instant> = None;
+        let mut batch = queue.take_empty();
+        let mut batch_since = Instant::now();
         loop {
             let stopping = stop.load(Ordering::Relaxed) != 0;
             if stopping && stopping_since.is_none() {
                 stopping_since = Some(Instant::now());
             }
-            let room = queue.free();
+            let room = queue.free().saturating_sub(batch.len());
             let drop_excess = match (room, full_since) {
                 (0, None) => {
                     full_since = Some(Instant::now());
@@ -282,7 +288,6 @@ pub(crate) fn receive_loop(
                     false
                 }
             };
-            let mut batch = queue.take_empty();
             let mut round = Round {
                 batch: &mut batch,
                 room,
@@ -292,13 +297,15 @@ pub(crate) fn receive_loop(
             for input in &mut inputs {
                 taken += input.poll(&mut round, counters)?;
             }
-            if let Err(batch) = queue.push(batch) {
-                // Cannot happen with one producer; count rather than lose silently.
-                for entry in &batch.entries {
-                    if let Some(t) = counters.topics.get(usize::from(entry.topic)) {
-                        t.counters.dropped.fetch_add(1, Ordering::Relaxed);
-                    }
-                }
+            let due = batch.len() >= PUSH_MESSAGES
+                || batch_since.elapsed() >= PUSH_AGE
+                || stopping_since.is_some()
+                || round_room_exhausted(room, taken);
+            if batch.is_empty() {
+                batch_since = Instant::now();
+            } else if due {
+                push(queue, std::mem::replace(&mut batch, queue.take_empty()), counters);
+                batch_since = Instant::now();
             }
             if let Some(since) = stopping_since {
                 // Take what the publishers had sent before the stop, within a bound: a publisher that
@@ -313,8 +320,34 @@ pub(crate) fn receive_loop(
             }
         }
     })();
+    if result.is_err() {
+        // The write thread finishes the file and the caller stops watching; the error goes up.
+        let _ = stop.compare_exchange(
+            0,
+            crate::stop::RECEIVE_FAILED,
+            Ordering::Relaxed,
+            Ordering::Relaxed,
+        );
+    }
     queue.close();
     result
+}
+
+/// Whether the queue's free space is used up by what is pending (so it must go now).
+fn round_room_exhausted(room: usize, taken: usize) -> bool {
+    room <= taken
+}
+
+fn push(queue: &BatchQueue, batch: Batch, counters: &Counters) {
+    if let Err(batch) = queue.push(batch) {
+        // Cannot happen with one producer that sizes batches by the free space; count rather than
+        // lose silently.
+        for entry in &batch.entries {
+            if let Some(t) = counters.topics.get(usize::from(entry.topic)) {
+                t.counters.dropped.fetch_add(1, Ordering::Relaxed);
+            }
+        }
+    }
 }
 
 #[cfg(test)]

@@ -119,7 +119,8 @@ pub(crate) struct Sink {
     opts: SinkOptions,
     counters: Arc<Counters>,
     started: Instant,
-    writer: TrialWriter<SyncFile>,
+    /// `None` once finished.
+    writer: Option<TrialWriter<SyncFile>>,
     path: PathBuf,
     /// MCAP channel id per counters' topic index.
     channel_ids: Vec<u16>,
@@ -141,7 +142,7 @@ impl Sink {
             opts,
             counters,
             started,
-            writer,
+            writer: Some(writer),
             paths: vec![path.clone()],
             path,
             channel_ids,
@@ -164,6 +165,14 @@ impl Sink {
         move |source| AcquireError::Write { path, source }
     }
 
+    fn writer(&mut self) -> Result<&mut TrialWriter<SyncFile>> {
+        let path = self.path.clone();
+        self.writer.as_mut().ok_or(AcquireError::Write {
+            path,
+            source: nullstiff_schemas::SchemaError::WriterFinished,
+        })
+    }
+
     fn snapshot(&self) -> Snapshot {
         let mut s = self.counters.snapshot();
         s.elapsed_s = self.started.elapsed().as_secs_f64();
@@ -176,15 +185,17 @@ impl Sink {
         let cdr = encode(&stats)?;
         let seq = self.stats_sequence;
         self.stats_sequence = self.stats_sequence.wrapping_add(1);
-        self.writer
-            .write_to_channel(self.stats_channel, stamp_ns, stamp_ns, seq, &cdr)
-            .map_err(self.write_error())
+        let (channel, write_error) = (self.stats_channel, self.write_error());
+        self.writer()?
+            .write_to_channel(channel, stamp_ns, stamp_ns, seq, &cdr)
+            .map_err(write_error)
     }
 
     /// Stats message, chunk closed, data synced: everything written so far survives a crash.
     fn flush(&mut self) -> Result<()> {
         self.write_stats()?;
-        self.writer.flush().map_err(self.write_error())?;
+        let write_error = self.write_error();
+        self.writer()?.flush().map_err(write_error)?;
         self.counters
             .flushed_messages
             .store(self.written_total, Ordering::Relaxed);
@@ -213,11 +224,17 @@ impl Sink {
             .map(|t| (t.topic.as_str(), t.publishers_joined))
             .collect();
         record.insert("publishers_joined".into(), json(&joined));
-        self.writer
+        let write_error = self.write_error();
+        self.writer()?
             .write_metadata_record(nullstiff_schemas::metadata::RECORDER_SUMMARY_RECORD, record)
-            .map_err(self.write_error())?;
-        self.writer.finish().map_err(self.write_error())?;
-        self.writer.flush().ok();
+            .map_err(write_error)?;
+        let Some(mut writer) = self.writer.take() else {
+            return Ok(());
+        };
+        writer.finish().map_err(self.write_error())?;
+        // The summary section and footer are in the file's buffer: write them out and sync.
+        let mut file = writer.into_inner().map_err(self.write_error())?;
+        file.flush().map_err(io_error("write", &self.path))?;
         Ok(())
     }
 
@@ -226,8 +243,7 @@ impl Sink {
         self.part += 1;
         let path = part_path(&self.opts.out, self.part, true);
         let (writer, channel_ids, stats_channel) = open_part(&self.opts, &path, &self.counters)?;
-        // The old writer is finished; dropping it does nothing more.
-        self.writer = writer;
+        self.writer = Some(writer);
         self.channel_ids = channel_ids;
         self.stats_channel = stats_channel;
         self.path = path.clone();
@@ -272,9 +288,10 @@ impl Sink {
                         let Some(&channel) = self.channel_ids.get(index) else {
                             continue;
                         };
-                        self.writer
+                        let write_error = self.write_error();
+                        self.writer()?
                             .write_to_channel(channel, entry.publish_ns, entry.log_ns, entry.sequence, cdr)
-                            .map_err(self.write_error())?;
+                            .map_err(write_error)?;
                         per_topic[index] += 1;
                         self.newest_log_ns = self.newest_log_ns.max(entry.log_ns);
                     }

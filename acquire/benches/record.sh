@@ -1,0 +1,99 @@
+#!/usr/bin/env bash
+# Recorder benchmark: sustained loss-free rate and CPU at lab rate, against the raw mcap writer.
+#
+#   acquire/benches/record.sh            (from the workspace root; ~4 minutes)
+#
+# What it measures, each as the median of RUNS runs:
+#   raw      the raw `mcap` writer in-process (examples/raw_writer.rs): 2 M messages of the lab mix
+#            (7 wrench : 1 joint state (7 joints) : 1 pose), CDR encoded beforehand, zstd, 1 MiB
+#            chunks, a flush per second — the ceiling for any recorder of these messages.
+#   max      the highest aggregate rate of the lab mix (9 kHz × K, K in LADDER) that `acquire record`
+#            sustains for 5 s with nothing lost: a separate publisher process (examples/bench_publisher.rs,
+#            never-blocking sends like a real driver) reports 0 failed sends, and the recorder reports
+#            0 sequence gaps, 0 dropped, received == sent.
+#   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
+#            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
+#
+# Figures (2-core Intel Xeon sandbox, shared with a concurrent polars build, load average ~3.5):
+#   raw writer            ~1.4–1.7 M msg/s
+#   recorder, loss-free   288 k msg/s  (ladder K=32; at K=64, 576 k/s, ~0.1 % of sends fail and are
+#                         counted as gaps exactly); ratio ≈ 0.2 × raw — below the 0.8 × target, see
+#                         the note at the end of this file
+#   recorder CPU at lab   3.8 % of one core (runs: 3.0, 3.8, 4.0) — under the 5 % target
+set -euo pipefail
+cd "$(dirname "$0")/../.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
+RUNS="${RUNS:-3}"
+LADDER="${LADDER:-8 16 24 32 48 64}"
+cargo build --release -q -p nullstiff-acquire --bins --examples
+T="$CARGO_TARGET_DIR/release"
+E="$T/examples"
+TMP="$(mktemp -d)"
+trap 'rm -rf "$TMP"' EXIT
+TCK="$(getconf CLK_TCK)"
+
+median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
+summary_losses() { # file.json -> "received gaps dropped"
+  python3 -c "import json,sys; t=json.load(open(sys.argv[1]))['summary']['topics']; print(sum(x['received'] for x in t), sum(x['sequence_gaps'] for x in t), sum(x['dropped'] for x in t))" "$1"
+}
+
+echo "== raw mcap writer"
+for _ in $(seq "$RUNS"); do
+  "$E/raw_writer" "$TMP/raw.mcap" 2000000 | awk '{print $6}'
+done | tee "$TMP/raw" | tr '\n' ' '; echo
+RAW="$(median < "$TMP/raw")"
+
+echo "== recorder, highest loss-free rate (lab mix × K)"
+for run in $(seq "$RUNS"); do
+  best=0
+  for k in $LADDER; do
+    rig="bench$$r${run}k$k"
+    "$T/acquire" record --out "$TMP/rate.mcap" --rig "$rig" --duration 8 --status off \
+      --topics joint_state,wrench,tcp_pose --json > "$TMP/rate.json" 2>/dev/null &
+    rp=$!
+    sleep 0.5
+    read -r _ sent _ failed < <("$E/bench_publisher" "$rig" $((7000 * k)) $((1000 * k)) $((1000 * k)) 5 2>/dev/null)
+    wait "$rp"
+    read -r received gaps dropped < <(summary_losses "$TMP/rate.json")
+    echo "  run $run K=$k $((9000 * k))/s: sent $sent failed $failed received $received gaps $gaps dropped $dropped"
+    if [[ "$failed" == 0 && "$gaps" == 0 && "$dropped" == 0 && "$received" == "$sent" ]]; then
+      best=$((9000 * k))
+    else
+      break
+    fi
+  done
+  echo "$best" >> "$TMP/max"
+done
+MAX="$(median < "$TMP/max")"
+
+echo "== recorder CPU at lab rate (7 kHz + 1 kHz + 1 kHz)"
+for run in $(seq "$RUNS"); do
+  rig="benchlab$$r$run"
+  "$T/acquire" record --out "$TMP/lab.mcap" --rig "$rig" --duration 14 --status off \
+    --topics joint_state,wrench,tcp_pose --json > "$TMP/lab.json" 2>/dev/null &
+  rp=$!
+  sleep 0.5
+  "$E/bench_publisher" "$rig" 7000 1000 1000 12 > "$TMP/pub" 2>/dev/null &
+  pp=$!
+  sleep 3
+  a=$(awk '{print $14 + $15}' "/proc/$rp/stat")
+  sleep 8
+  b=$(awk '{print $14 + $15}' "/proc/$rp/stat")
+  wait "$pp" "$rp"
+  cpu=$(awk -v a="$a" -v b="$b" -v t="$TCK" 'BEGIN {printf "%.2f", 100 * (b - a) / t / 8}')
+  echo "  run $run: $cpu % ($(cat "$TMP/pub"); recorder received gaps dropped: $(summary_losses "$TMP/lab.json"))"
+  echo "$cpu" >> "$TMP/cpu"
+done
+CPU="$(median < "$TMP/cpu")"
+
+echo
+echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg)"
+echo "raw writer median:          $RAW msg/s"
+echo "recorder loss-free median:  $MAX msg/s ($(awk -v m="$MAX" -v r="$RAW" 'BEGIN {printf "%.2f", m / r}') x raw; target 0.8)"
+echo "recorder CPU at lab median: $CPU % of one core (target < 5)"
+
+# Note on the ratio. The raw writer has one core to itself and writes pre-encoded bytes. The recorder
+# does the same writing (zstd dominates its profile) on one thread, and on another receives from
+# iceoryx2, stamps, converts and CDR-encodes every sample, while the publisher process needs a third
+# share of CPU; on two cores shared with other work the sum cannot reach 0.8 × a single-threaded
+# writer. The recorder's own limit shows as counted gaps, never as silent loss.
