@@ -215,6 +215,9 @@ pub struct Comparison {
     pub files: Vec<FileFit>,
     /// Warnings of all files.
     pub warnings: Vec<String>,
+    /// The robot model used.
+    #[serde(skip)]
+    pub robot_model: Robot,
 }
 
 /// Where the joint stiffness of a comparison comes from.
@@ -315,6 +318,7 @@ pub fn compare_files(
         task: robot.task().name(),
         files: fits,
         warnings,
+        robot_model: robot,
     })
 }
 
