@@ -14,12 +14,14 @@
 #   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
 #            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
 #
-# Figures (2-core Intel Xeon sandbox, shared with a concurrent polars build, load average ~3.5):
-#   raw writer            ~1.4–1.7 M msg/s
-#   recorder, loss-free   288 k msg/s  (ladder K=32; at K=64, 576 k/s, ~0.1 % of sends fail and are
-#                         counted as gaps exactly); ratio ≈ 0.2 × raw — below the 0.8 × target, see
-#                         the note at the end of this file
-#   recorder CPU at lab   3.8 % of one core (runs: 3.0, 3.8, 4.0) — under the 5 % target
+# Figures (2-core Intel Xeon sandbox, shared with other builds; medians of 3 runs):
+#   run A (load ~1.5): raw writer 1.77 M msg/s; recorder loss-free 576 k msg/s (runs: 576 k, 576 k,
+#                      288 k — that run lost 154 of 2.16 M at 432 k/s); ratio 0.32 × raw;
+#                      CPU at lab rate 3.5 % of one core (3.5, 3.5, 3.5)
+#   run B (load ~2.5): raw writer 1.54 M msg/s; at 576 k/s 135–653 of 2.88 M sends failed (all counted
+#                      as gaps, exactly); CPU at lab rate 4.4 % (4.4, 3.6, 4.4)
+#   So: CPU at lab rate meets the < 5 % target; the loss-free rate is ~0.3 × the raw writer, below the
+#   0.8 × target (see the note at the end). In every lossy run, failed sends == recorded gaps.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
