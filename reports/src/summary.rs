@@ -1,0 +1,379 @@
+//! The report's text content, built once from the input and written as HTML or Markdown. Cells hold raw
+//! text; each writer escapes it for its format.
+
+use crate::escape::{num, opt};
+use crate::input::{PostureReport, ReportInput};
+use crate::plots::robot::Z95;
+
+/// A table of raw-text cells.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Table {
+    /// Caption above the table (raw text).
+    pub(crate) caption: String,
+    /// Column headers.
+    pub(crate) headers: Vec<String>,
+    /// Rows.
+    pub(crate) rows: Vec<Vec<String>>,
+}
+
+/// A section: heading, paragraphs, bullet items, tables.
+#[derive(Debug, Clone, Default)]
+pub(crate) struct Section {
+    /// `id` of the HTML section.
+    pub(crate) id: &'static str,
+    /// Heading.
+    pub(crate) title: String,
+    /// Paragraphs.
+    pub(crate) paragraphs: Vec<String>,
+    /// Bullet items.
+    pub(crate) items: Vec<String>,
+    /// Whether the items are warnings (highlighted in HTML).
+    pub(crate) warn: bool,
+    /// Tables.
+    pub(crate) tables: Vec<Table>,
+}
+
+/// What the reports say about the two stiffness-map conventions (THEORY.md).
+pub(crate) const CONVENTIONS: &str = "Predicted Kx uses series compliance, Cx = J K⁻¹ Jᵀ and Kx = Cx⁻¹ \
+(rigid links, elastic joints, no load); the loaded (CCT) column adds the conservative congruence correction \
+Cx = J (K − K_g)⁻¹ Jᵀ. The paper's stiffness map (its eq. 17 and Fig. 8b) uses the pseudo-inverse \
+congruence Kx = J⁺ᵀ K J⁺ instead; the two agree only when n = m. For MRR-R1 with K = diag(Jᵀ kxd J), series \
+compliance gives kxd/2 almost everywhere, the pseudo-inverse form kxd·(J₁₁⁴ + J₁₂⁴)/(J₁₁² + J₁₂²)².";
+
+fn axis_names(task: &str) -> Vec<String> {
+    // The task string is `x`, `xy`, `xyz` or a comma list (`x,y,rz`).
+    if task.contains(',') {
+        task.split(',').map(|s| s.trim().to_string()).collect()
+    } else {
+        task.chars().map(|c| c.to_string()).collect()
+    }
+}
+
+/// Element names of the upper triangle of an m×m task stiffness, e.g. `k_xy`.
+pub(crate) fn element_names(task: &str, m: usize) -> Vec<(usize, usize, String)> {
+    let mut names = axis_names(task);
+    if names.len() != m {
+        names = (1..=m).map(|i| i.to_string()).collect();
+    }
+    let mut out = Vec::new();
+    for i in 0..m {
+        for j in i..m {
+            out.push((i, j, format!("k_{}{}", names[i], names[j])));
+        }
+    }
+    out
+}
+
+fn get(m: &[Vec<f64>], i: usize, j: usize) -> Option<f64> {
+    m.get(i).and_then(|r| r.get(j)).copied()
+}
+
+fn vector(v: &[f64]) -> String {
+    let parts: Vec<String> = v.iter().map(|x| num(*x)).collect();
+    format!("[{}]", parts.join(", "))
+}
+
+fn matrix(m: &[Vec<f64>]) -> String {
+    let rows: Vec<String> = m.iter().map(|r| vector(r)).collect();
+    format!("[{}]", rows.join(", "))
+}
+
+fn task_dim(input: &ReportInput) -> usize {
+    input.postures.iter().map(|p| p.kx.len()).max().unwrap_or(0)
+}
+
+/// All sections of the report, in order.
+pub(crate) fn sections(input: &ReportInput) -> Vec<Section> {
+    let mut out = vec![overview(input), warnings(input)];
+    out.push(metadata(input));
+    out.push(recorder(input));
+    out.push(postures(input));
+    out.push(stiffness(input));
+    out.push(joints(input));
+    if let Some(o) = optimum(input) {
+        out.push(o);
+    }
+    out
+}
+
+fn overview(input: &ReportInput) -> Section {
+    let mut rows = vec![
+        vec!["robot".into(), input.robot.clone()],
+        vec!["task".into(), input.task.clone()],
+        vec!["postures".into(), input.postures.len().to_string()],
+        vec![
+            "joint stiffness of the predictions".into(),
+            input.joint_stiffness.source.clone(),
+        ],
+    ];
+    for f in &input.files {
+        rows.push(vec!["file".into(), f.clone()]);
+    }
+    let synthetic =
+        input.postures.iter().any(|p| p.kx_true.is_some()) || input.joint_stiffness.truth.is_some();
+    if synthetic {
+        rows.push(vec![
+            "ground truth".into(),
+            "known (synthetic trial); shown beside the estimates".into(),
+        ]);
+    }
+    Section {
+        id: "overview",
+        title: "Overview".into(),
+        paragraphs: vec![CONVENTIONS.into()],
+        tables: vec![Table {
+            caption: String::new(),
+            headers: vec!["item".into(), "value".into()],
+            rows,
+        }],
+        ..Section::default()
+    }
+}
+
+fn warnings(input: &ReportInput) -> Section {
+    let mut s = Section {
+        id: "warnings",
+        title: "Data-quality warnings".into(),
+        warn: !input.warnings.is_empty(),
+        items: input.warnings.clone(),
+        ..Section::default()
+    };
+    if input.warnings.is_empty() {
+        s.paragraphs.push("None.".into());
+    }
+    s
+}
+
+fn metadata(input: &ReportInput) -> Section {
+    let mut s = Section {
+        id: "metadata",
+        title: "Trial metadata".into(),
+        ..Section::default()
+    };
+    for (i, records) in input.trial_metadata.iter().enumerate() {
+        let file = input.files.get(i).cloned().unwrap_or_else(|| format!("file {i}"));
+        s.tables.push(Table {
+            caption: file,
+            headers: vec!["key".into(), "value".into()],
+            rows: records.iter().map(|(k, v)| vec![k.clone(), v.clone()]).collect(),
+        });
+    }
+    if s.tables.is_empty() {
+        s.paragraphs.push("No trial metadata in the files.".into());
+    }
+    s
+}
+
+fn recorder(input: &ReportInput) -> Section {
+    let mut s = Section {
+        id: "recorder",
+        title: "Recorder statistics".into(),
+        ..Section::default()
+    };
+    if input.recorder.is_empty() {
+        s.paragraphs
+            .push("No recorder summary (the files were not written by acquire).".into());
+        return s;
+    }
+    let gaps: u64 = input.recorder.iter().map(|r| r.gaps).sum();
+    let dropped: u64 = input.recorder.iter().map(|r| r.dropped).sum();
+    s.paragraphs.push(format!(
+        "{gaps} sequence gaps and {dropped} dropped messages in total."
+    ));
+    s.warn = gaps > 0 || dropped > 0;
+    s.tables.push(Table {
+        caption: String::new(),
+        headers: ["file", "topic", "written", "gaps", "dropped"]
+            .map(String::from)
+            .to_vec(),
+        rows: input
+            .recorder
+            .iter()
+            .map(|r| {
+                vec![
+                    r.file.clone(),
+                    r.topic.clone(),
+                    r.received.to_string(),
+                    r.gaps.to_string(),
+                    r.dropped.to_string(),
+                ]
+            })
+            .collect(),
+    });
+    s
+}
+
+fn postures(input: &ReportInput) -> Section {
+    let rows = input
+        .postures
+        .iter()
+        .map(|p| {
+            vec![
+                p.index.to_string(),
+                p.file.clone(),
+                vector(&p.q),
+                opt(p.self_motion_coordinate),
+                num(p.r2),
+                num(p.residual_rms_m * 1e3),
+                num(p.load_condition),
+                num(p.error_rel),
+                opt(p.error_rel_true),
+            ]
+        })
+        .collect();
+    Section {
+        id: "postures",
+        title: "Postures and fits".into(),
+        tables: vec![Table {
+            caption: String::new(),
+            headers: [
+                "posture",
+                "file",
+                "q (rad)",
+                "self-motion coordinate (rad)",
+                "R²",
+                "residual RMS (mm)",
+                "load condition",
+                "rel. error vs prediction",
+                "rel. error vs truth",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        }],
+        ..Section::default()
+    }
+}
+
+fn element_row(p: &PostureReport, i: usize, j: usize, name: &str) -> Vec<String> {
+    let value = get(&p.kx, i, j);
+    let err = get(&p.kx_stderr, i, j);
+    let measured = match (value, err) {
+        (Some(v), Some(e)) => format!("{} ± {}", num(v), num(Z95 * e)),
+        (Some(v), None) => num(v),
+        _ => "–".into(),
+    };
+    vec![
+        p.index.to_string(),
+        name.to_string(),
+        measured,
+        opt(get(&p.kx_predicted, i, j)),
+        opt(get(&p.kx_predicted_cct, i, j)),
+        opt(p.kx_true.as_ref().and_then(|t| get(t, i, j))),
+    ]
+}
+
+fn stiffness(input: &ReportInput) -> Section {
+    let m = task_dim(input);
+    let names = element_names(&input.task, m);
+    let rows = input
+        .postures
+        .iter()
+        .flat_map(|p| names.iter().map(move |(i, j, n)| element_row(p, *i, *j, n)))
+        .collect();
+    Section {
+        id: "stiffness",
+        title: "TCP stiffness: measured, predicted, truth".into(),
+        paragraphs: vec!["Measured values with 95 % intervals (± 1.96 standard errors), in N/m.".into()],
+        tables: vec![Table {
+            caption: String::new(),
+            headers: [
+                "posture",
+                "element",
+                "measured ± 1.96 σ",
+                "predicted (series)",
+                "predicted (CCT)",
+                "truth",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        }],
+        ..Section::default()
+    }
+}
+
+fn joints(input: &ReportInput) -> Section {
+    let js = &input.joint_stiffness;
+    let n = js.names.len().max(js.values.len());
+    let rows = (0..n)
+        .map(|i| {
+            let name = js.names.get(i).cloned().unwrap_or_else(|| format!("joint {i}"));
+            let value = js.values.get(i).copied().flatten();
+            let err = js.stderr.get(i).copied().flatten();
+            let shown = match (value, err) {
+                (Some(v), Some(e)) => format!("{} ± {}", num(v), num(Z95 * e)),
+                (Some(v), None) => num(v),
+                (None, _) => "not observed".into(),
+            };
+            vec![
+                name,
+                shown,
+                opt(js.nominal.as_ref().and_then(|v| v.get(i).copied())),
+                opt(js.truth.as_ref().and_then(|v| v.get(i).copied())),
+            ]
+        })
+        .collect();
+    let mut paragraphs = vec![format!(
+        "Source: {}. Values in N·m/rad, 95 % intervals.",
+        js.source
+    )];
+    if let Some(id) = &js.identifiability {
+        paragraphs.push(format!("Identifiability: {id}"));
+    }
+    Section {
+        id: "joints",
+        title: "Joint stiffness".into(),
+        paragraphs,
+        tables: vec![Table {
+            caption: String::new(),
+            headers: ["joint", "value ± 1.96 σ", "nominal", "truth"]
+                .map(String::from)
+                .to_vec(),
+            rows,
+        }],
+        ..Section::default()
+    }
+}
+
+fn optimum(input: &ReportInput) -> Option<Section> {
+    let o = input.optimum.as_ref()?;
+    let rows = o
+        .optima
+        .iter()
+        .map(|c| {
+            vec![
+                c.criterion.clone(),
+                num(c.start_value),
+                num(c.value),
+                vector(&c.q),
+                opt(c.self_motion_coordinate),
+                matrix(&c.kx_predicted),
+            ]
+        })
+        .collect();
+    Some(Section {
+        id: "optimum",
+        title: "Null-space optimum".into(),
+        paragraphs: vec![format!(
+            "Desired TCP stiffness Kxd = {} N/m, on the self-motion of posture {}'s TCP point.",
+            matrix(&o.kxd),
+            input.postures.first().map_or(0, |p| p.index)
+        )],
+        tables: vec![Table {
+            caption: String::new(),
+            headers: [
+                "criterion",
+                "at the first posture",
+                "at the optimum",
+                "optimal q (rad)",
+                "self-motion coordinate (rad)",
+                "predicted Kx (N/m)",
+            ]
+            .map(String::from)
+            .to_vec(),
+            rows,
+        }],
+        ..Section::default()
+    })
+}

@@ -1,0 +1,203 @@
+//! Sample report inputs for the tests: synthetic trials built from the model (postures on one TCP
+//! point's self-motion, ground truth, "measured" values with a fixed perturbation), committed as JSON
+//! fixtures so that the tests do not depend on the model's optimiser. Regenerate them with
+//! `cargo test -p nullstiff-reports --test report -- --ignored regenerate_fixtures`.
+#![allow(dead_code, unreachable_pub)]
+
+use std::path::PathBuf;
+
+use nalgebra::{DMatrix, DVector, dvector};
+use nullstiff_model::{
+    Criterion, JointStiffnessChoice, Robot, SelfMotionOptions, StiffnessMap, optimize_self_motion, rows,
+    self_motion_coordinate, tcp_stiffness, trace_self_motion,
+};
+use nullstiff_reports::{
+    CriterionReport, JointStiffnessReport, LoadReport, OptimumInput, PostureReport, RecorderRow, ReportInput,
+};
+
+/// Text that must come out escaped everywhere.
+pub const HOSTILE: &str = "<script>alert(1)</script>";
+/// Ampersand and quotes.
+pub const QUOTES: &str = "Tom & \"Jerry's\" rig";
+
+pub const PRESETS: [&str; 2] = ["sia10f-planar", "mrr-r1"];
+
+pub fn fixture_path(preset: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(format!("tests/fixtures/{preset}-report-input.json"))
+}
+
+/// The committed fixture of a preset.
+pub fn fixture(preset: &str) -> (ReportInput, Robot) {
+    let text = std::fs::read_to_string(fixture_path(preset)).unwrap();
+    (
+        serde_json::from_str(&text).unwrap(),
+        Robot::preset(preset).unwrap(),
+    )
+}
+
+/// A fresh output folder under the test target's temp dir.
+pub fn out_dir(name: &str) -> PathBuf {
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(name);
+    let _ = std::fs::remove_dir_all(&dir);
+    dir
+}
+
+/// The figures a report of each preset must have.
+pub fn expected_figures(preset: &str) -> Vec<&'static str> {
+    let mut names = vec![
+        "robot",
+        "force-displacement",
+        "kx-comparison",
+        "joint-stiffness",
+        "cost-landscape",
+    ];
+    if preset == "mrr-r1" {
+        names.extend(["potential-field", "stiffness-map", "fig9-nullspace-trajectory"]);
+    }
+    names
+}
+
+/// Builds the sample input of a preset from the model.
+pub fn build_sample(preset: &str) -> ReportInput {
+    let robot = Robot::preset(preset).unwrap();
+    let m = robot.task().dim();
+    let nominal = robot.nominal_joint_stiffness.clone().unwrap();
+    let truth = nominal.component_mul(&DVector::from_fn(nominal.len(), |i, _| [1.12, 0.9, 1.05][i % 3]));
+    let q0 = match preset {
+        "mrr-r1" => dvector![0.4, 1.3],
+        _ => dvector![0.3, 1.2, -0.9],
+    };
+    // Four postures spread along the self-motion of q0's TCP point, as in the paper's experiment.
+    let curve = trace_self_motion(&robot, &q0, &SelfMotionOptions::default()).unwrap();
+    let picks = [0.0, 0.2, 0.45, 0.7].map(|f| ((curve.points.len() - 1) as f64 * f) as usize);
+    let start = curve.points.iter().position(|p| p.arc_rad == 0.0).unwrap();
+    let mut postures = Vec::new();
+    for (index, &k) in std::iter::once(&start).chain(picks[1..].iter()).enumerate() {
+        let q = DVector::from_column_slice(&curve.points[k].q);
+        let j = robot.kinematics(&q).unwrap().jacobian();
+        let kx_true = tcp_stiffness(&j, &truth, StiffnessMap::SeriesCompliance).unwrap();
+        let predicted = tcp_stiffness(&j, &nominal, StiffnessMap::SeriesCompliance).unwrap();
+        // A fixed, posture-dependent "measurement error" of a few per cent.
+        let noise = DMatrix::from_fn(m, m, |r, c| {
+            1.0 + 0.03 * ((index * 7 + r * 3 + c * 5) as f64).sin()
+        });
+        let mut kx = kx_true.component_mul(&noise);
+        kx = (&kx + kx.transpose()) * 0.5;
+        let stderr = kx.map(|v| 0.015 * v.abs() + 20.0);
+        let compliance = kx.clone().try_inverse().unwrap();
+        let mut loads = Vec::new();
+        for a in 0..m {
+            for sign in [1.0, -1.0] {
+                for level in [20.0, 40.0] {
+                    let mut f = DVector::zeros(m);
+                    f[a] = sign * level;
+                    let x = &compliance * &f;
+                    let name = ["x", "y", "z"][a];
+                    loads.push(LoadReport {
+                        label: format!("{name}{}{level}", if sign > 0.0 { "+" } else { "-" }),
+                        force_n: f.iter().copied().collect(),
+                        displacement_m: x.iter().copied().collect(),
+                    });
+                }
+            }
+        }
+        let rel = |a: &DMatrix<f64>, b: &DMatrix<f64>| (a - b).norm() / b.norm();
+        postures.push(PostureReport {
+            file: "/data/trials/2025-01-02/trial-001.mcap".into(),
+            index,
+            q: q.iter().copied().collect(),
+            kx: rows(&kx),
+            kx_stderr: rows(&stderr),
+            kx_predicted: rows(&predicted),
+            kx_predicted_cct: rows(&(&predicted * 1.01)),
+            kx_true: Some(rows(&kx_true)),
+            error_rel: rel(&kx, &predicted),
+            error_rel_true: Some(rel(&kx, &kx_true)),
+            r2: 0.9991 - 0.0002 * index as f64,
+            residual_rms_m: 2.0e-6,
+            load_condition: 1.0,
+            self_motion_coordinate: self_motion_coordinate(&robot, &q).unwrap(),
+            loads,
+        });
+    }
+    let kxd = postures
+        .iter()
+        .map(|p| DMatrix::from_fn(m, m, |r, c| p.kx[r][c]))
+        .fold(DMatrix::zeros(m, m), |a, k| a + k)
+        / postures.len() as f64;
+    let criteria = [
+        Criterion::OffDiagonal { kxd: kxd.clone() },
+        Criterion::Mismatch {
+            kxd: kxd.clone(),
+            joint_stiffness: JointStiffnessChoice::Given(nominal.clone()),
+            map: StiffnessMap::SeriesCompliance,
+        },
+    ];
+    let optima = criteria
+        .iter()
+        .map(|c| {
+            let o = optimize_self_motion(&robot, &q0, c, &SelfMotionOptions::default()).unwrap();
+            let q = DVector::from_column_slice(&o.q);
+            let j = robot.kinematics(&q).unwrap().jacobian();
+            CriterionReport {
+                criterion: c.name().into(),
+                self_motion_coordinate: self_motion_coordinate(&robot, &q).unwrap(),
+                q: o.q,
+                value: o.value,
+                start_value: o.start_value,
+                kx_predicted: rows(&tcp_stiffness(&j, &nominal, StiffnessMap::SeriesCompliance).unwrap()),
+                // Every 4th point keeps the fixture small; the curve stays smooth at 0.04 rad.
+                curve: o.curve.map(|c| c.into_iter().step_by(4).collect()),
+            }
+        })
+        .collect();
+    let file = "/data/trials/2025-01-02/trial-001.mcap".to_string();
+    ReportInput {
+        title: format!("Stiffness validation: {preset} (4 postures) {QUOTES}"),
+        files: vec![file.clone()],
+        robot: preset.into(),
+        task: robot.task().name(),
+        trial_metadata: vec![vec![
+            ("date".into(), "2025-01-02T10:11:12Z".into()),
+            ("operator".into(), QUOTES.into()),
+            ("notes".into(), format!("synthetic trial {HOSTILE}")),
+            ("robot_preset".into(), preset.into()),
+        ]],
+        recorder: vec![
+            RecorderRow {
+                file: file.clone(),
+                topic: "wrench".into(),
+                received: 12000,
+                gaps: 0,
+                dropped: 0,
+            },
+            RecorderRow {
+                file: file.clone(),
+                topic: format!("tcp_pose {HOSTILE}"),
+                received: 11998,
+                gaps: 1,
+                dropped: 2,
+            },
+        ],
+        warnings: vec![format!(
+            "{file}: posture 2 plateau x+40 is short {HOSTILE} & more"
+        )],
+        postures,
+        joint_stiffness: JointStiffnessReport {
+            names: robot.joints().iter().map(|j| j.name.clone()).collect(),
+            values: nominal.iter().map(|&v| Some(v * 1.02)).collect(),
+            stderr: nominal.iter().map(|&v| Some(v * 0.03)).collect(),
+            source: "identified".into(),
+            truth: Some(truth.iter().copied().collect()),
+            nominal: Some(nominal.iter().copied().collect()),
+            identifiability: Some(format!(
+                "rank {}, condition 4.2, poorly observed: none",
+                robot.dof()
+            )),
+        },
+        optimum: Some(OptimumInput {
+            kxd: rows(&kxd),
+            optima,
+        }),
+    }
+}
