@@ -21,8 +21,9 @@ pub(crate) fn html(text: &str) -> String {
 /// its row.
 pub(crate) fn markdown(text: &str) -> String {
     let mut out = String::with_capacity(text.len());
-    // A leading `#`, `-` or `+` would start a heading or a list item.
-    if text.starts_with(['#', '-', '+']) {
+    // `# `, `- ` or `+ ` at the start would make a heading or a list item (`-0.5` would not).
+    let mut chars = text.chars();
+    if matches!(chars.next(), Some('#' | '-' | '+')) && chars.next().is_none_or(char::is_whitespace) {
         out.push('\\');
     }
     for c in text.chars() {
@@ -81,6 +82,7 @@ mod tests {
     fn markdown_neutralises_html_tables_and_links() {
         assert_eq!(markdown("<b>|[x](y)\nz"), r"&lt;b&gt;\|\[x\](y) z");
         assert_eq!(markdown("# a_b"), r"\# a\_b");
+        assert_eq!(markdown("-0.5"), "-0.5");
     }
 
     #[test]

@@ -47,8 +47,14 @@ fn table(out: &mut String, t: &Table) {
 
 fn section(out: &mut String, s: &Section) {
     let _ = writeln!(out, "<section id=\"{}\"><h2>{}</h2>", s.id, esc(&s.title));
+    // A warning section without items (recorder gaps) flags its summary paragraph instead.
+    let class = if s.warn && s.items.is_empty() {
+        " class=\"warn\""
+    } else {
+        ""
+    };
     for p in &s.paragraphs {
-        let _ = writeln!(out, "<p>{}</p>", esc(p));
+        let _ = writeln!(out, "<p{class}>{}</p>", esc(p));
     }
     if !s.items.is_empty() {
         let class = if s.warn { " class=\"warn\"" } else { "" };

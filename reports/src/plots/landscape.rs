@@ -247,8 +247,8 @@ where
     let mut keys = Vec::new();
     if !d.stream_lines.is_empty() {
         keys.push((
-            Key::Line(WHITE, 2),
-            "stream lines of −∇u (arrow: flow)".to_string(),
+            Key::Line(palette::LINK, 1),
+            "stream lines of −∇u (white on the map; arrow: flow direction)".to_string(),
         ));
     }
     if !d.points.is_empty() {
@@ -263,7 +263,7 @@ where
     ));
     legend(&top, &keys)?;
     let (w, _) = body.dim_in_pixel();
-    let (maps, bar) = body.split_horizontally(w.saturating_sub(110));
+    let (maps, bar) = body.split_horizontally(w.saturating_sub(130));
     let range = padded_range(d.fields.iter().flat_map(Field::finite), 0.0);
     let t = |v: f64| (v - range.start) / (range.end - range.start);
     let areas = panels(&maps, d.fields.len(), d.fields.len());
@@ -282,11 +282,23 @@ where
             (f.q1.end - f.q1.start) / f.n as f64,
             (f.q2.end - f.q2.start) / f.n as f64,
         );
-        chart.draw_series((0..f.n * f.n).map(|k| {
-            let (i, j) = (k / f.n, k % f.n);
-            let (x, y) = (f.q1.start + i as f64 * dq1, f.q2.start + j as f64 * dq2);
-            Rectangle::new([(x, y), (x + dq1, y + dq2)], viridis(t(f.values[k])).filled())
-        }))?;
+        // Runs of equal colour along q₂ become one rectangle: the SVG of a flat map (series compliance)
+        // shrinks from n² elements to about n.
+        let mut cells = Vec::new();
+        for i in 0..f.n {
+            let x = f.q1.start + i as f64 * dq1;
+            let mut j = 0;
+            while j < f.n {
+                let colour = viridis(t(f.values[i * f.n + j]));
+                let start = j;
+                while j < f.n && viridis(t(f.values[i * f.n + j])) == colour {
+                    j += 1;
+                }
+                let (y0, y1) = (f.q2.start + start as f64 * dq2, f.q2.start + j as f64 * dq2);
+                cells.push(Rectangle::new([(x, y0), (x + dq1, y1)], colour.filled()));
+            }
+        }
+        chart.draw_series(cells)?;
         mesh(&mut chart, "q₁ (rad)", "q₂ (rad)", false)?;
         for line in &d.stream_lines {
             chart.draw_series(std::iter::once(PathElement::new(
@@ -344,8 +356,9 @@ where
     let mut chart = ChartBuilder::on(area)
         .margin_top(40)
         .margin_bottom(50)
-        .margin_right(8)
-        .y_label_area_size(64)
+        .margin_left(4)
+        .margin_right(18)
+        .set_label_area_size(LabelAreaPosition::Right, 86)
         .build_cartesian_2d(0.0..1.0, range.clone())?;
     let bins = 64;
     let step = (range.end - range.start) / f64::from(bins);
