@@ -151,13 +151,12 @@ fn encode_png(rgb: &[u8], width: u32, height: u32) -> std::result::Result<Vec<u8
 
 /// Renders a figure with a drawing function generic over the backend:
 /// `figure!(name, title, caption, (w, h), |root| draw(root, &data))`.
-#[macro_export]
-#[doc(hidden)]
 macro_rules! figure {
     ($name:expr, $title:expr, $caption:expr, $size:expr, |$root:ident| $body:expr) => {
         $crate::figure::render_figure($name, $title, $caption, $size, |$root| $body, |$root| $body)
     };
 }
+pub(crate) use figure;
 
 /// Text style of the given size.
 pub(crate) fn font(size: u32) -> TextStyle<'static> {

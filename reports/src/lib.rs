@@ -25,8 +25,7 @@
 
 mod error;
 mod escape;
-#[doc(hidden)]
-pub mod figure;
+mod figure;
 mod html;
 pub mod input;
 mod markdown;

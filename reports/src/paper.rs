@@ -103,7 +103,7 @@ pub(crate) fn trajectory_figure() -> Result<(Figure, SchemeTrajectory)> {
         window,
     };
     let steps = |s: Option<usize>| s.map_or_else(|| "not reached".to_string(), |s| format!("step {s}"));
-    let fig = crate::figure!(
+    let fig = crate::figure::figure!(
         "fig9-nullspace-trajectory",
         "Null-space optimisation of MRR-R1 (paper's Fig. 9)".into(),
         format!(

@@ -138,7 +138,7 @@ pub(crate) fn figures(input: &ReportInput, robot: &Robot) -> Result<(Vec<Figure>
     let n = input.postures.len().max(1);
     let rows = planes * n.div_ceil(n.min(4));
     let note = drawing.scale_note();
-    figs.push(crate::figure!(
+    figs.push(crate::figure::figure!(
         "robot",
         "Robot and TCP stiffness at each posture".into(),
         format!(
@@ -174,7 +174,7 @@ pub(crate) fn figures(input: &ReportInput, robot: &Robot) -> Result<(Vec<Figure>
             .collect(),
     };
     let rows = n.div_ceil(n.min(4));
-    figs.push(crate::figure!(
+    figs.push(crate::figure::figure!(
         "force-displacement",
         "Force–displacement per posture".into(),
         "Mean displacement of each load plateau against the force along its load axis, per posture (the \
@@ -206,7 +206,7 @@ pub(crate) fn figures(input: &ReportInput, robot: &Robot) -> Result<(Vec<Figure>
         elements,
     };
     let rows = kx_cmp.elements.len().div_ceil(3).max(1);
-    figs.push(crate::figure!(
+    figs.push(crate::figure::figure!(
         "kx-comparison",
         "Measured against predicted TCP stiffness".into(),
         "Each element of Kx per posture: measured with 95 % intervals (± 1.96 σ), the series-compliance and \
@@ -234,7 +234,7 @@ pub(crate) fn figures(input: &ReportInput, robot: &Robot) -> Result<(Vec<Figure>
         nominal: js.nominal.clone(),
         truth: js.truth.clone(),
     };
-    figs.push(crate::figure!(
+    figs.push(crate::figure::figure!(
         "joint-stiffness",
         "Joint stiffness".into(),
         format!(
@@ -254,7 +254,7 @@ pub(crate) fn figures(input: &ReportInput, robot: &Robot) -> Result<(Vec<Figure>
                 "No cost landscape: the optimum has no traced self-motion curve (redundancy > 1).".into(),
             );
         } else {
-            figs.push(crate::figure!(
+            figs.push(crate::figure::figure!(
                 "cost-landscape",
                 "Cost along the self-motion".into(),
                 "Each criterion along the self-motion curve through the first posture's TCP point, against arc \
@@ -399,7 +399,7 @@ pub(crate) fn potential_field(
         points,
         legend_note: format!("Kxd = {} N/m", crate::escape::num(kxd.norm())),
     };
-    crate::figure!(
+    crate::figure::figure!(
         name,
         "Potential field of the off-diagonal cost (paper's Fig. 8a)".into(),
         "The cost u(q) = ‖off-diagonal elements of Jᵀ Kxd J‖ over joint space, with stream lines of −∇u: \
@@ -448,7 +448,7 @@ pub(crate) fn stiffness_maps(
             crate::escape::num(kxd.norm())
         ),
     };
-    crate::figure!(
+    crate::figure::figure!(
         name,
         "TCP stiffness map over joint space (paper's Fig. 8b, and series compliance)".into(),
         format!(

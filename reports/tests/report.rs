@@ -200,3 +200,60 @@ fn regenerate_fixtures() {
         .unwrap();
     }
 }
+
+#[test]
+fn a_3d_task_projects_the_robot_on_xy_and_xz() {
+    use nalgebra::DVector;
+    use nullstiff_model::{Robot, StiffnessMap, rows, tcp_stiffness};
+    use nullstiff_reports::{LoadReport, PostureReport, ReportInput};
+
+    let robot = Robot::preset("sia10f").unwrap();
+    let k = robot.nominal_joint_stiffness.clone().unwrap();
+    let postures = [
+        [0.2, 0.6, 0.1, -1.2, 0.3, 0.8, 0.0],
+        [-0.4, 0.4, -0.3, -1.5, 0.2, 0.5, 0.0],
+    ]
+    .iter()
+    .enumerate()
+    .map(|(index, q)| {
+        let j = robot
+            .kinematics(&DVector::from_column_slice(q))
+            .unwrap()
+            .jacobian();
+        let kx = tcp_stiffness(&j, &k, StiffnessMap::SeriesCompliance).unwrap();
+        let cx = kx.clone().try_inverse().unwrap();
+        PostureReport {
+            index,
+            q: q.to_vec(),
+            kx: rows(&(&kx * 1.03)),
+            kx_stderr: rows(&kx.abs().scale(0.02)),
+            kx_predicted: rows(&kx),
+            loads: (0..3)
+                .map(|a| {
+                    let f = DVector::from_fn(3, |i, _| if i == a { 40.0 } else { 0.0 });
+                    LoadReport {
+                        label: format!("{a}+"),
+                        force_n: f.iter().copied().collect(),
+                        displacement_m: (&cx * &f).iter().copied().collect(),
+                    }
+                })
+                .collect(),
+            ..PostureReport::default()
+        }
+    })
+    .collect();
+    let input = ReportInput {
+        robot: "sia10f".into(),
+        task: "xyz".into(),
+        postures,
+        ..ReportInput::default()
+    };
+    let files = render(&input, &robot, &out_dir("report-sia10f-3d")).unwrap();
+    let svg = std::fs::read_to_string(&files.figures[0].svg).unwrap();
+    assert!(svg.contains("xy plane") && svg.contains("xz plane"));
+    // Six elements of a 3×3 stiffness.
+    let kx = std::fs::read_to_string(&files.figures[2].svg).unwrap();
+    for e in ["k_xx", "k_xy", "k_xz", "k_yy", "k_yz", "k_zz"] {
+        assert!(kx.contains(e), "{e} missing");
+    }
+}
