@@ -26,8 +26,10 @@ pub enum Command {
     Optimize(OptimizeArgs),
     /// One summary table over many files: one row per (file, posture).
     Batch(BatchArgs),
-    /// Reproduce the seed paper's MRR-R1 null-space simulation (its Fig. 9) and print the convergence steps.
+    /// Reproduce the seed paper's MRR-R1 study: Fig. 8a, 8b and 9, and the convergence steps.
     Paper(PaperArgs),
+    /// A validation report: self-contained HTML, figures as SVG and PNG, a Markdown summary.
+    Report(ReportArgs),
 }
 
 /// Reading and segmentation options shared by the commands that read files.
@@ -107,6 +109,27 @@ pub struct PaperArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Folder for the figures.
+    #[arg(long, default_value = "reports/paper-mrr-r1")]
+    pub out: PathBuf,
+}
+
+/// `analyze report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Input.
+    #[command(flatten)]
+    pub input: InputArgs,
+    /// Output folder.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Insist on identifying the joint stiffness (by default it falls back to the nominal one when the
+    /// postures cannot identify it).
+    #[arg(long)]
+    pub identify: bool,
+    /// Desired TCP stiffness for the optimum: `k1,k2` or rows `a,b;c,d` (N/m); default: the mean measured Kx.
+    #[arg(long)]
+    pub kxd: Option<String>,
 }
 
 /// `analyze predict`.

@@ -185,6 +185,9 @@ pub enum AnalyzeError {
     /// JSON encoding failed.
     #[error("cannot encode JSON")]
     Json(#[from] serde_json::Error),
+    /// Rendering the report failed.
+    #[error(transparent)]
+    Report(#[from] nullstiff_reports::ReportError),
     /// A bad configuration file.
     #[error("bad analysis configuration: {0}")]
     Config(String),

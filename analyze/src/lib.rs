@@ -23,6 +23,7 @@ pub mod fit;
 pub mod paper;
 pub mod predict;
 pub mod read;
+pub mod report;
 pub mod robot;
 pub mod segment;
 
@@ -39,5 +40,6 @@ pub fn run(cli: cli::Cli, out: &mut dyn Write) -> Result<()> {
         cli::Command::Optimize(args) => commands::optimize(&args, out),
         cli::Command::Batch(args) => commands::batch(&args, out),
         cli::Command::Paper(args) => paper::run(&args, out),
+        cli::Command::Report(args) => report::run(&args, out),
     }
 }

@@ -61,11 +61,21 @@ pub fn summarize() -> Result<PaperSummary> {
 /// `analyze paper`.
 pub fn run(args: &PaperArgs, out: &mut dyn Write) -> Result<()> {
     let s = summarize()?;
+    let figures = nullstiff_reports::paper_figures(&args.out)?;
     if args.json {
         serde_json::to_writer_pretty(&mut *out, &s)?;
         writeln!(out)?;
         return Ok(());
     }
+    writeln!(out, "figures (Fig. 8a, 8b, 9) in {}", args.out.display())?;
+    for f in [&figures.fig8a, &figures.fig8b, &figures.fig9] {
+        writeln!(out, "  {}: {} and {}", f.title, f.svg.display(), f.png.display())?;
+    }
+    writeln!(
+        out,
+        "  both stiffness-map conventions: {}",
+        figures.readme.display()
+    )?;
     writeln!(out, "MRR-R1 null-space simulation (Petrović et al. 2015, Fig. 9)")?;
     writeln!(
         out,

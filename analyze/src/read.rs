@@ -139,8 +139,14 @@ impl Columns {
         for (name, v) in names.iter().zip(self.v) {
             cols.push(Series::new((*name).into(), v).into());
         }
+        let sorted = cols[0].i64()?.cont_slice().is_ok_and(|t| t.is_sorted());
         let df = DataFrame::new_infer_height(cols)?;
-        Ok(df.sort(["t_ns"], Default::default())?)
+        // Streams arrive in stamp order almost always; sort only the ones that do not.
+        if sorted {
+            Ok(df)
+        } else {
+            Ok(df.sort(["t_ns"], Default::default())?)
+        }
     }
 }
 
@@ -192,7 +198,8 @@ impl Decoded {
             (Role::Wrench, AnyMessage::Wrench(w)) => {
                 let (f, t) = (&w.wrench.force, &w.wrench.torque);
                 self.wrench.frame.get_or_insert_with(|| w.header.frame_id.clone());
-                self.wrench.push(stamp(&w.header), log, &[f.x, f.y, f.z, t.x, t.y, t.z]);
+                self.wrench
+                    .push(stamp(&w.header), log, &[f.x, f.y, f.z, t.x, t.y, t.z]);
             }
             (Role::JointState, AnyMessage::JointState(j)) => {
                 if self.joint_names.is_empty() {
@@ -208,10 +215,12 @@ impl Decoded {
             (Role::TcpPose, AnyMessage::TcpPose(p)) => {
                 let (x, q) = (&p.pose.position, &p.pose.orientation);
                 self.pose.frame.get_or_insert_with(|| p.header.frame_id.clone());
-                self.pose.push(stamp(&p.header), log, &[x.x, x.y, x.z, q.x, q.y, q.z, q.w]);
+                self.pose
+                    .push(stamp(&p.header), log, &[x.x, x.y, x.z, q.x, q.y, q.z, q.w]);
             }
             (Role::TcpDisplacement, AnyMessage::TcpDisplacement(d)) => {
-                self.disp.push(stamp(&d.header), log, &[d.vector.x, d.vector.y, d.vector.z]);
+                self.disp
+                    .push(stamp(&d.header), log, &[d.vector.x, d.vector.y, d.vector.z]);
             }
             (Role::Events, AnyMessage::Event(e)) => {
                 let f = &e.commanded_force;
@@ -255,7 +264,11 @@ fn check_ambiguity(topics: &TopicMap, channels: &BTreeMap<u16, ChannelInfo>, pat
             && !topics.overrides.contains_key(&role)
             && let Some(other) = seen.insert(role, &c.topic)
         {
-            return Err(AnalyzeError::AmbiguousRole { role, topics: vec![other.to_string(), c.topic.clone()], path: path.into() });
+            return Err(AnalyzeError::AmbiguousRole {
+                role,
+                topics: vec![other.to_string(), c.topic.clone()],
+                path: path.into(),
+            });
         }
     }
     Ok(())
@@ -266,18 +279,31 @@ fn check_ambiguity(topics: &TopicMap, channels: &BTreeMap<u16, ChannelInfo>, pat
 pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recording> {
     use mcap::records::Record;
     let options = mcap::read::Options::IgnoreEndMagic.into();
-    let summary = mcap::Summary::read(bytes).ok().flatten().filter(|s| !s.channels.is_empty() && !s.chunk_indexes.is_empty());
+    let summary = mcap::Summary::read(bytes)
+        .ok()
+        .flatten()
+        .filter(|s| !s.channels.is_empty() && !s.chunk_indexes.is_empty());
     let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
     if let Some(summary) = &summary {
         for (id, c) in &summary.channels {
             let schema = c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
             let role = role_of(topics, &c.topic, &schema);
-            channels.insert(*id, ChannelInfo { topic: c.topic.clone(), schema, role });
+            channels.insert(
+                *id,
+                ChannelInfo {
+                    topic: c.topic.clone(),
+                    schema,
+                    role,
+                },
+            );
         }
         check_ambiguity(topics, &channels, path)?;
     }
-    let reader = mcap::read::LinearReader::new_with_options(bytes, options)
-        .map_err(|e| AnalyzeError::Corrupt { path: path.into(), reason: e.to_string() })?;
+    let reader =
+        mcap::read::LinearReader::new_with_options(bytes, options).map_err(|e| AnalyzeError::Corrupt {
+            path: path.into(),
+            reason: e.to_string(),
+        })?;
     let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
     let mut extras = FileExtras::default();
     let mut warnings = Vec::new();
@@ -285,7 +311,10 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
     let mut chunks = Vec::new();
     let mut damaged = None;
     // Sequential records, and in the sequential path the chunks' contents, in file order.
-    let mut handle = |record: Record<'_>, decoded: &mut Decoded, channels: &mut BTreeMap<u16, ChannelInfo>| -> Result<()> {
+    let mut handle = |record: Record<'_>,
+                      decoded: &mut Decoded,
+                      channels: &mut BTreeMap<u16, ChannelInfo>|
+     -> Result<()> {
         match record {
             Record::Schema { header, .. } => {
                 schemas.insert(header.id, header.name);
@@ -295,7 +324,14 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
             Record::Channel(c) => {
                 let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
                 let role = role_of(topics, &c.topic, &schema);
-                channels.insert(c.id, ChannelInfo { topic: c.topic, schema, role });
+                channels.insert(
+                    c.id,
+                    ChannelInfo {
+                        topic: c.topic,
+                        schema,
+                        role,
+                    },
+                );
                 check_ambiguity(topics, channels, path)?;
             }
             Record::Message { header, data } => {
@@ -318,14 +354,19 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
             Record::Metadata(m) => {
                 extras.metadata.insert(m.name, m.metadata);
             }
-            Record::Attachment { header, data, .. } => extras.attachments.push(nullstiff_schemas::file::AttachmentData {
-                name: header.name,
-                media_type: header.media_type,
-                data: data.into_owned(),
-            }),
+            Record::Attachment { header, data, .. } => {
+                extras.attachments.push(nullstiff_schemas::file::AttachmentData {
+                    name: header.name,
+                    media_type: header.media_type,
+                    data: data.into_owned(),
+                })
+            }
             Record::Chunk { header, data } if summary.is_some() => chunks.push((header, data)),
             Record::Chunk { header, data } => {
-                let inner = mcap::read::ChunkReader::new(header, &data).map_err(|e| AnalyzeError::Corrupt { path: path.into(), reason: e.to_string() });
+                let inner = mcap::read::ChunkReader::new(header, &data).map_err(|e| AnalyzeError::Corrupt {
+                    path: path.into(),
+                    reason: e.to_string(),
+                });
                 match inner {
                     Ok(inner) => {
                         for r in inner {
@@ -349,7 +390,9 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
     }
     if !chunks.is_empty() {
         // Contiguous halves keep file order when the parts are appended.
-        let workers = std::thread::available_parallelism().map_or(1, |n| n.get()).clamp(1, 8);
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .clamp(1, 8);
         let per = chunks.len().div_ceil(workers);
         let channels = &channels;
         let parts: Vec<(Decoded, Option<String>)> = std::thread::scope(|scope| {
@@ -365,7 +408,12 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
                             };
                             for record in reader {
                                 match record {
-                                    Ok(Record::Message { header, data }) => d.message(header.channel_id, channels.get(&header.channel_id), header.log_time, &data),
+                                    Ok(Record::Message { header, data }) => d.message(
+                                        header.channel_id,
+                                        channels.get(&header.channel_id),
+                                        header.log_time,
+                                        &data,
+                                    ),
                                     Ok(_) => {}
                                     Err(e) => return (d, Some(e.to_string())),
                                 }
@@ -375,7 +423,13 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
                     })
                 })
                 .collect();
-            handles.into_iter().map(|h| h.join().unwrap_or_else(|_| (Decoded::default(), Some("decoder thread failed".into())))).collect()
+            handles
+                .into_iter()
+                .map(|h| {
+                    h.join()
+                        .unwrap_or_else(|_| (Decoded::default(), Some("decoder thread failed".into())))
+                })
+                .collect()
         });
         for (part, error) in parts {
             decoded.append(part);
@@ -387,27 +441,60 @@ pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recordi
     }
     if let Some(e) = damaged {
         if decoded.messages == 0 && channels.is_empty() {
-            return Err(AnalyzeError::Corrupt { path: path.into(), reason: e });
+            return Err(AnalyzeError::Corrupt {
+                path: path.into(),
+                reason: e,
+            });
         }
-        warnings.push(format!("the file is damaged after {} messages ({e}); analysed up to there", decoded.messages));
+        warnings.push(format!(
+            "the file is damaged after {} messages ({e}); analysed up to there",
+            decoded.messages
+        ));
     }
     finish(decoded, channels, extras, warnings, path)
 }
 
-fn finish(d: Decoded, channels: BTreeMap<u16, ChannelInfo>, extras: FileExtras, mut warnings: Vec<String>, path: &str) -> Result<Recording> {
+fn finish(
+    d: Decoded,
+    channels: BTreeMap<u16, ChannelInfo>,
+    extras: FileExtras,
+    mut warnings: Vec<String>,
+    path: &str,
+) -> Result<Recording> {
     if d.decode_errors > 0 {
-        warnings.push(format!("{} messages could not be decoded or were malformed and were skipped", d.decode_errors));
+        warnings.push(format!(
+            "{} messages could not be decoded or were malformed and were skipped",
+            d.decode_errors
+        ));
     }
     let topics_seen: Vec<TopicInfo> = channels
         .iter()
-        .map(|(id, c)| TopicInfo { topic: c.topic.clone(), schema: c.schema.clone(), messages: d.counts.get(id).copied().unwrap_or(0) })
+        .map(|(id, c)| TopicInfo {
+            topic: c.topic.clone(),
+            schema: c.schema.clone(),
+            messages: d.counts.get(id).copied().unwrap_or(0),
+        })
         .collect();
-    for (role, cols) in [(Role::Wrench, &d.wrench), (Role::JointState, &d.joints), (Role::TcpPose, &d.pose), (Role::TcpDisplacement, &d.disp)] {
+    for (role, cols) in [
+        (Role::Wrench, &d.wrench),
+        (Role::JointState, &d.joints),
+        (Role::TcpPose, &d.pose),
+        (Role::TcpDisplacement, &d.disp),
+    ] {
         if cols.non_finite > 0 {
-            return Err(AnalyzeError::NonFinite { role, path: path.into(), count: cols.non_finite, first_stamp_ns: cols.first_non_finite_ns.unwrap_or(0) });
+            return Err(AnalyzeError::NonFinite {
+                role,
+                path: path.into(),
+                count: cols.non_finite,
+                first_stamp_ns: cols.first_non_finite_ns.unwrap_or(0),
+            });
         }
     }
-    let missing = |role: Role| AnalyzeError::MissingRole { role, path: path.into(), available: topics_seen.clone() };
+    let missing = |role: Role| AnalyzeError::MissingRole {
+        role,
+        path: path.into(),
+        available: topics_seen.clone(),
+    };
     if d.wrench.t.is_empty() {
         return Err(missing(Role::Wrench));
     }
@@ -423,7 +510,11 @@ fn finish(d: Decoded, channels: BTreeMap<u16, ChannelInfo>, extras: FileExtras, 
     let events = if d.events.t.is_empty() {
         None
     } else {
-        let t = if d.events.stamps_missing == 0 { d.events.t.clone() } else { d.events.log_t.clone() };
+        let t = if d.events.stamps_missing == 0 {
+            d.events.t.clone()
+        } else {
+            d.events.log_t.clone()
+        };
         let df = DataFrame::new_infer_height(vec![
             Series::new("t_ns".into(), t).into(),
             Series::new("posture".into(), d.event_postures).into(),
@@ -441,8 +532,16 @@ fn finish(d: Decoded, channels: BTreeMap<u16, ChannelInfo>, extras: FileExtras, 
         joints: d.joints.frame(&joint_col_refs)?,
         joint_names: d.joint_names,
         joint_side: d.joint_side.unwrap_or_default(),
-        pose: if d.pose.t.is_empty() { None } else { Some(d.pose.frame(&["x", "y", "z", "qx", "qy", "qz", "qw"])?) },
-        displacement: if d.disp.t.is_empty() { None } else { Some(d.disp.frame(&["dx", "dy", "dz"])?) },
+        pose: if d.pose.t.is_empty() {
+            None
+        } else {
+            Some(d.pose.frame(&["x", "y", "z", "qx", "qy", "qz", "qw"])?)
+        },
+        displacement: if d.disp.t.is_empty() {
+            None
+        } else {
+            Some(d.disp.frame(&["dx", "dy", "dz"])?)
+        },
         events,
         extras,
         warnings,
@@ -458,7 +557,8 @@ fn role_of(map: &TopicMap, topic: &str, schema: &str) -> Option<Role> {
     if let Some((role, _)) = map.overrides.iter().find(|(_, t)| t.as_str() == topic) {
         return Some(*role);
     }
-    let role = Role::from_schema_name(schema)?;
+    // The recorder's own statistics come from the summary metadata; the stream is not analysed.
+    let role = Role::from_schema_name(schema).filter(|r| *r != Role::RecorderStats)?;
     // A role mapped explicitly to another topic ignores this one.
     if map.overrides.contains_key(&role) {
         None

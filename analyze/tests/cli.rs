@@ -16,13 +16,15 @@ fn analyze(args: &[&str]) -> (bool, String, String) {
 
 #[test]
 fn paper_prints_our_steps_beside_the_papers() {
-    let (ok, stdout, _) = analyze(&["paper"]);
+    let dir = format!("{}/paper-{}", env!("CARGO_TARGET_TMPDIR"), std::process::id());
+    let (ok, stdout, _) = analyze(&["paper", "--out", &dir]);
     assert!(ok);
     assert!(
         stdout.contains("kx = kxd at step") && stdout.contains("241") && stdout.contains("359"),
         "{stdout}"
     );
-    let (ok, json, _) = analyze(&["paper", "--json"]);
+    assert!(std::path::Path::new(&dir).join("README.md").exists(), "{stdout}");
+    let (ok, json, _) = analyze(&["paper", "--json", "--out", &dir]);
     assert!(ok);
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
     assert!(v["stiffness_reached_at"].as_u64().unwrap() < v["position_reached_at"].as_u64().unwrap());

@@ -83,6 +83,8 @@ impl<T: LivePayload> Port<T> {
 
 /// Publishes the trial's samples, paced by their receive times; stops early when `stop` is set.
 pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Result<Written> {
+    // iceoryx2 warns about its missing optional config file on every start; errors still show.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let mut ports = Ports::open(&opts.rig)?;
     let Ports {
         joints,

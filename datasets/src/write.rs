@@ -26,13 +26,12 @@ pub struct Written {
 impl std::fmt::Display for Written {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let topics: Vec<String> = self.messages.iter().map(|(t, n)| format!("{t} {n}")).collect();
-        write!(
-            f,
-            "{:.1} s of trial, {}; {:.2} MB",
-            self.duration_s,
-            topics.join(", "),
-            self.bytes as f64 / 1e6
-        )
+        write!(f, "{:.1} s of trial, {}", self.duration_s, topics.join(", "))?;
+        // A live publish has no size.
+        if self.bytes > 0 {
+            write!(f, "; {:.2} MB", self.bytes as f64 / 1e6)?;
+        }
+        Ok(())
     }
 }
 
