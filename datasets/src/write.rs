@@ -44,7 +44,7 @@ pub fn trial_metadata(trial: &Trial, source: &RobotSource) -> TrialMetadata {
         rig: "simulated".into(),
         operator: "nullstiff datasets".into(),
         robot_preset: source.label.clone(),
-        date: iso8601(trial.config().start_ns),
+        date: nullstiff_schemas::metadata::iso8601(trial.config().start_ns),
         notes: format!(
             "synthetic trial: {} postures, {} loads, seed {}",
             trial.postures().len(),
@@ -136,26 +136,4 @@ pub fn generate_file(trial: &Trial, source: &RobotSource, path: &Path, progress:
 pub fn expected_messages(trial: &Trial) -> u64 {
     let r = &trial.config().rates;
     (trial.duration_ns() as f64 * 1e-9 * (r.wrench_hz + r.joint_state_hz + r.tracker_hz)) as u64
-}
-
-/// `YYYY-MM-DDTHH:MM:SSZ` of a Unix time in ns (proleptic Gregorian, UTC).
-pub fn iso8601(unix_ns: u64) -> String {
-    let secs = unix_ns / 1_000_000_000;
-    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
-    // Howard Hinnant's days-from-civil inverse.
-    let z = days + 719_468;
-    let era = z.div_euclid(146_097);
-    let doe = z - era * 146_097;
-    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
-    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
-    let mp = (5 * doy + 2) / 153;
-    let day = doy - (153 * mp + 2) / 5 + 1;
-    let month = if mp < 10 { mp + 3 } else { mp - 9 };
-    let year = yoe + era * 400 + i64::from(month <= 2);
-    format!(
-        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
-        rem / 3600,
-        rem % 3600 / 60,
-        rem % 60
-    )
 }

@@ -52,6 +52,19 @@ impl Pinv {
     }
 }
 
+fn check_jacobian(j: &DMatrix<f64>) -> Result<(usize, usize)> {
+    crate::error::check_finite("Jacobian", j.iter())?;
+    let (m, n) = j.shape();
+    if m == 0 || n == 0 {
+        return Err(ModelError::DimensionMismatch {
+            what: "Jacobian",
+            expected: 1,
+            found: 0,
+        });
+    }
+    Ok((m, n))
+}
+
 /// Above this condition number the pseudo-inverse takes the full SVD instead of the eigendecomposition
 /// of J Jᵀ, whose squared singular values would lose too many digits.
 const EIGEN_PATH_CONDITION_LIMIT: f64 = 1e5;
@@ -63,15 +76,7 @@ const EIGEN_PATH_CONDITION_LIMIT: f64 = 1e5;
 /// SVD's at a fraction of its cost. Near a singularity (condition above 1e5, or damping active) the full
 /// SVD of J is used.
 pub fn pinv(j: &DMatrix<f64>, opts: &PinvOptions) -> Result<Pinv> {
-    crate::error::check_finite("Jacobian", j.iter())?;
-    let (m, n) = j.shape();
-    if m == 0 || n == 0 {
-        return Err(ModelError::DimensionMismatch {
-            what: "Jacobian",
-            expected: 1,
-            found: 0,
-        });
-    }
+    let (m, n) = check_jacobian(j)?;
     if m <= n
         && let Some(fast) = pinv_by_eigen(j, opts)
     {
@@ -130,15 +135,7 @@ fn pinv_by_eigen(j: &DMatrix<f64>, opts: &PinvOptions) -> Option<Pinv> {
 
 /// The pseudo-inverse by the full SVD of J, damped near singularities (see [`PinvOptions`]).
 pub fn pinv_by_svd(j: &DMatrix<f64>, opts: &PinvOptions) -> Result<Pinv> {
-    crate::error::check_finite("Jacobian", j.iter())?;
-    let (m, n) = j.shape();
-    if m == 0 || n == 0 {
-        return Err(ModelError::DimensionMismatch {
-            what: "Jacobian",
-            expected: 1,
-            found: 0,
-        });
-    }
+    let (m, n) = check_jacobian(j)?;
     let svd = j.clone().svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
         return Err(ModelError::IllConditioned {

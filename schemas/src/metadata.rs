@@ -232,6 +232,28 @@ impl RecorderSummary {
     }
 }
 
+/// `YYYY-MM-DDTHH:MM:SSZ` of a Unix time in ns (proleptic Gregorian, UTC).
+pub fn iso8601(unix_ns: u64) -> String {
+    let secs = unix_ns / 1_000_000_000;
+    let (days, rem) = ((secs / 86_400) as i64, secs % 86_400);
+    // Howard Hinnant's days-from-civil inverse.
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let day = doy - (153 * mp + 2) / 5 + 1;
+    let month = if mp < 10 { mp + 3 } else { mp - 9 };
+    let year = yoe + era * 400 + i64::from(month <= 2);
+    format!(
+        "{year:04}-{month:02}-{day:02}T{:02}:{:02}:{:02}Z",
+        rem / 3600,
+        rem % 3600 / 60,
+        rem % 60
+    )
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -276,5 +298,12 @@ mod tests {
             GroundTruth::from_map(&broken),
             Err(SchemaError::MissingMetadataKey { key: "postures", .. })
         ));
+    }
+
+    #[test]
+    fn iso8601_formats_unix_time_in_utc() {
+        assert_eq!(super::iso8601(1_767_225_600_000_000_000), "2026-01-01T00:00:00Z");
+        assert_eq!(super::iso8601(951_782_399_000_000_000), "2000-02-28T23:59:59Z");
+        assert_eq!(super::iso8601(0), "1970-01-01T00:00:00Z");
     }
 }
