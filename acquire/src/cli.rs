@@ -13,6 +13,7 @@ use serde::Deserialize;
 
 use crate::error::{AcquireError, Result, io_error};
 use crate::mark::{MarkOptions, mark};
+use crate::netft::{Backoff, Calibration, CalibrationSource, NetFtOptions, resolve_host, run_gateway};
 use crate::record::{RecordOptions, StatusMode, install_signal_handlers, record};
 use crate::recover::recover;
 use crate::robot::robot_description;
@@ -44,6 +45,8 @@ pub enum Command {
     Record(Box<RecordArgs>),
     /// Publish a trial event into a running recording.
     Mark(MarkArgs),
+    /// Stream an ATI Net F/T (or Axia) sensor's RDT data onto the rig's wrench service.
+    Netft(Box<NetFtArgs>),
     /// Salvage a truncated or damaged recording into a valid, indexed file.
     Recover {
         /// The broken recording.
@@ -153,6 +156,99 @@ pub struct MarkArgs {
     /// Seconds to wait for a recorder.
     #[arg(long, default_value_t = 5.0)]
     pub wait: f64,
+}
+
+/// `acquire netft`.
+#[derive(Debug, clap::Args)]
+pub struct NetFtArgs {
+    /// The sensor's address (the gateway sends to it only).
+    #[arg(long)]
+    pub host: String,
+    /// The sensor's RDT UDP port.
+    #[arg(long, default_value_t = crate::netft::RDT_PORT)]
+    pub port: u16,
+    /// Nominal record rate (Hz) of the sensor, to size the gap of a silence.
+    #[arg(long, default_value_t = 1000.0)]
+    pub rate: f64,
+    /// Counts per N (default: read from the sensor's netftapi2.xml).
+    #[arg(long, requires = "counts_per_torque")]
+    pub counts_per_force: Option<f64>,
+    /// Counts per N·m (default: read from the sensor's netftapi2.xml).
+    #[arg(long, requires = "counts_per_force")]
+    pub counts_per_torque: Option<f64>,
+    /// HTTP port of the sensor's web server, for netftapi2.xml.
+    #[arg(long, default_value_t = 80)]
+    pub http_port: u16,
+    /// Frame the wrench is expressed in.
+    #[arg(long, default_value = "ft_sensor")]
+    pub frame: String,
+    /// Rig namespace of the services.
+    #[arg(long, default_value = "sim")]
+    pub rig: String,
+    /// Buffered streaming (several records per datagram) instead of real-time.
+    #[arg(long)]
+    pub buffered: bool,
+    /// Tare at start: subtract the mean of this many samples (0: none); recorded as a trial event.
+    #[arg(long, default_value_t = 0)]
+    pub tare: usize,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub duration: Option<f64>,
+    /// Seconds of silence after which the gateway reconnects.
+    #[arg(long, default_value_t = 1.0)]
+    pub timeout: f64,
+    /// Seconds before the first reconnect attempt after a timeout; doubles per attempt.
+    #[arg(long, default_value_t = 0.2)]
+    pub backoff: f64,
+    /// Longest wait between reconnect attempts (seconds).
+    #[arg(long, default_value_t = 5.0)]
+    pub max_backoff: f64,
+    /// Seconds between status lines.
+    #[arg(long, default_value_t = 1.0)]
+    pub status_interval: f64,
+    /// Print the final counters as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+impl NetFtArgs {
+    /// The gateway these arguments describe.
+    pub fn options(&self) -> Result<NetFtOptions> {
+        let calibration = match (self.counts_per_force, self.counts_per_torque) {
+            (Some(f), Some(t)) => CalibrationSource::Fixed(Calibration::new(f, t)?),
+            _ => CalibrationSource::Http { port: self.http_port },
+        };
+        if !(self.rate.is_finite() && self.rate > 0.0) {
+            return Err(AcquireError::Config(format!(
+                "--rate {}: must be positive",
+                self.rate
+            )));
+        }
+        let timeout = seconds("timeout", self.timeout)?;
+        let status_interval = seconds("status-interval", self.status_interval)?;
+        if timeout.is_zero() || status_interval.is_zero() {
+            return Err(AcquireError::Config(
+                "--timeout and --status-interval must be above 0".into(),
+            ));
+        }
+        Ok(NetFtOptions {
+            host: resolve_host(&self.host)?,
+            port: self.port,
+            rig: self.rig.clone(),
+            rate_hz: self.rate,
+            calibration,
+            frame_id: self.frame.clone(),
+            buffered: self.buffered,
+            tare_samples: self.tare,
+            duration: self.duration.map(|d| seconds("duration", d)).transpose()?,
+            timeout,
+            backoff: Backoff {
+                initial: seconds("backoff", self.backoff)?,
+                max: seconds("max-backoff", self.max_backoff)?,
+            },
+            status_interval,
+        })
+    }
 }
 
 /// The config file of `acquire record --config`.
@@ -330,6 +426,19 @@ pub fn run(cli: Cli) -> Result<()> {
                 report.recipients,
                 if report.recipients == 1 { "" } else { "s" }
             );
+        }
+        Command::Netft(args) => {
+            let opts = args.options()?;
+            let stop = Arc::new(AtomicUsize::new(0));
+            install_signal_handlers(&stop)?;
+            let stats = run_gateway(&opts, Arc::clone(&stop))?;
+            let reason = crate::stop::reason(stop.load(std::sync::atomic::Ordering::Relaxed));
+            if args.json {
+                let json = serde_json::json!({ "stop_reason": reason, "stats": stats });
+                println!("{json:#}");
+            } else {
+                println!("netft stopped ({reason}): {}", stats.status_line());
+            }
         }
         Command::Recover { input, output, json } => {
             let report = recover(&input, &output)?;

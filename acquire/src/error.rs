@@ -81,6 +81,14 @@ pub enum AcquireError {
         /// Bytes that could not be parsed.
         skipped_bytes: u64,
     },
+    /// The force/torque sensor could not be reached, configured or read.
+    #[error("Net F/T sensor {host}: {message}")]
+    Sensor {
+        /// The sensor's address.
+        host: String,
+        /// What failed.
+        message: String,
+    },
     /// A worker thread stopped by panicking (a bug, never outside data).
     #[error("the {thread} thread panicked")]
     ThreadPanicked {

@@ -7,6 +7,7 @@
 //!   flushing (chunk closed, `/recorder/stats` message, `fdatasync`) at least once a second; a
 //!   bounded queue between them keeps memory bounded and counts every sample it cannot hold.
 //! * [`mark::mark`]: `acquire mark`, one trial event into a running recording.
+//! * [`netft::run_gateway`]: `acquire netft`, an ATI Net F/T sensor's RDT stream onto the wrench service.
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
 //! * [`stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
@@ -38,6 +39,7 @@
 pub mod cli;
 mod error;
 pub mod mark;
+pub mod netft;
 pub mod queue;
 mod receive;
 pub mod record;
