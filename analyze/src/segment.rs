@@ -46,8 +46,8 @@ fn asof_nearest(left: &DataFrame, right: &DataFrame) -> Result<DataFrame> {
 }
 
 /// Frames whose forces are already in the base frame.
-fn is_base_frame(frame: &str, robot_base: &str) -> bool {
-    matches!(frame, "" | "base_link" | "base" | "world" | "map") || frame == robot_base
+fn is_base_frame(frame: &str) -> bool {
+    matches!(frame, "" | "base_link" | "base" | "world" | "map")
 }
 
 /// Aligns tracker and joints onto the wrench timeline (as-of, nearest) and rotates tool- or sensor-frame
@@ -104,10 +104,7 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
         tracker_t_ns: tracker_t,
         q_rad,
     };
-    if !is_base_frame(
-        &rec.wrench_frame,
-        robot.joints().first().map(|_| "base_link").unwrap_or("base_link"),
-    ) {
+    if !is_base_frame(&rec.wrench_frame) {
         if rec.wrench_frame.contains("tool")
             || rec.wrench_frame.contains("tcp")
             || rec.wrench_frame.contains("sensor")
