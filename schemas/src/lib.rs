@@ -22,6 +22,8 @@
 //!   [`metadata::GROUND_TRUTH_RECORD`] `nullstiff.ground_truth`, [`metadata::RECORDER_SUMMARY_RECORD`]
 //!   `nullstiff.recorder_summary`), the robot-description attachment, and typed views
 //!   ([`metadata::TrialMetadata`], [`metadata::GroundTruth`]).
+//! * [`control`]: the request-response payloads that control a running rig gateway (the Net F/T
+//!   tare on [`netft_control_service_name`] `nullstiff/<rig>/netft/control`).
 //! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
 //!
 //! # File conventions
@@ -66,6 +68,7 @@
 #![warn(missing_docs)]
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+pub mod control;
 mod error;
 pub mod file;
 pub mod live;
@@ -76,5 +79,5 @@ pub mod schema;
 pub mod service;
 
 pub use error::{Result, SchemaError};
-pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX};
+pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX, netft_control_service_name};
 pub use schema::{schema_name, schema_text};

@@ -118,6 +118,14 @@ impl Role {
     }
 }
 
+/// The request-response service that controls a rig's Net F/T gateway (`acquire netft`):
+/// `nullstiff/<rig>/netft/control`, with [`crate::control::NetFtRequest`] and
+/// [`crate::control::NetFtResponse`]. The rig name is checked as in [`Role::service_name`].
+pub fn netft_control_service_name(rig: &str) -> Result<String> {
+    validate_rig(rig)?;
+    Ok(format!("{SERVICE_PREFIX}/{rig}/netft/control"))
+}
+
 /// Checks that a rig name can be used as one segment of a service name.
 pub(crate) fn validate_rig(rig: &str) -> Result<()> {
     let ok = !rig.is_empty()
@@ -167,6 +175,11 @@ mod tests {
             "nullstiff/lab1/joint_state"
         );
         assert_eq!(Role::Events.service_name("sim").unwrap(), "nullstiff/sim/events");
+        assert_eq!(
+            netft_control_service_name("lab1").unwrap(),
+            "nullstiff/lab1/netft/control"
+        );
+        assert!(netft_control_service_name("a/b").is_err());
         assert_eq!(Role::Events.default_topic(), "/trial/events");
         assert!(matches!(
             Role::RecorderStats.service_name("lab1"),
