@@ -563,6 +563,9 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
         }
         let len = match socket.recv(&mut buf) {
             Ok(len) => len,
+            // Ctrl-C or SIGTERM: a socket with a receive timeout is not restarted (signal(7)); the
+            // loop condition sees the stop.
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
             Err(e)
                 if matches!(
                     e.kind(),
