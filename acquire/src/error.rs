@@ -63,6 +63,24 @@ pub enum AcquireError {
         /// How long it waited.
         waited_s: f64,
     },
+    /// `acquire tare` found no Net F/T gateway serving the rig's control service.
+    #[error(
+        "no netft gateway on {service} after {waited_s:.1} s: start `acquire netft` first (with this --rig)"
+    )]
+    NoGateway {
+        /// The control service.
+        service: String,
+        /// How long it waited.
+        waited_s: f64,
+    },
+    /// A gateway answered but took no tare.
+    #[error("tare on {service}: {message}")]
+    TareFailed {
+        /// The control service.
+        service: String,
+        /// Why.
+        message: String,
+    },
     /// The file to recover has no MCAP magic at its start.
     #[error("{path} is not an MCAP file (no magic in its first {len} bytes)")]
     NotMcap {

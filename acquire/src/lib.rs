@@ -8,6 +8,7 @@
 //!   bounded queue between them keeps memory bounded and counts every sample it cannot hold.
 //! * [`mark::mark`]: `acquire mark`, one trial event into a running recording.
 //! * [`netft::run_gateway`]: `acquire netft`, an ATI Net F/T sensor's RDT stream onto the wrench service.
+//! * [`tare::tare`]: `acquire tare`, asks a running `acquire netft` to tare from its next N samples.
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
 //! * [`stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
@@ -47,6 +48,7 @@ pub mod recover;
 pub mod robot;
 mod sink;
 pub mod stats;
+pub mod tare;
 
 pub use error::{AcquireError, Result};
 pub use receive::now_ns;

@@ -13,6 +13,9 @@
 //! * A non-zero status word goes into `WrenchSample.status` (the recorder counts it as flagged) and
 //!   into the status line.
 //! * Datagrams that are not whole records are counted and skipped.
+//! * Tare (bias): `--tare N` at start, or `acquire tare` while it runs, through the control service
+//!   `nullstiff/<rig>/netft/control` (see [`crate::tare`]); the stream goes on while the mean is
+//!   taken, and each tare is published as a trial event.
 //! * When the sensor is silent for `timeout`, the gateway re-sends the start request with exponential
 //!   backoff. A sensor that restarts its RDT sequence gets an offset, so that the published numbers
 //!   keep increasing and the silent interval (at the nominal rate) shows as a gap; the gap is also
@@ -34,6 +37,7 @@ use serde::Serialize;
 
 use crate::error::{AcquireError, Result, ipc_error};
 use crate::receive::now_ns;
+use crate::tare::{Bias, ControlServer, Tare};
 
 /// The sensor's RDT port.
 pub const RDT_PORT: u16 = 49152;
@@ -312,7 +316,7 @@ pub struct NetFtOptions {
     pub frame_id: String,
     /// Buffered streaming instead of real-time.
     pub buffered: bool,
-    /// Tare at start from this many samples (0: none).
+    /// Tare at start from this many samples (0: none). `acquire tare` can ask for more later.
     pub tare_samples: usize,
     /// Stop after this long.
     pub duration: Option<Duration>,
@@ -347,8 +351,10 @@ pub struct NetFtStats {
     pub reconnects: u64,
     /// Samples a publish failed for (no room in a subscriber).
     pub publish_failed: u64,
-    /// The tare, if taken: force (N), torque (N·m).
-    pub tare: Option<([f64; 3], [f64; 3])>,
+    /// The last tare taken, if any.
+    pub tare: Option<Bias>,
+    /// Tares taken (at start and on command).
+    pub tares: u64,
     /// Seconds run.
     pub elapsed_s: f64,
 }
@@ -506,6 +512,7 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
         }
     };
     let frame = FixedString::new(&opts.frame_id)?;
+    let mut control = ControlServer::create(&node, &opts.rig, opts.rate_hz)?;
 
     let local = local_address_for(sensor)?;
     let socket = UdpSocket::bind((local, 0)).map_err(net_error(sensor, "bind"))?;
@@ -532,9 +539,10 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
     };
     send(&start)?;
     eprintln!(
-        "netft: streaming from {sensor} via {}, publishing on {}",
+        "netft: streaming from {sensor} via {}, publishing on {}, tare on {}",
         socket.local_addr().map_err(net_error(sensor, "local address"))?,
-        Role::Wrench.service_name(&opts.rig)?
+        Role::Wrench.service_name(&opts.rig)?,
+        control.name()
     );
 
     let began = Instant::now();
@@ -545,8 +553,9 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
     let mut attempt = 0u32;
     let mut next_attempt = Instant::now() + opts.timeout;
     let mut next_status = Instant::now() + opts.status_interval;
-    let mut tare_sum = ([0.0; 3], [0.0; 3], 0usize);
-    let mut bias: ([f64; 3], [f64; 3]) = ([0.0; 3], [0.0; 3]);
+    let mut next_control = Instant::now();
+    let mut tare = Tare::default();
+    tare.start(opts.tare_samples);
     let mut buf = [0u8; 2048];
     let mut seen_status = 0u32;
 
@@ -560,6 +569,12 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
             stats.elapsed_s = began.elapsed().as_secs_f64();
             eprintln!("{}", stats.status_line());
             next_status = now + opts.status_interval;
+        }
+        // Often enough that a tare starts within a few records at 1 kHz, rarely enough to cost
+        // nothing next to the datagrams.
+        if now >= next_control {
+            control.poll(&mut tare);
+            next_control = now + Duration::from_millis(10);
         }
         let len = match socket.recv(&mut buf) {
             Ok(len) => len,
@@ -628,31 +643,17 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
                 continue;
             };
             stats.sequence_gaps += gap;
-            let (mut force, mut torque) = calibration.convert(&record);
-            if opts.tare_samples > 0 && stats.tare.is_none() {
-                for i in 0..3 {
-                    tare_sum.0[i] += force[i];
-                    tare_sum.1[i] += torque[i];
-                }
-                tare_sum.2 += 1;
-                if tare_sum.2 >= opts.tare_samples {
-                    let n = tare_sum.2 as f64;
-                    bias = (tare_sum.0.map(|v| v / n), tare_sum.1.map(|v| v / n));
-                    stats.tare = Some(bias);
-                    eprintln!(
-                        "netft: tare from {} samples: force {:?} N, torque {:?} N·m",
-                        tare_sum.2, bias.0, bias.1
-                    );
-                    publish_event(format!(
-                        "tare n={} F=[{:.4},{:.4},{:.4}] T=[{:.5},{:.5},{:.5}]",
-                        tare_sum.2, bias.0[0], bias.0[1], bias.0[2], bias.1[0], bias.1[1], bias.1[2]
-                    ));
-                }
-            } else {
-                for i in 0..3 {
-                    force[i] -= bias.0[i];
-                    torque[i] -= bias.1[i];
-                }
+            let (raw_force, raw_torque) = calibration.convert(&record);
+            let (force, torque, tared) = tare.apply(raw_force, raw_torque);
+            if let Some(result) = tared {
+                eprintln!(
+                    "netft: tare from {} samples: force {:?} N, torque {:?} N·m",
+                    result.samples, result.bias.force_n, result.bias.torque_nm
+                );
+                publish_event(result.note());
+                stats.tare = Some(result.bias);
+                stats.tares += 1;
+                control.finished(&result);
             }
             if record.status != 0 {
                 stats.flagged += 1;

@@ -1,0 +1,424 @@
+//! Bias/tare of the Net F/T gateway: the running mean it subtracts, the control service it serves,
+//! and `acquire tare`, the client that asks a running gateway to tare.
+//!
+//! A tare averages the next N converted records while the gateway keeps publishing them with the
+//! bias it had before, so the wrench stream never pauses; the record that completes the mean is the
+//! first one published with the new bias. The start-up tare (`acquire netft --tare N`) and a tare on
+//! command take the same path, so both are logged, published as a trial event and counted alike.
+//!
+//! The command travels on the iceoryx2 request-response service
+//! [`netft_control_service_name`] (`nullstiff/<rig>/netft/control`): the client sends a
+//! [`NetFtRequest`], the gateway answers [`NetFtState::Accepted`] at once and [`NetFtState::Done`]
+//! with the bias once it is taken, or [`NetFtState::Rejected`] (a tare is already running, a bad
+//! request). A client that stops waiting cancels its tare, so a tare never lands after the operator
+//! was told it failed.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::active_request::ActiveRequest;
+use iceoryx2::node::Node;
+use iceoryx2::port::server::Server;
+use iceoryx2::prelude::{NodeBuilder, ServiceName, ipc};
+use iceoryx2::service::port_factory::PortFactory as _;
+use iceoryx2::service::port_factory::request_response::PortFactory;
+use nullstiff_schemas::control::{NetFtCommand, NetFtRequest, NetFtResponse, NetFtState};
+use nullstiff_schemas::live::FixedString;
+use nullstiff_schemas::netft_control_service_name;
+use serde::Serialize;
+
+use crate::error::{AcquireError, Result, ipc_error};
+use crate::receive::now_ns;
+
+/// A force (N) and torque (N·m) bias, in the wrench's frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]
+pub struct Bias {
+    /// Force (N), x y z.
+    pub force_n: [f64; 3],
+    /// Torque (N·m), x y z.
+    pub torque_nm: [f64; 3],
+}
+
+/// A finished tare: the bias and how many records it averages.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct TareResult {
+    /// The new bias.
+    pub bias: Bias,
+    /// Records averaged.
+    pub samples: usize,
+}
+
+impl TareResult {
+    /// The trial-event note: `tare n=N F=[fx,fy,fz] T=[tx,ty,tz]` (N, N·m).
+    pub fn note(&self) -> String {
+        let (f, t) = (self.bias.force_n, self.bias.torque_nm);
+        format!(
+            "tare n={} F=[{:.4},{:.4},{:.4}] T=[{:.5},{:.5},{:.5}]",
+            self.samples, f[0], f[1], f[2], t[0], t[1], t[2]
+        )
+    }
+}
+
+#[derive(Debug, Clone, Copy)]
+struct Running {
+    want: usize,
+    sum: Bias,
+    taken: usize,
+}
+
+/// The bias the gateway subtracts, and the tare being taken, if any.
+#[derive(Debug, Default)]
+pub(crate) struct Tare {
+    bias: Bias,
+    running: Option<Running>,
+}
+
+impl Tare {
+    /// Starts averaging the next `samples` records; `false` if a tare is already running or
+    /// `samples` is 0.
+    pub(crate) fn start(&mut self, samples: usize) -> bool {
+        if self.running.is_some() || samples == 0 {
+            return false;
+        }
+        self.running = Some(Running {
+            want: samples,
+            sum: Bias::default(),
+            taken: 0,
+        });
+        true
+    }
+
+    /// Drops the running tare; the bias stays what it was.
+    pub(crate) fn cancel(&mut self) {
+        self.running = None;
+    }
+
+    /// Whether a tare is being taken.
+    pub(crate) fn is_running(&self) -> bool {
+        self.running.is_some()
+    }
+
+    /// Takes one converted record (N, N·m) into a running tare and returns it with the bias
+    /// subtracted, and the tare if this record completed it.
+    pub(crate) fn apply(
+        &mut self,
+        force_n: [f64; 3],
+        torque_nm: [f64; 3],
+    ) -> ([f64; 3], [f64; 3], Option<TareResult>) {
+        let mut done = None;
+        if let Some(r) = &mut self.running {
+            for i in 0..3 {
+                r.sum.force_n[i] += force_n[i];
+                r.sum.torque_nm[i] += torque_nm[i];
+            }
+            r.taken += 1;
+            if r.taken >= r.want {
+                let n = r.taken as f64;
+                self.bias = Bias {
+                    force_n: r.sum.force_n.map(|v| v / n),
+                    torque_nm: r.sum.torque_nm.map(|v| v / n),
+                };
+                done = Some(TareResult {
+                    bias: self.bias,
+                    samples: r.taken,
+                });
+                self.running = None;
+            }
+        }
+        let b = self.bias;
+        (
+            std::array::from_fn(|i| force_n[i] - b.force_n[i]),
+            std::array::from_fn(|i| torque_nm[i] - b.torque_nm[i]),
+            done,
+        )
+    }
+}
+
+type ControlFactory = PortFactory<ipc::Service, NetFtRequest, (), NetFtResponse, ()>;
+type ControlRequest = ActiveRequest<ipc::Service, NetFtRequest, (), NetFtResponse, ()>;
+
+/// Opens (or creates) the control service; the gateway and `acquire tare` use the same settings, so
+/// either may come first.
+fn open_control(node: &Node<ipc::Service>, rig: &str) -> Result<(String, ControlFactory)> {
+    let name = netft_control_service_name(rig)?;
+    let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
+    let service = node
+        .service_builder(&service_name)
+        .request_response::<NetFtRequest, NetFtResponse>()
+        .enable_safe_overflow_for_requests(false)
+        .enable_safe_overflow_for_responses(false)
+        .enable_fire_and_forget_requests(false)
+        .max_active_requests_per_client(2)
+        .max_response_buffer_size(4)
+        // One gateway per rig: a second one is refused its server instead of answering too.
+        .max_servers(1)
+        .max_clients(8)
+        .max_nodes(16)
+        .open_or_create()
+        .map_err(|e| ipc_error(format!("open service {name}"), e))?;
+    Ok((name, service))
+}
+
+fn response(state: NetFtState, samples: usize, rate_hz: f64, message: &str) -> NetFtResponse {
+    NetFtResponse {
+        stamp_ns: now_ns(),
+        state: state.code(),
+        samples: u32::try_from(samples).unwrap_or(u32::MAX),
+        rate_hz,
+        message: FixedString::truncated(message),
+        ..NetFtResponse::default()
+    }
+}
+
+/// The gateway's side of the control service.
+pub(crate) struct ControlServer {
+    name: String,
+    // Kept alive with the server.
+    _service: ControlFactory,
+    server: Server<ipc::Service, NetFtRequest, (), NetFtResponse, ()>,
+    /// The request whose tare is running.
+    waiting: Option<ControlRequest>,
+    rate_hz: f64,
+}
+
+impl ControlServer {
+    /// Serves `nullstiff/<rig>/netft/control` on `node`.
+    pub(crate) fn create(node: &Node<ipc::Service>, rig: &str, rate_hz: f64) -> Result<Self> {
+        let (name, service) = open_control(node, rig)?;
+        let server = service.server_builder().create().map_err(|e| {
+            ipc_error(
+                format!("create the server of {name} (is another `acquire netft` running for this rig?)"),
+                e,
+            )
+        })?;
+        Ok(Self {
+            name,
+            _service: service,
+            server,
+            waiting: None,
+            rate_hz,
+        })
+    }
+
+    /// The service name.
+    pub(crate) fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Takes new requests (starting a tare when one is asked for and none runs) and cancels a tare
+    /// whose requester stopped waiting.
+    pub(crate) fn poll(&mut self, tare: &mut Tare) {
+        if self.waiting.as_ref().is_some_and(|r| !r.is_connected()) {
+            self.waiting = None;
+            if tare.is_running() {
+                tare.cancel();
+                eprintln!("netft: tare cancelled: `acquire tare` stopped waiting");
+            }
+        }
+        loop {
+            let request = match self.server.receive() {
+                Ok(Some(request)) => request,
+                Ok(None) => break,
+                Err(e) => {
+                    // The stream matters more than the control channel: report, keep streaming.
+                    eprintln!("netft: receiving on {}: {e:?}", self.name);
+                    break;
+                }
+            };
+            let asked = *request.payload();
+            let samples = asked.samples as usize;
+            let refusal = match NetFtCommand::from_code(asked.command) {
+                None => Some(format!("unknown command {}", asked.command)),
+                Some(NetFtCommand::Tare) if samples == 0 => Some("a tare needs at least 1 sample".into()),
+                Some(NetFtCommand::Tare) if tare.is_running() => Some("a tare is already running".into()),
+                Some(NetFtCommand::Tare) => None,
+            };
+            if let Some(reason) = refusal {
+                eprintln!("netft: tare request refused: {reason}");
+                let reply = response(NetFtState::Rejected, samples, self.rate_hz, &reason);
+                if let Err(e) = request.send_copy(reply) {
+                    eprintln!("netft: answering on {}: {e:?}", self.name);
+                }
+                continue;
+            }
+            tare.start(samples);
+            eprintln!("netft: tare requested from the next {samples} samples");
+            if let Err(e) = request.send_copy(response(NetFtState::Accepted, samples, self.rate_hz, "")) {
+                eprintln!("netft: answering on {}: {e:?}", self.name);
+            }
+            self.waiting = Some(request);
+        }
+    }
+
+    /// Tells the requester of the tare that just finished (if it came from a request).
+    pub(crate) fn finished(&mut self, result: &TareResult) {
+        if let Some(request) = self.waiting.take() {
+            let mut reply = response(NetFtState::Done, result.samples, self.rate_hz, "");
+            reply.force_n = result.bias.force_n;
+            reply.torque_nm = result.bias.torque_nm;
+            if let Err(e) = request.send_copy(reply) {
+                eprintln!("netft: answering on {}: {e:?}", self.name);
+            }
+        }
+    }
+}
+
+/// What `acquire tare` asks.
+#[derive(Debug, Clone)]
+pub struct TareOptions {
+    /// Rig namespace of the gateway.
+    pub rig: String,
+    /// Records to average (at least 1).
+    pub samples: u32,
+    /// How long to wait for a gateway to answer; the tare itself gets this plus the time its samples
+    /// take at the gateway's rate.
+    pub wait: Duration,
+}
+
+/// The tare a gateway took.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TareReport {
+    /// The control service.
+    pub service: String,
+    /// Records averaged.
+    pub samples: u32,
+    /// The bias now subtracted (`force_n`, `torque_nm` in JSON).
+    #[serde(flatten)]
+    pub bias: Bias,
+    /// When the gateway took it (ns since the Unix epoch).
+    pub stamp_ns: u64,
+}
+
+/// Asks the gateway on `opts.rig` to tare from its next `opts.samples` records and waits for the
+/// bias. Fails with [`AcquireError::NoGateway`] if no gateway answers within `opts.wait`.
+pub fn tare(opts: &TareOptions) -> Result<TareReport> {
+    if opts.samples == 0 {
+        return Err(AcquireError::Config(
+            "--samples 0: a tare needs at least 1 sample".into(),
+        ));
+    }
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| ipc_error("create node", e))?;
+    let (service_name, service) = open_control(&node, &opts.rig)?;
+    let started = Instant::now();
+    let no_gateway = |service: &str| AcquireError::NoGateway {
+        service: service.to_owned(),
+        waited_s: started.elapsed().as_secs_f64(),
+    };
+    while service.dynamic_config().number_of_servers() == 0 {
+        if started.elapsed() >= opts.wait {
+            return Err(no_gateway(&service_name));
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    }
+    let client = service
+        .client_builder()
+        .create()
+        .map_err(|e| ipc_error(format!("create a client of {service_name}"), e))?;
+    let pending = client
+        .send_copy(NetFtRequest::tare(now_ns(), opts.samples))
+        .map_err(|e| ipc_error(format!("send on {service_name}"), e))?;
+    if pending.number_of_server_connections() == 0 {
+        return Err(no_gateway(&service_name));
+    }
+    let failed = |message: String| AcquireError::TareFailed {
+        service: service_name.clone(),
+        message,
+    };
+    let mut deadline = started + opts.wait;
+    let mut accepted = false;
+    loop {
+        let answer = pending
+            .receive()
+            .map_err(|e| ipc_error(format!("receive on {service_name}"), e))?
+            .map(|r| *r.payload());
+        let Some(answer) = answer else {
+            if !pending.is_connected() && !pending.has_response() {
+                return Err(failed("the gateway stopped before the tare was done".into()));
+            }
+            if Instant::now() >= deadline {
+                return Err(if accepted {
+                    failed(format!(
+                        "no tare within {:.1} s of the request: is the sensor streaming?",
+                        started.elapsed().as_secs_f64()
+                    ))
+                } else {
+                    no_gateway(&service_name)
+                });
+            }
+            std::thread::sleep(Duration::from_millis(5));
+            continue;
+        };
+        match NetFtState::from_code(answer.state) {
+            Some(NetFtState::Accepted) => {
+                accepted = true;
+                let rate_hz = if answer.rate_hz.is_finite() && answer.rate_hz > 0.0 {
+                    answer.rate_hz
+                } else {
+                    1.0
+                };
+                let samples_take = Duration::try_from_secs_f64(f64::from(opts.samples) / rate_hz)
+                    .unwrap_or(Duration::from_secs(3600));
+                deadline = Instant::now() + opts.wait + samples_take;
+            }
+            Some(NetFtState::Done) => {
+                return Ok(TareReport {
+                    service: service_name.clone(),
+                    samples: answer.samples,
+                    bias: Bias {
+                        force_n: answer.force_n,
+                        torque_nm: answer.torque_nm,
+                    },
+                    stamp_ns: answer.stamp_ns,
+                });
+            }
+            Some(NetFtState::Rejected) => {
+                let reason = answer
+                    .message
+                    .as_str()
+                    .unwrap_or("(unreadable reason)")
+                    .to_owned();
+                return Err(failed(format!("refused: {reason}")));
+            }
+            None => return Err(failed(format!("unknown answer state {}", answer.state))),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tare_keeps_the_old_bias_until_its_mean_is_complete() {
+        let mut tare = Tare::default();
+        assert!(!tare.start(0));
+        assert!(tare.start(2));
+        assert!(!tare.start(3), "one tare at a time");
+        let (f, _, done) = tare.apply([1.0, 2.0, 3.0], [0.1; 3]);
+        assert_eq!((f, done), ([1.0, 2.0, 3.0], None), "no bias yet");
+        let (f, t, done) = tare.apply([3.0, 2.0, 3.0], [0.3; 3]);
+        let done = done.unwrap();
+        assert_eq!(done.samples, 2);
+        assert_eq!(done.bias.force_n, [2.0, 2.0, 3.0]);
+        assert_eq!(
+            f,
+            [1.0, 0.0, 0.0],
+            "the completing record has the new bias removed"
+        );
+        assert!((t[0] - 0.1).abs() < 1e-12);
+        assert_eq!(
+            done.note(),
+            "tare n=2 F=[2.0000,2.0000,3.0000] T=[0.20000,0.20000,0.20000]"
+        );
+
+        // A second tare: the first bias applies while it runs; a cancelled one changes nothing.
+        assert!(tare.start(1));
+        tare.cancel();
+        let (f, _, done) = tare.apply([2.0, 2.0, 3.0], [0.2; 3]);
+        assert_eq!((f, done), ([0.0; 3], None));
+        assert!(tare.start(3));
+        let (f, _, _) = tare.apply([5.0, 2.0, 3.0], [0.2; 3]);
+        assert_eq!(f, [3.0, 0.0, 0.0]);
+    }
+}
