@@ -17,6 +17,7 @@ use crate::netft::{Backoff, Calibration, CalibrationSource, NetFtOptions, resolv
 use crate::record::{RecordOptions, StatusMode, install_signal_handlers, record};
 use crate::recover::recover;
 use crate::robot::robot_description;
+use crate::tare::{TareOptions, tare};
 
 /// Records a rig's iceoryx2 services into MCAP files, marks trial events, salvages broken recordings.
 #[derive(Debug, Parser)]
@@ -47,6 +48,8 @@ pub enum Command {
     Mark(MarkArgs),
     /// Stream an ATI Net F/T (or Axia) sensor's RDT data onto the rig's wrench service.
     Netft(Box<NetFtArgs>),
+    /// Ask a running `acquire netft` to tare from its next samples; prints the bias.
+    Tare(TareArgs),
     /// Salvage a truncated or damaged recording into a valid, indexed file.
     Recover {
         /// The broken recording.
@@ -189,6 +192,7 @@ pub struct NetFtArgs {
     #[arg(long)]
     pub buffered: bool,
     /// Tare at start: subtract the mean of this many samples (0: none); recorded as a trial event.
+    /// `acquire tare` tares again while the gateway runs.
     #[arg(long, default_value_t = 0)]
     pub tare: usize,
     /// Stop after this many seconds.
@@ -207,6 +211,23 @@ pub struct NetFtArgs {
     #[arg(long, default_value_t = 1.0)]
     pub status_interval: f64,
     /// Print the final counters as JSON on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `acquire tare`.
+#[derive(Debug, clap::Args)]
+pub struct TareArgs {
+    /// Rig namespace of the gateway.
+    #[arg(long, default_value = "sim")]
+    pub rig: String,
+    /// Samples to average.
+    #[arg(long, default_value_t = 100)]
+    pub samples: u32,
+    /// Seconds to wait for a gateway to answer (the tare itself may take its samples' time on top).
+    #[arg(long, default_value_t = 5.0)]
+    pub wait: f64,
+    /// Print the bias as JSON on stdout.
     #[arg(long)]
     pub json: bool,
 }
@@ -438,6 +459,22 @@ pub fn run(cli: Cli) -> Result<()> {
                 println!("{json:#}");
             } else {
                 println!("netft stopped ({reason}): {}", stats.status_line());
+            }
+        }
+        Command::Tare(args) => {
+            let report = tare(&TareOptions {
+                rig: args.rig,
+                samples: args.samples,
+                wait: seconds("wait", args.wait)?,
+            })?;
+            if args.json {
+                println!("{}", serde_json::to_string_pretty(&report).unwrap_or_default());
+            } else {
+                let (f, t) = (report.bias.force_n, report.bias.torque_nm);
+                println!(
+                    "tared on {} from {} samples: force {:.4} {:.4} {:.4} N, torque {:.5} {:.5} {:.5} N·m",
+                    report.service, report.samples, f[0], f[1], f[2], t[0], t[1], t[2]
+                );
             }
         }
         Command::Recover { input, output, json } => {
