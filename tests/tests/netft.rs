@@ -1,22 +1,33 @@
 //! `acquire netft` against a simulated ATI Net F/T on loopback, recorded by `acquire record`.
 //!
-//! The simulator is a thread here: it answers an RDT start request by streaming 36-byte records at a
-//! rate, with a known force profile, lost records, one non-zero status word and bad datagrams, and it
-//! can stop and come back on the same port.
+//! The simulator is a thread here: it answers an RDT start request (real-time or buffered, and it
+//! checks which) by streaming 36-byte records at a rate, one or several per datagram, with a known
+//! force profile, lost records, one non-zero status word and bad datagrams; it can stop and come back
+//! on the same port. A second thread serves the sensor's `netftapi2.xml` over HTTP. `acquire tare`
+//! runs against the gateway as its own process.
 
-use std::net::{SocketAddr, UdpSocket};
+use std::io::{Read, Write};
+use std::net::{SocketAddr, TcpListener, UdpSocket};
+use std::path::PathBuf;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::thread::JoinHandle;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail, ensure};
 use nullstiff_e2e::{Proc, bin, messages_by_topic, rig, start_recorder, status_topics};
 use nullstiff_schemas::file::read_extras;
+use nullstiff_schemas::ros::TopicStats;
 use nullstiff_schemas::ros::{AnyMessage, decode_any};
 
 const WATCHDOG: Duration = Duration::from_secs(60);
 const COUNTS_PER_FORCE: f64 = 1e6;
 const COUNTS_PER_TORQUE: f64 = 1e4;
 const STATUS_ERROR: u32 = 0x8000_0100;
+
+/// RDT start requests as the sensor receives them.
+const START_REALTIME: [u8; 8] = [0x12, 0x34, 0x00, 0x02, 0, 0, 0, 0];
+const START_BUFFERED: [u8; 8] = [0x12, 0x34, 0x00, 0x03, 0, 0, 0, 0];
 
 /// What one streaming session of the simulator sends.
 #[derive(Debug, Clone, Default)]
@@ -27,35 +38,64 @@ struct Plan {
     lose: Vec<u32>,
     /// The record with a non-zero status.
     status_at: Option<u32>,
-    /// Before this record: a short, a long and a garbage datagram.
+    /// Before this record: a short, a long and a garbage datagram (real-time sessions).
     bad_at: Option<u32>,
+    /// Records per datagram: 0 is real-time streaming (one each), above 0 buffered, and the session
+    /// then only starts on a buffered start request.
+    buffered: u32,
+    /// The tare test's profile ([`offset_counts`]) instead of [`counts`].
+    offset: bool,
+    /// Ends the session early once set.
+    stop: Option<Arc<AtomicBool>>,
 }
 
-/// The known profile, in counts: Fx = rdt mN, Fy = -2 N, Fz = 0.5 N, Tx = rdt mN·m, Ty = -0.1 N·m.
+/// The known profile, in counts: Fx = rdt mN, Fy = -2 N, Fz = 0.5 N, Tx = rdt mN·m, Ty = -0.1 N·m
+/// (at [`COUNTS_PER_FORCE`] and [`COUNTS_PER_TORQUE`]).
 fn counts(rdt: u32) -> [i32; 6] {
     let r = rdt as i32;
     [r * 1000, -2_000_000, 500_000, r * 10, -1000, 0]
 }
 
-fn record(rdt: u32, status: u32) -> Vec<u8> {
+/// A sensor that is not zeroed: [`OFFSET_COUNTS`] on every axis, and on Fx a drift of 0.1 mN per
+/// record, so that the values after a tare show which records it averaged.
+fn offset_counts(rdt: u32) -> [i32; 6] {
+    let mut c = OFFSET_COUNTS;
+    c[0] += rdt as i32 * 100;
+    c
+}
+
+/// The tare test's offset: F = 1.5, -2, 0.5 N, T = 0.1, -0.1, 0.05 N·m.
+const OFFSET_COUNTS: [i32; 6] = [1_500_000, -2_000_000, 500_000, 1000, -1000, 500];
+const OFFSET_FORCE: [f64; 3] = [1.5, -2.0, 0.5];
+const OFFSET_TORQUE: [f64; 3] = [0.1, -0.1, 0.05];
+const DRIFT_FX_PER_RECORD: f64 = 1e-4;
+
+fn record(rdt: u32, status: u32, offset: bool) -> Vec<u8> {
     let mut out = Vec::with_capacity(36);
     for word in [rdt, rdt * 4, status] {
         out.extend_from_slice(&word.to_be_bytes());
     }
-    for c in counts(rdt) {
+    for c in if offset { offset_counts(rdt) } else { counts(rdt) } {
         out.extend_from_slice(&c.to_be_bytes());
     }
     out
 }
 
-/// Waits for a start request (0x1234, 0x0002, count); returns the requester.
-fn wait_start(socket: &UdpSocket) -> Result<SocketAddr> {
+/// Waits for the start request `expected`; returns the requester. A start request of the other mode
+/// fails the session.
+fn wait_start(socket: &UdpSocket, expected: [u8; 8]) -> Result<SocketAddr> {
     socket.set_read_timeout(Some(Duration::from_millis(100)))?;
     let deadline = Instant::now() + WATCHDOG;
     let mut buf = [0u8; 64];
     while Instant::now() < deadline {
         match socket.recv_from(&mut buf) {
-            Ok((8, from)) if buf[..4] == [0x12, 0x34, 0x00, 0x02] => return Ok(from),
+            Ok((8, from)) if buf[..8] == expected => return Ok(from),
+            Ok((8, _)) if [START_REALTIME, START_BUFFERED].iter().any(|s| buf[..8] == *s) => {
+                bail!(
+                    "the simulated sensor expected {expected:02x?}, got {:02x?}",
+                    &buf[..8]
+                )
+            }
             Ok(_) => {}
             Err(e)
                 if matches!(
@@ -65,55 +105,136 @@ fn wait_start(socket: &UdpSocket) -> Result<SocketAddr> {
             Err(e) => return Err(e.into()),
         }
     }
-    bail!("watchdog: the simulated sensor got no start request within {WATCHDOG:?}")
+    bail!("watchdog: the simulated sensor got no start request {expected:02x?} within {WATCHDOG:?}")
 }
 
-/// One session: waits for a start request, streams the plan to the requester.
-fn serve(socket: &UdpSocket, plan: &Plan) -> Result<()> {
-    let to = wait_start(socket)?;
+/// One session: waits for a start request, streams the plan to the requester; returns the records
+/// sent.
+fn serve(socket: &UdpSocket, plan: &Plan) -> Result<u64> {
+    let expected = if plan.buffered > 0 {
+        START_BUFFERED
+    } else {
+        START_REALTIME
+    };
+    let to = wait_start(socket, expected)?;
     let started = Instant::now();
-    for (i, rdt) in (1..=plan.records).enumerate() {
-        let due = started + Duration::from_secs_f64(i as f64 / plan.rate_hz);
+    let per_datagram = plan.buffered.max(1);
+    let mut sent = 0;
+    let mut first = 1;
+    while first <= plan.records {
+        if plan.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
+            break;
+        }
+        let last = (first + per_datagram - 1).min(plan.records);
+        let due = started + Duration::from_secs_f64(f64::from(first - 1) / plan.rate_hz);
         std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        if plan.bad_at == Some(rdt) {
+        if plan.bad_at.is_some_and(|b| (first..=last).contains(&b)) {
+            let r = record(first, 0, plan.offset);
             socket.send_to(&[0x12; 10], to)?;
-            socket.send_to(&[record(rdt, 0), record(rdt, 0)].concat(), to)?;
+            socket.send_to(&[r.clone(), r].concat(), to)?;
             socket.send_to(b"garbage, not RDT", to)?;
         }
-        if plan.lose.contains(&rdt) {
-            continue;
+        let mut datagram = Vec::new();
+        for rdt in (first..=last).filter(|r| !plan.lose.contains(r)) {
+            let status = if plan.status_at == Some(rdt) {
+                STATUS_ERROR
+            } else {
+                0
+            };
+            datagram.extend(record(rdt, status, plan.offset));
+            sent += 1;
         }
-        let status = if plan.status_at == Some(rdt) {
-            STATUS_ERROR
-        } else {
-            0
-        };
-        socket.send_to(&record(rdt, status), to)?;
+        if !datagram.is_empty() {
+            socket.send_to(&datagram, to)?;
+        }
+        first = last + 1;
     }
-    Ok(())
+    Ok(sent)
 }
 
 /// A simulator thread on `socket` serving `plans` one after the other; between two plans it closes
-/// the socket for `down` and binds the same port again (a sensor that restarts).
-fn simulator(socket: UdpSocket, plans: Vec<Plan>, down: Duration) -> JoinHandle<Result<()>> {
+/// the socket for `down` and binds the same port again (a sensor that restarts). It returns the
+/// records sent.
+fn simulator(socket: UdpSocket, plans: Vec<Plan>, down: Duration) -> JoinHandle<Result<u64>> {
     std::thread::spawn(move || {
         let addr = socket.local_addr()?;
         let mut socket = Some(socket);
+        let mut sent = 0;
         for (i, plan) in plans.iter().enumerate() {
             if i > 0 {
                 drop(socket.take());
                 std::thread::sleep(down);
                 socket = Some(UdpSocket::bind(addr).context("rebind the simulated sensor")?);
             }
-            serve(socket.as_ref().context("socket")?, plan)?;
+            sent += serve(socket.as_ref().context("socket")?, plan)?;
         }
-        Ok(())
+        Ok(sent)
     })
 }
 
+fn join<T>(thread: JoinHandle<Result<T>>) -> Result<T> {
+    thread.join().map_err(|_| anyhow::anyhow!("simulator panicked"))?
+}
+
+/// The sensor's web server for one request: answers `GET /netftapi2.xml` with `xml`; returns the
+/// request line it got.
+fn http_server(listener: TcpListener, xml: &'static str) -> JoinHandle<Result<String>> {
+    std::thread::spawn(move || {
+        listener.set_nonblocking(true)?;
+        let deadline = Instant::now() + WATCHDOG;
+        let mut stream = loop {
+            match listener.accept() {
+                Ok((stream, _)) => break stream,
+                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
+                    ensure!(
+                        Instant::now() < deadline,
+                        "watchdog: no HTTP request within {WATCHDOG:?}"
+                    );
+                    std::thread::sleep(Duration::from_millis(10));
+                }
+                Err(e) => return Err(e.into()),
+            }
+        };
+        stream.set_nonblocking(false)?;
+        stream.set_read_timeout(Some(WATCHDOG))?;
+        let mut request = Vec::new();
+        let mut buf = [0u8; 512];
+        while !request.windows(4).any(|w| w == b"\r\n\r\n") {
+            let n = stream.read(&mut buf)?;
+            ensure!(
+                n > 0,
+                "HTTP request ended early: {:?}",
+                String::from_utf8_lossy(&request)
+            );
+            request.extend_from_slice(&buf[..n]);
+        }
+        let request = String::from_utf8_lossy(&request).into_owned();
+        let line = request.lines().next().unwrap_or_default().to_owned();
+        if line.starts_with("GET /netftapi2.xml ") {
+            write!(
+                stream,
+                "HTTP/1.1 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{xml}",
+                xml.len()
+            )?;
+        } else {
+            stream.write_all(b"HTTP/1.1 404 Not Found\r\nConnection: close\r\n\r\n")?;
+        }
+        Ok(line)
+    })
+}
+
+/// `acquire netft` on the simulator at `port`, with the calibration from the command line
+/// ([`COUNTS_PER_FORCE`], [`COUNTS_PER_TORQUE`]).
 fn start_gateway(port: u16, rig: &str, extra: &[&str]) -> Result<Proc> {
-    let port = port.to_string();
     let (cpf, cpt) = (COUNTS_PER_FORCE.to_string(), COUNTS_PER_TORQUE.to_string());
+    let mut args = vec!["--counts-per-force", &cpf, "--counts-per-torque", &cpt];
+    args.extend_from_slice(extra);
+    start_gateway_uncalibrated(port, rig, &args)
+}
+
+/// `acquire netft` on the simulator at `port`, calibration left to `extra` (or netftapi2.xml).
+fn start_gateway_uncalibrated(port: u16, rig: &str, extra: &[&str]) -> Result<Proc> {
+    let port = port.to_string();
     let mut args = vec![
         "netft",
         "--host",
@@ -122,10 +243,6 @@ fn start_gateway(port: u16, rig: &str, extra: &[&str]) -> Result<Proc> {
         &port,
         "--rig",
         rig,
-        "--counts-per-force",
-        &cpf,
-        "--counts-per-torque",
-        &cpt,
         "--frame",
         "ft_sensor",
         "--rate",
@@ -138,6 +255,58 @@ fn start_gateway(port: u16, rig: &str, extra: &[&str]) -> Result<Proc> {
     Proc::spawn(&bin("acquire")?, &args)
 }
 
+/// A temporary folder under the target folder (tests write nowhere else).
+fn scratch() -> Result<tempfile::TempDir> {
+    Ok(tempfile::tempdir_in(env!("CARGO_TARGET_TMPDIR"))?)
+}
+
+/// A recording of the wrench and events services into `name` in a fresh scratch folder, with
+/// frequent status lines and flushes.
+struct Recording {
+    _dir: tempfile::TempDir,
+    out: PathBuf,
+    recorder: Proc,
+}
+
+fn record_wrench(rig: &str, name: &str) -> Result<Recording> {
+    let dir = scratch()?;
+    let out = dir.path().join(name);
+    let recorder = start_recorder(
+        &out,
+        rig,
+        &[
+            "--topics",
+            "wrench,events",
+            "--status-interval",
+            "0.2",
+            "--flush-interval",
+            "0.2",
+        ],
+    )?;
+    Ok(Recording {
+        _dir: dir,
+        out,
+        recorder,
+    })
+}
+
+/// The simulated sensor's socket on a free loopback port, and the port.
+fn sensor_socket() -> Result<(UdpSocket, u16)> {
+    let socket = UdpSocket::bind("127.0.0.1:0")?;
+    let port = socket.local_addr()?.port();
+    Ok((socket, port))
+}
+
+/// The recorder's final counters of `/wrench`.
+fn wrench_summary(bytes: &[u8]) -> Result<TopicStats> {
+    let summary = read_extras(bytes)?.recorder_summary()?.unwrap_or_default();
+    summary
+        .topics
+        .into_iter()
+        .find(|t| t.topic == "/wrench")
+        .context("no /wrench in the summary")
+}
+
 /// Runs the gateway to its end; returns its final counters and stderr.
 fn finish_gateway(gateway: Proc) -> Result<(serde_json::Value, Vec<String>)> {
     let (status, stdout, stderr) = gateway.wait(WATCHDOG)?;
@@ -148,10 +317,13 @@ fn finish_gateway(gateway: Proc) -> Result<(serde_json::Value, Vec<String>)> {
 }
 
 /// Stops the recorder once it holds `wrenches` wrench samples; returns the file's bytes.
-fn finish_recorder(mut recorder: Proc, out: &std::path::Path, wrenches: u64) -> Result<Vec<u8>> {
-    recorder.wait_status(WATCHDOG, |s| {
-        status_topics(s).get("/wrench").is_some_and(|t| t.0 >= wrenches)
-    })?;
+fn finish_recorder(recording: Recording, wrenches: u64) -> Result<Vec<u8>> {
+    let Recording {
+        _dir,
+        out,
+        mut recorder,
+    } = recording;
+    recorder.wait_status(WATCHDOG, |s| wrench_count(s) >= wrenches)?;
     recorder.signal("INT")?;
     let (status, _, stderr) = recorder.wait(WATCHDOG)?;
     ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
@@ -205,33 +377,20 @@ fn close(a: f64, b: f64) -> bool {
 #[test]
 fn values_gaps_status_and_bad_datagrams_reach_the_recording() -> Result<()> {
     let rig = rig("netft");
-    let dir = tempfile::tempdir()?;
-    let out = dir.path().join("netft.mcap");
-    let recorder = start_recorder(
-        &out,
-        &rig,
-        &[
-            "--topics",
-            "wrench,events",
-            "--status-interval",
-            "0.2",
-            "--flush-interval",
-            "0.2",
-        ],
-    )?;
-    let socket = UdpSocket::bind("127.0.0.1:0")?;
-    let port = socket.local_addr()?.port();
+    let recording = record_wrench(&rig, "netft.mcap")?;
+    let (socket, port) = sensor_socket()?;
     let plan = Plan {
         records: 400,
         rate_hz: 1000.0,
         lose: vec![50, 51, 52, 200],
         status_at: Some(100),
         bad_at: Some(150),
+        ..Plan::default()
     };
     let sim = simulator(socket, vec![plan.clone()], Duration::ZERO);
     let gateway = start_gateway(port, &rig, &["--duration", "3", "--timeout", "10"])?;
     let (stats, stderr) = finish_gateway(gateway)?;
-    sim.join().map_err(|_| anyhow::anyhow!("simulator panicked"))??;
+    join(sim)?;
 
     let sent = u64::from(plan.records) - plan.lose.len() as u64;
     ensure!(stats["published"] == sent, "{stats}");
@@ -257,55 +416,16 @@ fn values_gaps_status_and_bad_datagrams_reach_the_recording() -> Result<()> {
         stderr.join("\n")
     );
 
-    let bytes = finish_recorder(recorder, &out, sent)?;
-    let got = wrenches(&bytes)?;
-    let want: Vec<u32> = (1..=plan.records).filter(|r| !plan.lose.contains(r)).collect();
-    let have: Vec<u32> = got.iter().map(|w| w.sequence).collect();
-    ensure!(have == want, "sequences {have:?}");
-    for w in &got {
-        let r = f64::from(w.sequence);
-        let force = [r * 1e-3, -2.0, 0.5];
-        let torque = [r * 10.0 / COUNTS_PER_TORQUE, -0.1, 0.0];
-        ensure!(
-            (0..3).all(|i| close(w.force[i], force[i]) && close(w.torque[i], torque[i])),
-            "#{}: {:?} N, {:?} N·m",
-            w.sequence,
-            w.force,
-            w.torque
-        );
-    }
-    let summary = read_extras(&bytes)?.recorder_summary()?.unwrap_or_default();
-    let wrench = summary
-        .topics
-        .iter()
-        .find(|t| t.topic == "/wrench")
-        .context("no /wrench in the summary")?;
-    ensure!(
-        wrench.sequence_gaps == 4 && wrench.flagged == 1 && wrench.received == sent,
-        "{wrench:?}"
-    );
+    let bytes = finish_recorder(recording, sent)?;
+    check_plan_recorded(&bytes, &plan, 4, 1)?;
     Ok(())
 }
 
 #[test]
 fn the_gateway_tares_and_reconnects_to_a_restarted_sensor() -> Result<()> {
     let rig = rig("netft-restart");
-    let dir = tempfile::tempdir()?;
-    let out = dir.path().join("restart.mcap");
-    let recorder = start_recorder(
-        &out,
-        &rig,
-        &[
-            "--topics",
-            "wrench,events",
-            "--status-interval",
-            "0.2",
-            "--flush-interval",
-            "0.2",
-        ],
-    )?;
-    let socket = UdpSocket::bind("127.0.0.1:0")?;
-    let port = socket.local_addr()?.port();
+    let recording = record_wrench(&rig, "restart.mcap")?;
+    let (socket, port) = sensor_socket()?;
     let plan = Plan {
         records: 300,
         rate_hz: 1000.0,
@@ -329,7 +449,7 @@ fn the_gateway_tares_and_reconnects_to_a_restarted_sensor() -> Result<()> {
         ],
     )?;
     let (stats, stderr) = finish_gateway(gateway)?;
-    sim.join().map_err(|_| anyhow::anyhow!("simulator panicked"))??;
+    join(sim)?;
     ensure!(stats["published"] == 600, "{stats}");
     ensure!(
         stats["timeouts"].as_u64() >= Some(1) && stats["reconnects"].as_u64() >= Some(1),
@@ -342,7 +462,7 @@ fn the_gateway_tares_and_reconnects_to_a_restarted_sensor() -> Result<()> {
         stderr.join("\n")
     );
 
-    let bytes = finish_recorder(recorder, &out, 600)?;
+    let bytes = finish_recorder(recording, 600)?;
     let got = wrenches(&bytes)?;
     ensure!(got.len() == 600, "{} wrenches", got.len());
     ensure!(
@@ -383,12 +503,313 @@ fn the_gateway_tares_and_reconnects_to_a_restarted_sensor() -> Result<()> {
         notes.iter().any(|n| n.starts_with("netft gap")),
         "events {notes:?}"
     );
-    let summary = read_extras(&bytes)?.recorder_summary()?.unwrap_or_default();
-    let wrench = summary
-        .topics
-        .iter()
-        .find(|t| t.topic == "/wrench")
-        .context("no /wrench in the summary")?;
+    let wrench = wrench_summary(&bytes)?;
     ensure!(u64::from(gap) == wrench.sequence_gaps, "{wrench:?}, gap {gap}");
+    Ok(())
+}
+
+fn wrench_count(status: &serde_json::Value) -> u64 {
+    status_topics(status).get("/wrench").map_or(0, |t| t.0)
+}
+
+/// Every wrench has the values `want(sequence)` (N, N·m).
+fn check_values(got: &[Wrench], want: impl Fn(u32) -> ([f64; 3], [f64; 3])) -> Result<()> {
+    for w in got {
+        let (force, torque) = want(w.sequence);
+        ensure!(
+            (0..3).all(|i| close(w.force[i], force[i]) && close(w.torque[i], torque[i])),
+            "#{}: {:?} N, {:?} N·m; expected {force:?} N, {torque:?} N·m",
+            w.sequence,
+            w.force,
+            w.torque
+        );
+    }
+    Ok(())
+}
+
+/// [`counts`] in N and N·m.
+fn ramp(seq: u32) -> ([f64; 3], [f64; 3]) {
+    let r = f64::from(seq);
+    (
+        [r * 1000.0 / COUNTS_PER_FORCE, -2.0, 0.5],
+        [r * 10.0 / COUNTS_PER_TORQUE, -0.1, 0.0],
+    )
+}
+
+/// The recording holds the plan's records (all but the lost ones, in order) with the [`ramp`]
+/// values, and the recorder counted `gaps` missing and `flagged` flagged records.
+fn check_plan_recorded(bytes: &[u8], plan: &Plan, gaps: u64, flagged: u64) -> Result<()> {
+    let got = wrenches(bytes)?;
+    let want: Vec<u32> = (1..=plan.records).filter(|r| !plan.lose.contains(r)).collect();
+    let have: Vec<u32> = got.iter().map(|w| w.sequence).collect();
+    ensure!(have == want, "sequences {have:?}");
+    check_values(&got, ramp)?;
+    let wrench = wrench_summary(bytes)?;
+    ensure!(
+        wrench.sequence_gaps == gaps && wrench.flagged == flagged && wrench.received == want.len() as u64,
+        "{wrench:?}"
+    );
+    Ok(())
+}
+
+/// Sets the flag when dropped: a failing test stops its endless simulator too.
+struct SetOnDrop(Arc<AtomicBool>);
+
+impl Drop for SetOnDrop {
+    fn drop(&mut self) {
+        self.0.store(true, Ordering::Relaxed);
+    }
+}
+
+#[test]
+fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()> {
+    let rig = rig("netft-tare");
+    let mut recording = record_wrench(&rig, "tare.mcap")?;
+    let (socket, port) = sensor_socket()?;
+    let stop = Arc::new(AtomicBool::new(false));
+    let _stop = SetOnDrop(Arc::clone(&stop));
+    let plan = Plan {
+        // Up to 50 s; the test stops it much earlier.
+        records: 50_000,
+        rate_hz: 1000.0,
+        offset: true,
+        stop: Some(Arc::clone(&stop)),
+        ..Plan::default()
+    };
+    let sim = simulator(socket, vec![plan], Duration::ZERO);
+    let gateway = start_gateway(port, &rig, &["--timeout", "10"])?;
+    // Untared records first.
+    let before = 200;
+    recording
+        .recorder
+        .wait_status(WATCHDOG, |s| wrench_count(s) >= before)?;
+
+    let tare = Proc::spawn(
+        &bin("acquire")?,
+        &["tare", "--rig", &rig, "--samples", "50", "--wait", "30", "--json"],
+    )?;
+    let (status, stdout, stderr) = tare.wait(WATCHDOG)?;
+    ensure!(status.success(), "acquire tare failed:\n{}", stderr.join("\n"));
+    let report: serde_json::Value =
+        serde_json::from_str(&stdout).with_context(|| format!("tare stdout: {stdout}"))?;
+    ensure!(
+        report["service"] == format!("nullstiff/{rig}/netft/control") && report["samples"] == 50,
+        "{report}"
+    );
+    let reported = |key: &str| -> Result<[f64; 3]> {
+        let v: Vec<f64> = report[key]
+            .as_array()
+            .context("no bias")?
+            .iter()
+            .filter_map(serde_json::Value::as_f64)
+            .collect();
+        v.try_into().map_err(|v| anyhow::anyhow!("{key}: {v:?}"))
+    };
+    let (bias_force, bias_torque) = (reported("force_n")?, reported("torque_nm")?);
+    ensure!(
+        close(bias_force[1], OFFSET_FORCE[1])
+            && close(bias_force[2], OFFSET_FORCE[2])
+            && (0..3).all(|i| close(bias_torque[i], OFFSET_TORQUE[i])),
+        "the reported bias is not the offset: {report}"
+    );
+
+    // Tared records after it, then the end of the stream.
+    let now = wrench_count(&recording.recorder.wait_status(WATCHDOG, |_| true)?);
+    recording
+        .recorder
+        .wait_status(WATCHDOG, |s| wrench_count(s) >= now + 200)?;
+    stop.store(true, Ordering::Relaxed);
+    let sent = join(sim)?;
+    gateway.signal("INT")?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    ensure!(
+        stats["published"] == sent && stats["sequence_gaps"] == 0 && stats["tares"] == 1,
+        "{stats}"
+    );
+    ensure!(
+        stats["tare"]["force_n"][1]
+            .as_f64()
+            .is_some_and(|v| close(v, OFFSET_FORCE[1])),
+        "{stats}"
+    );
+    ensure!(
+        stderr
+            .iter()
+            .any(|l| l.contains("tare requested from the next 50 samples")),
+        "{}",
+        stderr.join("\n")
+    );
+
+    let bytes = finish_recorder(recording, sent)?;
+    let got = wrenches(&bytes)?;
+    let have: Vec<u32> = got.iter().map(|w| w.sequence).collect();
+    let sent = u32::try_from(sent)?;
+    ensure!(
+        have == (1..=sent).collect::<Vec<_>>(),
+        "the stream has gaps or stops: {} records of {sent}",
+        have.len()
+    );
+    let first_tared = got
+        .iter()
+        .position(|w| close(w.force[1], 0.0))
+        .context("no tared record in the recording")?;
+    ensure!(first_tared >= before as usize, "tared at record {first_tared}");
+    // The tare averaged the 50 records up to and including the first tared one.
+    let r = f64::from(got[first_tared].sequence);
+    let bias_fx = OFFSET_FORCE[0] + (r - 24.5) * DRIFT_FX_PER_RECORD;
+    ensure!(
+        close(bias_force[0], bias_fx),
+        "reported Fx bias {}, the records say {bias_fx}",
+        bias_force[0]
+    );
+    let raw = |seq: u32| {
+        let mut f = OFFSET_FORCE;
+        f[0] += f64::from(seq) * DRIFT_FX_PER_RECORD;
+        (f, OFFSET_TORQUE)
+    };
+    check_values(&got[..first_tared], raw)?;
+    check_values(&got[first_tared..], |seq| {
+        let (f, t) = raw(seq);
+        (
+            std::array::from_fn(|i| f[i] - bias_force[i]),
+            std::array::from_fn(|i| t[i] - bias_torque[i]),
+        )
+    })?;
+
+    // One event, `tare n=50 F=[fx,fy,fz] T=[tx,ty,tz]`, with the bias to its 4 (5) decimals.
+    let notes = event_notes(&bytes)?;
+    let [note] = notes.as_slice() else {
+        bail!("events {notes:?}")
+    };
+    let (force, torque) = note_bias(note).with_context(|| format!("event {note:?}"))?;
+    ensure!(
+        note.starts_with("tare n=50 ")
+            && (0..3).all(|i| (force[i] - bias_force[i]).abs() <= 0.5e-4 + 1e-12)
+            && (0..3).all(|i| (torque[i] - bias_torque[i]).abs() <= 0.5e-5 + 1e-12),
+        "event {note:?}, bias {bias_force:?} N, {bias_torque:?} N·m"
+    );
+    Ok(())
+}
+
+/// The force and torque of a `tare n=N F=[fx,fy,fz] T=[tx,ty,tz]` note.
+fn note_bias(note: &str) -> Result<([f64; 3], [f64; 3])> {
+    let triple = |key: &str| -> Result<[f64; 3]> {
+        let start = note.find(key).context("no such part")? + key.len();
+        let end = start + note[start..].find(']').context("no ]")?;
+        let values: Vec<f64> = note[start..end]
+            .split(',')
+            .map(str::parse)
+            .collect::<Result<_, _>>()?;
+        values.try_into().map_err(|v| anyhow::anyhow!("{key} {v:?}"))
+    };
+    Ok((triple("F=[")?, triple("T=[")?))
+}
+
+#[test]
+fn a_tare_without_a_gateway_fails_clearly_within_its_wait() -> Result<()> {
+    let rig = rig("netft-nogateway");
+    let tare = Proc::spawn(&bin("acquire")?, &["tare", "--rig", &rig, "--wait", "0.5"])?;
+    let (status, stdout, stderr) = tare.wait(WATCHDOG)?;
+    ensure!(!status.success(), "tare succeeded without a gateway: {stdout}");
+    let want = format!("no netft gateway on nullstiff/{rig}/netft/control");
+    ensure!(
+        stderr
+            .iter()
+            .any(|l| l.contains(&want) && l.contains("start `acquire netft` first")),
+        "{}",
+        stderr.join("\n")
+    );
+    Ok(())
+}
+
+#[test]
+fn buffered_streaming_is_requested_and_keeps_values_and_gaps() -> Result<()> {
+    let rig = rig("netft-buffered");
+    let recording = record_wrench(&rig, "buffered.mcap")?;
+    let (socket, port) = sensor_socket()?;
+    let plan = Plan {
+        // 50 full datagrams of 8 records and a last one of 4.
+        records: 404,
+        rate_hz: 1000.0,
+        buffered: 8,
+        // A whole datagram (records 81..=88) and one record inside another.
+        lose: (81..=88).chain([200]).collect(),
+        status_at: Some(300),
+        ..Plan::default()
+    };
+    // The simulator fails if the start request is not the buffered one.
+    let sim = simulator(socket, vec![plan.clone()], Duration::ZERO);
+    let gateway = start_gateway(port, &rig, &["--buffered", "--duration", "3", "--timeout", "10"])?;
+    let (stats, _) = finish_gateway(gateway)?;
+    let sent = join(sim)?;
+    ensure!(sent == 395, "the simulator sent {sent}");
+    ensure!(
+        stats["published"] == sent
+            && stats["sequence_gaps"] == 9
+            && stats["flagged"] == 1
+            && stats["short_datagrams"] == 0
+            && stats["long_datagrams"] == 0,
+        "{stats}"
+    );
+
+    let bytes = finish_recorder(recording, sent)?;
+    check_plan_recorded(&bytes, &plan, 9, 1)?;
+    Ok(())
+}
+
+/// A `netftapi2.xml` as a Net F/T serves it, cut to a few elements; the calibration differs from
+/// the command-line one of the other tests.
+const NETFTAPI2: &str = r#"<?xml version="1.0" encoding="utf-8"?>
+<netft>
+<setserial>FT24092</setserial>
+<cfgcalsel>0</cfgcalsel>
+<cfgfu>2</cfgfu>
+<cfgtu>3</cfgtu>
+<cfgcpf>250000</cfgcpf>
+<cfgcpt>4000</cfgcpt>
+<comrdtrate>1000</comrdtrate>
+</netft>
+"#;
+
+#[test]
+fn the_calibration_comes_from_the_sensors_netftapi2_xml() -> Result<()> {
+    let rig = rig("netft-xml");
+    let recording = record_wrench(&rig, "xml.mcap")?;
+    let listener = TcpListener::bind("127.0.0.1:0")?;
+    let http_port = listener.local_addr()?.port().to_string();
+    let http = http_server(listener, NETFTAPI2);
+    let (socket, port) = sensor_socket()?;
+    let plan = Plan {
+        records: 300,
+        rate_hz: 1000.0,
+        ..Plan::default()
+    };
+    let sim = simulator(socket, vec![plan], Duration::ZERO);
+    let gateway = start_gateway_uncalibrated(
+        port,
+        &rig,
+        &["--http-port", &http_port, "--duration", "3", "--timeout", "10"],
+    )?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    let request = join(http)?;
+    let sent = join(sim)?;
+    ensure!(request == "GET /netftapi2.xml HTTP/1.0", "request {request:?}");
+    ensure!(stats["published"] == sent && sent == 300, "{stats}");
+    ensure!(
+        stderr
+            .iter()
+            .any(|l| l.contains("250000 counts/N, 4000 counts/N·m")),
+        "{}",
+        stderr.join("\n")
+    );
+
+    let bytes = finish_recorder(recording, sent)?;
+    let got = wrenches(&bytes)?;
+    ensure!(got.len() == 300, "{} wrenches", got.len());
+    // counts(): Fx = 1000 r, Fy = -2e6, Fz = 5e5; Tx = 10 r, Ty = -1000 counts.
+    check_values(&got, |seq| {
+        let r = f64::from(seq);
+        ([r * 4e-3, -8.0, 2.0], [r * 2.5e-3, -0.25, 0.0])
+    })?;
     Ok(())
 }
