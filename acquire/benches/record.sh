@@ -26,7 +26,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 RUNS="${RUNS:-3}"
-LADDER="${LADDER:-8 16 24 32 48 64}"
+LADDER="${LADDER:-32 64 96 128 160 192 224}"
+SECONDS_PUB="${SECONDS_PUB:-10}"
 cargo build --release -q -p nullstiff-acquire --bins --examples
 T="$CARGO_TARGET_DIR/release"
 E="$T/examples"
@@ -45,21 +46,27 @@ for _ in $(seq "$RUNS"); do
 done | tee "$TMP/raw" | tr '\n' ' '; echo
 RAW="$(median < "$TMP/raw")"
 
-echo "== recorder, highest loss-free rate (lab mix × K)"
+echo "== recorder, highest loss-free rate (lab mix x K, rates declared with --rate)"
 for run in $(seq "$RUNS"); do
   best=0
   for k in $LADDER; do
     rig="bench$$r${run}k$k"
-    "$T/acquire" record --out "$TMP/rate.mcap" --rig "$rig" --duration 8 --status off \
+    rates="wrench=$((7000 * k)),joint_state=$((1000 * k)),tcp_pose=$((1000 * k))"
+    "$T/acquire" record --out "$TMP/rate.mcap" --rig "$rig" --status off --rate "$rates" \
       --topics joint_state,wrench,tcp_pose --json > "$TMP/rate.json" 2>/dev/null &
     rp=$!
     sleep 0.5
-    read -r _ sent _ failed < <("$E/bench_publisher" "$rig" $((7000 * k)) $((1000 * k)) $((1000 * k)) 5 2>/dev/null)
+    read -r _ sent _ failed < <("$E/bench_publisher" "$rig" $((7000 * k)) $((1000 * k)) $((1000 * k)) "$SECONDS_PUB" 2>/dev/null)
+    # Stop at once: what the recorder still holds then (its backlog) must be written within the drain.
+    t0=$(date +%s.%N)
+    kill -INT "$rp"
     wait "$rp"
+    drain=$(awk -v a="$t0" -v b="$(date +%s.%N)" 'BEGIN {printf "%.2f", b - a}')
     read -r received gaps dropped < <(summary_losses "$TMP/rate.json")
-    echo "  run $run K=$k $((9000 * k))/s: sent $sent failed $failed received $received gaps $gaps dropped $dropped"
+    rate=$(awk -v n="$sent" -v s="$SECONDS_PUB" -v d="$drain" 'BEGIN {printf "%d", n / (s + d)}')
+    echo "  run $run K=$k $((9000 * k))/s: sent $sent failed $failed received $received gaps $gaps dropped $dropped drain ${drain}s -> $rate msg/s"
     if [[ "$failed" == 0 && "$gaps" == 0 && "$dropped" == 0 && "$received" == "$sent" ]]; then
-      best=$((9000 * k))
+      best=$(( rate > best ? rate : best ))
     else
       break
     fi

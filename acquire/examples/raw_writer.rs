@@ -47,6 +47,8 @@ fn main() -> anyhow::Result<()> {
         .profile("ros2")
         .compression(Some(mcap::Compression::Zstd))
         .chunk_size(Some(1 << 20))
+        // As the recorder: zstd on the writing thread (cheaper per message than worker threads).
+        .compression_threads(0)
         .create(file)?;
     let mut channels = BTreeMap::new();
     for role in [Role::JointState, Role::Wrench, Role::TcpPose] {

@@ -92,7 +92,8 @@ pub struct RecordArgs {
     /// Further trial metadata, KEY=VALUE (repeatable).
     #[arg(long = "meta", value_parser = parse_key_value)]
     pub meta: Vec<(String, String)>,
-    /// Config file (TOML: rig, operator, robot, notes, date, topics, [metadata]); flags override it.
+    /// Config file (TOML: rig, operator, robot, notes, date, topics, [rates], [metadata]); flags override
+    /// it.
     #[arg(long)]
     pub config: Option<PathBuf>,
     /// Stop when the recording reaches this size (bytes; suffixes K, M, G, KiB, MiB, GiB).
@@ -104,7 +105,12 @@ pub struct RecordArgs {
     /// Seconds between flushes (chunk closed, stats written, data synced); a crash loses at most this.
     #[arg(long, default_value_t = 1.0)]
     pub flush_interval: f64,
-    /// Messages the receive→write queue holds (default: 2 s at the topics' nominal rates).
+    /// Publishing rate of a role, ROLE=HZ (repeatable or comma-separated; e.g. wrench=7000). Sizes the
+    /// subscriber buffers and the queue for a 2 s stall; roles not given run at their nominal rates
+    /// (wrench 7 kHz, joint_state, tcp_pose, tcp_displacement 1 kHz, events 10 Hz).
+    #[arg(long = "rate", value_delimiter = ',', value_parser = parse_rate)]
+    pub rates: Vec<(Role, f64)>,
+    /// Messages the receive→write queue holds (default: 2 s at the topics' rates).
     #[arg(long)]
     pub queue_capacity: Option<usize>,
     /// Seconds a full queue holds samples back in iceoryx2 before dropping (and counting) them.
@@ -119,6 +125,9 @@ pub struct RecordArgs {
     /// Chunk compression.
     #[arg(long, value_enum, default_value_t = CompressionArg::Zstd)]
     pub compression: CompressionArg,
+    /// zstd worker threads (0: compress on the write thread, the cheapest per message).
+    #[arg(long, default_value_t = 0)]
+    pub compression_threads: u32,
     /// Target uncompressed chunk size.
     #[arg(long, value_parser = parse_size, default_value = "1MiB")]
     pub chunk_size: u64,
@@ -288,6 +297,9 @@ pub struct RecordConfig {
     pub date: Option<String>,
     /// Roles to record.
     pub topics: Option<Vec<String>>,
+    /// Publishing rates per role (Hz).
+    #[serde(default)]
+    pub rates: BTreeMap<String, f64>,
     /// Further trial metadata.
     #[serde(default)]
     pub metadata: BTreeMap<String, String>,
@@ -298,6 +310,24 @@ fn parse_key_value(s: &str) -> std::result::Result<(String, String), String> {
         .map(|(k, v)| (k.trim().to_owned(), v.to_owned()))
         .filter(|(k, _)| !k.is_empty())
         .ok_or_else(|| format!("expected KEY=VALUE, got {s:?}"))
+}
+
+fn parse_rate(s: &str) -> std::result::Result<(Role, f64), String> {
+    let (role, hz) = parse_key_value(s)?;
+    let role: Role = role.parse().map_err(|e| format!("{e}"))?;
+    let hz = hz
+        .trim()
+        .parse::<f64>()
+        .map_err(|_| format!("not a rate in Hz: {hz:?}"))?;
+    check_rate(role, hz).map(|hz| (role, hz))
+}
+
+fn check_rate(role: Role, hz: f64) -> std::result::Result<f64, String> {
+    if hz.is_finite() && hz > 0.0 {
+        Ok(hz)
+    } else {
+        Err(format!("rate of {role}: {hz} Hz; give a positive rate"))
+    }
 }
 
 /// Parses `1000`, `64K`, `500MB`, `2GiB` into bytes (K/M/G are powers of 1000, KiB/MiB/GiB of 1024).
@@ -373,6 +403,12 @@ impl RecordArgs {
                 self.flush_interval
             )));
         }
+        for (name, &hz) in &config.rates {
+            let role: Role = name.parse()?;
+            opts.rates
+                .insert(role, check_rate(role, hz).map_err(AcquireError::Config)?);
+        }
+        opts.rates.extend(self.rates.iter().copied());
         opts.queue_capacity = self.queue_capacity;
         opts.max_queue_wait = seconds("queue-wait", self.queue_wait)?;
         opts.status = self.status;
@@ -382,6 +418,7 @@ impl RecordArgs {
             CompressionArg::Lz4 => Some(Compression::Lz4),
             CompressionArg::None => None,
         };
+        opts.compression_threads = self.compression_threads;
         opts.chunk_size_bytes = self.chunk_size;
         opts.fsync = !self.no_fsync;
 
@@ -515,7 +552,8 @@ mod tests {
         let config = dir.path().join("rig.toml");
         std::fs::write(
             &config,
-            "rig = \"lab1\"\noperator = \"ada\"\ntopics = [\"wrench\", \"events\"]\n[metadata]\nroom = \"B12\"\n",
+            "rig = \"lab1\"\noperator = \"ada\"\ntopics = [\"wrench\", \"events\"]\n[rates]\nwrench = 2000.0\n\
+             events = 50.0\n[metadata]\nroom = \"B12\"\n",
         )
         .unwrap();
         let cli = Cli::parse_from([
@@ -531,6 +569,8 @@ mod tests {
             "mrr-r1",
             "--meta",
             "load_cell=ATI",
+            "--rate",
+            "wrench=7000",
         ]);
         let Command::Record(args) = cli.command else {
             panic!("record expected")
@@ -543,5 +583,20 @@ mod tests {
         assert_eq!(opts.trial.extra["room"], "B12");
         assert_eq!(opts.trial.extra["load_cell"], "ATI");
         assert_eq!(opts.robot.len(), 1);
+        assert_eq!(opts.rate_hz(Role::Wrench), 7000.0, "the flag overrides the file");
+        assert_eq!(opts.rate_hz(Role::Events), 50.0);
+        // 2 s at 7 kHz and at 50 Hz, each with the buffer margin.
+        assert_eq!(opts.effective_queue_capacity(), 14_016 + 116);
+    }
+
+    #[test]
+    fn rates_must_name_a_role_and_be_positive() {
+        assert_eq!(
+            parse_rate("joint_state=4000").unwrap(),
+            (Role::JointState, 4000.0)
+        );
+        for bad in ["wrench=0", "wrench=-5", "wrench=fast", "gripper=100", "wrench"] {
+            assert!(parse_rate(bad).is_err(), "{bad}");
+        }
     }
 }

@@ -35,9 +35,21 @@ pub struct Batch {
 }
 
 impl Batch {
-    /// Appends one message.
-    pub fn push(&mut self, topic: u16, publish_ns: u64, log_ns: u64, sequence: u32, cdr: &[u8]) {
-        self.data.extend_from_slice(cdr);
+    /// Appends one message: `encode` appends its bytes to the batch's data (so they are not copied
+    /// from a buffer of their own). If it fails, nothing is appended.
+    pub fn push_with<E>(
+        &mut self,
+        topic: u16,
+        publish_ns: u64,
+        log_ns: u64,
+        sequence: u32,
+        encode: impl FnOnce(&mut Vec<u8>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let start = self.data.len();
+        if let Err(e) = encode(&mut self.data) {
+            self.data.truncate(start);
+            return Err(e);
+        }
         self.entries.push(Entry {
             topic,
             publish_ns,
@@ -45,6 +57,7 @@ impl Batch {
             sequence,
             end: self.data.len(),
         });
+        Ok(())
     }
 
     /// The messages with their bytes.
@@ -198,7 +211,11 @@ mod tests {
     fn batch(n: usize) -> Batch {
         let mut b = Batch::default();
         for i in 0..n {
-            b.push(0, i as u64, i as u64, i as u32, &[i as u8; 3]);
+            b.push_with(0, i as u64, i as u64, i as u32, |data| {
+                data.extend_from_slice(&[i as u8; 3]);
+                Ok::<_, ()>(())
+            })
+            .unwrap();
         }
         b
     }
@@ -220,6 +237,18 @@ mod tests {
         assert!(matches!(q.pop(Duration::ZERO), Popped::Batch(_)));
         assert!(matches!(q.pop(Duration::ZERO), Popped::Closed));
         assert!(q.push(batch(1)).is_err(), "closed");
+    }
+
+    #[test]
+    fn a_message_that_fails_to_encode_leaves_no_trace() {
+        let mut b = batch(1);
+        let failed = b.push_with(0, 9, 9, 9, |data| {
+            data.extend_from_slice(b"half a message");
+            Err("invalid")
+        });
+        assert_eq!(failed, Err("invalid"));
+        assert_eq!(b.len(), 1);
+        assert_eq!(b.data, [0u8; 3]);
     }
 
     #[test]

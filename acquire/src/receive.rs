@@ -13,12 +13,13 @@ use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::{NodeBuilder, SignalHandlingMode, ipc};
+use iceoryx2::service::port_factory::PortFactory as _;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::live::{
     JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
 };
-use nullstiff_schemas::ros::{ToRos, encode};
-use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_service};
+use nullstiff_schemas::ros::{ToRos, encode_into};
+use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_existing_service, open_service};
 
 use crate::error::{Result, ipc_error};
 use crate::queue::{Batch, BatchQueue};
@@ -154,9 +155,10 @@ impl<T: Recordable> Input for TopicInput<T> {
                 Err(e) => return Err(ipc_error(format!("receive on {}", T::ROLE), e)),
             };
             let log_ns = now_ns();
-            let payload = *sample.payload();
+            // Read in place in shared memory; the sample goes back to the publisher at the end of
+            // this iteration.
+            let payload = sample.payload();
             let origin = sample.origin().value();
-            drop(sample);
             taken += 1;
             c.arrived.fetch_add(1, Ordering::Relaxed);
             self.tracks.observe(origin, payload.sequence(), c);
@@ -167,18 +169,16 @@ impl<T: Recordable> Input for TopicInput<T> {
                 c.dropped.fetch_add(1, Ordering::Relaxed);
                 continue;
             }
-            match payload.to_ros().and_then(|msg| encode(&msg)) {
-                Ok(cdr) => {
-                    // MCAP sequence numbers are 32 bits; gaps were counted on all 64 above.
-                    round.batch.push(
-                        self.index,
-                        payload.stamp_ns(),
-                        log_ns,
-                        payload.sequence() as u32,
-                        &cdr,
-                    );
-                    round.room -= 1;
-                }
+            // MCAP sequence numbers are 32 bits; gaps were counted on all 64 above.
+            let encoded = round.batch.push_with(
+                self.index,
+                payload.stamp_ns(),
+                log_ns,
+                payload.sequence() as u32,
+                |data| payload.to_ros().and_then(|msg| encode_into(&msg, data)),
+            );
+            match encoded {
+                Ok(()) => round.room -= 1,
                 Err(e) => {
                     c.dropped.fetch_add(1, Ordering::Relaxed);
                     if !self.warned_invalid {
@@ -195,9 +195,29 @@ impl<T: Recordable> Input for TopicInput<T> {
     }
 }
 
-fn open_input<T: Recordable>(node: &Node<ipc::Service>, rig: &str, index: u16) -> Result<Box<dyn Input>> {
-    let settings = ServiceSettings::for_role(T::ROLE);
-    let service = open_service::<_, T>(node, rig, &settings)?;
+fn open_input<T: Recordable>(
+    node: &Node<ipc::Service>,
+    rig: &str,
+    index: u16,
+    rate_hz: f64,
+) -> Result<Box<dyn Input>> {
+    let settings = ServiceSettings::for_role_at(T::ROLE, rate_hz);
+    let service = match open_service::<_, T>(node, rig, &settings) {
+        Ok(service) => service,
+        // A publisher created it with smaller buffers (or other limits) than this rate needs: record
+        // with what it has, and say what that means, rather than not at all.
+        Err(wanted) => open_existing_service::<_, T>(node, rig).map_err(|_| wanted)?,
+    };
+    let buffer = service.static_config().subscriber_max_buffer_size();
+    if buffer < settings.subscriber_max_buffer_size {
+        eprintln!(
+            "warning: {}: its publisher created the service with a {buffer}-sample buffer, {:.2} s at \
+             {rate_hz} Hz (2 s wanted); a longer stall of the recorder loses samples (counted as gaps). \
+             Start `acquire record` before the rig, or declare the rate to the publisher too.",
+            T::ROLE,
+            buffer as f64 / rate_hz.max(1e-9),
+        );
+    }
     let subscriber = create_subscriber(&service, &settings)?;
     Ok(Box::new(TopicInput {
         index,
@@ -217,6 +237,8 @@ pub(crate) struct ReceiveOptions {
     pub rig: String,
     /// Roles to subscribe to, in the order of the counters' topics.
     pub roles: Vec<Role>,
+    /// Their publishing rates (Hz), which size the subscriber buffers.
+    pub rates: Vec<f64>,
     /// How long a full queue may hold samples back in iceoryx2 before they are dropped.
     pub max_queue_wait: Duration,
 }
@@ -239,14 +261,14 @@ pub(crate) fn receive_loop(
             .create::<ipc::Service>()
             .map_err(|e| ipc_error("create node", e))?;
         let mut inputs = Vec::with_capacity(opts.roles.len());
-        for (i, role) in opts.roles.iter().enumerate() {
-            let index = i as u16;
+        for (i, (role, &rate)) in opts.roles.iter().zip(&opts.rates).enumerate() {
+            let (rig, index) = (opts.rig.as_str(), i as u16);
             let input = match role {
-                Role::JointState => open_input::<JointStateSample>(&node, &opts.rig, index)?,
-                Role::Wrench => open_input::<WrenchSample>(&node, &opts.rig, index)?,
-                Role::TcpPose => open_input::<TcpPoseSample>(&node, &opts.rig, index)?,
-                Role::TcpDisplacement => open_input::<TcpDisplacementSample>(&node, &opts.rig, index)?,
-                Role::Events => open_input::<TrialEventSample>(&node, &opts.rig, index)?,
+                Role::JointState => open_input::<JointStateSample>(&node, rig, index, rate)?,
+                Role::Wrench => open_input::<WrenchSample>(&node, rig, index, rate)?,
+                Role::TcpPose => open_input::<TcpPoseSample>(&node, rig, index, rate)?,
+                Role::TcpDisplacement => open_input::<TcpDisplacementSample>(&node, rig, index, rate)?,
+                Role::Events => open_input::<TrialEventSample>(&node, rig, index, rate)?,
                 Role::RecorderStats => continue,
             };
             inputs.push(input);

@@ -9,6 +9,7 @@
 //!   the other two. On stop the receive thread takes what the subscribers still hold, closes the
 //!   queue; the write thread drains it, writes the summary record and finishes the file.
 
+use std::collections::BTreeMap;
 use std::io::{IsTerminal, Write as _};
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -18,7 +19,7 @@ use std::time::{Duration, Instant};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::Compression;
 use nullstiff_schemas::metadata::TrialMetadata;
-use nullstiff_schemas::service::ServiceSettings;
+use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
 
 use crate::error::{AcquireError, Result};
 use crate::queue::BatchQueue;
@@ -57,7 +58,10 @@ pub struct RecordOptions {
     pub split_size_bytes: Option<u64>,
     /// Close the chunk, write stats and sync at least this often.
     pub flush_interval: Duration,
-    /// Messages the receive→write queue holds (`None`: 2 s at the roles' nominal rates).
+    /// Publishing rates the rig declared (Hz); roles not in it run at their nominal rate. They size
+    /// the subscriber buffers and the default queue for a 2 s stall.
+    pub rates: BTreeMap<Role, f64>,
+    /// Messages the receive→write queue holds (`None`: 2 s at the roles' rates).
     pub queue_capacity: Option<usize>,
     /// How long a full queue holds samples back in iceoryx2 before they are dropped (and counted).
     pub max_queue_wait: Duration,
@@ -71,6 +75,9 @@ pub struct RecordOptions {
     pub robot: Vec<DescriptionFile>,
     /// Chunk compression.
     pub compression: Option<Compression>,
+    /// zstd worker threads; 0 (the default) compresses on the write thread, which costs less CPU per
+    /// message than handing small writes to workers.
+    pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size_bytes: u64,
     /// `fdatasync` at every flush.
@@ -93,15 +100,25 @@ impl RecordOptions {
             max_size_bytes: None,
             split_size_bytes: None,
             flush_interval: Duration::from_secs(1),
+            rates: BTreeMap::new(),
             queue_capacity: None,
             max_queue_wait: Duration::from_secs(1),
             status: StatusMode::Text,
             status_interval: Duration::from_secs(1),
             robot: Vec::new(),
             compression: Some(Compression::Zstd),
+            compression_threads: 0,
             chunk_size_bytes: 1 << 20,
             fsync: true,
         }
+    }
+
+    /// The rate a role's publisher runs at: declared, else nominal.
+    pub fn rate_hz(&self, role: Role) -> f64 {
+        self.rates
+            .get(&role)
+            .copied()
+            .unwrap_or_else(|| nominal_rate_hz(role))
     }
 
     /// The queue capacity in messages: as set, or the subscribers' stall budget of every role.
@@ -109,7 +126,7 @@ impl RecordOptions {
         self.queue_capacity.unwrap_or_else(|| {
             self.roles
                 .iter()
-                .map(|r| ServiceSettings::for_role(*r).subscriber_max_buffer_size)
+                .map(|r| ServiceSettings::for_role_at(*r, self.rate_hz(*r)).subscriber_max_buffer_size)
                 .sum()
         })
     }
@@ -161,6 +178,7 @@ pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<Recor
             max_size: opts.max_size_bytes,
             flush_interval: opts.flush_interval,
             compression: opts.compression,
+            compression_threads: opts.compression_threads,
             chunk_size: opts.chunk_size_bytes,
             fsync: opts.fsync,
             trial: opts.trial.clone(),
@@ -175,6 +193,7 @@ pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<Recor
     let receive_opts = ReceiveOptions {
         rig: opts.rig.clone(),
         roles: opts.roles.clone(),
+        rates: opts.roles.iter().map(|r| opts.rate_hz(*r)).collect(),
         max_queue_wait: opts.max_queue_wait,
     };
     let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);

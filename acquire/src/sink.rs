@@ -86,6 +86,8 @@ pub(crate) struct SinkOptions {
     pub flush_interval: Duration,
     /// Chunk compression.
     pub compression: Option<Compression>,
+    /// zstd worker threads (0: on the write thread).
+    pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size: u64,
     /// `fdatasync` at every flush.
@@ -342,6 +344,7 @@ fn open_part(
     roles.push(Role::RecorderStats);
     let mut writer = TrialWriterOptions::new()
         .compression(opts.compression)
+        .compression_threads(opts.compression_threads)
         .chunk_size(Some(opts.chunk_size))
         .roles(&roles)
         .create(file)

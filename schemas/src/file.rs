@@ -46,6 +46,7 @@ pub struct ChannelInfo {
 pub struct TrialWriterOptions {
     compression: Option<Compression>,
     compression_level: u32,
+    compression_threads: Option<u32>,
     chunk_size: Option<u64>,
     roles: Vec<Role>,
     topics: BTreeMap<Role, String>,
@@ -56,6 +57,7 @@ impl Default for TrialWriterOptions {
         Self {
             compression: Some(Compression::Zstd),
             compression_level: 0,
+            compression_threads: None,
             chunk_size: Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE),
             roles: Role::ALL.to_vec(),
             topics: BTreeMap::new(),
@@ -78,6 +80,13 @@ impl TrialWriterOptions {
     /// Compression level (0: the library default).
     pub fn compression_level(mut self, level: u32) -> Self {
         self.compression_level = level;
+        self
+    }
+
+    /// Worker threads of zstd (0: compress on the writing thread; default: the mcap crate's, one per
+    /// physical core).
+    pub fn compression_threads(mut self, threads: u32) -> Self {
+        self.compression_threads = Some(threads);
         self
     }
 
@@ -109,6 +118,10 @@ impl TrialWriterOptions {
             .compression(self.compression)
             .compression_level(self.compression_level)
             .chunk_size(self.chunk_size);
+        let options = match self.compression_threads {
+            Some(threads) => options.compression_threads(threads),
+            None => options,
+        };
         let mut writer = options.create(w)?;
         let mut channels = Vec::with_capacity(self.roles.len());
         for role in self.roles {

@@ -312,9 +312,17 @@ impl RosMessage for RecorderStats {
 /// Encodes a message as CDR little endian with the encapsulation header `00 01 00 00`.
 pub fn encode<T: RosMessage>(msg: &T) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(128);
-    out.extend_from_slice(&CDR_LE_HEADER);
-    cdr_encoding::to_writer::<T, LittleEndian, _>(&mut out, msg)?;
+    encode_into(msg, &mut out)?;
     Ok(out)
+}
+
+/// [`encode`], appended to `out` (CDR alignment counts from the message's own start, so whatever
+/// `out` holds already does not matter). On an error `out` is left as it was.
+pub fn encode_into<T: RosMessage>(msg: &T, out: &mut Vec<u8>) -> Result<()> {
+    let start = out.len();
+    out.extend_from_slice(&CDR_LE_HEADER);
+    cdr_encoding::to_writer::<T, LittleEndian, _>(&mut *out, msg).inspect_err(|_| out.truncate(start))?;
+    Ok(())
 }
 
 /// Decodes a CDR message (with encapsulation header) of a statically known type.
@@ -603,6 +611,20 @@ mod tests {
             .to_ns()
             .is_err()
         );
+    }
+
+    #[test]
+    fn encode_into_appends_the_same_bytes_at_any_offset() {
+        let msg = Vector3Stamped {
+            header: Header::new(5_000_000_007, "base").unwrap(),
+            vector: [1.0, -2.0, 0.5].into(),
+        };
+        let alone = encode(&msg).unwrap();
+        // An odd offset: the f64s would be misaligned if alignment counted from the buffer's start.
+        let mut out = vec![0xAA; 3];
+        encode_into(&msg, &mut out).unwrap();
+        assert_eq!(out[..3], [0xAA; 3]);
+        assert_eq!(out[3..], alone[..]);
     }
 
     #[test]

@@ -8,7 +8,8 @@
 //! * **Subscriber buffer sized for a stall**: `subscriber_max_buffer_size = ceil(rate × stall) + 16`,
 //!   with a nominal rate per role ([`nominal_rate_hz`]) and [`DEFAULT_STALL`] = 2 s, the longest the
 //!   recorder is expected to stop reading (disk flush, chunk compression, a paused terminal). Within
-//!   that budget nothing is ever lost.
+//!   that budget nothing is ever lost. A rig that runs faster declares its rates
+//!   ([`ServiceSettings::for_role_at`], `acquire record --rate`).
 //! * **Bounded blocking publishers**: the publisher uses
 //!   [`BackpressureStrategy::RetryUntilDelivered`] with a handler that retries for at most
 //!   [`ServiceSettings::publisher_max_block`] and then discards the sample *for the full subscriber
@@ -21,7 +22,9 @@
 //!   before would give them a receive time that is not theirs.
 //! * Both sides call `open_or_create` with the same settings, so either may start first. Opening an
 //!   existing service with different settings fails (iceoryx2 verifies them), instead of silently
-//!   running with a smaller buffer or with overflow.
+//!   running with a smaller buffer or with overflow. A recorder that declared higher rates than the
+//!   publisher that created the service may still open it ([`open_existing_service`]); it then says
+//!   how long a stall its smaller buffer absorbs.
 //!
 //! * A subscriber's side of a connection is set up by its first `receive` (iceoryx2 does it lazily).
 //!   Until then samples queue in its buffer, but once the buffer is full they are not delivered and
@@ -40,6 +43,7 @@ use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::port::{BackpressureAction, BackpressureInfo};
 use iceoryx2::prelude::{BackpressureStrategy, ServiceName};
 use iceoryx2::service::Service;
+use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 use crate::live::LivePayload;
@@ -55,8 +59,9 @@ pub const BUFFER_MARGIN: usize = 16;
 pub const fn nominal_rate_hz(role: Role) -> f64 {
     match role {
         Role::JointState | Role::TcpPose | Role::TcpDisplacement => 1000.0,
-        // Force/torque sensors commonly run faster than the robot's state loop.
-        Role::Wrench => 2000.0,
+        // Force/torque sensors run faster than the robot's state loop: an ATI Net F/T streams RDT at up
+        // to 7 kHz.
+        Role::Wrench => 7000.0,
         Role::Events | Role::RecorderStats => 10.0,
     }
 }
@@ -84,7 +89,12 @@ pub struct ServiceSettings {
 impl ServiceSettings {
     /// Settings for a role at its [`nominal_rate_hz`] and [`DEFAULT_STALL`].
     pub fn for_role(role: Role) -> Self {
-        let mut settings = Self::for_rate(nominal_rate_hz(role), DEFAULT_STALL);
+        Self::for_role_at(role, nominal_rate_hz(role))
+    }
+
+    /// Settings for a role whose publisher runs at `rate_hz`, with [`DEFAULT_STALL`].
+    pub fn for_role_at(role: Role, rate_hz: f64) -> Self {
+        let mut settings = Self::for_rate(rate_hz, DEFAULT_STALL);
         if role == Role::Events {
             settings.max_publishers = 8;
         }
@@ -142,6 +152,21 @@ pub fn open_service<S: Service, T: LivePayload>(
         .map_err(|e| ipc_error(format!("open service {name}"), e))
 }
 
+/// Opens the existing service of payload `T` under `rig` whatever its buffer and port limits (the
+/// payload type must still match): for a subscriber that would rather record with the buffer a
+/// publisher created than not at all. Compare its `static_config()` with what was wanted.
+pub fn open_existing_service<S: Service, T: LivePayload>(
+    node: &Node<S>,
+    rig: &str,
+) -> Result<PortFactory<S, T, ()>> {
+    let name = T::ROLE.service_name(rig)?;
+    let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .open()
+        .map_err(|e| ipc_error(format!("open service {name}"), e))
+}
+
 /// A publisher whose `send` waits at most `settings.publisher_max_block` for a full subscriber, then
 /// discards for that subscriber and fails.
 pub fn create_publisher<S: Service, T: LivePayload>(
@@ -160,14 +185,15 @@ pub fn create_publisher<S: Service, T: LivePayload>(
         .map_err(|e| ipc_error(format!("create publisher for {}", T::ROLE), e))
 }
 
-/// A subscriber with the full buffer of `settings`.
+/// A subscriber with the buffer of `settings`, or the service's largest if that is smaller.
 pub fn create_subscriber<S: Service, T: LivePayload>(
     service: &PortFactory<S, T, ()>,
     settings: &ServiceSettings,
 ) -> Result<Subscriber<S, T, ()>> {
+    let largest = service.static_config().subscriber_max_buffer_size();
     service
         .subscriber_builder()
-        .buffer_size(settings.subscriber_max_buffer_size)
+        .buffer_size(settings.subscriber_max_buffer_size.min(largest))
         .create()
         .map_err(|e| ipc_error(format!("create subscriber for {}", T::ROLE), e))
 }
@@ -185,7 +211,7 @@ mod tests {
         assert_eq!(s.subscriber_max_buffer_size, 1500 + BUFFER_MARGIN);
         assert_eq!(
             ServiceSettings::for_role(Role::Wrench).subscriber_max_buffer_size,
-            4016
+            14016
         );
         assert_eq!(
             ServiceSettings::for_role(Role::Events)

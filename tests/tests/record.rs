@@ -122,6 +122,71 @@ fn a_published_trial_arrives_exactly_once_with_its_content_and_stamps() -> Resul
     Ok(())
 }
 
+#[test]
+fn a_rig_that_started_first_with_smaller_buffers_is_recorded_and_the_shortfall_told() -> Result<()> {
+    use iceoryx2::prelude::{NodeBuilder, ipc};
+    use nullstiff_schemas::live::WrenchSample;
+    use nullstiff_schemas::service::open_existing_service;
+
+    let rig = rig("first");
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("late.mcap");
+    let expected = expected_trial(1)?;
+    let total: u64 = expected.values().map(|v| v.len() as u64).sum();
+    // The simulated rig creates its services (nominal buffers: 2 s at 7 kHz of wrenches) and waits.
+    let publisher = start_publisher(&rig, 1, 0.0, &[])?;
+    let node = NodeBuilder::new().create::<ipc::Service>()?;
+    let deadline = std::time::Instant::now() + WATCHDOG;
+    while open_existing_service::<_, WrenchSample>(&node, &rig).is_err() {
+        ensure!(
+            std::time::Instant::now() < deadline,
+            "the publisher created no wrench service"
+        );
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    // The recorder was told the sensor runs at 50 kHz: it wants a 100 016-sample buffer.
+    let mut recorder = start_recorder(
+        &out,
+        &rig,
+        &["--rate", "wrench=50000", "--status-interval", "0.2"],
+    )?;
+    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
+    ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
+    recorder.wait_status(WATCHDOG, |s| {
+        status_topics(s)
+            .values()
+            .map(|(received, _, _)| received)
+            .sum::<u64>()
+            >= total
+    })?;
+    recorder.signal("INT")?;
+    let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains(
+            "wrench: its publisher created the service with a 14016-sample buffer, 0.28 s at 50000 Hz"
+        )),
+        "the smaller buffer is told:\n{}",
+        stderr.join("\n")
+    );
+    ensure!(
+        !stderr.iter().any(|l| l.contains("joint_state: its publisher")),
+        "roles at their nominal rates need no warning:\n{}",
+        stderr.join("\n")
+    );
+    ensure!(stdout.contains("0 samples lost"), "final summary:\n{stdout}");
+    let got = messages_by_topic(&std::fs::read(&out)?)?;
+    for (topic, want) in &expected {
+        let have = got.get(topic).map_or(0, Vec::len);
+        ensure!(
+            have == want.len(),
+            "{topic}: {have} messages, expected {}",
+            want.len()
+        );
+    }
+    Ok(())
+}
+
 fn nullstiff_schemas_now() -> u64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
