@@ -27,8 +27,9 @@ use crate::stats::{Counters, TopicCounters};
 
 /// Most samples taken from one subscriber per round, so that one busy topic cannot starve the rest.
 const ROUND_LIMIT: usize = 512;
-/// Sleep when a round found nothing: far below the subscribers' stall budget.
-const IDLE_SLEEP: Duration = Duration::from_millis(1);
+/// Sleep after every round that left no subscriber with more waiting: far below the subscribers'
+/// stall budget, and a lab-rate recording then wakes every 2 ms rather than once per sample or two.
+const IDLE_SLEEP: Duration = Duration::from_millis(2);
 /// A batch is queued when it holds this many messages...
 const PUSH_MESSAGES: usize = 1024;
 /// ... or is this old, so the write thread wakes up rarely (it costs CPU at lab rates).
@@ -315,9 +316,11 @@ pub(crate) fn receive_loop(
                 room,
                 drop_excess,
             };
-            let mut taken = 0;
+            let (mut taken, mut more_waiting) = (0, false);
             for input in &mut inputs {
-                taken += input.poll(&mut round, counters)?;
+                let n = input.poll(&mut round, counters)?;
+                taken += n;
+                more_waiting |= n == ROUND_LIMIT;
             }
             let due = batch.len() >= PUSH_MESSAGES
                 || batch_since.elapsed() >= PUSH_AGE
@@ -337,7 +340,7 @@ pub(crate) fn receive_loop(
                     return Ok(());
                 }
             }
-            if taken == 0 {
+            if !more_waiting {
                 std::thread::sleep(IDLE_SLEEP);
             }
         }
