@@ -1,32 +1,37 @@
 #!/usr/bin/env bash
 # Recorder benchmark: sustained loss-free rate and CPU at lab rate, against the raw mcap writer.
 #
-#   acquire/benches/record.sh            (from the workspace root; ~4 minutes)
+#   acquire/benches/record.sh            (from the workspace root; about 7 minutes)
 #
 # What it measures, each as the median of RUNS runs:
 #   raw      the raw `mcap` writer in-process (examples/raw_writer.rs): 2 M messages of the lab mix
-#            (7 wrench : 1 joint state (7 joints) : 1 pose), CDR encoded beforehand, zstd, 1 MiB
-#            chunks, a flush per second — the ceiling for any recorder of these messages.
-#   max      the highest aggregate rate of the lab mix (9 kHz × K, K in LADDER) that `acquire record`
-#            sustains for 5 s with nothing lost: a separate publisher process (examples/bench_publisher.rs,
-#            never-blocking sends like a real driver) reports 0 failed sends, and the recorder reports
-#            0 sequence gaps, 0 dropped, received == sent.
+#            (7 wrench : 1 joint state (7 joints) : 1 pose), CDR encoded beforehand, with the recorder's
+#            settings (zstd on the writing thread, 1 MiB chunks, a flush per second, but no fdatasync)
+#            -- the ceiling for any recorder of these messages.
+#   max      the highest aggregate rate of the lab mix (9 kHz x K, K in LADDER) that `acquire record`
+#            sustains for SECONDS_PUB (10) s with nothing lost: a separate publisher process
+#            (examples/bench_publisher.rs, never-blocking sends like a real driver) reports 0 failed
+#            sends, and the recorder, told the rates with --rate as a lab would, reports 0 sequence
+#            gaps, 0 dropped, received == sent. The recorder is stopped (SIGINT) as soon as the
+#            publisher ends; the rate quoted is sent / (SECONDS_PUB + the time it then takes to write its
+#            backlog and finish the file), so buffering cannot pass for throughput.
 #   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
 #            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
 #
-# Figures (2-core Intel Xeon sandbox, shared with other builds; medians of 3 runs):
-#   run A (load ~1.5): raw writer 1.77 M msg/s; recorder loss-free 576 k msg/s (runs: 576 k, 576 k,
-#                      288 k — that run lost 154 of 2.16 M at 432 k/s); ratio 0.32 × raw;
-#                      CPU at lab rate 3.5 % of one core (3.5, 3.5, 3.5)
-#   run B (load ~2.5): raw writer 1.54 M msg/s; at 576 k/s 135–653 of 2.88 M sends failed (all counted
-#                      as gaps, exactly); CPU at lab rate 4.4 % (4.4, 3.6, 4.4)
-#   So: CPU at lab rate meets the < 5 % target; the loss-free rate is ~0.3 × the raw writer, below the
-#   0.8 × target (see the note at the end). In every lossy run, failed sends == recorded gaps.
+# Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13:
+#   run A (ladder to K=224): raw writer 2.08 M msg/s (2.13, 2.08, 1.76); recorder loss-free
+#     1.69 M msg/s (1.70, 1.67, 1.69) = 0.81 x raw; CPU at lab rate 2.75 % (2.75, 2.75, 4.12)
+#   run B (this ladder): raw writer 2.06 M msg/s (2.11, 1.88, 2.06); recorder loss-free 1.70 M msg/s
+#     (1.70, 1.75, 1.43) = 0.82 x raw; CPU at lab rate 3.00 % (3.50, 3.00, 3.00)
+#   Targets: 0.8 x raw (met), CPU < 5 % of one core (met). In every lossy step the failed sends were
+#   counted as gaps, except at most 81 failed in the publisher's last instants, which no later sequence
+#   number can reveal. Before declared rates, zstd on the write thread and in-place CDR encoding:
+#   0.58 M msg/s, 0.32 x.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 RUNS="${RUNS:-3}"
-LADDER="${LADDER:-32 64 96 128 160 192 224}"
+LADDER="${LADDER:-32 64 96 128 160 192 208 224 240}"
 SECONDS_PUB="${SECONDS_PUB:-10}"
 cargo build --release -q -p nullstiff-acquire --bins --examples
 T="$CARGO_TARGET_DIR/release"
@@ -100,9 +105,3 @@ echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -
 echo "raw writer median:          $RAW msg/s"
 echo "recorder loss-free median:  $MAX msg/s ($(awk -v m="$MAX" -v r="$RAW" 'BEGIN {printf "%.2f", m / r}') x raw; target 0.8)"
 echo "recorder CPU at lab median: $CPU % of one core (target < 5)"
-
-# Note on the ratio. The raw writer has one core to itself and writes pre-encoded bytes. The recorder
-# does the same writing (zstd dominates its profile) on one thread, and on another receives from
-# iceoryx2, stamps, converts and CDR-encodes every sample, while the publisher process needs a third
-# share of CPU; on two cores shared with other work the sum cannot reach 0.8 × a single-threaded
-# writer. The recorder's own limit shows as counted gaps, never as silent loss.

@@ -3,7 +3,9 @@
 use std::time::Duration;
 
 use anyhow::{Result, ensure};
-use nullstiff_e2e::{expected_trial, messages_by_topic, rig, start_publisher, start_recorder, status_topics};
+use nullstiff_e2e::{
+    Proc, expected_trial, messages_by_topic, rig, start_publisher, start_recorder, status_topics,
+};
 use nullstiff_schemas::file::read_extras;
 use nullstiff_schemas::ros::{AnyMessage, decode_any};
 
@@ -17,7 +19,7 @@ fn a_published_trial_arrives_exactly_once_with_its_content_and_stamps() -> Resul
     let expected = expected_trial(2)?;
     let total: u64 = expected.values().map(|v| v.len() as u64).sum();
     let started_ns = nullstiff_schemas_now();
-    let mut recorder = start_recorder(
+    let recorder = start_recorder(
         &out,
         &rig,
         &[
@@ -32,19 +34,7 @@ fn a_published_trial_arrives_exactly_once_with_its_content_and_stamps() -> Resul
         ],
     )?;
     let publisher = start_publisher(&rig, 2, 0.0, &[])?;
-    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
-    ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
-    recorder.wait_status(WATCHDOG, |s| {
-        status_topics(s)
-            .values()
-            .map(|(received, _, _)| received)
-            .sum::<u64>()
-            >= total
-    })?;
-    recorder.signal("INT")?;
-    let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
-    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
-    ensure!(stdout.contains("0 samples lost"), "final summary:\n{stdout}");
+    publish_and_stop(publisher, recorder, total)?;
     let ended_ns = nullstiff_schemas_now();
 
     let bytes = std::fs::read(&out)?;
@@ -145,23 +135,12 @@ fn a_rig_that_started_first_with_smaller_buffers_is_recorded_and_the_shortfall_t
         std::thread::sleep(Duration::from_millis(20));
     }
     // The recorder was told the sensor runs at 50 kHz: it wants a 100 016-sample buffer.
-    let mut recorder = start_recorder(
+    let recorder = start_recorder(
         &out,
         &rig,
         &["--rate", "wrench=50000", "--status-interval", "0.2"],
     )?;
-    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
-    ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
-    recorder.wait_status(WATCHDOG, |s| {
-        status_topics(s)
-            .values()
-            .map(|(received, _, _)| received)
-            .sum::<u64>()
-            >= total
-    })?;
-    recorder.signal("INT")?;
-    let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
-    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    let stderr = publish_and_stop(publisher, recorder, total)?;
     ensure!(
         stderr.iter().any(|l| l.contains(
             "wrench: its publisher created the service with a 14016-sample buffer, 0.28 s at 50000 Hz"
@@ -174,7 +153,6 @@ fn a_rig_that_started_first_with_smaller_buffers_is_recorded_and_the_shortfall_t
         "roles at their nominal rates need no warning:\n{}",
         stderr.join("\n")
     );
-    ensure!(stdout.contains("0 samples lost"), "final summary:\n{stdout}");
     let got = messages_by_topic(&std::fs::read(&out)?)?;
     for (topic, want) in &expected {
         let have = got.get(topic).map_or(0, Vec::len);
@@ -185,6 +163,25 @@ fn a_rig_that_started_first_with_smaller_buffers_is_recorded_and_the_shortfall_t
         );
     }
     Ok(())
+}
+
+/// Waits for `publisher` to end and `recorder` to report `total` samples received, stops the recorder
+/// with SIGINT and checks that it lost none; returns its stderr.
+fn publish_and_stop(publisher: Proc, mut recorder: Proc, total: u64) -> Result<Vec<String>> {
+    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
+    ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
+    recorder.wait_status(WATCHDOG, |s| {
+        status_topics(s)
+            .values()
+            .map(|(received, _, _)| received)
+            .sum::<u64>()
+            >= total
+    })?;
+    recorder.signal("INT")?;
+    let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("0 samples lost"), "final summary:\n{stdout}");
+    Ok(stderr)
 }
 
 fn nullstiff_schemas_now() -> u64 {
