@@ -573,7 +573,7 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
         // Often enough that a tare starts within a few records at 1 kHz, rarely enough to cost
         // nothing next to the datagrams.
         if now >= next_control {
-            control.poll(&mut tare);
+            control.poll(&node, &mut tare);
             next_control = now + Duration::from_millis(10);
         }
         let len = match socket.recv(&mut buf) {
@@ -644,7 +644,7 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
             };
             stats.sequence_gaps += gap;
             let (raw_force, raw_torque) = calibration.convert(&record);
-            let (force, torque, tared) = tare.apply(raw_force, raw_torque);
+            let (force, torque, tared) = control.apply(&mut tare, raw_force, raw_torque);
             if let Some(result) = tared {
                 eprintln!(
                     "netft: tare from {} samples: force {:?} N, torque {:?} N·m",
@@ -653,7 +653,6 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
                 publish_event(result.note());
                 stats.tare = Some(result.bias);
                 stats.tares += 1;
-                control.finished(&result);
             }
             if record.status != 0 {
                 stats.flagged += 1;

@@ -10,8 +10,11 @@
 //! [`netft_control_service_name`] (`nullstiff/<rig>/netft/control`): the client sends a
 //! [`NetFtRequest`], the gateway answers [`NetFtState::Accepted`] at once and [`NetFtState::Done`]
 //! with the bias once it is taken, or [`NetFtState::Rejected`] (a tare is already running, a bad
-//! request). A client that stops waiting cancels its tare, so a tare never lands after the operator
-//! was told it failed.
+//! request). A client that stops waiting (a timeout, Ctrl-C or SIGTERM, or a kill: the gateway then
+//! has iceoryx2 clean up the dead client's node) cancels its tare, and the gateway re-checks that the
+//! client still waits right before it commits a bias; a bias whose `Done` cannot be sent is rolled
+//! back. So a tare does not land after the operator was told it failed, except in the microseconds
+//! between that last check and the client's close.
 
 use std::time::{Duration, Instant};
 
@@ -97,6 +100,11 @@ impl Tare {
         self.running.is_some()
     }
 
+    /// Whether the next record completes the running tare.
+    fn completes_with_next(&self) -> bool {
+        self.running.is_some_and(|r| r.taken + 1 >= r.want)
+    }
+
     /// Takes one converted record (N, N·m) into a running tare and returns it with the bias
     /// subtracted, and the tare if this record completed it.
     pub(crate) fn apply(
@@ -169,6 +177,10 @@ fn response(state: NetFtState, samples: usize, rate_hz: f64, message: &str) -> N
     }
 }
 
+/// How often the gateway has iceoryx2 remove dead nodes while a tare waits: a client killed with
+/// SIGKILL never closes its request, which then stays "connected" until its node is cleaned up.
+const DEAD_CLIENT_CHECK: Duration = Duration::from_secs(1);
+
 /// The gateway's side of the control service.
 pub(crate) struct ControlServer {
     name: String,
@@ -178,6 +190,9 @@ pub(crate) struct ControlServer {
     /// The request whose tare is running.
     waiting: Option<ControlRequest>,
     rate_hz: f64,
+    /// A receive error was reported (it is printed once, not on every poll).
+    receive_warned: bool,
+    next_dead_client_check: Instant,
 }
 
 impl ControlServer {
@@ -196,6 +211,8 @@ impl ControlServer {
             server,
             waiting: None,
             rate_hz,
+            receive_warned: false,
+            next_dead_client_check: Instant::now(),
         })
     }
 
@@ -204,9 +221,19 @@ impl ControlServer {
         &self.name
     }
 
-    /// Takes new requests (starting a tare when one is asked for and none runs) and cancels a tare
-    /// whose requester stopped waiting.
-    pub(crate) fn poll(&mut self, tare: &mut Tare) {
+    /// Sends `reply` to `request`; `false` (and logged) if it could not be sent.
+    fn answer(&self, request: &ControlRequest, reply: NetFtResponse) -> bool {
+        match request.send_copy(reply) {
+            Ok(()) => true,
+            Err(e) => {
+                eprintln!("netft: answering on {}: {e:?}", self.name);
+                false
+            }
+        }
+    }
+
+    /// Cancels the running tare if its requester stopped waiting.
+    fn cancel_abandoned(&mut self, tare: &mut Tare) {
         if self.waiting.as_ref().is_some_and(|r| !r.is_connected()) {
             self.waiting = None;
             if tare.is_running() {
@@ -214,13 +241,26 @@ impl ControlServer {
                 eprintln!("netft: tare cancelled: `acquire tare` stopped waiting");
             }
         }
+    }
+
+    /// Takes new requests (starting a tare when one is asked for and none runs) and cancels a tare
+    /// whose requester stopped waiting or died.
+    pub(crate) fn poll(&mut self, node: &Node<ipc::Service>, tare: &mut Tare) {
+        if self.waiting.is_some() && Instant::now() >= self.next_dead_client_check {
+            node.try_cleanup_dead_nodes();
+            self.next_dead_client_check = Instant::now() + DEAD_CLIENT_CHECK;
+        }
+        self.cancel_abandoned(tare);
         loop {
             let request = match self.server.receive() {
                 Ok(Some(request)) => request,
                 Ok(None) => break,
                 Err(e) => {
-                    // The stream matters more than the control channel: report, keep streaming.
-                    eprintln!("netft: receiving on {}: {e:?}", self.name);
+                    // The stream matters more than the control channel: report once, keep streaming.
+                    if !self.receive_warned {
+                        eprintln!("netft: receiving on {}: {e:?} (reported once)", self.name);
+                        self.receive_warned = true;
+                    }
                     break;
                 }
             };
@@ -234,31 +274,54 @@ impl ControlServer {
             };
             if let Some(reason) = refusal {
                 eprintln!("netft: tare request refused: {reason}");
-                let reply = response(NetFtState::Rejected, samples, self.rate_hz, &reason);
-                if let Err(e) = request.send_copy(reply) {
-                    eprintln!("netft: answering on {}: {e:?}", self.name);
-                }
+                self.answer(
+                    &request,
+                    response(NetFtState::Rejected, samples, self.rate_hz, &reason),
+                );
                 continue;
             }
             tare.start(samples);
             eprintln!("netft: tare requested from the next {samples} samples");
-            if let Err(e) = request.send_copy(response(NetFtState::Accepted, samples, self.rate_hz, "")) {
-                eprintln!("netft: answering on {}: {e:?}", self.name);
-            }
+            self.answer(
+                &request,
+                response(NetFtState::Accepted, samples, self.rate_hz, ""),
+            );
             self.waiting = Some(request);
         }
     }
 
-    /// Tells the requester of the tare that just finished (if it came from a request).
-    pub(crate) fn finished(&mut self, result: &TareResult) {
-        if let Some(request) = self.waiting.take() {
-            let mut reply = response(NetFtState::Done, result.samples, self.rate_hz, "");
-            reply.force_n = result.bias.force_n;
-            reply.torque_nm = result.bias.torque_nm;
-            if let Err(e) = request.send_copy(reply) {
-                eprintln!("netft: answering on {}: {e:?}", self.name);
-            }
+    /// [`Tare::apply`], and the answer to the requester of a tare it completes. The bias is committed
+    /// only if the requester (if any) still waits right before and its `Done` could be sent;
+    /// otherwise the old bias stays and no tare is returned, so the gateway's log, events and
+    /// counters never show a tare the client was not told about.
+    pub(crate) fn apply(
+        &mut self,
+        tare: &mut Tare,
+        force_n: [f64; 3],
+        torque_nm: [f64; 3],
+    ) -> ([f64; 3], [f64; 3], Option<TareResult>) {
+        if tare.completes_with_next() {
+            self.cancel_abandoned(tare);
         }
+        let before = tare.bias;
+        let (force, torque, done) = tare.apply(force_n, torque_nm);
+        let Some(result) = done else {
+            return (force, torque, None);
+        };
+        let Some(request) = self.waiting.take() else {
+            // The start-up tare: nobody to tell.
+            return (force, torque, Some(result));
+        };
+        let mut reply = response(NetFtState::Done, result.samples, self.rate_hz, "");
+        reply.force_n = result.bias.force_n;
+        reply.torque_nm = result.bias.torque_nm;
+        if self.answer(&request, reply) {
+            return (force, torque, Some(result));
+        }
+        tare.bias = before;
+        eprintln!("netft: tare rolled back: `acquire tare` could not be told; the bias is unchanged");
+        let (force, torque, _) = tare.apply(force_n, torque_nm);
+        (force, torque, None)
     }
 }
 
@@ -420,5 +483,53 @@ mod tests {
         assert!(tare.start(3));
         let (f, _, _) = tare.apply([5.0, 2.0, 3.0], [0.2; 3]);
         assert_eq!(f, [3.0, 0.0, 0.0]);
+    }
+
+    fn states(pending: &PendingControl) -> Vec<Option<NetFtState>> {
+        std::iter::from_fn(|| pending.receive().unwrap().map(|r| r.payload().state))
+            .map(NetFtState::from_code)
+            .collect()
+    }
+
+    type PendingControl =
+        iceoryx2::pending_response::PendingResponse<ipc::Service, NetFtRequest, (), NetFtResponse, ()>;
+
+    #[test]
+    fn a_tare_is_committed_only_while_its_client_still_waits() {
+        let rig = format!("unit-tare-{}", std::process::id());
+        let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+        let mut server = ControlServer::create(&node, &rig, 1000.0).unwrap();
+        let (_, service) = open_control(&node, &rig).unwrap();
+        let client = service.client_builder().create().unwrap();
+        let mut tare = Tare::default();
+
+        let leaving = client.send_copy(NetFtRequest::tare(0, 2)).unwrap();
+        server.poll(&node, &mut tare);
+        assert!(tare.is_running());
+        let second = client.send_copy(NetFtRequest::tare(0, 5)).unwrap();
+        server.poll(&node, &mut tare);
+        assert_eq!(
+            states(&second),
+            [Some(NetFtState::Rejected)],
+            "one tare at a time"
+        );
+        let (f, _, done) = server.apply(&mut tare, [1.0; 3], [0.0; 3]);
+        assert_eq!((f, done), ([1.0; 3], None));
+        // The client leaves between two polls: the completing record must not commit the bias.
+        drop(leaving);
+        let (f, _, done) = server.apply(&mut tare, [3.0; 3], [0.0; 3]);
+        assert_eq!((f, done), ([3.0; 3], None), "cancelled, not committed");
+        assert!(!tare.is_running());
+        assert_eq!(tare.bias, Bias::default());
+
+        let waiting = client.send_copy(NetFtRequest::tare(0, 1)).unwrap();
+        server.poll(&node, &mut tare);
+        let (f, _, done) = server.apply(&mut tare, [2.0; 3], [0.5; 3]);
+        assert_eq!(f, [0.0; 3]);
+        assert_eq!(done.map(|d| d.bias.force_n), Some([2.0; 3]));
+        assert_eq!(
+            states(&waiting),
+            [Some(NetFtState::Accepted), Some(NetFtState::Done)]
+        );
     }
 }
