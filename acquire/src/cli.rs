@@ -179,7 +179,8 @@ pub struct NetFtArgs {
     /// The sensor's RDT UDP port.
     #[arg(long, default_value_t = crate::netft::RDT_PORT)]
     pub port: u16,
-    /// Nominal record rate (Hz) of the sensor, to size the gap of a silence.
+    /// Nominal record rate (Hz) of the sensor, to size the gap of a silence. It also sets the
+    /// deadline of `acquire tare` (`--wait` plus its samples at this rate): give the real rate.
     #[arg(long, default_value_t = 1000.0)]
     pub rate: f64,
     /// Counts per N (default: read from the sensor's netftapi2.xml).

@@ -73,6 +73,14 @@ pub enum AcquireError {
         /// How long it waited.
         waited_s: f64,
     },
+    /// A gateway received the tare request but sent no answer at all.
+    #[error("the gateway on {service} did not answer within {waited_s:.1} s")]
+    GatewaySilent {
+        /// The control service.
+        service: String,
+        /// How long it waited.
+        waited_s: f64,
+    },
     /// A gateway answered but took no tare.
     #[error("tare on {service}: {message}")]
     TareFailed {

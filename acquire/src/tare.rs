@@ -19,7 +19,7 @@
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
-use iceoryx2::node::Node;
+use iceoryx2::node::{Node, NodeWaitFailure};
 use iceoryx2::port::server::Server;
 use iceoryx2::prelude::{NodeBuilder, ServiceName, ipc};
 use iceoryx2::service::port_factory::PortFactory as _;
@@ -351,8 +351,22 @@ pub struct TareReport {
     pub stamp_ns: u64,
 }
 
+/// Waits `cycle` on `node`; `true` if SIGINT or SIGTERM came (iceoryx2's handler, installed by the
+/// first wait, records them; any other signal only cuts the wait short).
+fn signalled(node: &Node<ipc::Service>, cycle: Duration) -> bool {
+    match node.wait(cycle) {
+        Ok(()) => false,
+        Err(NodeWaitFailure::TerminationRequest) => true,
+        // Some signal ended the sleep; a zero wait says whether it was a termination request.
+        Err(NodeWaitFailure::Interrupt) => node.wait(Duration::ZERO).is_err(),
+    }
+}
+
 /// Asks the gateway on `opts.rig` to tare from its next `opts.samples` records and waits for the
-/// bias. Fails with [`AcquireError::NoGateway`] if no gateway answers within `opts.wait`.
+/// bias. Fails with [`AcquireError::NoGateway`] if no gateway serves the rig within `opts.wait`,
+/// [`AcquireError::GatewaySilent`] if one got the request but did not answer, and
+/// [`AcquireError::TareFailed`] if the tare was refused, timed out or interrupted (Ctrl-C or SIGTERM
+/// close the request, which cancels the tare).
 pub fn tare(opts: &TareOptions) -> Result<TareReport> {
     if opts.samples == 0 {
         return Err(AcquireError::Config(
@@ -363,16 +377,27 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
         .create::<ipc::Service>()
         .map_err(|e| ipc_error("create node", e))?;
     let (service_name, service) = open_control(&node, &opts.rig)?;
+    let failed = |message: &str| AcquireError::TareFailed {
+        service: service_name.clone(),
+        message: message.to_owned(),
+    };
+    // Installs the signal handler before anything is asked, so that a Ctrl-C from here on ends a
+    // wait below (and drops the request) instead of killing the process with the request open.
+    if signalled(&node, Duration::ZERO) {
+        return Err(failed("interrupted: no tare asked"));
+    }
     let started = Instant::now();
-    let no_gateway = |service: &str| AcquireError::NoGateway {
-        service: service.to_owned(),
+    let no_gateway = || AcquireError::NoGateway {
+        service: service_name.clone(),
         waited_s: started.elapsed().as_secs_f64(),
     };
     while service.dynamic_config().number_of_servers() == 0 {
         if started.elapsed() >= opts.wait {
-            return Err(no_gateway(&service_name));
+            return Err(no_gateway());
         }
-        std::thread::sleep(Duration::from_millis(10));
+        if signalled(&node, Duration::from_millis(10)) {
+            return Err(failed("interrupted: no tare asked"));
+        }
     }
     let client = service
         .client_builder()
@@ -382,44 +407,53 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
         .send_copy(NetFtRequest::tare(now_ns(), opts.samples))
         .map_err(|e| ipc_error(format!("send on {service_name}"), e))?;
     if pending.number_of_server_connections() == 0 {
-        return Err(no_gateway(&service_name));
+        return Err(no_gateway());
     }
-    let failed = |message: String| AcquireError::TareFailed {
-        service: service_name.clone(),
-        message,
-    };
     let mut deadline = started + opts.wait;
-    let mut accepted = false;
+    // The gateway's rate, once it accepted.
+    let mut accepted_at_hz = None;
+    let mut interrupted = false;
     loop {
         let answer = pending
             .receive()
             .map_err(|e| ipc_error(format!("receive on {service_name}"), e))?
             .map(|r| *r.payload());
         let Some(answer) = answer else {
+            if interrupted {
+                // Closing the request is what cancels the tare on the gateway.
+                drop(pending);
+                return Err(failed("interrupted: tare cancelled"));
+            }
             if !pending.is_connected() && !pending.has_response() {
-                return Err(failed("the gateway stopped before the tare was done".into()));
+                return Err(failed(
+                    "the gateway ended the request before the tare was taken; the bias is unchanged",
+                ));
             }
             if Instant::now() >= deadline {
-                return Err(if accepted {
-                    failed(format!(
-                        "no tare within {:.1} s of the request: is the sensor streaming?",
+                return Err(match accepted_at_hz {
+                    Some(rate_hz) => failed(&format!(
+                        "no tare within {:.1} s of the request (the deadline assumes the gateway's \
+                         --rate of {rate_hz} Hz): is the sensor streaming at that rate?",
                         started.elapsed().as_secs_f64()
-                    ))
-                } else {
-                    no_gateway(&service_name)
+                    )),
+                    None => AcquireError::GatewaySilent {
+                        service: service_name.clone(),
+                        waited_s: started.elapsed().as_secs_f64(),
+                    },
                 });
             }
-            std::thread::sleep(Duration::from_millis(5));
+            // After a signal, one more look: a Done already here means the tare was taken.
+            interrupted = signalled(&node, Duration::from_millis(5));
             continue;
         };
         match NetFtState::from_code(answer.state) {
             Some(NetFtState::Accepted) => {
-                accepted = true;
                 let rate_hz = if answer.rate_hz.is_finite() && answer.rate_hz > 0.0 {
                     answer.rate_hz
                 } else {
                     1.0
                 };
+                accepted_at_hz = Some(rate_hz);
                 let samples_take = Duration::try_from_secs_f64(f64::from(opts.samples) / rate_hz)
                     .unwrap_or(Duration::from_secs(3600));
                 deadline = Instant::now() + opts.wait + samples_take;
@@ -436,14 +470,10 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
                 });
             }
             Some(NetFtState::Rejected) => {
-                let reason = answer
-                    .message
-                    .as_str()
-                    .unwrap_or("(unreadable reason)")
-                    .to_owned();
-                return Err(failed(format!("refused: {reason}")));
+                let reason = answer.message.as_str().unwrap_or("(unreadable reason)");
+                return Err(failed(&format!("refused: {reason}")));
             }
-            None => return Err(failed(format!("unknown answer state {}", answer.state))),
+            None => return Err(failed(&format!("unknown answer state {}", answer.state))),
         }
     }
 }
@@ -530,6 +560,49 @@ mod tests {
         assert_eq!(
             states(&waiting),
             [Some(NetFtState::Accepted), Some(NetFtState::Done)]
+        );
+    }
+
+    #[test]
+    fn a_silent_or_starved_gateway_fails_naming_what_was_assumed() {
+        // A server that gets the request and never answers.
+        let rig = format!("unit-tare-silent-{}", std::process::id());
+        let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+        let (_, service) = open_control(&node, &rig).unwrap();
+        let _server = service.server_builder().create().unwrap();
+        let opts = |rig: &str| TareOptions {
+            rig: rig.to_owned(),
+            samples: 5,
+            wait: Duration::from_millis(300),
+        };
+        let err = tare(&opts(&rig)).unwrap_err();
+        assert!(matches!(err, AcquireError::GatewaySilent { .. }), "{err}");
+        assert!(err.to_string().contains("did not answer within"), "{err}");
+
+        // A gateway that accepts but gets no records: the deadline came from its rate.
+        let rig = format!("unit-tare-starved-{}", std::process::id());
+        let stop = std::sync::Arc::new(std::sync::atomic::AtomicBool::new(false));
+        let (ready_tx, ready) = std::sync::mpsc::channel();
+        let gateway = std::thread::spawn({
+            let (rig, stop) = (rig.clone(), std::sync::Arc::clone(&stop));
+            move || {
+                let node = NodeBuilder::new().create::<ipc::Service>().unwrap();
+                let mut server = ControlServer::create(&node, &rig, 50.0).unwrap();
+                ready_tx.send(()).unwrap();
+                let mut tare = Tare::default();
+                while !stop.load(std::sync::atomic::Ordering::Relaxed) {
+                    server.poll(&node, &mut tare);
+                    std::thread::sleep(Duration::from_millis(5));
+                }
+            }
+        });
+        ready.recv_timeout(Duration::from_secs(30)).unwrap();
+        let err = tare(&opts(&rig)).unwrap_err();
+        stop.store(true, std::sync::atomic::Ordering::Relaxed);
+        gateway.join().unwrap();
+        assert!(
+            err.to_string().contains("assumes the gateway's --rate of 50 Hz"),
+            "{err}"
         );
     }
 }
