@@ -555,28 +555,49 @@ fn check_plan_recorded(bytes: &[u8], plan: &Plan, gaps: u64, flagged: u64) -> Re
 /// Sets the flag when dropped: a failing test stops its endless simulator too.
 struct SetOnDrop(Arc<AtomicBool>);
 
-impl Drop for SetOnDrop {
-    fn drop(&mut self) {
+impl SetOnDrop {
+    fn set(&self) {
         self.0.store(true, Ordering::Relaxed);
     }
 }
 
-#[test]
-fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()> {
-    let rig = rig("netft-tare");
-    let mut recording = record_wrench(&rig, "tare.mcap")?;
+impl Drop for SetOnDrop {
+    fn drop(&mut self) {
+        self.set();
+    }
+}
+
+/// A simulator of the tare test's profile ([`offset_counts`]) at 1 kHz for up to 50 s; the guard
+/// ends it (the tests stop it much earlier, and a failing test stops it by dropping the guard).
+fn offset_stream() -> Result<(u16, JoinHandle<Result<u64>>, SetOnDrop)> {
     let (socket, port) = sensor_socket()?;
     let stop = Arc::new(AtomicBool::new(false));
-    let _stop = SetOnDrop(Arc::clone(&stop));
     let plan = Plan {
-        // Up to 50 s; the test stops it much earlier.
         records: 50_000,
         rate_hz: 1000.0,
         offset: true,
         stop: Some(Arc::clone(&stop)),
         ..Plan::default()
     };
-    let sim = simulator(socket, vec![plan], Duration::ZERO);
+    Ok((
+        port,
+        simulator(socket, vec![plan], Duration::ZERO),
+        SetOnDrop(stop),
+    ))
+}
+
+/// [`offset_counts`] in N and N·m: what the gateway publishes without a bias.
+fn untared(seq: u32) -> ([f64; 3], [f64; 3]) {
+    let mut f = OFFSET_FORCE;
+    f[0] += f64::from(seq) * DRIFT_FX_PER_RECORD;
+    (f, OFFSET_TORQUE)
+}
+
+#[test]
+fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()> {
+    let rig = rig("netft-tare");
+    let mut recording = record_wrench(&rig, "tare.mcap")?;
+    let (port, sim, stop) = offset_stream()?;
     let gateway = start_gateway(port, &rig, &["--timeout", "10"])?;
     // Untared records first.
     let before = 200;
@@ -618,7 +639,7 @@ fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()>
     recording
         .recorder
         .wait_status(WATCHDOG, |s| wrench_count(s) >= now + 200)?;
-    stop.store(true, Ordering::Relaxed);
+    stop.set();
     let sent = join(sim)?;
     gateway.signal("INT")?;
     let (stats, stderr) = finish_gateway(gateway)?;
@@ -662,14 +683,9 @@ fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()>
         "reported Fx bias {}, the records say {bias_fx}",
         bias_force[0]
     );
-    let raw = |seq: u32| {
-        let mut f = OFFSET_FORCE;
-        f[0] += f64::from(seq) * DRIFT_FX_PER_RECORD;
-        (f, OFFSET_TORQUE)
-    };
-    check_values(&got[..first_tared], raw)?;
+    check_values(&got[..first_tared], untared)?;
     check_values(&got[first_tared..], |seq| {
-        let (f, t) = raw(seq);
+        let (f, t) = untared(seq);
         (
             std::array::from_fn(|i| f[i] - bias_force[i]),
             std::array::from_fn(|i| t[i] - bias_torque[i]),
@@ -687,6 +703,116 @@ fn a_tare_on_command_removes_the_offset_while_the_stream_goes_on() -> Result<()>
             && (0..3).all(|i| (force[i] - bias_force[i]).abs() <= 0.5e-4 + 1e-12)
             && (0..3).all(|i| (torque[i] - bias_torque[i]).abs() <= 0.5e-5 + 1e-12),
         "event {note:?}, bias {bias_force:?} N, {bias_torque:?} N·m"
+    );
+    Ok(())
+}
+
+/// Starts `acquire tare --rig rig --samples N` and waits until the gateway took its request.
+fn start_tare(gateway: &mut Proc, rig: &str, samples: u32) -> Result<Proc> {
+    let n = samples.to_string();
+    let tare = Proc::spawn(
+        &bin("acquire")?,
+        &["tare", "--rig", rig, "--samples", &n, "--wait", "30", "--json"],
+    )?;
+    let accepted = format!("tare requested from the next {samples} samples");
+    gateway.wait_line(WATCHDOG, |l| l.contains(&accepted))?;
+    Ok(tare)
+}
+
+/// `acquire tare` ended by `signal` while its tare of 3000 samples (3 s) runs: the gateway cancels
+/// it, and well after it would have landed the stream, the events and the counters show no tare.
+fn an_abandoned_tare_changes_nothing(tag: &str, signal: &str) -> Result<Vec<String>> {
+    let rig = rig(tag);
+    let mut recording = record_wrench(&rig, "abandoned.mcap")?;
+    let (port, sim, stop) = offset_stream()?;
+    let mut gateway = start_gateway(port, &rig, &["--timeout", "10"])?;
+    recording
+        .recorder
+        .wait_status(WATCHDOG, |s| wrench_count(s) >= 200)?;
+    let tare = start_tare(&mut gateway, &rig, 3000)?;
+    tare.signal(signal)?;
+    let (status, stdout, tare_stderr) = tare.wait(WATCHDOG)?;
+    ensure!(
+        !status.success(),
+        "the tare succeeded after SIG{signal}: {stdout}"
+    );
+    gateway.wait_line(WATCHDOG, |l| {
+        l.contains("tare cancelled: `acquire tare` stopped waiting")
+    })?;
+    // Past the time the 3000 samples took, with a margin.
+    let now = wrench_count(&recording.recorder.wait_status(WATCHDOG, |_| true)?);
+    recording
+        .recorder
+        .wait_status(WATCHDOG, |s| wrench_count(s) >= now + 3500)?;
+    stop.set();
+    let sent = join(sim)?;
+    gateway.signal("INT")?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    ensure!(
+        stats["published"] == sent && stats["tares"] == 0 && stats["tare"].is_null(),
+        "{stats}"
+    );
+    ensure!(
+        !stderr.iter().any(|l| l.contains("tare from")),
+        "the gateway took a tare:\n{}",
+        stderr.join("\n")
+    );
+    let bytes = finish_recorder(recording, sent)?;
+    let got = wrenches(&bytes)?;
+    ensure!(got.len() as u64 == sent, "{} wrenches of {sent}", got.len());
+    check_values(&got, untared)?;
+    let notes = event_notes(&bytes)?;
+    ensure!(notes.is_empty(), "events {notes:?}");
+    Ok(tare_stderr)
+}
+
+#[test]
+fn ctrl_c_on_acquire_tare_cancels_its_tare() -> Result<()> {
+    let stderr = an_abandoned_tare_changes_nothing("netft-tare-int", "INT")?;
+    ensure!(
+        stderr.iter().any(|l| l.contains("interrupted: tare cancelled")),
+        "{}",
+        stderr.join("\n")
+    );
+    Ok(())
+}
+
+#[test]
+fn a_killed_acquire_tare_cancels_its_tare() -> Result<()> {
+    an_abandoned_tare_changes_nothing("netft-tare-kill", "KILL")?;
+    Ok(())
+}
+
+#[test]
+fn a_second_tare_while_one_runs_is_refused() -> Result<()> {
+    let rig = rig("netft-tare-twice");
+    let (port, sim, stop) = offset_stream()?;
+    let mut gateway = start_gateway(port, &rig, &["--timeout", "10"])?;
+    let first = start_tare(&mut gateway, &rig, 1000)?;
+    let second = Proc::spawn(
+        &bin("acquire")?,
+        &["tare", "--rig", &rig, "--samples", "10", "--wait", "30"],
+    )?;
+    let (status, stdout, stderr) = second.wait(WATCHDOG)?;
+    ensure!(!status.success(), "the second tare succeeded: {stdout}");
+    let want = format!("tare on nullstiff/{rig}/netft/control: refused: a tare is already running");
+    ensure!(stderr.iter().any(|l| l.contains(&want)), "{}", stderr.join("\n"));
+    let (status, stdout, stderr) = first.wait(WATCHDOG)?;
+    ensure!(status.success(), "the first tare failed:\n{}", stderr.join("\n"));
+    let report: serde_json::Value =
+        serde_json::from_str(&stdout).with_context(|| format!("tare stdout: {stdout}"))?;
+    ensure!(report["samples"] == 1000, "{report}");
+    stop.set();
+    join(sim)?;
+    gateway.signal("INT")?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    ensure!(stats["tares"] == 1, "{stats}");
+    ensure!(
+        stderr
+            .iter()
+            .any(|l| l.contains("tare request refused: a tare is already running")),
+        "{}",
+        stderr.join("\n")
     );
     Ok(())
 }
