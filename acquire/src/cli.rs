@@ -1,7 +1,7 @@
 //! The `acquire` command line.
 
 use std::collections::BTreeMap;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::AtomicUsize;
 use std::time::Duration;
@@ -324,7 +324,11 @@ fn parse_rate(s: &str) -> std::result::Result<(Role, f64), String> {
 }
 
 fn check_rate(role: Role, hz: f64) -> std::result::Result<f64, String> {
-    if hz.is_finite() && hz > 0.0 {
+    if !role.is_live() {
+        Err(format!(
+            "{role} is written by the recorder itself; it has no rate to declare"
+        ))
+    } else if hz.is_finite() && hz > 0.0 {
         Ok(hz)
     } else {
         Err(format!("rate of {role}: {hz} Hz; give a positive rate"))
@@ -405,9 +409,12 @@ impl RecordArgs {
             )));
         }
         for (name, &hz) in &config.rates {
-            let role: Role = name.parse()?;
-            opts.rates
-                .insert(role, check_rate(role, hz).map_err(AcquireError::Config)?);
+            let in_file = |e: String| {
+                let file = self.config.as_deref().unwrap_or(Path::new("config"));
+                AcquireError::Config(format!("{}: [rates] {name}: {e}", file.display()))
+            };
+            let role: Role = name.parse().map_err(|e| in_file(format!("{e}")))?;
+            opts.rates.insert(role, check_rate(role, hz).map_err(in_file)?);
         }
         opts.rates.extend(self.rates.iter().copied());
         opts.queue_capacity = self.queue_capacity;
@@ -591,12 +598,39 @@ mod tests {
     }
 
     #[test]
+    fn a_bad_rate_in_the_config_file_names_the_file_and_the_key() {
+        let dir = tempfile::tempdir().unwrap();
+        let config = dir.path().join("rig.toml");
+        std::fs::write(&config, "[rates]\ngripper = 100.0\n").unwrap();
+        let cli = Cli::parse_from([
+            "acquire",
+            "record",
+            "--out",
+            "x.mcap",
+            "--config",
+            config.to_str().unwrap(),
+        ]);
+        let Command::Record(args) = cli.command else {
+            panic!("record expected")
+        };
+        let message = args.options().unwrap_err().to_string();
+        assert!(message.contains("rig.toml: [rates] gripper:"), "{message}");
+    }
+
+    #[test]
     fn rates_must_name_a_role_and_be_positive() {
         assert_eq!(
             parse_rate("joint_state=4000").unwrap(),
             (Role::JointState, 4000.0)
         );
-        for bad in ["wrench=0", "wrench=-5", "wrench=fast", "gripper=100", "wrench"] {
+        for bad in [
+            "wrench=0",
+            "wrench=-5",
+            "wrench=fast",
+            "gripper=100",
+            "wrench",
+            "recorder_stats=1",
+        ] {
             assert!(parse_rate(bad).is_err(), "{bad}");
         }
     }

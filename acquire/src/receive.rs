@@ -19,7 +19,9 @@ use nullstiff_schemas::live::{
     JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
 };
 use nullstiff_schemas::ros::{ToRos, encode_into};
-use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_existing_service, open_service};
+use nullstiff_schemas::service::{
+    ServiceSettings, create_subscriber, nominal_rate_hz, open_existing_service, open_service,
+};
 
 use crate::error::{Result, ipc_error};
 use crate::queue::{Batch, BatchQueue};
@@ -27,8 +29,9 @@ use crate::stats::{Counters, TopicCounters};
 
 /// Most samples taken from one subscriber per round, so that one busy topic cannot starve the rest.
 const ROUND_LIMIT: usize = 512;
-/// Sleep after every round that left no subscriber with more waiting: far below the subscribers'
-/// stall budget, and a lab-rate recording then wakes every 2 ms rather than once per sample or two.
+/// Sleep after every round that left no subscriber with more waiting (and the queue with room): far
+/// below the subscribers' stall budget, and a lab-rate recording then wakes every 2 ms rather than once
+/// per sample or two.
 const IDLE_SLEEP: Duration = Duration::from_millis(2);
 /// A batch is queued when it holds this many messages...
 const PUSH_MESSAGES: usize = 1024;
@@ -202,7 +205,9 @@ fn open_input<T: Recordable>(
     index: u16,
     rate_hz: f64,
 ) -> Result<Box<dyn Input>> {
-    let settings = ServiceSettings::for_role_at(T::ROLE, rate_hz);
+    // Never below the nominal buffer, which every nullstiff publisher asks for when it opens the
+    // service: a recorder that starts first with a low declared rate must not lock the rig out.
+    let settings = ServiceSettings::for_role_at(T::ROLE, rate_hz.max(nominal_rate_hz(T::ROLE)));
     let service = match open_service::<_, T>(node, rig, &settings) {
         Ok(service) => service,
         // A publisher created it with smaller buffers (or other limits) than this rate needs: record
@@ -214,7 +219,7 @@ fn open_input<T: Recordable>(
         eprintln!(
             "warning: {}: its publisher created the service with a {buffer}-sample buffer, {:.2} s at \
              {rate_hz} Hz (2 s wanted); a longer stall of the recorder loses samples (counted as gaps). \
-             Start `acquire record` before the rig, or declare the rate to the publisher too.",
+             Start `acquire record` before the rig to get the full buffer.",
             T::ROLE,
             buffer as f64 / rate_hz.max(1e-9),
         );
@@ -322,6 +327,14 @@ pub(crate) fn receive_loop(
                 taken += n;
                 more_waiting |= n == ROUND_LIMIT;
             }
+            // Stopped by the queue's room rather than by empty subscribers: look again at once (a
+            // full queue then drops and counts after `max_queue_wait`, instead of the sleep hiding
+            // an overload behind a publisher that waits).
+            more_waiting |= taken > 0 && round.room == 0 && !round.drop_excess;
+            // Whoever came first may have used up the room: start the next round with the next
+            // topic, so a short queue cannot starve the last one (its publisher would then see a
+            // subscriber that never takes anything).
+            inputs.rotate_left(1);
             let due = batch.len() >= PUSH_MESSAGES
                 || batch_since.elapsed() >= PUSH_AGE
                 || stopping_since.is_some()

@@ -149,12 +149,37 @@ pub fn open_service<S: Service, T: LivePayload>(
         .max_subscribers(settings.max_subscribers)
         .max_nodes(settings.max_nodes)
         .open_or_create()
-        .map_err(|e| ipc_error(format!("open service {name}"), e))
+        .map_err(|e| {
+            use iceoryx2::service::builder::publish_subscribe::{
+                PublishSubscribeOpenError as Open, PublishSubscribeOpenOrCreateError as OpenOrCreate,
+            };
+            let hint = match e {
+                OpenOrCreate::PublishSubscribeOpenError(
+                    Open::IncompatibleAttributes
+                    | Open::IncompatibleOverflowBehavior
+                    | Open::DoesNotSupportRequestedMinBufferSize
+                    | Open::DoesNotSupportRequestedMinHistorySize
+                    | Open::DoesNotSupportRequestedMinSubscriberBorrowedSamples
+                    | Open::DoesNotSupportRequestedAmountOfPublishers
+                    | Open::DoesNotSupportRequestedAmountOfSubscribers
+                    | Open::DoesNotSupportRequestedAmountOfNodes,
+                ) => {
+                    " (it exists with smaller limits or other settings than this process needs: \
+                     another process on this rig created it, maybe a nullstiff of another version; \
+                     stop this rig's processes and start them again)"
+                }
+                _ => "",
+            };
+            SchemaError::Ipc {
+                operation: format!("open service {name}"),
+                message: format!("{e:?}{hint}"),
+            }
+        })
 }
 
 /// Opens the existing service of payload `T` under `rig` whatever its buffer and port limits (the
-/// payload type must still match): for a subscriber that would rather record with the buffer a
-/// publisher created than not at all. Compare its `static_config()` with what was wanted.
+/// payload type must match, and overflow must be off): for a subscriber that would rather record with
+/// the buffer a publisher created than not at all. Compare its `static_config()` with what was wanted.
 pub fn open_existing_service<S: Service, T: LivePayload>(
     node: &Node<S>,
     rig: &str,
@@ -163,6 +188,8 @@ pub fn open_existing_service<S: Service, T: LivePayload>(
     let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
+        // The one setting it still insists on: a full buffer never overwrites unseen samples.
+        .enable_safe_overflow(false)
         .open()
         .map_err(|e| ipc_error(format!("open service {name}"), e))
 }

@@ -196,7 +196,13 @@ fn a_mark_from_a_second_process_lands_in_the_recording() -> Result<()> {
     let rig = rig("mark");
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("marked.mcap");
-    let recorder = start_recorder(&out, &rig, &["--topics", "events,wrench"])?;
+    // Rates below the nominal ones (a 1 kHz sensor, a few events) must not lock the rig's nominal
+    // publishers, `acquire mark` here, out of the services the recorder creates.
+    let recorder = start_recorder(
+        &out,
+        &rig,
+        &["--topics", "events,wrench", "--rate", "events=5,wrench=1000"],
+    )?;
     let acquire = nullstiff_e2e::bin("acquire")?;
     let mark = std::process::Command::new(&acquire)
         .args([
