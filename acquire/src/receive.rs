@@ -33,6 +33,9 @@ const ROUND_LIMIT: usize = 512;
 /// below the subscribers' stall budget, and a lab-rate recording then wakes every 2 ms rather than once
 /// per sample or two.
 const IDLE_SLEEP: Duration = Duration::from_millis(2);
+/// In a burst the receive clock is read for every this many samples (it costs as much as taking one),
+/// so a `log_time` is at most this many takes (some 10 µs) earlier than the take itself.
+const CLOCK_EVERY: usize = 32;
 /// A batch is queued when it holds this many messages...
 const PUSH_MESSAGES: usize = 1024;
 /// ... or is this old, so the write thread wakes up rarely (it costs CPU at lab rates).
@@ -151,14 +154,16 @@ impl<T: Recordable> Input for TopicInput<T> {
             return Ok(0);
         };
         let c = &topic.counters;
-        let mut taken = 0;
+        let (mut taken, mut log_ns) = (0, 0);
         while taken < ROUND_LIMIT && (round.room > 0 || round.drop_excess) {
             let sample = match self.subscriber.receive() {
                 Ok(Some(sample)) => sample,
                 Ok(None) => break,
                 Err(e) => return Err(ipc_error(format!("receive on {}", T::ROLE), e)),
             };
-            let log_ns = now_ns();
+            if taken % CLOCK_EVERY == 0 {
+                log_ns = now_ns();
+            }
             // Read in place in shared memory; the sample goes back to the publisher at the end of
             // this iteration.
             let payload = sample.payload();

@@ -69,10 +69,11 @@ impl<T: LivePayload> Port<T> {
         Ok(Self { service, publisher })
     }
 
-    fn send(&self, sample: T) -> Result<()> {
+    /// Sends one sample; returns whether any subscriber got it.
+    fn send(&self, sample: T) -> Result<bool> {
         self.publisher
             .send_copy(sample)
-            .map(|_| ())
+            .map(|recipients| recipients > 0)
             .map_err(|e| DatasetsError::Ipc(format!("send on {}: {e:?}", T::ROLE)))
     }
 
@@ -164,28 +165,17 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                 std::thread::sleep(wait);
             }
         }
-        let topic = match sample {
-            Sample::JointState(s) => {
-                joints.send(s)?;
-                nullstiff_schemas::Role::JointState
-            }
-            Sample::Wrench(s) => {
-                wrench.send(s)?;
-                nullstiff_schemas::Role::Wrench
-            }
-            Sample::TcpPose(s) => {
-                pose.send(s)?;
-                nullstiff_schemas::Role::TcpPose
-            }
-            Sample::Event(s) => {
-                events.send(s)?;
-                nullstiff_schemas::Role::Events
-            }
+        let (topic, delivered) = match sample {
+            Sample::JointState(s) => (nullstiff_schemas::Role::JointState, joints.send(s)?),
+            Sample::Wrench(s) => (nullstiff_schemas::Role::Wrench, wrench.send(s)?),
+            Sample::TcpPose(s) => (nullstiff_schemas::Role::TcpPose, pose.send(s)?),
+            Sample::Event(s) => (nullstiff_schemas::Role::Events, events.send(s)?),
         };
-        *written
-            .messages
-            .entry(topic.default_topic().to_string())
-            .or_default() += 1;
+        let topic = topic.default_topic().to_string();
+        if !delivered {
+            *written.undelivered.entry(topic.clone()).or_default() += 1;
+        }
+        *written.messages.entry(topic).or_default() += 1;
     }
     Ok(written)
 }

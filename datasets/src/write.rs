@@ -21,6 +21,8 @@ pub struct Written {
     pub duration_s: f64,
     /// File size (bytes), when written to a file.
     pub bytes: u64,
+    /// Live samples per topic that reached no subscriber (lost to whoever was not listening yet).
+    pub undelivered: BTreeMap<String, u64>,
 }
 
 impl std::fmt::Display for Written {
@@ -30,6 +32,10 @@ impl std::fmt::Display for Written {
         // A live publish has no size.
         if self.bytes > 0 {
             write!(f, "; {:.2} MB", self.bytes as f64 / 1e6)?;
+        }
+        if !self.undelivered.is_empty() {
+            let lost: Vec<String> = self.undelivered.iter().map(|(t, n)| format!("{t} {n}")).collect();
+            write!(f, "; reached no subscriber: {}", lost.join(", "))?;
         }
         Ok(())
     }

@@ -185,8 +185,12 @@ fn an_overloaded_queue_counts_and_reports_its_losses() -> Result<()> {
     ];
     let mut recorder = start_recorder(&out, &rig, &args)?;
     let publisher = start_publisher(&rig, 2, 0.0, &[])?;
-    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
+    let (status, published, stderr) = publisher.wait(WATCHDOG)?;
     ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
+    ensure!(
+        !published.contains("reached no subscriber"),
+        "a short queue starves no topic: {published}"
+    );
     let live = recorder.wait_status(WATCHDOG, |s| arrived(s) >= total)?;
     recorder.signal("INT")?;
     let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;

@@ -168,8 +168,12 @@ fn a_rig_that_started_first_with_smaller_buffers_is_recorded_and_the_shortfall_t
 /// Waits for `publisher` to end and `recorder` to report `total` samples received, stops the recorder
 /// with SIGINT and checks that it lost none; returns its stderr.
 fn publish_and_stop(publisher: Proc, mut recorder: Proc, total: u64) -> Result<Vec<String>> {
-    let (status, _, stderr) = publisher.wait(WATCHDOG)?;
+    let (status, published, stderr) = publisher.wait(WATCHDOG)?;
     ensure!(status.success(), "publish failed:\n{}", stderr.join("\n"));
+    ensure!(
+        !published.contains("reached no subscriber"),
+        "every sample had a subscriber: {published}"
+    );
     recorder.wait_status(WATCHDOG, |s| {
         status_topics(s)
             .values()
