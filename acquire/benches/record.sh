@@ -18,12 +18,11 @@
 #   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
 #            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
 #
-# Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13:
-#   run A (ladder to K=224): raw writer 2.08 M msg/s (2.13, 2.08, 1.76); recorder loss-free
-#     1.69 M msg/s (1.70, 1.67, 1.69) = 0.81 x raw; CPU at lab rate 2.75 % (2.75, 2.75, 4.12)
-#   run B (this ladder): raw writer 2.06 M msg/s (2.11, 1.88, 2.06); recorder loss-free 1.70 M msg/s
-#     (1.70, 1.75, 1.43) = 0.82 x raw; CPU at lab rate 3.00 % (3.50, 3.00, 3.00)
-#   Targets: 0.8 x raw (met), CPU < 5 % of one core (met). In every lossy step the failed sends were
+# Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13, this code:
+#   raw writer 2.07 M msg/s (1.98, 2.07, 2.12); recorder loss-free 1.79 M msg/s (2.04, 1.67, 1.79)
+#   = 0.86 x raw (target 0.8: met); CPU at lab rate 3.38 % of one core (3.38, 3.00, 3.62; target < 5 %:
+#   met). Three earlier full runs the same day, before the receive clock was read once per 32 takes:
+#   0.81 x, 0.82 x and 0.796 x; CPU 2.75 %, 3.00 %, 3.00 %. In every lossy step the failed sends were
 #   counted as gaps, except at most 81 failed in the publisher's last instants, which no later sequence
 #   number can reveal. Before declared rates, zstd on the write thread and in-place CDR encoding:
 #   0.58 M msg/s, 0.32 x.
