@@ -564,11 +564,7 @@ mod tests {
              events = 50.0\n[metadata]\nroom = \"B12\"\n",
         )
         .unwrap();
-        let cli = Cli::parse_from([
-            "acquire",
-            "record",
-            "--out",
-            "x.mcap",
+        let opts = record_options(&[
             "--config",
             config.to_str().unwrap(),
             "--operator",
@@ -579,11 +575,8 @@ mod tests {
             "load_cell=ATI",
             "--rate",
             "wrench=7000",
-        ]);
-        let Command::Record(args) = cli.command else {
-            panic!("record expected")
-        };
-        let opts = args.options().unwrap();
+        ])
+        .unwrap();
         assert_eq!(opts.rig, "lab1");
         assert_eq!(opts.roles, [Role::Wrench, Role::Events]);
         assert_eq!(opts.trial.operator, "bob");
@@ -597,23 +590,23 @@ mod tests {
         assert_eq!(opts.effective_queue_capacity(), 14_016 + 116);
     }
 
+    /// The options of `acquire record --out x.mcap ARGS...`.
+    fn record_options(args: &[&str]) -> Result<RecordOptions> {
+        let cli = Cli::parse_from(["acquire", "record", "--out", "x.mcap"].iter().chain(args));
+        let Command::Record(args) = cli.command else {
+            panic!("record expected")
+        };
+        args.options()
+    }
+
     #[test]
     fn a_bad_rate_in_the_config_file_names_the_file_and_the_key() {
         let dir = tempfile::tempdir().unwrap();
         let config = dir.path().join("rig.toml");
         std::fs::write(&config, "[rates]\ngripper = 100.0\n").unwrap();
-        let cli = Cli::parse_from([
-            "acquire",
-            "record",
-            "--out",
-            "x.mcap",
-            "--config",
-            config.to_str().unwrap(),
-        ]);
-        let Command::Record(args) = cli.command else {
-            panic!("record expected")
-        };
-        let message = args.options().unwrap_err().to_string();
+        let message = record_options(&["--config", config.to_str().unwrap()])
+            .unwrap_err()
+            .to_string();
         assert!(message.contains("rig.toml: [rates] gripper:"), "{message}");
     }
 

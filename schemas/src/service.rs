@@ -131,14 +131,20 @@ fn ipc_error(operation: impl Into<String>, error: impl std::fmt::Debug) -> Schem
     }
 }
 
+/// The service name of payload `T` under `rig`, as text and for iceoryx2.
+fn names<T: LivePayload>(rig: &str) -> Result<(String, ServiceName)> {
+    let name = T::ROLE.service_name(rig)?;
+    let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
+    Ok((name, service_name))
+}
+
 /// Opens (or creates) the service of payload `T` under `rig`: `nullstiff/<rig>/<role>`.
 pub fn open_service<S: Service, T: LivePayload>(
     node: &Node<S>,
     rig: &str,
     settings: &ServiceSettings,
 ) -> Result<PortFactory<S, T, ()>> {
-    let name = T::ROLE.service_name(rig)?;
-    let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
+    let (name, service_name) = names::<T>(rig)?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         .enable_safe_overflow(false)
@@ -184,8 +190,7 @@ pub fn open_existing_service<S: Service, T: LivePayload>(
     node: &Node<S>,
     rig: &str,
 ) -> Result<PortFactory<S, T, ()>> {
-    let name = T::ROLE.service_name(rig)?;
-    let service_name = ServiceName::new(&name).map_err(|e| ipc_error(format!("name service {name}"), e))?;
+    let (name, service_name) = names::<T>(rig)?;
     node.service_builder(&service_name)
         .publish_subscribe::<T>()
         // The one setting it still insists on: a full buffer never overwrites unseen samples.
