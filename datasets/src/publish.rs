@@ -53,6 +53,28 @@ impl Ports {
             _node: node,
         })
     }
+
+    /// Whether every service has a subscriber.
+    fn all_subscribed(&self) -> bool {
+        [
+            self.joints.subscribers(),
+            self.wrench.subscribers(),
+            self.pose.subscribers(),
+            self.events.subscribers(),
+        ]
+        .iter()
+        .all(|&n| n > 0)
+    }
+
+    /// Sends one sample on its service; returns whether any subscriber got it.
+    fn send(&self, sample: Sample) -> Result<bool> {
+        match sample {
+            Sample::JointState(s) => self.joints.send(s),
+            Sample::Wrench(s) => self.wrench.send(s),
+            Sample::TcpPose(s) => self.pose.send(s),
+            Sample::Event(s) => self.events.send(s),
+        }
+    }
 }
 
 struct Port<T: LivePayload> {
@@ -87,24 +109,8 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
     // iceoryx2 warns about its missing optional config file on every start; errors still show.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let mut ports = Ports::open(&opts.rig)?;
-    let Ports {
-        joints,
-        wrench,
-        pose,
-        events,
-        ..
-    } = &ports;
     let deadline = Instant::now() + opts.wait_for_subscribers;
-    while [
-        joints.subscribers(),
-        wrench.subscribers(),
-        pose.subscribers(),
-        events.subscribers(),
-    ]
-    .contains(&0)
-        && Instant::now() < deadline
-        && !stop.load(Ordering::Relaxed)
-    {
+    while !ports.all_subscribed() && Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
         std::thread::sleep(Duration::from_millis(20));
     }
     let mut written = Written {
@@ -129,13 +135,7 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
             let trial_ns = log_ns - *first_log.get_or_insert(log_ns);
             if trial_ns >= down_ns {
                 if trial_ns < up_ns {
-                    let role = match sample {
-                        Sample::JointState(_) => nullstiff_schemas::Role::JointState,
-                        Sample::Wrench(_) => nullstiff_schemas::Role::Wrench,
-                        Sample::TcpPose(_) => nullstiff_schemas::Role::TcpPose,
-                        Sample::Event(_) => nullstiff_schemas::Role::Events,
-                    };
-                    *skipped.entry(role.default_topic()).or_default() += 1;
+                    *skipped.entry(sample.role().default_topic()).or_default() += 1;
                     continue;
                 }
                 // Down for the pause (in wall time at this speed), then back with new publishers.
@@ -151,13 +151,6 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                 restart = None;
             }
         }
-        let Ports {
-            joints,
-            wrench,
-            pose,
-            events,
-            ..
-        } = &ports;
         if opts.speed > 0.0 {
             let first = *first_log.get_or_insert(log_ns);
             let due = Duration::from_secs_f64((log_ns - first) as f64 * 1e-9 / opts.speed);
@@ -165,13 +158,8 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                 std::thread::sleep(wait);
             }
         }
-        let (topic, delivered) = match sample {
-            Sample::JointState(s) => (nullstiff_schemas::Role::JointState, joints.send(s)?),
-            Sample::Wrench(s) => (nullstiff_schemas::Role::Wrench, wrench.send(s)?),
-            Sample::TcpPose(s) => (nullstiff_schemas::Role::TcpPose, pose.send(s)?),
-            Sample::Event(s) => (nullstiff_schemas::Role::Events, events.send(s)?),
-        };
-        let topic = topic.default_topic().to_string();
+        let topic = sample.role().default_topic().to_string();
+        let delivered = ports.send(sample)?;
         if !delivered {
             *written.undelivered.entry(topic.clone()).or_default() += 1;
         }

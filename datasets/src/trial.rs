@@ -522,6 +522,19 @@ pub enum Sample {
     Event(TrialEventSample),
 }
 
+impl Sample {
+    /// The role whose service and topic carry it.
+    pub fn role(&self) -> nullstiff_schemas::Role {
+        use nullstiff_schemas::Role;
+        match self {
+            Sample::JointState(_) => Role::JointState,
+            Sample::Wrench(_) => Role::Wrench,
+            Sample::TcpPose(_) => Role::TcpPose,
+            Sample::Event(_) => Role::Events,
+        }
+    }
+}
+
 /// The merged, log-time-ordered samples of a trial: `(log_time_ns, sample)`.
 pub struct SampleStream<'a> {
     trial: &'a Trial,

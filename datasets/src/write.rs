@@ -80,27 +80,15 @@ pub fn write_trial<W: Write + Seek>(
     };
     for item in trial.samples() {
         let (log_ns, sample) = item?;
-        let role = match sample {
-            Sample::JointState(s) => {
-                writer.write_sample(&s, log_ns)?;
-                Role::JointState
-            }
-            Sample::Wrench(s) => {
-                writer.write_sample(&s, log_ns)?;
-                Role::Wrench
-            }
-            Sample::TcpPose(s) => {
-                writer.write_sample(&s, log_ns)?;
-                Role::TcpPose
-            }
-            Sample::Event(s) => {
-                writer.write_sample(&s, log_ns)?;
-                Role::Events
-            }
-        };
+        match sample {
+            Sample::JointState(s) => writer.write_sample(&s, log_ns)?,
+            Sample::Wrench(s) => writer.write_sample(&s, log_ns)?,
+            Sample::TcpPose(s) => writer.write_sample(&s, log_ns)?,
+            Sample::Event(s) => writer.write_sample(&s, log_ns)?,
+        }
         *written
             .messages
-            .entry(role.default_topic().to_string())
+            .entry(sample.role().default_topic().to_string())
             .or_default() += 1;
         on_message();
     }
