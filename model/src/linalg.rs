@@ -66,15 +66,19 @@ fn check_jacobian(j: &DMatrix<f64>) -> Result<(usize, usize)> {
 }
 
 /// Above this condition number the pseudo-inverse takes the full SVD instead of the eigendecomposition
-/// of J Jᵀ, whose squared singular values would lose too many digits.
-const EIGEN_PATH_CONDITION_LIMIT: f64 = 1e5;
+/// of J Jᵀ. Forming J Jᵀ squares the condition number, so the eigen path's J⁺ and P = I − J⁺J carry
+/// errors of about cond²·ε (ε = 2.2e-16), against cond·ε for the SVD: at 50 that is 5.6e-13, two
+/// orders below the 1e-10 to which P must be idempotent; at 1e3 (σ_min just above the damping
+/// threshold) it would be 2.2e-10, which broke idempotence. Well-conditioned postures, where the
+/// optimiser spends its steps, stay on the fast path.
+const EIGEN_PATH_CONDITION_LIMIT: f64 = 50.0;
 
 /// The pseudo-inverse J⁺ = V Σ⁺ Uᵀ, with Σ⁺ = σ/(σ² + λ²) so it stays bounded near singularities.
 ///
 /// For a wide J (m ≤ n) away from singularities the singular values and left singular vectors come
 /// from the small m×m eigendecomposition J Jᵀ = U Σ² Uᵀ, and J⁺ = Jᵀ U Σ⁻² Uᵀ: the same matrix as the
-/// SVD's at a fraction of its cost. Near a singularity (condition above 1e5, or damping active) the full
-/// SVD of J is used.
+/// SVD's at a fraction of its cost. Otherwise (condition above 50, or damping active) the full SVD of J
+/// is used.
 pub fn pinv(j: &DMatrix<f64>, opts: &PinvOptions) -> Result<Pinv> {
     let (m, n) = check_jacobian(j)?;
     if m <= n

@@ -8,9 +8,17 @@ use nullstiff_model::*;
 use proptest::prelude::*;
 use strategies::{joint_stiffness, robot_and_posture, robots, spd};
 
+/// 64 cases per property in the suite; `PROPTEST_CASES=20000` runs a deep check once.
 fn config() -> ProptestConfig {
+    let cases = std::env::var("PROPTEST_CASES")
+        .ok()
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(64);
     ProptestConfig {
-        cases: 64,
+        cases,
+        // Some properties hold only for some robots or away from singularities and reject the rest:
+        // allow rejects in proportion to the cases, or a deep run aborts on the default 1024.
+        max_global_rejects: cases.max(1024),
         ..ProptestConfig::default()
     }
 }
@@ -232,4 +240,25 @@ fn position_robot_and_posture() -> impl Strategy<Value = (usize, DVector<f64>)> 
     robot_and_posture().prop_filter("position-only task", |(i, _)| {
         robots()[*i].task().axes().iter().all(|a| !a.is_rotation())
     })
+}
+
+/// Issue 12: at this 7-DOF posture σ_min is above the damping threshold but the condition is in the
+/// hundreds; the eigen path of J⁺ (through J Jᵀ, error ≈ cond²·ε) broke P² = P at 1e-10.
+#[test]
+fn issue_12_projector_is_idempotent_at_an_ill_conditioned_7dof_posture() {
+    let q = DVector::from_vec(vec![-0.539, 2.183, -0.968, -0.0127, 1.856, -1.279, 0.0]);
+    let opts = PinvOptions::default();
+    let mut worst_condition = 0.0f64;
+    for robot in robots().iter().filter(|r| r.dof() == 7) {
+        let j = robot.kinematics(&q).unwrap().jacobian();
+        let p = pinv(&j, &opts).unwrap();
+        assert!(p.sigma_min > opts.damping_threshold, "{}: damped", robot.name);
+        worst_condition = worst_condition.max(p.condition());
+        let projector = null_projector(&j, &p.matrix);
+        let idempotence = (&projector * &projector - &projector).amax();
+        assert!(idempotence < 1e-10, "{}: ‖P² − P‖ = {idempotence:e}", robot.name);
+        assert!((&j * &projector).amax() < 1e-10, "{}", robot.name);
+    }
+    // The posture must stay a hard case, or this test pins nothing.
+    assert!(worst_condition > 100.0, "condition {worst_condition}");
 }
