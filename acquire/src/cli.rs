@@ -17,7 +17,7 @@ use crate::netft::{Backoff, Calibration, CalibrationSource, NetFtOptions, resolv
 use crate::record::{RecordOptions, StatusMode, install_signal_handlers, record};
 use crate::recover::recover;
 use crate::robot::robot_description;
-use crate::tare::{TareOptions, tare};
+use crate::netft::{TareOptions, tare};
 
 /// Records a rig's iceoryx2 services into MCAP files, marks trial events, salvages broken recordings.
 #[derive(Debug, Parser)]

@@ -8,9 +8,9 @@
 //!   bounded queue between them keeps memory bounded and counts every sample it cannot hold.
 //! * [`mark::mark`]: `acquire mark`, one trial event into a running recording.
 //! * [`netft::run_gateway`]: `acquire netft`, an ATI Net F/T sensor's RDT stream onto the wrench service.
-//! * [`tare::tare`]: `acquire tare`, asks a running `acquire netft` to tare from its next N samples.
+//! * [`netft::tare()`]: `acquire tare`, asks a running `acquire netft` to tare from its next N samples.
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
-//! * [`stats`]: the counters behind the status line, the stats topic and the
+//! * [`record::stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
 //! * [`AcquireError`]: the one error type.
 //!
@@ -41,18 +41,13 @@ pub mod cli;
 mod error;
 pub mod mark;
 pub mod netft;
-pub mod queue;
-mod receive;
 pub mod record;
 pub mod recover;
 pub mod robot;
-mod sink;
-pub mod stats;
-pub mod tare;
 
 pub use error::{AcquireError, Result};
-pub use receive::now_ns;
-pub use sink::part_path;
+pub use record::part_path;
+pub use record::receive::now_ns;
 
 /// Stop codes of the recorder's stop flag, and their names in `stop_reason`.
 pub mod stop {

@@ -9,7 +9,7 @@ use nullstiff_schemas::live::{FixedString, TrialEventSample};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
 
 use crate::error::{AcquireError, Result, ipc_error};
-use crate::receive::now_ns;
+use crate::now_ns;
 
 /// The event and where to send it.
 #[derive(Debug, Clone)]

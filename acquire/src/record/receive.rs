@@ -24,8 +24,8 @@ use nullstiff_schemas::service::{
 };
 
 use crate::error::{Result, ipc_error};
-use crate::queue::{Batch, BatchQueue};
-use crate::stats::{Counters, TopicCounters};
+use crate::record::queue::{Batch, BatchQueue};
+use crate::record::stats::{Counters, TopicCounters};
 
 /// Most samples taken from one subscriber per round, so that one busy topic cannot starve the rest.
 const ROUND_LIMIT: usize = 512;

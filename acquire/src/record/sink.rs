@@ -15,10 +15,10 @@ use nullstiff_schemas::metadata::{RecorderSummary, TrialMetadata};
 use nullstiff_schemas::ros::{RecorderStats, encode};
 
 use crate::error::{AcquireError, Result, io_error};
-use crate::queue::{BatchQueue, Popped};
-use crate::receive::now_ns;
+use crate::record::queue::{BatchQueue, Popped};
+use crate::now_ns;
 use crate::robot::DescriptionFile;
-use crate::stats::{Counters, Snapshot};
+use crate::record::stats::{Counters, Snapshot};
 use crate::stop;
 
 /// A file that counts what reaches it and makes `flush` durable (`fdatasync`), so that a power loss

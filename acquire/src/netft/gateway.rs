@@ -1,10 +1,7 @@
 //! `acquire netft`: a gateway from an ATI Net F/T (or Axia) sensor's Raw Data Transfer (RDT) UDP
 //! stream to the rig's wrench service.
 //!
-//! RDT: the gateway sends an 8-byte request to UDP port 49152 of the sensor (uint16 header 0x1234,
-//! uint16 command, uint32 sample count, big-endian); the sensor answers with 36-byte big-endian
-//! records (uint32 rdt_sequence, uint32 ft_sequence, uint32 status, int32 Fx Fy Fz Tx Ty Tz in counts).
-//! In buffered mode one datagram holds several records.
+//! The protocol is in [`super::rdt`], the calibration in [`super::calibration`].
 //!
 //! * Counts are divided by the calibration factors (counts per N, counts per N·m), from the command
 //!   line or from the sensor's `netftapi2.xml` over HTTP.
@@ -14,7 +11,7 @@
 //!   into the status line.
 //! * Datagrams that are not whole records are counted and skipped.
 //! * Tare (bias): `--tare N` at start, or `acquire tare` while it runs, through the control service
-//!   `nullstiff/<rig>/netft/control` (see [`crate::tare`]); the stream goes on while the mean is
+//!   `nullstiff/<rig>/netft/control` (see [`super::tare`]); the stream goes on while the mean is
 //!   taken, and each tare is published as a trial event.
 //! * When the sensor is silent for `timeout`, the gateway re-sends the start request with exponential
 //!   backoff. A sensor that restarts its RDT sequence gets an offset, so that the published numbers
@@ -23,8 +20,7 @@
 //! * The socket is bound to the one local address that routes to the sensor, connected to the sensor
 //!   (the kernel drops datagrams from anyone else), and sends nowhere else.
 
-use std::io::{Read, Write};
-use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, TcpStream, ToSocketAddrs, UdpSocket};
+use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, ToSocketAddrs, UdpSocket};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
@@ -36,252 +32,10 @@ use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service
 use serde::Serialize;
 
 use crate::error::{AcquireError, Result, ipc_error};
-use crate::receive::now_ns;
-use crate::tare::{Bias, ControlServer, Tare};
-
-/// The sensor's RDT port.
-pub const RDT_PORT: u16 = 49152;
-/// Header of every RDT request.
-pub const RDT_HEADER: u16 = 0x1234;
-/// Bytes of one RDT request.
-pub const REQUEST_BYTES: usize = 8;
-/// Bytes of one RDT record.
-pub const RECORD_BYTES: usize = 36;
-
-/// An RDT command.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Command {
-    /// Stop streaming (0x0000).
-    Stop,
-    /// Start real-time streaming, one record per datagram (0x0002).
-    StartRealtime,
-    /// Start buffered streaming, several records per datagram (0x0003).
-    StartBuffered,
-}
-
-impl Command {
-    /// The command's code.
-    pub const fn code(self) -> u16 {
-        match self {
-            Self::Stop => 0x0000,
-            Self::StartRealtime => 0x0002,
-            Self::StartBuffered => 0x0003,
-        }
-    }
-
-    /// The command of a code.
-    pub const fn from_code(code: u16) -> Option<Self> {
-        match code {
-            0x0000 => Some(Self::Stop),
-            0x0002 => Some(Self::StartRealtime),
-            0x0003 => Some(Self::StartBuffered),
-            _ => None,
-        }
-    }
-}
-
-/// The 8-byte request: header, command, sample count (0 = infinite), big-endian.
-pub fn encode_request(command: Command, sample_count: u32) -> [u8; REQUEST_BYTES] {
-    let mut out = [0; REQUEST_BYTES];
-    out[0..2].copy_from_slice(&RDT_HEADER.to_be_bytes());
-    out[2..4].copy_from_slice(&command.code().to_be_bytes());
-    out[4..8].copy_from_slice(&sample_count.to_be_bytes());
-    out
-}
-
-/// A request parsed back (what a simulated sensor does); `None` if it is not one.
-pub fn decode_request(bytes: &[u8]) -> Option<(Command, u32)> {
-    let bytes: &[u8; REQUEST_BYTES] = bytes.try_into().ok()?;
-    if u16::from_be_bytes([bytes[0], bytes[1]]) != RDT_HEADER {
-        return None;
-    }
-    let command = Command::from_code(u16::from_be_bytes([bytes[2], bytes[3]]))?;
-    Some((
-        command,
-        u32::from_be_bytes([bytes[4], bytes[5], bytes[6], bytes[7]]),
-    ))
-}
-
-/// One RDT record, in counts.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct RdtRecord {
-    /// Sequence number of the RDT record (one per record sent).
-    pub rdt_sequence: u32,
-    /// Sequence number of the sensor's internal sample.
-    pub ft_sequence: u32,
-    /// Status word; 0 = ok.
-    pub status: u32,
-    /// Fx Fy Fz Tx Ty Tz, counts.
-    pub counts: [i32; 6],
-}
-
-impl RdtRecord {
-    /// The 36 big-endian bytes.
-    pub fn encode(&self) -> [u8; RECORD_BYTES] {
-        let mut out = [0; RECORD_BYTES];
-        out[0..4].copy_from_slice(&self.rdt_sequence.to_be_bytes());
-        out[4..8].copy_from_slice(&self.ft_sequence.to_be_bytes());
-        out[8..12].copy_from_slice(&self.status.to_be_bytes());
-        for (i, c) in self.counts.iter().enumerate() {
-            out[12 + 4 * i..16 + 4 * i].copy_from_slice(&c.to_be_bytes());
-        }
-        out
-    }
-
-    fn decode(bytes: &[u8; RECORD_BYTES]) -> Self {
-        let word = |i: usize| [bytes[4 * i], bytes[4 * i + 1], bytes[4 * i + 2], bytes[4 * i + 3]];
-        let mut counts = [0; 6];
-        for (i, c) in counts.iter_mut().enumerate() {
-            *c = i32::from_be_bytes(word(3 + i));
-        }
-        Self {
-            rdt_sequence: u32::from_be_bytes(word(0)),
-            ft_sequence: u32::from_be_bytes(word(1)),
-            status: u32::from_be_bytes(word(2)),
-            counts,
-        }
-    }
-}
-
-/// Why a datagram was not taken.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, thiserror::Error)]
-pub enum DatagramError {
-    /// Fewer bytes than one record.
-    #[error("short datagram: {len} bytes, a record has {RECORD_BYTES}")]
-    Short {
-        /// Its length.
-        len: usize,
-    },
-    /// More bytes than one record in real-time mode.
-    #[error("long datagram: {len} bytes, a real-time record has {RECORD_BYTES}")]
-    Long {
-        /// Its length.
-        len: usize,
-    },
-    /// Not a whole number of records in buffered mode.
-    #[error("datagram of {len} bytes is not a whole number of {RECORD_BYTES}-byte records")]
-    Misaligned {
-        /// Its length.
-        len: usize,
-    },
-}
-
-/// The records of one datagram: exactly one in real-time mode, one or more in buffered mode.
-pub fn parse_datagram(bytes: &[u8], buffered: bool) -> Result<Vec<RdtRecord>, DatagramError> {
-    let len = bytes.len();
-    if len < RECORD_BYTES {
-        return Err(DatagramError::Short { len });
-    }
-    if !buffered && len != RECORD_BYTES {
-        return Err(DatagramError::Long { len });
-    }
-    if !len.is_multiple_of(RECORD_BYTES) {
-        return Err(DatagramError::Misaligned { len });
-    }
-    Ok(bytes
-        .chunks_exact(RECORD_BYTES)
-        .filter_map(|c| <&[u8; RECORD_BYTES]>::try_from(c).ok())
-        .map(RdtRecord::decode)
-        .collect())
-}
-
-/// Calibration: counts per newton and counts per newton-metre.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
-pub struct Calibration {
-    /// Counts per N.
-    pub counts_per_force: f64,
-    /// Counts per N·m.
-    pub counts_per_torque: f64,
-}
-
-impl Calibration {
-    /// Fails unless both factors are finite and positive.
-    pub fn new(counts_per_force: f64, counts_per_torque: f64) -> Result<Self> {
-        for (name, v) in [
-            ("counts-per-force", counts_per_force),
-            ("counts-per-torque", counts_per_torque),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(AcquireError::Config(format!(
-                    "--{name} {v}: must be a positive number"
-                )));
-            }
-        }
-        Ok(Self {
-            counts_per_force,
-            counts_per_torque,
-        })
-    }
-
-    /// Force (N) and torque (N·m) of a record.
-    pub fn convert(&self, record: &RdtRecord) -> ([f64; 3], [f64; 3]) {
-        let c = record.counts.map(f64::from);
-        (
-            [c[0], c[1], c[2]].map(|v| v / self.counts_per_force),
-            [c[3], c[4], c[5]].map(|v| v / self.counts_per_torque),
-        )
-    }
-}
-
-/// The number inside the first `<tag>...</tag>` of an XML text.
-fn xml_number(xml: &str, tag: &str) -> Option<f64> {
-    let open = format!("<{tag}>");
-    let start = xml.find(&open)? + open.len();
-    let end = start + xml[start..].find('<')?;
-    xml[start..end].trim().parse().ok()
-}
-
-/// The calibration in a `netftapi2.xml` (`<cfgcpf>`, `<cfgcpt>`).
-pub fn parse_netftapi2(xml: &str) -> Option<Calibration> {
-    Calibration::new(xml_number(xml, "cfgcpf")?, xml_number(xml, "cfgcpt")?).ok()
-}
-
-/// Reads the calibration from `http://addr/netftapi2.xml` (plain HTTP/1.0 over `TcpStream`).
-pub fn fetch_calibration(addr: SocketAddr, timeout: Duration) -> Result<Calibration> {
-    let fail = |message: String| AcquireError::Sensor {
-        host: addr.to_string(),
-        message,
-    };
-    let mut stream =
-        TcpStream::connect_timeout(&addr, timeout).map_err(|e| fail(format!("HTTP connect: {e}")))?;
-    stream
-        .set_read_timeout(Some(timeout))
-        .and_then(|()| stream.set_write_timeout(Some(timeout)))
-        .map_err(|e| fail(format!("HTTP: {e}")))?;
-    let request = format!(
-        "GET /netftapi2.xml HTTP/1.0\r\nHost: {}\r\nConnection: close\r\n\r\n",
-        addr.ip()
-    );
-    stream
-        .write_all(request.as_bytes())
-        .map_err(|e| fail(format!("HTTP request: {e}")))?;
-    let mut body = Vec::new();
-    // At most 1 MiB: the file is a few kB.
-    (&mut stream)
-        .take(1 << 20)
-        .read_to_end(&mut body)
-        .map_err(|e| fail(format!("HTTP response: {e}")))?;
-    let text = String::from_utf8_lossy(&body);
-    if !text.starts_with("HTTP/1.") || !text.lines().next().is_some_and(|l| l.contains(" 200")) {
-        return Err(fail(format!(
-            "HTTP: {}",
-            text.lines().next().unwrap_or("no response")
-        )));
-    }
-    parse_netftapi2(&text).ok_or_else(|| fail("netftapi2.xml has no positive <cfgcpf> and <cfgcpt>".into()))
-}
-
-/// Where the calibration comes from.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum CalibrationSource {
-    /// Given.
-    Fixed(Calibration),
-    /// Read from `netftapi2.xml` on this HTTP port of the sensor.
-    Http {
-        /// The port (80 on a real sensor).
-        port: u16,
-    },
-}
+use crate::netft::calibration::{CalibrationSource, fetch_calibration};
+use crate::netft::rdt::{Command, DatagramError, RDT_PORT, REQUEST_BYTES, encode_request, parse_datagram};
+use crate::netft::tare::{Bias, ControlServer, Tare};
+use crate::now_ns;
 
 /// Reconnection backoff.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -688,62 +442,7 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
 
 #[cfg(test)]
 mod tests {
-    use std::net::TcpListener;
-
     use super::*;
-
-    #[test]
-    fn requests_are_eight_big_endian_bytes() {
-        assert_eq!(
-            encode_request(Command::StartRealtime, 0),
-            [0x12, 0x34, 0, 2, 0, 0, 0, 0]
-        );
-        assert_eq!(
-            encode_request(Command::StartBuffered, 10),
-            [0x12, 0x34, 0, 3, 0, 0, 0, 10]
-        );
-        assert_eq!(encode_request(Command::Stop, 0), [0x12, 0x34, 0, 0, 0, 0, 0, 0]);
-        assert_eq!(
-            decode_request(&encode_request(Command::StartBuffered, 7)),
-            Some((Command::StartBuffered, 7))
-        );
-        assert_eq!(decode_request(&[0x43, 0x21, 0, 2, 0, 0, 0, 0]), None);
-        assert_eq!(decode_request(&[0x12, 0x34, 0, 2]), None);
-    }
-
-    #[test]
-    fn records_parse_and_bad_datagrams_are_errors() {
-        let record = RdtRecord {
-            rdt_sequence: 7,
-            ft_sequence: 70,
-            status: 0x8000_0000,
-            counts: [1_000_000, -2_000_000, 3, -4, 5, i32::MIN],
-        };
-        let bytes = record.encode();
-        assert_eq!(&bytes[0..4], &[0, 0, 0, 7]);
-        assert_eq!(&bytes[8..12], &[0x80, 0, 0, 0]);
-        assert_eq!(parse_datagram(&bytes, false).unwrap(), [record]);
-        assert_eq!(
-            parse_datagram(&bytes[..35], false),
-            Err(DatagramError::Short { len: 35 })
-        );
-        assert_eq!(
-            parse_datagram(b"garbage", false),
-            Err(DatagramError::Short { len: 7 })
-        );
-        let two = [bytes, bytes].concat();
-        assert_eq!(parse_datagram(&two, false), Err(DatagramError::Long { len: 72 }));
-        assert_eq!(parse_datagram(&two, true).unwrap(), [record, record]);
-        assert_eq!(
-            parse_datagram(&two[..40], true),
-            Err(DatagramError::Misaligned { len: 40 })
-        );
-        let cal = Calibration::new(1e6, 1e6).unwrap();
-        let (f, t) = cal.convert(&record);
-        assert_eq!(f, [1.0, -2.0, 3e-6]);
-        assert_eq!(t[0], -4e-6);
-        assert!(Calibration::new(0.0, 1.0).is_err());
-    }
 
     #[test]
     fn sequences_continue_across_a_restarted_sensor() {
@@ -763,32 +462,5 @@ mod tests {
         assert_eq!(backoff.delay(0), Duration::from_millis(100));
         assert_eq!(backoff.delay(2), Duration::from_millis(400));
         assert_eq!(backoff.delay(30), Duration::from_secs(1));
-    }
-
-    #[test]
-    fn calibration_comes_from_netftapi2_over_http() {
-        let xml = "<netft><cfgcpf>1000000</cfgcpf><cfgcpt> 1000000.5 </cfgcpt></netft>";
-        assert_eq!(
-            parse_netftapi2(xml),
-            Some(Calibration::new(1e6, 1_000_000.5).unwrap())
-        );
-        assert_eq!(parse_netftapi2("<netft></netft>"), None);
-
-        let listener = TcpListener::bind("127.0.0.1:0").unwrap();
-        let addr = listener.local_addr().unwrap();
-        let server = std::thread::spawn(move || {
-            let (mut s, _) = listener.accept().unwrap();
-            let mut req = [0u8; 512];
-            let n = s.read(&mut req).unwrap();
-            assert!(String::from_utf8_lossy(&req[..n]).starts_with("GET /netftapi2.xml "));
-            s.write_all(b"HTTP/1.0 200 OK\r\nContent-Type: text/xml\r\n\r\n<netft><cfgcpf>1000000</cfgcpf><cfgcpt>2000</cfgcpt></netft>")
-                .unwrap();
-        });
-        let cal = fetch_calibration(addr, Duration::from_secs(10)).unwrap();
-        server.join().unwrap();
-        assert_eq!(cal, Calibration::new(1e6, 2000.0).unwrap());
-        // Nothing listening: an error, not a hang.
-        let closed = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
-        assert!(fetch_calibration(closed, Duration::from_secs(2)).is_err());
     }
 }

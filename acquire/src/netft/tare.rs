@@ -30,7 +30,7 @@ use nullstiff_schemas::netft_control_service_name;
 use serde::Serialize;
 
 use crate::error::{AcquireError, Result, ipc_error};
-use crate::receive::now_ns;
+use crate::now_ns;
 
 /// A force (N) and torque (N·m) bias, in the wrench's frame.
 #[derive(Debug, Clone, Copy, PartialEq, Default, Serialize)]

@@ -1,10 +1,10 @@
 //! `acquire record`: the recorder's threads and how they stop.
 //!
 //! * The **receive thread** owns the iceoryx2 node and subscribers. It polls them, accounts sequence
-//!   gaps per publisher, encodes each sample as CDR and queues batches (see [`crate::receive`]).
+//!   gaps per publisher, encodes each sample as CDR and queues batches (see [`receive`]).
 //! * The **write thread** owns the file. It writes batches, and every `flush_interval` writes a
 //!   `/recorder/stats` message, closes the chunk and syncs, so a crash loses at most the last interval
-//!   (see [`crate::sink`]).
+//!   (see [`sink`]).
 //! * The **calling thread** prints the status line, watches the duration and the stop flag, and joins
 //!   the other two. On stop the receive thread takes what the subscribers still hold, closes the
 //!   queue; the write thread drains it, writes the summary record and finishes the file.
@@ -22,12 +22,20 @@ use nullstiff_schemas::metadata::TrialMetadata;
 use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
 
 use crate::error::{AcquireError, Result};
-use crate::queue::BatchQueue;
-use crate::receive::{ReceiveOptions, receive_loop};
 use crate::robot::DescriptionFile;
-use crate::sink::{Sink, SinkOptions};
-use crate::stats::{Counters, Snapshot};
 use crate::stop;
+
+pub mod queue;
+pub(crate) mod receive;
+mod sink;
+pub mod stats;
+
+use queue::BatchQueue;
+use receive::{ReceiveOptions, receive_loop};
+use sink::{Sink, SinkOptions};
+use stats::{Counters, Snapshot};
+
+pub use sink::part_path;
 
 /// How the status is shown while recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
