@@ -1,227 +1,23 @@
 //! `acquire netft` against a simulated ATI Net F/T on loopback, recorded by `acquire record`.
 //!
-//! The simulator is a thread here: it answers an RDT start request (real-time or buffered, and it
-//! checks which) by streaming 36-byte records at a rate, one or several per datagram, with a known
-//! force profile, lost records, one non-zero status word and bad datagrams; it can stop and come back
-//! on the same port. A second thread serves the sensor's `netftapi2.xml` over HTTP. `acquire tare`
+//! The simulated sensor is [`nullstiff_e2e::netft_sim`], threads of the test process. `acquire tare`
 //! runs against the gateway as its own process.
 
-use std::io::{Read, Write};
-use std::net::{SocketAddr, TcpListener, UdpSocket};
+use std::net::TcpListener;
 use std::path::PathBuf;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::thread::JoinHandle;
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use anyhow::{Context, Result, bail, ensure};
+use nullstiff_e2e::netft_sim::{
+    COUNTS_PER_FORCE, COUNTS_PER_TORQUE, DRIFT_FX_PER_RECORD, OFFSET_FORCE, OFFSET_TORQUE, Plan,
+    STATUS_ERROR, http_server, join, offset_stream, ramp, sensor_socket, simulator, untared,
+};
 use nullstiff_e2e::{Proc, bin, messages_by_topic, rig, start_recorder, status_topics};
 use nullstiff_schemas::file::read_extras;
 use nullstiff_schemas::ros::TopicStats;
 use nullstiff_schemas::ros::{AnyMessage, decode_any};
 
 const WATCHDOG: Duration = Duration::from_secs(60);
-const COUNTS_PER_FORCE: f64 = 1e6;
-const COUNTS_PER_TORQUE: f64 = 1e4;
-const STATUS_ERROR: u32 = 0x8000_0100;
-
-/// RDT start requests as the sensor receives them.
-const START_REALTIME: [u8; 8] = [0x12, 0x34, 0x00, 0x02, 0, 0, 0, 0];
-const START_BUFFERED: [u8; 8] = [0x12, 0x34, 0x00, 0x03, 0, 0, 0, 0];
-
-/// What one streaming session of the simulator sends.
-#[derive(Debug, Clone, Default)]
-struct Plan {
-    records: u32,
-    rate_hz: f64,
-    /// RDT sequence numbers never sent.
-    lose: Vec<u32>,
-    /// The record with a non-zero status.
-    status_at: Option<u32>,
-    /// Before this record: a short, a long and a garbage datagram (real-time sessions).
-    bad_at: Option<u32>,
-    /// Records per datagram: 0 is real-time streaming (one each), above 0 buffered, and the session
-    /// then only starts on a buffered start request.
-    buffered: u32,
-    /// The tare test's profile ([`offset_counts`]) instead of [`counts`].
-    offset: bool,
-    /// Ends the session early once set.
-    stop: Option<Arc<AtomicBool>>,
-}
-
-/// The known profile, in counts: Fx = rdt mN, Fy = -2 N, Fz = 0.5 N, Tx = rdt mN·m, Ty = -0.1 N·m
-/// (at [`COUNTS_PER_FORCE`] and [`COUNTS_PER_TORQUE`]).
-fn counts(rdt: u32) -> [i32; 6] {
-    let r = rdt as i32;
-    [r * 1000, -2_000_000, 500_000, r * 10, -1000, 0]
-}
-
-/// A sensor that is not zeroed: [`OFFSET_COUNTS`] on every axis, and on Fx a drift of 0.1 mN per
-/// record, so that the values after a tare show which records it averaged.
-fn offset_counts(rdt: u32) -> [i32; 6] {
-    let mut c = OFFSET_COUNTS;
-    c[0] += rdt as i32 * 100;
-    c
-}
-
-/// The tare test's offset: F = 1.5, -2, 0.5 N, T = 0.1, -0.1, 0.05 N·m.
-const OFFSET_COUNTS: [i32; 6] = [1_500_000, -2_000_000, 500_000, 1000, -1000, 500];
-const OFFSET_FORCE: [f64; 3] = [1.5, -2.0, 0.5];
-const OFFSET_TORQUE: [f64; 3] = [0.1, -0.1, 0.05];
-const DRIFT_FX_PER_RECORD: f64 = 1e-4;
-
-fn record(rdt: u32, status: u32, offset: bool) -> Vec<u8> {
-    let mut out = Vec::with_capacity(36);
-    for word in [rdt, rdt * 4, status] {
-        out.extend_from_slice(&word.to_be_bytes());
-    }
-    for c in if offset { offset_counts(rdt) } else { counts(rdt) } {
-        out.extend_from_slice(&c.to_be_bytes());
-    }
-    out
-}
-
-/// Waits for the start request `expected`; returns the requester. A start request of the other mode
-/// fails the session.
-fn wait_start(socket: &UdpSocket, expected: [u8; 8]) -> Result<SocketAddr> {
-    socket.set_read_timeout(Some(Duration::from_millis(100)))?;
-    let deadline = Instant::now() + WATCHDOG;
-    let mut buf = [0u8; 64];
-    while Instant::now() < deadline {
-        match socket.recv_from(&mut buf) {
-            Ok((8, from)) if buf[..8] == expected => return Ok(from),
-            Ok((8, _)) if [START_REALTIME, START_BUFFERED].iter().any(|s| buf[..8] == *s) => {
-                bail!(
-                    "the simulated sensor expected {expected:02x?}, got {:02x?}",
-                    &buf[..8]
-                )
-            }
-            Ok(_) => {}
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    std::io::ErrorKind::WouldBlock | std::io::ErrorKind::TimedOut
-                ) => {}
-            Err(e) => return Err(e.into()),
-        }
-    }
-    bail!("watchdog: the simulated sensor got no start request {expected:02x?} within {WATCHDOG:?}")
-}
-
-/// One session: waits for a start request, streams the plan to the requester; returns the records
-/// sent.
-fn serve(socket: &UdpSocket, plan: &Plan) -> Result<u64> {
-    let expected = if plan.buffered > 0 {
-        START_BUFFERED
-    } else {
-        START_REALTIME
-    };
-    let to = wait_start(socket, expected)?;
-    let started = Instant::now();
-    let per_datagram = plan.buffered.max(1);
-    let mut sent = 0;
-    let mut first = 1;
-    while first <= plan.records {
-        if plan.stop.as_ref().is_some_and(|s| s.load(Ordering::Relaxed)) {
-            break;
-        }
-        let last = (first + per_datagram - 1).min(plan.records);
-        let due = started + Duration::from_secs_f64(f64::from(first - 1) / plan.rate_hz);
-        std::thread::sleep(due.saturating_duration_since(Instant::now()));
-        if plan.bad_at.is_some_and(|b| (first..=last).contains(&b)) {
-            let r = record(first, 0, plan.offset);
-            socket.send_to(&[0x12; 10], to)?;
-            socket.send_to(&[r.clone(), r].concat(), to)?;
-            socket.send_to(b"garbage, not RDT", to)?;
-        }
-        let mut datagram = Vec::new();
-        for rdt in (first..=last).filter(|r| !plan.lose.contains(r)) {
-            let status = if plan.status_at == Some(rdt) {
-                STATUS_ERROR
-            } else {
-                0
-            };
-            datagram.extend(record(rdt, status, plan.offset));
-            sent += 1;
-        }
-        if !datagram.is_empty() {
-            socket.send_to(&datagram, to)?;
-        }
-        first = last + 1;
-    }
-    Ok(sent)
-}
-
-/// A simulator thread on `socket` serving `plans` one after the other; between two plans it closes
-/// the socket for `down` and binds the same port again (a sensor that restarts). It returns the
-/// records sent.
-fn simulator(socket: UdpSocket, plans: Vec<Plan>, down: Duration) -> JoinHandle<Result<u64>> {
-    std::thread::spawn(move || {
-        let addr = socket.local_addr()?;
-        let mut socket = Some(socket);
-        let mut sent = 0;
-        for (i, plan) in plans.iter().enumerate() {
-            if i > 0 {
-                drop(socket.take());
-                std::thread::sleep(down);
-                socket = Some(UdpSocket::bind(addr).context("rebind the simulated sensor")?);
-            }
-            sent += serve(socket.as_ref().context("socket")?, plan)?;
-        }
-        Ok(sent)
-    })
-}
-
-fn join<T>(thread: JoinHandle<Result<T>>) -> Result<T> {
-    thread.join().map_err(|_| anyhow::anyhow!("simulator panicked"))?
-}
-
-/// The sensor's web server for one request: answers `GET /netftapi2.xml` with `xml`; returns the
-/// request line it got.
-fn http_server(listener: TcpListener, xml: &'static str) -> JoinHandle<Result<String>> {
-    std::thread::spawn(move || {
-        listener.set_nonblocking(true)?;
-        let deadline = Instant::now() + WATCHDOG;
-        let mut stream = loop {
-            match listener.accept() {
-                Ok((stream, _)) => break stream,
-                Err(e) if e.kind() == std::io::ErrorKind::WouldBlock => {
-                    ensure!(
-                        Instant::now() < deadline,
-                        "watchdog: no HTTP request within {WATCHDOG:?}"
-                    );
-                    std::thread::sleep(Duration::from_millis(10));
-                }
-                Err(e) => return Err(e.into()),
-            }
-        };
-        stream.set_nonblocking(false)?;
-        stream.set_read_timeout(Some(WATCHDOG))?;
-        let mut request = Vec::new();
-        let mut buf = [0u8; 512];
-        while !request.windows(4).any(|w| w == b"\r\n\r\n") {
-            let n = stream.read(&mut buf)?;
-            ensure!(
-                n > 0,
-                "HTTP request ended early: {:?}",
-                String::from_utf8_lossy(&request)
-            );
-            request.extend_from_slice(&buf[..n]);
-        }
-        let request = String::from_utf8_lossy(&request).into_owned();
-        let line = request.lines().next().unwrap_or_default().to_owned();
-        if line.starts_with("GET /netftapi2.xml ") {
-            write!(
-                stream,
-                "HTTP/1.1 200 OK\r\nContent-Type: text/xml\r\nContent-Length: {}\r\nConnection: close\r\n\r\n{xml}",
-                xml.len()
-            )?;
-        } else {
-            stream.write_all(b"HTTP/1.1 404 Not Found\r\nConnection: close\r\n\r\n")?;
-        }
-        Ok(line)
-    })
-}
 
 /// `acquire netft` on the simulator at `port`, with the calibration from the command line
 /// ([`COUNTS_PER_FORCE`], [`COUNTS_PER_TORQUE`]).
@@ -288,13 +84,6 @@ fn record_wrench(rig: &str, name: &str) -> Result<Recording> {
         out,
         recorder,
     })
-}
-
-/// The simulated sensor's socket on a free loopback port, and the port.
-fn sensor_socket() -> Result<(UdpSocket, u16)> {
-    let socket = UdpSocket::bind("127.0.0.1:0")?;
-    let port = socket.local_addr()?.port();
-    Ok((socket, port))
 }
 
 /// The recorder's final counters of `/wrench`.
@@ -527,15 +316,6 @@ fn check_values(got: &[Wrench], want: impl Fn(u32) -> ([f64; 3], [f64; 3])) -> R
     Ok(())
 }
 
-/// [`counts`] in N and N·m.
-fn ramp(seq: u32) -> ([f64; 3], [f64; 3]) {
-    let r = f64::from(seq);
-    (
-        [r * 1000.0 / COUNTS_PER_FORCE, -2.0, 0.5],
-        [r * 10.0 / COUNTS_PER_TORQUE, -0.1, 0.0],
-    )
-}
-
 /// The recording holds the plan's records (all but the lost ones, in order) with the [`ramp`]
 /// values, and the recorder counted `gaps` missing and `flagged` flagged records.
 fn check_plan_recorded(bytes: &[u8], plan: &Plan, gaps: u64, flagged: u64) -> Result<()> {
@@ -550,47 +330,6 @@ fn check_plan_recorded(bytes: &[u8], plan: &Plan, gaps: u64, flagged: u64) -> Re
         "{wrench:?}"
     );
     Ok(())
-}
-
-/// Sets the flag when dropped: a failing test stops its endless simulator too.
-struct SetOnDrop(Arc<AtomicBool>);
-
-impl SetOnDrop {
-    fn set(&self) {
-        self.0.store(true, Ordering::Relaxed);
-    }
-}
-
-impl Drop for SetOnDrop {
-    fn drop(&mut self) {
-        self.set();
-    }
-}
-
-/// A simulator of the tare test's profile ([`offset_counts`]) at 1 kHz for up to 50 s; the guard
-/// ends it (the tests stop it much earlier, and a failing test stops it by dropping the guard).
-fn offset_stream() -> Result<(u16, JoinHandle<Result<u64>>, SetOnDrop)> {
-    let (socket, port) = sensor_socket()?;
-    let stop = Arc::new(AtomicBool::new(false));
-    let plan = Plan {
-        records: 50_000,
-        rate_hz: 1000.0,
-        offset: true,
-        stop: Some(Arc::clone(&stop)),
-        ..Plan::default()
-    };
-    Ok((
-        port,
-        simulator(socket, vec![plan], Duration::ZERO),
-        SetOnDrop(stop),
-    ))
-}
-
-/// [`offset_counts`] in N and N·m: what the gateway publishes without a bias.
-fn untared(seq: u32) -> ([f64; 3], [f64; 3]) {
-    let mut f = OFFSET_FORCE;
-    f[0] += f64::from(seq) * DRIFT_FX_PER_RECORD;
-    (f, OFFSET_TORQUE)
 }
 
 #[test]
