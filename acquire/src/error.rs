@@ -123,6 +123,14 @@ pub enum AcquireError {
     },
 }
 
+impl AcquireError {
+    /// Whether the command line (a flag's value, the config file) was at fault rather than the
+    /// data or the run: `acquire` then exits with status 2, as clap does for the errors it finds.
+    pub fn is_usage(&self) -> bool {
+        matches!(self, Self::Config(_))
+    }
+}
+
 /// Maps an I/O error on `path` during `operation`.
 pub(crate) fn io_error(
     operation: &'static str,

@@ -12,6 +12,7 @@
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
 //! * [`record::stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
+//! * [`stop`]: the flag that stops a recording or a gateway, and [`stop::StopReason`], why it stopped.
 //! * [`AcquireError`]: the one error type.
 //!
 //! Files follow [`nullstiff_schemas::file`]: `publish_time` is the source stamp, `log_time` the receive
@@ -20,16 +21,16 @@
 //! # Example
 //!
 //! ```no_run
-//! use std::sync::{Arc, atomic::AtomicUsize};
 //! use std::time::Duration;
-//! use nullstiff_acquire::record::{RecordOptions, install_signal_handlers, record};
+//! use nullstiff_acquire::record::{RecordOptions, record};
+//! use nullstiff_acquire::stop::StopFlag;
 //!
 //! # fn main() -> Result<(), nullstiff_acquire::AcquireError> {
 //! let mut opts = RecordOptions::new("trial.mcap", "lab1");
 //! opts.duration = Some(Duration::from_secs(60));
-//! let stop = Arc::new(AtomicUsize::new(0));
-//! install_signal_handlers(&stop)?;
-//! let report = record(&opts, stop)?;
+//! let stop = StopFlag::new();
+//! stop.stop_on_signals()?;
+//! let report = record(&opts, &stop)?;
 //! println!("{}", report.snapshot.summary_table());
 //! # Ok(())
 //! # }
@@ -37,49 +38,20 @@
 
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
-pub mod cli;
 mod error;
 pub mod mark;
 pub mod netft;
 pub mod record;
 pub mod recover;
 pub mod robot;
+pub mod stop;
 
 pub use error::{AcquireError, Result};
 pub use record::part_path;
 pub use record::receive::now_ns;
 
-/// Stop codes of the recorder's stop flag, and their names in `stop_reason`.
-pub mod stop {
-    /// Still recording.
-    pub const RUNNING: usize = 0;
-    /// SIGINT.
-    pub const CTRL_C: usize = 1;
-    /// SIGTERM.
-    pub const SIGTERM: usize = 2;
-    /// `--duration` elapsed.
-    pub const DURATION: usize = 3;
-    /// `--max-size` reached.
-    pub const MAX_SIZE: usize = 4;
-    /// Writing failed.
-    pub const WRITE_FAILED: usize = 5;
-    /// The subscribers could not be set up.
-    pub const SETUP_FAILED: usize = 6;
-    /// Receiving from iceoryx2 failed.
-    pub const RECEIVE_FAILED: usize = 7;
-
-    /// The `stop_reason` text of a code.
-    pub fn reason(code: usize) -> &'static str {
-        match code {
-            RUNNING => "running",
-            CTRL_C => "ctrl-c",
-            SIGTERM => "sigterm",
-            DURATION => "duration",
-            MAX_SIZE => "max-size",
-            WRITE_FAILED => "write-failed",
-            SETUP_FAILED => "setup-failed",
-            RECEIVE_FAILED => "receive-failed",
-            _ => "unknown",
-        }
-    }
+/// `s` seconds as a duration; the error names the command-line flag.
+pub fn seconds(flag: &str, s: f64) -> Result<std::time::Duration> {
+    std::time::Duration::try_from_secs_f64(s)
+        .map_err(|_| AcquireError::Config(format!("--{flag} {s}: not a duration in seconds")))
 }

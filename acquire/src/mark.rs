@@ -1,5 +1,6 @@
 //! `acquire mark`: one trial event into a running recording, from a second terminal.
 
+use std::io::Write;
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{NodeBuilder, ipc};
@@ -39,6 +40,20 @@ pub struct MarkReport {
     pub recipients: usize,
     /// Its stamp (ns).
     pub stamp_ns: u64,
+}
+
+impl MarkReport {
+    /// The line `acquire mark` prints.
+    pub fn print(&self, out: &mut dyn Write) -> std::io::Result<()> {
+        writeln!(
+            out,
+            "marked on {} at {} ns ({} recorder{})",
+            self.service,
+            self.stamp_ns,
+            self.recipients,
+            if self.recipients == 1 { "" } else { "s" }
+        )
+    }
 }
 
 /// Connections are set up lazily by the subscriber's next receive (it polls every millisecond); give

@@ -26,6 +26,7 @@ use nullstiff_schemas::ros::{AnyMessage, RecorderStats, decode_any};
 use serde::Serialize;
 
 use crate::error::{AcquireError, Result, io_error};
+use crate::stop::StopReason;
 
 /// Name of the metadata record recovery adds.
 pub const RECOVERY_RECORD: &str = "nullstiff.recovery";
@@ -53,6 +54,23 @@ pub struct RecoverReport {
     pub complete: bool,
     /// Log time (ns) of the newest message kept.
     pub last_log_ns: u64,
+}
+
+impl RecoverReport {
+    /// The line `acquire recover` prints for `input` salvaged into `output`, or with `json` the
+    /// report as a JSON object.
+    pub fn print(&self, out: &mut dyn Write, input: &Path, output: &Path, json: bool) -> std::io::Result<()> {
+        if json {
+            writeln!(out, "{}", serde_json::to_string_pretty(self).unwrap_or_default())
+        } else {
+            writeln!(
+                out,
+                "recovered {} into {}: {self}",
+                input.display(),
+                output.display()
+            )
+        }
+    }
 }
 
 impl std::fmt::Display for RecoverReport {
@@ -375,7 +393,7 @@ fn synthesized_summary<W: Write + Seek>(copier: &Copier<W>) -> Result<records::M
     }
     let summary = RecorderSummary {
         topics,
-        stop_reason: "recovered".into(),
+        stop_reason: StopReason::Recovered.as_str().into(),
     };
     Ok(records::Metadata {
         name: RECORDER_SUMMARY_RECORD.to_owned(),

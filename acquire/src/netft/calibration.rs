@@ -18,6 +18,21 @@ pub struct Calibration {
     pub counts_per_torque: f64,
 }
 
+impl CalibrationSource {
+    /// The calibration the command line gives: both factors, else the sensor's `netftapi2.xml` on
+    /// `http_port`.
+    pub fn from_flags(
+        counts_per_force: Option<f64>,
+        counts_per_torque: Option<f64>,
+        http_port: u16,
+    ) -> Result<Self> {
+        Ok(match (counts_per_force, counts_per_torque) {
+            (Some(f), Some(t)) => Self::Fixed(Calibration::new(f, t)?),
+            _ => Self::Http { port: http_port },
+        })
+    }
+}
+
 impl Calibration {
     /// Fails unless both factors are finite and positive.
     pub fn new(counts_per_force: f64, counts_per_torque: f64) -> Result<Self> {
@@ -138,5 +153,18 @@ mod tests {
         // Nothing listening: an error, not a hang.
         let closed = TcpListener::bind("127.0.0.1:0").unwrap().local_addr().unwrap();
         assert!(fetch_calibration(closed, Duration::from_secs(2)).is_err());
+    }
+
+    #[test]
+    fn the_command_line_calibration_needs_both_factors() {
+        assert_eq!(
+            CalibrationSource::from_flags(Some(1e6), Some(2e3), 80).unwrap(),
+            CalibrationSource::Fixed(Calibration::new(1e6, 2e3).unwrap())
+        );
+        assert_eq!(
+            CalibrationSource::from_flags(None, None, 8080).unwrap(),
+            CalibrationSource::Http { port: 8080 }
+        );
+        assert!(CalibrationSource::from_flags(Some(-1.0), Some(2e3), 80).is_err());
     }
 }

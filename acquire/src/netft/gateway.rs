@@ -11,7 +11,7 @@
 //!   into the status line.
 //! * Datagrams that are not whole records are counted and skipped.
 //! * Tare (bias): `--tare N` at start, or `acquire tare` while it runs, through the control service
-//!   `nullstiff/<rig>/netft/control` (see [`super::tare`]); the stream goes on while the mean is
+//!   `nullstiff/<rig>/netft/control` (see [`super::control`]); the stream goes on while the mean is
 //!   taken, and each tare is published as a trial event.
 //! * When the sensor is silent for `timeout`, the gateway re-sends the start request with exponential
 //!   backoff. A sensor that restarts its RDT sequence gets an offset, so that the published numbers
@@ -20,9 +20,8 @@
 //! * The socket is bound to the one local address that routes to the sensor, connected to the sensor
 //!   (the kernel drops datagrams from anyone else), and sends nowhere else.
 
+use std::io::Write;
 use std::net::{IpAddr, Ipv4Addr, Ipv6Addr, SocketAddr, ToSocketAddrs, UdpSocket};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{NodeBuilder, ipc};
@@ -33,9 +32,11 @@ use serde::Serialize;
 
 use crate::error::{AcquireError, Result, ipc_error};
 use crate::netft::calibration::{CalibrationSource, fetch_calibration};
+use crate::netft::control::ControlServer;
 use crate::netft::rdt::{Command, DatagramError, RDT_PORT, REQUEST_BYTES, encode_request, parse_datagram};
-use crate::netft::tare::{Bias, ControlServer, Tare};
+use crate::netft::tare::{Bias, Tare};
 use crate::now_ns;
+use crate::stop::{StopFlag, StopReason};
 
 /// Reconnection backoff.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -80,6 +81,50 @@ pub struct NetFtOptions {
     pub backoff: Backoff,
     /// Seconds between status lines.
     pub status_interval: Duration,
+}
+
+impl NetFtOptions {
+    /// Fails unless the rate is positive and the timeout and the status interval are above 0.
+    pub fn check(&self) -> Result<()> {
+        if !(self.rate_hz.is_finite() && self.rate_hz > 0.0) {
+            return Err(AcquireError::Config(format!(
+                "--rate {}: must be positive",
+                self.rate_hz
+            )));
+        }
+        if self.timeout.is_zero() || self.status_interval.is_zero() {
+            return Err(AcquireError::Config(
+                "--timeout and --status-interval must be above 0".into(),
+            ));
+        }
+        Ok(())
+    }
+}
+
+/// How a gateway ended.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NetFtReport {
+    /// Why it stopped (`ctrl-c`, `sigterm`, `duration`).
+    pub stop_reason: StopReason,
+    /// Its final counters.
+    pub stats: NetFtStats,
+}
+
+impl NetFtReport {
+    /// The final line as `acquire netft` prints it, or with `json` one object (`stop_reason`, `stats`).
+    pub fn print(&self, out: &mut dyn Write, json: bool) -> std::io::Result<()> {
+        if json {
+            let json = serde_json::json!({ "stop_reason": self.stop_reason.as_str(), "stats": self.stats });
+            writeln!(out, "{json:#}")
+        } else {
+            writeln!(
+                out,
+                "netft stopped ({}): {}",
+                self.stop_reason,
+                self.stats.status_line()
+            )
+        }
+    }
 }
 
 /// The gateway's counters.
@@ -222,8 +267,9 @@ impl SequenceMap {
     }
 }
 
-/// Runs the gateway until `stop` is set or the duration ends; returns the counters.
-pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtStats> {
+/// Runs the gateway until `stop` stops or the duration ends; returns why, and the counters.
+pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> {
+    opts.check()?;
     let sensor = SocketAddr::new(opts.host, opts.port);
     let calibration = match opts.calibration {
         CalibrationSource::Fixed(c) => c,
@@ -313,9 +359,9 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
     let mut buf = [0u8; 2048];
     let mut seen_status = 0u32;
 
-    while stop.load(Ordering::Relaxed) == crate::stop::RUNNING {
+    while stop.is_running() {
         if opts.duration.is_some_and(|d| began.elapsed() >= d) {
-            stop.store(crate::stop::DURATION, Ordering::Relaxed);
+            stop.stop(StopReason::Duration);
             break;
         }
         let now = Instant::now();
@@ -437,7 +483,10 @@ pub fn run_gateway(opts: &NetFtOptions, stop: Arc<AtomicUsize>) -> Result<NetFtS
     // Best effort: the process is ending either way.
     let _ = socket.send(&encode_request(Command::Stop, 0));
     stats.elapsed_s = began.elapsed().as_secs_f64();
-    Ok(stats)
+    Ok(NetFtReport {
+        stop_reason: stop.reason(),
+        stats,
+    })
 }
 
 #[cfg(test)]
@@ -462,5 +511,49 @@ mod tests {
         assert_eq!(backoff.delay(0), Duration::from_millis(100));
         assert_eq!(backoff.delay(2), Duration::from_millis(400));
         assert_eq!(backoff.delay(30), Duration::from_secs(1));
+    }
+
+    #[test]
+    fn options_need_a_positive_rate_a_timeout_and_a_status_interval() {
+        let opts = NetFtOptions {
+            host: resolve_host("127.0.0.1").unwrap(),
+            port: RDT_PORT,
+            rig: "sim".into(),
+            rate_hz: 1000.0,
+            calibration: CalibrationSource::Http { port: 80 },
+            frame_id: "ft_sensor".into(),
+            buffered: false,
+            tare_samples: 0,
+            duration: None,
+            timeout: Duration::from_secs(1),
+            backoff: Backoff {
+                initial: Duration::from_millis(200),
+                max: Duration::from_secs(5),
+            },
+            status_interval: Duration::from_secs(1),
+        };
+        assert!(opts.check().is_ok());
+        for bad in [
+            NetFtOptions {
+                rate_hz: 0.0,
+                ..opts.clone()
+            },
+            NetFtOptions {
+                rate_hz: f64::NAN,
+                ..opts.clone()
+            },
+            NetFtOptions {
+                timeout: Duration::ZERO,
+                ..opts.clone()
+            },
+            NetFtOptions {
+                status_interval: Duration::ZERO,
+                ..opts.clone()
+            },
+        ] {
+            let err = bad.check().unwrap_err();
+            assert!(err.is_usage(), "{err}");
+        }
+        assert!(resolve_host("localhost").unwrap().is_loopback());
     }
 }

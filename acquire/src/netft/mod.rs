@@ -5,17 +5,20 @@
 //! * [`rdt`]: the UDP requests, records and datagrams.
 //! * [`calibration`]: counts per N and N·m, given or read from the sensor's `netftapi2.xml`.
 //! * [`gateway`]: [`run_gateway`], the sensor's stream onto the wrench service.
-//! * [`tare`]: the bias a gateway subtracts, its control service, and [`tare()`], the client.
+//! * [`tare`]: the bias a gateway takes and subtracts.
+//! * [`control`]: the gateway's control service, and [`tare()`], the client that asks it to tare.
 
 pub mod calibration;
+pub mod control;
 pub mod gateway;
 pub mod rdt;
 pub mod tare;
 
 pub use calibration::{Calibration, CalibrationSource, fetch_calibration, parse_netftapi2};
-pub use gateway::{Backoff, NetFtOptions, NetFtStats, resolve_host, run_gateway};
+pub use control::{TareOptions, TareReport, tare};
+pub use gateway::{Backoff, NetFtOptions, NetFtReport, NetFtStats, resolve_host, run_gateway};
 pub use rdt::{
     Command, DatagramError, RDT_HEADER, RDT_PORT, RECORD_BYTES, REQUEST_BYTES, RdtRecord, decode_request,
     encode_request, parse_datagram,
 };
-pub use tare::{Bias, TareOptions, TareReport, TareResult, tare};
+pub use tare::{Bias, TareResult};

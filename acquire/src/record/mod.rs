@@ -1,5 +1,8 @@
 //! `acquire record`: the recorder's threads and how they stop.
 //!
+//! What to record and how is [`RecordOptions`] (in [`options`], with the config file and the
+//! command-line values it is made from).
+//!
 //! * The **receive thread** owns the iceoryx2 node and subscribers. It polls them, accounts sequence
 //!   gaps per publisher, encodes each sample as CDR and queues batches (see [`receive`]).
 //! * The **write thread** owns the file. It writes batches, and every `flush_interval` writes a
@@ -9,136 +12,27 @@
 //!   the other two. On stop the receive thread takes what the subscribers still hold, closes the
 //!   queue; the write thread drains it, writes the summary record and finishes the file.
 
-use std::collections::BTreeMap;
-use std::io::{IsTerminal, Write as _};
+use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
-use nullstiff_schemas::Role;
-use nullstiff_schemas::file::Compression;
-use nullstiff_schemas::metadata::TrialMetadata;
-use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
-
 use crate::error::{AcquireError, Result};
-use crate::robot::DescriptionFile;
-use crate::stop;
+use crate::stop::{StopFlag, StopReason};
 
+pub mod options;
 pub mod queue;
 pub(crate) mod receive;
 mod sink;
 pub mod stats;
 
 use queue::BatchQueue;
-use receive::{ReceiveOptions, receive_loop};
-use sink::{Sink, SinkOptions};
+use receive::receive_loop;
+use sink::Sink;
 use stats::{Counters, Snapshot};
 
+pub use options::{ReceiveOptions, RecordConfig, RecordFlags, RecordOptions, SinkOptions, StatusMode};
 pub use sink::part_path;
-
-/// How the status is shown while recording.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, clap::ValueEnum)]
-pub enum StatusMode {
-    /// One line, redrawn on a terminal, appended otherwise (stderr).
-    #[default]
-    Text,
-    /// One JSON object per line (stderr), for scripts and tests.
-    Json,
-    /// Nothing until the final summary.
-    Off,
-}
-
-/// What and how to record.
-#[derive(Debug, Clone)]
-pub struct RecordOptions {
-    /// Output MCAP file.
-    pub out: PathBuf,
-    /// Rig namespace (`nullstiff/<rig>/...`).
-    pub rig: String,
-    /// Live roles to record.
-    pub roles: Vec<Role>,
-    /// Stop after this long.
-    pub duration: Option<Duration>,
-    /// Stop when the files reach this many bytes.
-    pub max_size_bytes: Option<u64>,
-    /// Start a new file every this many bytes.
-    pub split_size_bytes: Option<u64>,
-    /// Close the chunk, write stats and sync at least this often.
-    pub flush_interval: Duration,
-    /// Publishing rates the rig declared (Hz); roles not in it run at their nominal rate. They size
-    /// the subscriber buffers and the default queue for a 2 s stall.
-    pub rates: BTreeMap<Role, f64>,
-    /// Messages the receive→write queue holds (`None`: 2 s at the roles' rates).
-    pub queue_capacity: Option<usize>,
-    /// How long a full queue holds samples back in iceoryx2 before they are dropped (and counted).
-    pub max_queue_wait: Duration,
-    /// Status display.
-    pub status: StatusMode,
-    /// Time between status lines.
-    pub status_interval: Duration,
-    /// Trial metadata.
-    pub trial: TrialMetadata,
-    /// Robot description files.
-    pub robot: Vec<DescriptionFile>,
-    /// Chunk compression.
-    pub compression: Option<Compression>,
-    /// zstd worker threads; 0 (the default) compresses on the write thread, which costs less CPU per
-    /// message than handing small writes to workers.
-    pub compression_threads: u32,
-    /// Target uncompressed chunk size (bytes).
-    pub chunk_size_bytes: u64,
-    /// `fdatasync` at every flush.
-    pub fsync: bool,
-}
-
-impl RecordOptions {
-    /// Defaults: every live role, 1 s flushes, zstd chunks of 1 MiB, fsync, no limits.
-    pub fn new(out: impl Into<PathBuf>, rig: impl Into<String>) -> Self {
-        let rig = rig.into();
-        Self {
-            out: out.into(),
-            trial: TrialMetadata {
-                rig: rig.clone(),
-                ..TrialMetadata::default()
-            },
-            rig,
-            roles: Role::LIVE.to_vec(),
-            duration: None,
-            max_size_bytes: None,
-            split_size_bytes: None,
-            flush_interval: Duration::from_secs(1),
-            rates: BTreeMap::new(),
-            queue_capacity: None,
-            max_queue_wait: Duration::from_secs(1),
-            status: StatusMode::Text,
-            status_interval: Duration::from_secs(1),
-            robot: Vec::new(),
-            compression: Some(Compression::Zstd),
-            compression_threads: 0,
-            chunk_size_bytes: 1 << 20,
-            fsync: true,
-        }
-    }
-
-    /// The rate a role's publisher runs at: declared, else nominal.
-    pub fn rate_hz(&self, role: Role) -> f64 {
-        self.rates
-            .get(&role)
-            .copied()
-            .unwrap_or_else(|| nominal_rate_hz(role))
-    }
-
-    /// The queue capacity in messages: as set, or the subscribers' stall budget of every role.
-    pub fn effective_queue_capacity(&self) -> usize {
-        self.queue_capacity.unwrap_or_else(|| {
-            self.roles
-                .iter()
-                .map(|r| ServiceSettings::for_role_at(*r, self.rate_hz(*r)).subscriber_max_buffer_size)
-                .sum()
-        })
-    }
-}
 
 /// The outcome of a recording.
 #[derive(Debug, Clone)]
@@ -147,70 +41,59 @@ pub struct RecordReport {
     pub snapshot: Snapshot,
     /// Files written.
     pub files: Vec<PathBuf>,
-    /// Why it stopped (`ctrl-c`, `sigterm`, `duration`, `max-size`).
-    pub stop_reason: &'static str,
+    /// Why it stopped (`ctrl-c`, `sigterm`, `duration`, `max-size`, ...).
+    pub stop_reason: StopReason,
 }
 
-/// Makes SIGINT and SIGTERM set `stop` (to [`stop::CTRL_C`], [`stop::SIGTERM`]) instead of killing the
-/// process, so the recording is finished and indexed.
-pub fn install_signal_handlers(stop_flag: &Arc<AtomicUsize>) -> Result<()> {
-    for (signal, code) in [
-        (signal_hook::consts::SIGINT, stop::CTRL_C),
-        (signal_hook::consts::SIGTERM, stop::SIGTERM),
-    ] {
-        signal_hook::flag::register_usize(signal, stop_flag.clone(), code).map_err(
-            crate::error::io_error("install signal handler for", format!("signal {signal}")),
-        )?;
+impl RecordReport {
+    /// The final summary as `acquire record` prints it: the files, why it stopped and the table, or
+    /// with `json` one object (`files`, `stop_reason`, `summary`).
+    pub fn print(&self, out: &mut dyn Write, json: bool) -> std::io::Result<()> {
+        if json {
+            let json = serde_json::json!({
+                "files": self.files,
+                "stop_reason": self.stop_reason.as_str(),
+                "summary": self.snapshot,
+            });
+            writeln!(out, "{json:#}")
+        } else {
+            let files: Vec<String> = self.files.iter().map(|p| p.display().to_string()).collect();
+            writeln!(
+                out,
+                "recorded {} (stopped: {})",
+                files.join(", "),
+                self.stop_reason
+            )?;
+            writeln!(out, "{}", self.snapshot.summary_table())
+        }
     }
-    Ok(())
 }
 
-/// Records until `stop` becomes non-zero (a signal, see [`install_signal_handlers`]), the duration
-/// ends or the size limit is reached.
-pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<RecordReport> {
+/// Records until `stop_flag` stops (a signal, see [`StopFlag::stop_on_signals`]), the duration ends
+/// or the size limit is reached.
+pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport> {
     if opts.roles.is_empty() {
         return Err(AcquireError::Config("no topics to record".into()));
     }
     for role in &opts.roles {
-        role.service_name(&opts.rig)?;
+        role.service_name(opts.rig())?;
     }
     let counters = Arc::new(Counters::new(
         opts.roles.iter().map(|r| (*r, r.default_topic().to_owned())),
     ));
     let queue = Arc::new(BatchQueue::new(opts.effective_queue_capacity()));
     let started = Instant::now();
-    let sink = Sink::create(
-        SinkOptions {
-            out: opts.out.clone(),
-            split_size: opts.split_size_bytes,
-            max_size: opts.max_size_bytes,
-            flush_interval: opts.flush_interval,
-            compression: opts.compression,
-            compression_threads: opts.compression_threads,
-            chunk_size: opts.chunk_size_bytes,
-            fsync: opts.fsync,
-            trial: opts.trial.clone(),
-            robot: opts.robot.clone(),
-            roles: opts.roles.clone(),
-        },
-        counters.clone(),
-        started,
-    )?;
-    let first_file = sink.paths().first().cloned().unwrap_or_else(|| opts.out.clone());
+    let sink = Sink::create(opts.sink.clone(), opts.roles.clone(), counters.clone(), started)?;
+    let first_file = (sink.paths().first().cloned()).unwrap_or_else(|| opts.sink.out.clone());
 
-    let receive_opts = ReceiveOptions {
-        rig: opts.rig.clone(),
-        roles: opts.roles.clone(),
-        rates: opts.roles.iter().map(|r| opts.rate_hz(*r)).collect(),
-        max_queue_wait: opts.max_queue_wait,
-    };
+    let (receive_opts, roles) = (opts.receive.clone(), opts.roles.clone());
     let (ready_tx, ready_rx) = std::sync::mpsc::sync_channel(1);
     let receiver = {
         let (queue, counters, stop_flag) = (queue.clone(), counters.clone(), stop_flag.clone());
         std::thread::Builder::new()
             .name("acquire-receive".into())
             .spawn(move || {
-                receive_loop(&receive_opts, &queue, &counters, &stop_flag, |r| {
+                receive_loop(&receive_opts, &roles, &queue, &counters, &stop_flag, |r| {
                     let _ = ready_tx.send(r);
                 })
             })
@@ -228,7 +111,7 @@ pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<Recor
         .recv()
         .unwrap_or(Err(AcquireError::ThreadPanicked { thread: "receive" }));
     if let Err(e) = setup {
-        stop_flag.store(stop::SETUP_FAILED, Ordering::Relaxed);
+        stop_flag.fail(StopReason::SetupFailed);
         let _ = receiver.join();
         let _ = writer.join();
         return Err(e);
@@ -236,13 +119,13 @@ pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<Recor
     if opts.status != StatusMode::Off {
         eprintln!(
             "recording nullstiff/{}/{{{}}} into {}",
-            opts.rig,
+            opts.rig(),
             opts.roles.iter().map(|r| r.name()).collect::<Vec<_>>().join(","),
             first_file.display()
         );
     }
 
-    watch(opts, &counters, &stop_flag, started);
+    watch(opts, &counters, stop_flag, started);
 
     let received = receiver
         .join()
@@ -258,22 +141,22 @@ pub fn record(opts: &RecordOptions, stop_flag: Arc<AtomicUsize>) -> Result<Recor
     Ok(RecordReport {
         snapshot,
         files,
-        stop_reason: stop::reason(stop_flag.load(Ordering::Relaxed)),
+        stop_reason: stop_flag.reason(),
     })
 }
 
 /// The calling thread's part: status lines and the duration, until something sets `stop`.
-fn watch(opts: &RecordOptions, counters: &Counters, stop_flag: &AtomicUsize, started: Instant) {
+fn watch(opts: &RecordOptions, counters: &Counters, stop_flag: &StopFlag, started: Instant) {
     let tty = std::io::stderr().is_terminal();
     let mut previous = (counters.snapshot(), started);
     let mut next_status = started + opts.status_interval;
-    while stop_flag.load(Ordering::Relaxed) == 0 {
+    while stop_flag.is_running() {
         std::thread::sleep(Duration::from_millis(20));
         let now = Instant::now();
         if let Some(duration) = opts.duration
             && now.duration_since(started) >= duration
         {
-            let _ = stop_flag.compare_exchange(0, stop::DURATION, Ordering::Relaxed, Ordering::Relaxed);
+            stop_flag.stop(StopReason::Duration);
         }
         if now < next_status || opts.status == StatusMode::Off {
             continue;

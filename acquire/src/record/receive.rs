@@ -7,7 +7,7 @@
 //! anyway and counts each one as dropped, so that a slow disk shows as counted losses in the
 //! recorder rather than as a blocked or failing rig driver.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::atomic::Ordering;
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
 use iceoryx2::node::Node;
@@ -24,8 +24,10 @@ use nullstiff_schemas::service::{
 };
 
 use crate::error::{Result, ipc_error};
+use crate::record::options::ReceiveOptions;
 use crate::record::queue::{Batch, BatchQueue};
 use crate::record::stats::{Counters, TopicCounters};
+use crate::stop::{StopFlag, StopReason};
 
 /// Most samples taken from one subscriber per round, so that one busy topic cannot starve the rest.
 const ROUND_LIMIT: usize = 512;
@@ -241,28 +243,16 @@ fn open_input<T: Recordable>(
 /// The node and the subscribers it owns.
 type Inputs = (Node<ipc::Service>, Vec<Box<dyn Input>>);
 
-/// What the receive thread needs.
-#[derive(Debug, Clone)]
-pub(crate) struct ReceiveOptions {
-    /// Rig namespace.
-    pub rig: String,
-    /// Roles to subscribe to, in the order of the counters' topics.
-    pub roles: Vec<Role>,
-    /// Their publishing rates (Hz), which size the subscriber buffers.
-    pub rates: Vec<f64>,
-    /// How long a full queue may hold samples back in iceoryx2 before they are dropped.
-    pub max_queue_wait: Duration,
-}
-
-/// Receives until `stop` is non-zero, then takes what the subscribers still hold and closes the queue.
+/// Receives until `stop` stops, then takes what the subscribers still hold and closes the queue.
 ///
 /// `ready` is called once the subscribers exist (with the error if they could not be created), so the
 /// caller can fail before it reports that recording started.
 pub(crate) fn receive_loop(
     opts: &ReceiveOptions,
+    roles: &[Role],
     queue: &BatchQueue,
     counters: &Counters,
-    stop: &AtomicUsize,
+    stop: &StopFlag,
     ready: impl FnOnce(Result<()>),
 ) -> Result<()> {
     let setup = || -> Result<Inputs> {
@@ -271,9 +261,9 @@ pub(crate) fn receive_loop(
             .signal_handling_mode(SignalHandlingMode::Disabled)
             .create::<ipc::Service>()
             .map_err(|e| ipc_error("create node", e))?;
-        let mut inputs = Vec::with_capacity(opts.roles.len());
-        for (i, (role, &rate)) in opts.roles.iter().zip(&opts.rates).enumerate() {
-            let (rig, index) = (opts.rig.as_str(), i as u16);
+        let mut inputs = Vec::with_capacity(roles.len());
+        for (i, &role) in roles.iter().enumerate() {
+            let (rig, index, rate) = (opts.rig.as_str(), i as u16, opts.rate_hz(role));
             let input = match role {
                 Role::JointState => open_input::<JointStateSample>(&node, rig, index, rate)?,
                 Role::Wrench => open_input::<WrenchSample>(&node, rig, index, rate)?,
@@ -305,7 +295,7 @@ pub(crate) fn receive_loop(
         let mut batch = queue.take_empty();
         let mut batch_since = Instant::now();
         loop {
-            let stopping = stop.load(Ordering::Relaxed) != 0;
+            let stopping = !stop.is_running();
             if stopping && stopping_since.is_none() {
                 stopping_since = Some(Instant::now());
             }
@@ -365,12 +355,7 @@ pub(crate) fn receive_loop(
     })();
     if result.is_err() {
         // The write thread finishes the file and the caller stops watching; the error goes up.
-        let _ = stop.compare_exchange(
-            0,
-            crate::stop::RECEIVE_FAILED,
-            Ordering::Relaxed,
-            Ordering::Relaxed,
-        );
+        stop.stop(StopReason::ReceiveFailed);
     }
     queue.close();
     result

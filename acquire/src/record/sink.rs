@@ -6,20 +6,20 @@ use std::fs::File;
 use std::io::{BufWriter, Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::sync::atomic::Ordering;
+use std::time::Instant;
 
 use nullstiff_schemas::Role;
-use nullstiff_schemas::file::{Compression, TrialWriter, TrialWriterOptions};
-use nullstiff_schemas::metadata::{RecorderSummary, TrialMetadata};
+use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
+use nullstiff_schemas::metadata::RecorderSummary;
 use nullstiff_schemas::ros::{RecorderStats, encode};
 
 use crate::error::{AcquireError, Result, io_error};
-use crate::record::queue::{BatchQueue, Popped};
 use crate::now_ns;
-use crate::robot::DescriptionFile;
+use crate::record::options::SinkOptions;
+use crate::record::queue::{BatchQueue, Popped};
 use crate::record::stats::{Counters, Snapshot};
-use crate::stop;
+use crate::stop::{StopFlag, StopReason};
 
 /// A file that counts what reaches it and makes `flush` durable (`fdatasync`), so that a power loss
 /// keeps everything up to the last flush.
@@ -73,33 +73,6 @@ impl Seek for SyncFile {
     }
 }
 
-/// How the write thread writes.
-#[derive(Debug, Clone)]
-pub(crate) struct SinkOptions {
-    /// The output file (with splitting, the name the parts are derived from).
-    pub out: PathBuf,
-    /// Start a new file when one reaches this many bytes.
-    pub split_size: Option<u64>,
-    /// Stop recording when all files together reach this many bytes.
-    pub max_size: Option<u64>,
-    /// Close the chunk, write the stats topic and sync at least this often.
-    pub flush_interval: Duration,
-    /// Chunk compression.
-    pub compression: Option<Compression>,
-    /// zstd worker threads (0: on the write thread).
-    pub compression_threads: u32,
-    /// Target uncompressed chunk size (bytes).
-    pub chunk_size: u64,
-    /// `fdatasync` at every flush.
-    pub fsync: bool,
-    /// Trial metadata for every file.
-    pub trial: TrialMetadata,
-    /// Robot description files for every file.
-    pub robot: Vec<DescriptionFile>,
-    /// Recorded live roles, in the order of the counters' topics.
-    pub roles: Vec<Role>,
-}
-
 /// The path of part `index` (from 0): `out` itself without splitting, else `<stem>_<index:03>.<ext>`.
 pub fn part_path(out: &Path, index: usize, split: bool) -> PathBuf {
     if !split {
@@ -119,6 +92,8 @@ pub fn part_path(out: &Path, index: usize, split: bool) -> PathBuf {
 /// The write side of a recording: the open file and what it takes to start the next one.
 pub(crate) struct Sink {
     opts: SinkOptions,
+    /// Recorded live roles, in the order of the counters' topics.
+    roles: Vec<Role>,
     counters: Arc<Counters>,
     started: Instant,
     /// `None` once finished.
@@ -137,11 +112,17 @@ pub(crate) struct Sink {
 
 impl Sink {
     /// Creates the first file and writes its metadata, so an unwritable path fails before recording.
-    pub(crate) fn create(opts: SinkOptions, counters: Arc<Counters>, started: Instant) -> Result<Self> {
-        let path = part_path(&opts.out, 0, opts.split_size.is_some());
-        let (writer, channel_ids, stats_channel) = open_part(&opts, &path, &counters)?;
+    pub(crate) fn create(
+        opts: SinkOptions,
+        roles: Vec<Role>,
+        counters: Arc<Counters>,
+        started: Instant,
+    ) -> Result<Self> {
+        let path = part_path(&opts.out, 0, opts.split_size_bytes.is_some());
+        let (writer, channel_ids, stats_channel) = open_part(&opts, &roles, &path, &counters)?;
         Ok(Self {
             opts,
+            roles,
             counters,
             started,
             writer: Some(writer),
@@ -208,12 +189,12 @@ impl Sink {
     }
 
     /// The stats message and the summary record, then the summary section and footer.
-    fn finish_part(&mut self, stop_reason: &str) -> Result<()> {
+    fn finish_part(&mut self, stop_reason: StopReason) -> Result<()> {
         self.write_stats()?;
         let snapshot = self.snapshot();
         let summary = RecorderSummary {
             topics: snapshot.topic_stats(),
-            stop_reason: stop_reason.to_owned(),
+            stop_reason: stop_reason.as_str().to_owned(),
         };
         let mut record = summary.to_map()?;
         record.insert("part".into(), self.part.to_string());
@@ -241,10 +222,10 @@ impl Sink {
     }
 
     fn rotate(&mut self) -> Result<()> {
-        self.finish_part("split")?;
+        self.finish_part(StopReason::Split)?;
         self.part += 1;
         let path = part_path(&self.opts.out, self.part, true);
-        let (writer, channel_ids, stats_channel) = open_part(&self.opts, &path, &self.counters)?;
+        let (writer, channel_ids, stats_channel) = open_part(&self.opts, &self.roles, &path, &self.counters)?;
         self.writer = Some(writer);
         self.channel_ids = channel_ids;
         self.stats_channel = stats_channel;
@@ -254,31 +235,29 @@ impl Sink {
         Ok(())
     }
 
-    /// Writes until the queue is closed and drained, then finishes the file with `stop_reason()`.
+    /// Writes until the queue is closed and drained, then finishes the file with the flag's reason.
     ///
-    /// On a write error it sets `stop` to [`stop::WRITE_FAILED`] and returns the error; the file is
-    /// readable up to the last flush.
+    /// On a write error it stops the flag with [`StopReason::WriteFailed`] and returns the error; the
+    /// file is readable up to the last flush.
     pub(crate) fn run(
         mut self,
         queue: &BatchQueue,
-        stop_flag: &AtomicUsize,
+        stop_flag: &StopFlag,
     ) -> Result<(Snapshot, Vec<PathBuf>)> {
         match self.write_all(queue, stop_flag) {
             Ok(()) => {
-                let reason = stop::reason(stop_flag.load(Ordering::Relaxed));
-                self.finish_part(reason).inspect_err(|_| {
-                    stop_flag.store(stop::WRITE_FAILED, Ordering::Relaxed);
-                })?;
+                self.finish_part(stop_flag.reason())
+                    .inspect_err(|_| stop_flag.fail(StopReason::WriteFailed))?;
                 Ok((self.snapshot(), self.paths.clone()))
             }
             Err(e) => {
-                stop_flag.store(stop::WRITE_FAILED, Ordering::Relaxed);
+                stop_flag.fail(StopReason::WriteFailed);
                 Err(e)
             }
         }
     }
 
-    fn write_all(&mut self, queue: &BatchQueue, stop_flag: &AtomicUsize) -> Result<()> {
+    fn write_all(&mut self, queue: &BatchQueue, stop_flag: &StopFlag) -> Result<()> {
         let mut next_flush = Instant::now() + self.opts.flush_interval;
         let mut per_topic = vec![0u64; self.channel_ids.len()];
         loop {
@@ -314,14 +293,14 @@ impl Sink {
                 next_flush = Instant::now() + self.opts.flush_interval;
             }
             let bytes = self.counters.bytes_written.load(Ordering::Relaxed);
-            if let Some(max) = self.opts.max_size
+            if let Some(max) = self.opts.max_size_bytes
                 && bytes >= max
             {
-                let _ = stop_flag.compare_exchange(0, stop::MAX_SIZE, Ordering::Relaxed, Ordering::Relaxed);
+                stop_flag.stop(StopReason::MaxSize);
             }
-            if let Some(split) = self.opts.split_size
+            if let Some(split) = self.opts.split_size_bytes
                 && bytes - self.part_start_bytes >= split
-                && stop_flag.load(Ordering::Relaxed) == 0
+                && stop_flag.is_running()
             {
                 self.rotate()?;
                 next_flush = Instant::now() + self.opts.flush_interval;
@@ -332,6 +311,7 @@ impl Sink {
 
 fn open_part(
     opts: &SinkOptions,
+    recorded: &[Role],
     path: &Path,
     counters: &Arc<Counters>,
 ) -> Result<(TrialWriter<SyncFile>, Vec<u16>, u16)> {
@@ -340,17 +320,17 @@ fn open_part(
         path: path.to_path_buf(),
         source,
     };
-    let mut roles = opts.roles.clone();
+    let mut roles = recorded.to_vec();
     roles.push(Role::RecorderStats);
     let mut writer = TrialWriterOptions::new()
         .compression(opts.compression)
         .compression_threads(opts.compression_threads)
-        .chunk_size(Some(opts.chunk_size))
+        .chunk_size(Some(opts.chunk_size_bytes))
         .roles(&roles)
         .create(file)
         .map_err(write_error)?;
-    let mut channel_ids = Vec::with_capacity(opts.roles.len());
-    for role in &opts.roles {
+    let mut channel_ids = Vec::with_capacity(recorded.len());
+    for role in recorded {
         let id = writer
             .channel(*role)
             .map(|c| c.channel_id)
