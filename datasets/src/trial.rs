@@ -3,8 +3,8 @@
 
 use nalgebra::{DVector, Vector3};
 use nullstiff_model::{
-    EquilibriumOptions, PinvOptions, Robot, SelfMotionOptions, StiffnessMap, TaskAxis, correct_onto,
-    null_basis, pinv, rows, static_equilibrium, tcp_stiffness, trace_self_motion,
+    EquilibriumOptions, PinvOptions, Robot, SelfMotionOptions, StiffnessMap, TaskAxis, continue_self_motion,
+    pinv, rows, static_equilibrium, tcp_stiffness,
 };
 use nullstiff_schemas::live::{
     JointStateSample, PositionSide, TcpPoseSample, TrialEventSample, WrenchSample,
@@ -437,55 +437,15 @@ pub fn choose_postures(
     Ok((postures, moves))
 }
 
-/// A one-dimensional self-motion curve through `q0`, ordered along it: the full traced curve for
-/// redundancy 1, otherwise a continuation along the first null direction, kept consistent from step
-/// to step.
+/// A one-dimensional self-motion curve through `q0`, ordered along it, dense enough to pick postures
+/// from and to move along between them.
 fn self_motion_curve(robot: &Robot, q0: &DVector<f64>) -> Result<Vec<DVector<f64>>> {
     let opts = SelfMotionOptions {
         max_points: 700,
         ..SelfMotionOptions::default()
     };
-    if robot.redundancy() == 1 {
-        let curve = trace_self_motion(robot, q0, &opts)?;
-        return Ok(curve.points.into_iter().map(|p| DVector::from_vec(p.q)).collect());
-    }
-    if robot.redundancy() < 1 {
-        return Err(nullstiff_model::ModelError::NoRedundancy {
-            joints: robot.dof(),
-            task_dims: robot.task().dim(),
-        }
-        .into());
-    }
-    let target = robot.kinematics(q0)?.base_from_tcp;
-    let first = null_basis(&robot.kinematics(q0)?.jacobian(), &PinvOptions::default())?
-        .column(0)
-        .into_owned();
-    let mut sides = Vec::new();
-    for sign in [1.0, -1.0] {
-        let mut q = q0.clone();
-        let mut t = &first * sign;
-        let mut side = Vec::new();
-        for _ in 0..opts.max_points {
-            let j = robot.kinematics(&q)?.jacobian();
-            let jp = pinv(&j, &PinvOptions::default())?.matrix;
-            let projected = nullstiff_model::null_projector(&j, &jp) * &t;
-            if projected.norm() < 1e-9 {
-                break;
-            }
-            t = projected.normalize();
-            let next = correct_onto(robot, &(&q + &t * opts.step_rad), &target, &opts)?;
-            if !robot.within_limits(&next) {
-                break;
-            }
-            q = next;
-            side.push(q.clone());
-        }
-        sides.push(side);
-    }
-    let mut curve: Vec<DVector<f64>> = sides.pop().unwrap_or_default().into_iter().rev().collect();
-    curve.push(q0.clone());
-    curve.extend(sides.pop().unwrap_or_default());
-    Ok(curve)
+    let curve = continue_self_motion(robot, q0, &opts)?;
+    Ok(curve.points.into_iter().map(|p| DVector::from_vec(p.q)).collect())
 }
 
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

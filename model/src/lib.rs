@@ -47,6 +47,7 @@ pub use nullspace::{
     offdiag_cost_gradient, rows,
 };
 pub use robot::{DhConvention, DhRow, Joint, JointKind, Robot, TaskAxis, TaskSpace, check_joint_stiffness};
+pub use selfmotion::continue_self_motion;
 pub use selfmotion::{
     ManifoldPoint, Optimum, OptimumMethod, SelfMotionCoordinateKind, SelfMotionCurve, SelfMotionOptions,
     correct_onto, optimize_self_motion, self_motion_coordinate, self_motion_coordinate_kind, swivel_angle,

@@ -118,8 +118,28 @@ fn wrapped_distance(robot: &Robot, a: &DVector<f64>, b: &DVector<f64>) -> f64 {
         .sqrt()
 }
 
-fn tangent(robot: &Robot, q: &DVector<f64>, previous: Option<&DVector<f64>>) -> Result<DVector<f64>> {
-    let basis = null_basis(&robot.kinematics(q)?.jacobian(), &PinvOptions::default())?;
+/// The unit tangent of the self-motion at `q` that continues `previous` (`None` at the start of a trace).
+///
+/// For r = 1 it is the null-space basis vector, turned to agree with `previous`. For r > 1 the null
+/// space has several directions; projecting the previous tangent onto the new null space keeps the path
+/// going the way it went instead of jumping between basis vectors, and the path ends (`None`) where
+/// nothing of that direction is left.
+fn tangent(robot: &Robot, q: &DVector<f64>, previous: Option<&DVector<f64>>) -> Result<Option<DVector<f64>>> {
+    let j = robot.kinematics(q)?.jacobian();
+    if robot.redundancy() > 1 {
+        let start;
+        let previous = match previous {
+            Some(p) => p,
+            None => {
+                start = null_basis(&j, &PinvOptions::default())?.column(0).into_owned();
+                &start
+            }
+        };
+        let jp = pinv(&j, &PinvOptions::default())?.matrix;
+        let projected = crate::linalg::null_projector(&j, &jp) * previous;
+        return Ok((projected.norm() >= 1e-9).then(|| projected.normalize()));
+    }
+    let basis = null_basis(&j, &PinvOptions::default())?;
     if basis.ncols() != 1 {
         return Err(ModelError::NoRedundancy {
             joints: robot.dof(),
@@ -127,10 +147,10 @@ fn tangent(robot: &Robot, q: &DVector<f64>, previous: Option<&DVector<f64>>) -> 
         });
     }
     let t = basis.column(0).into_owned();
-    Ok(match previous {
+    Ok(Some(match previous {
         Some(p) if p.dot(&t) < 0.0 => -t,
         _ => t,
-    })
+    }))
 }
 
 /// Traces the self-motion curve through `q0` (redundancy 1) by predictor–corrector, in both directions,
@@ -147,6 +167,27 @@ pub fn trace_self_motion(
             task_dims: robot.task().dim(),
         });
     }
+    continue_self_motion(robot, q0, opts)
+}
+
+/// A one-dimensional path along the self-motion manifold through `q0`, for any redundancy ≥ 1, by
+/// predictor–corrector in both directions until it closes, meets a joint limit or reaches `max_points`.
+///
+/// For r = 1 it is [`trace_self_motion`]'s curve. For r > 1 it follows the first null direction at `q0`
+/// and, at every step, the previous direction projected onto the new null space; it ends early where that
+/// projection vanishes.
+pub fn continue_self_motion(
+    robot: &Robot,
+    q0: &DVector<f64>,
+    opts: &SelfMotionOptions,
+) -> Result<SelfMotionCurve> {
+    robot.check_q(q0)?;
+    if robot.redundancy() < 1 {
+        return Err(ModelError::NoRedundancy {
+            joints: robot.dof(),
+            task_dims: robot.task().dim(),
+        });
+    }
     let target = robot.kinematics(q0)?.base_from_tcp;
     let start = correct_onto(robot, q0, &target, opts)?;
     let mut forward = vec![ManifoldPoint {
@@ -157,7 +198,10 @@ pub fn trace_self_motion(
     let mut closed = false;
     for direction in [1.0, -1.0] {
         let mut q = start.clone();
-        let mut t = tangent(robot, &q, None)? * direction;
+        let Some(first) = tangent(robot, &q, None)? else {
+            continue;
+        };
+        let mut t = first * direction;
         let mut arc = 0.0;
         for i in 0..opts.max_points {
             let predicted = &q + &t * opts.step_rad;
@@ -166,7 +210,7 @@ pub fn trace_self_motion(
                 break;
             }
             arc += direction * (&next - &q).norm();
-            t = tangent(robot, &next, Some(&t))?;
+            let following = tangent(robot, &next, Some(&t))?;
             q = next;
             if i > 2 && wrapped_distance(robot, &q, &start) < 0.75 * opts.step_rad {
                 closed = true;
@@ -180,6 +224,10 @@ pub fn trace_self_motion(
                 forward.push(point)
             } else {
                 backward.push(point)
+            }
+            match following {
+                Some(f) => t = f,
+                None => break,
             }
         }
         if closed {
@@ -471,4 +519,59 @@ pub fn swivel_angle(s: &Vector3<f64>, e: &Vector3<f64>, w: &Vector3<f64>) -> f64
     let elbow = e - s;
     let elbow = elbow - axis * axis.dot(&elbow);
     axis.dot(&reference.cross(&elbow)).atan2(reference.dot(&elbow))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn points(curve: &SelfMotionCurve) -> Vec<DVector<f64>> {
+        curve.points.iter().map(|p| DVector::from_column_slice(&p.q)).collect()
+    }
+
+    #[test]
+    fn continuation_is_the_trace_for_one_redundant_dof() {
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        let q0 = DVector::from_vec(vec![0.3, 1.2, -0.9]);
+        let opts = SelfMotionOptions {
+            max_points: 300,
+            ..SelfMotionOptions::default()
+        };
+        let traced = trace_self_motion(&robot, &q0, &opts).unwrap();
+        let continued = continue_self_motion(&robot, &q0, &opts).unwrap();
+        assert_eq!(points(&traced), points(&continued));
+        assert_eq!(traced.closed, continued.closed);
+    }
+
+    #[test]
+    fn continuation_with_several_redundant_dofs_stays_on_the_manifold_in_even_steps() {
+        let robot = Robot::preset("sia10f").unwrap();
+        let q0 = DVector::from_vec(vec![0.0, 0.7, 0.0, -1.3, 0.0, 0.9, 0.0]);
+        let opts = SelfMotionOptions {
+            max_points: 100,
+            ..SelfMotionOptions::default()
+        };
+        // The trace is for r = 1 only; the continuation takes any r ≥ 1.
+        assert!(matches!(
+            trace_self_motion(&robot, &q0, &opts),
+            Err(ModelError::NoRedundancy { .. })
+        ));
+        let curve = continue_self_motion(&robot, &q0, &opts).unwrap();
+        let qs = points(&curve);
+        assert!(qs.len() > 100, "{} points", qs.len());
+        assert!(qs.contains(&q0));
+        let target = robot.kinematics(&q0).unwrap().base_from_tcp;
+        for q in &qs {
+            assert!(robot.kinematics(q).unwrap().task_error_to(&target).norm() < 1e-10);
+        }
+        for (pair, arcs) in qs.windows(2).zip(curve.points.windows(2)) {
+            let step = (&pair[1] - &pair[0]).norm();
+            assert!((step / opts.step_rad - 1.0).abs() < 0.05, "step {step}");
+            assert!(arcs[1].arc_rad > arcs[0].arc_rad);
+        }
+        // Consecutive tangents keep their direction: the path does not turn back on itself.
+        for w in qs.windows(3) {
+            assert!((&w[1] - &w[0]).dot(&(&w[2] - &w[1])) > 0.0);
+        }
+    }
 }
