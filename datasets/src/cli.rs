@@ -1,4 +1,4 @@
-//! The `datasets` command line.
+//! The `datasets` command line: parses the arguments and calls the library.
 
 use std::path::PathBuf;
 use std::sync::atomic::AtomicBool;
@@ -6,16 +6,21 @@ use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::config::TrialConfig;
-use crate::error::{Result, io_error};
+use crate::config::{TrialConfig, TrialOverrides};
+use crate::error::Result;
 use crate::publish::{PublishOptions, publish};
 use crate::robot::load_robot;
 use crate::trial::Trial;
-use crate::write::generate_file;
+use crate::write::{generate_file, write_samples};
 
 /// Synthetic stiffness trials from the model, with ground truth.
 #[derive(Debug, Parser)]
-#[command(name = "datasets", version, about)]
+#[command(
+    name = "datasets",
+    version,
+    about,
+    after_help = "Exit status: 0 success, 1 data or runtime error, 2 usage error"
+)]
 pub struct Cli {
     /// What to do.
     #[command(subcommand)]
@@ -46,15 +51,15 @@ pub enum Command {
         #[arg(long, default_value_t = 1.0)]
         speed: f64,
         /// Wait up to this many seconds for a subscriber on every service before starting.
-        #[arg(long, default_value_t = 0.0)]
-        wait_for_subscribers: f64,
+        #[arg(long, default_value = "0", value_parser = seconds)]
+        wait_for_subscribers: Duration,
         /// Simulate a driver restart after this many seconds of trial time: the publishers close,
         /// `--restart-pause` of trial time is skipped (lost), new publishers continue the numbering.
-        #[arg(long)]
-        restart_after: Option<f64>,
+        #[arg(long, value_parser = seconds)]
+        restart_after: Option<Duration>,
         /// Seconds of trial time a restart skips.
-        #[arg(long, default_value_t = 1.0)]
-        restart_pause: f64,
+        #[arg(long, default_value = "1", value_parser = seconds)]
+        restart_pause: Duration,
     },
     /// Regenerate the committed sample trials into a folder.
     Samples {
@@ -62,6 +67,12 @@ pub enum Command {
         #[arg(long, default_value = "datasets/samples")]
         out_dir: PathBuf,
     },
+}
+
+/// A duration flag in seconds; negative values (and NaN) mean none.
+fn seconds(text: &str) -> std::result::Result<Duration, String> {
+    let s: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    Duration::try_from_secs_f64(s.max(0.0)).map_err(|e| format!("{e}"))
 }
 
 /// What defines a trial.
@@ -91,45 +102,15 @@ impl TrialArgs {
     /// Plans the trial these arguments describe.
     pub fn plan(&self) -> Result<(Trial, crate::robot::RobotSource)> {
         let source = load_robot(&self.robot)?;
-        let mut config = match &self.config {
-            Some(path) => TrialConfig::from_toml(&std::fs::read_to_string(path).map_err(io_error(path))?)?,
-            None => TrialConfig::default(),
+        let overrides = TrialOverrides {
+            postures: self.postures,
+            seed: self.seed,
+            force_n: self.force,
+            ideal: self.ideal,
         };
-        if let Some(n) = self.postures {
-            config.postures = n;
-        }
-        if let Some(s) = self.seed {
-            config.seed = s;
-        }
-        if let Some(f) = self.force {
-            config.protocol.force_n = f;
-        }
-        if self.ideal {
-            config = config.ideal();
-        }
+        let config = TrialConfig::from_config(self.config.as_deref(), &overrides)?;
         Ok((Trial::plan(source.robot.clone(), config)?, source))
     }
-}
-
-/// The committed samples: (file name, robot, postures, seed), with [`sample_config`].
-pub const SAMPLES: [(&str, &str, usize, u64); 3] = [
-    ("mrr-r1.mcap", "mrr-r1", 3, 1),
-    ("sia10f-planar.mcap", "sia10f-planar", 4, 1),
-    ("sia10f.mcap", "sia10f", 3, 1),
-];
-
-/// The compact protocol of the committed samples: the default noise and clocks, shorter plateaus and
-/// lower rates, so that the samples stay small.
-pub fn sample_config() -> TrialConfig {
-    let mut c = TrialConfig::default();
-    c.protocol.ramp_s = 0.25;
-    c.protocol.hold_s = 1.0;
-    c.protocol.zero_s = 0.5;
-    c.protocol.move_s = 1.0;
-    c.rates.wrench_hz = 500.0;
-    c.rates.joint_state_hz = 100.0;
-    c.rates.tracker_hz = 100.0;
-    c
 }
 
 /// Runs one command; progress and summaries go to stderr/stdout.
@@ -155,34 +136,73 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
         } => {
             let (trial, _) = trial.plan()?;
             let opts = PublishOptions {
-                rig: rig.clone(),
+                rig,
                 speed,
-                wait_for_subscribers: Duration::from_secs_f64(wait_for_subscribers.max(0.0)),
-                restart_after: restart_after.map(|s| Duration::from_secs_f64(s.max(0.0))),
-                restart_pause: Duration::from_secs_f64(restart_pause.max(0.0)),
+                wait_for_subscribers,
+                restart_after,
+                restart_pause,
             };
             eprintln!(
-                "publishing {:.1} s of trial on nullstiff/{rig}/* at speed {speed}",
-                trial.duration_ns() as f64 * 1e-9
+                "publishing {:.1} s of trial on nullstiff/{}/* at speed {speed}",
+                trial.duration_ns() as f64 * 1e-9,
+                opts.rig
             );
             let written = publish(&trial, &opts, stop)?;
             println!("published: {written}");
         }
         Command::Samples { out_dir } => {
-            std::fs::create_dir_all(&out_dir).map_err(io_error(&out_dir))?;
-            for (name, robot, postures, seed) in SAMPLES {
-                let source = load_robot(robot)?;
-                let config = TrialConfig {
-                    postures,
-                    seed,
-                    ..sample_config()
-                };
-                let trial = Trial::plan(source.robot.clone(), config)?;
-                let path = out_dir.join(name);
-                let written = generate_file(&trial, &source, &path, false)?;
-                println!("wrote {}: {written}", path.display());
-            }
+            write_samples(&out_dir, |path, written| {
+                println!("wrote {}: {written}", path.display())
+            })?;
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use clap::CommandFactory;
+
+    use super::*;
+
+    #[test]
+    fn the_command_line_is_well_formed_and_states_its_exit_status() {
+        Cli::command().debug_assert();
+        let help = Cli::command().render_long_help().to_string();
+        assert!(help.contains("Exit status: 0 success, 1 data or runtime error, 2 usage error"));
+    }
+
+    fn publish_args(extra: &[&str]) -> std::result::Result<Command, clap::Error> {
+        let args = ["datasets", "publish"].iter().chain(extra);
+        Cli::try_parse_from(args).map(|c| c.command)
+    }
+
+    #[test]
+    fn durations_are_seconds_and_negative_means_none() {
+        let Ok(Command::Publish {
+            wait_for_subscribers,
+            restart_after,
+            restart_pause,
+            ..
+        }) = publish_args(&["--wait-for-subscribers=-2", "--restart-after", "1.5"])
+        else {
+            panic!("publish did not parse");
+        };
+        assert_eq!(wait_for_subscribers, Duration::ZERO);
+        assert_eq!(restart_after, Some(Duration::from_millis(1500)));
+        assert_eq!(restart_pause, Duration::from_secs(1));
+    }
+
+    #[test]
+    fn bad_flags_are_usage_errors() {
+        for bad in [
+            &["--restart-pause", "inf"][..],
+            &["--restart-after", "soon"],
+            &["--postures", "-1"],
+            &["--no-such-flag"],
+        ] {
+            let e = publish_args(bad).unwrap_err();
+            assert_eq!(e.exit_code(), 2, "{bad:?}: {e}");
+        }
+    }
 }

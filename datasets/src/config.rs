@@ -1,9 +1,11 @@
 //! The trial configuration: postures, load protocol, joint stiffness, sensor and clock models, rates.
 //! Every field has a default (the paper's experiment); a TOML file overrides any of them.
 
+use std::path::Path;
+
 use serde::{Deserialize, Serialize};
 
-use crate::error::{DatasetsError, Result};
+use crate::error::{DatasetsError, Result, io_error};
 
 /// Everything that defines a synthetic trial besides the robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -224,7 +226,41 @@ impl Default for Rates {
     }
 }
 
+/// Values given beside a configuration file (on the command line) that take precedence over it.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct TrialOverrides {
+    /// Number of null-space postures.
+    pub postures: Option<usize>,
+    /// Seed of the noise.
+    pub seed: Option<u64>,
+    /// Load magnitude of the default protocol (N).
+    pub force_n: Option<f64>,
+    /// No sensor noise and perfect clocks.
+    pub ideal: bool,
+}
+
 impl TrialConfig {
+    /// The configuration in the TOML file at `path` (the defaults without one), with `overrides` applied.
+    pub fn from_config(path: Option<&Path>, overrides: &TrialOverrides) -> Result<Self> {
+        let mut config = match path {
+            Some(path) => Self::from_toml(&std::fs::read_to_string(path).map_err(io_error(path))?)?,
+            None => Self::default(),
+        };
+        if let Some(n) = overrides.postures {
+            config.postures = n;
+        }
+        if let Some(s) = overrides.seed {
+            config.seed = s;
+        }
+        if let Some(f) = overrides.force_n {
+            config.protocol.force_n = f;
+        }
+        if overrides.ideal {
+            config = config.ideal();
+        }
+        Ok(config)
+    }
+
     /// Parses a TOML configuration; absent fields keep their defaults.
     pub fn from_toml(text: &str) -> Result<Self> {
         toml::from_str(text).map_err(|e| DatasetsError::Config(e.to_string()))
@@ -265,8 +301,97 @@ impl TrialConfig {
             ));
         }
         if self.postures == 0 && self.explicit_postures.is_none() {
-            return Err(DatasetsError::Config("at least one posture is needed".into()));
+            return Err(DatasetsError::Config(
+                "postures must be ≥ 1 when explicit_postures is not given".into(),
+            ));
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn toml_error(text: &str) -> String {
+        TrialConfig::from_toml(text).unwrap_err().to_string()
+    }
+
+    #[test]
+    fn parse_errors_name_the_field() {
+        let e = toml_error("[protocol]\nhold_s = \"long\"\n");
+        assert!(e.contains("hold_s"), "{e}");
+        let e = toml_error("[sensors]\nforce_noise = 0.1\n");
+        assert!(e.contains("force_noise"), "{e}");
+        let e = toml_error("seed = -3\n");
+        assert!(e.contains("seed"), "{e}");
+        let e = toml_error("[sensors]\nencoder_side = \"elbow\"\n");
+        assert!(e.contains("encoder_side") && e.contains("elbow"), "{e}");
+    }
+
+    #[test]
+    fn absent_fields_keep_their_defaults() {
+        let c = TrialConfig::from_toml("postures = 2\n[protocol]\nhold_s = 3.0\n").unwrap();
+        let mut expected = TrialConfig {
+            postures: 2,
+            ..TrialConfig::default()
+        };
+        expected.protocol.hold_s = 3.0;
+        assert_eq!(c, expected);
+    }
+
+    #[test]
+    fn validation_names_the_bad_field() {
+        let bad = |edit: fn(&mut TrialConfig), field: &str| {
+            let mut c = TrialConfig::default();
+            edit(&mut c);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "`{e}` does not name {field}");
+        };
+        bad(|c| c.protocol.ramp_s = 0.0, "protocol.ramp_s");
+        bad(|c| c.protocol.zero_s = f64::NAN, "protocol.zero_s");
+        bad(|c| c.rates.tracker_hz = -1.0, "rates.tracker_hz");
+        bad(|c| c.protocol.move_s = -1.0, "protocol.move_s");
+        bad(|c| c.clock.dropout_probability = 1.0, "clock.dropout_probability");
+        bad(|c| c.postures = 0, "postures");
+        assert!(TrialConfig::default().validate().is_ok());
+        // Moves may be instantaneous.
+        let mut c = TrialConfig::default();
+        c.protocol.move_s = 0.0;
+        assert!(c.validate().is_ok());
+    }
+
+    #[test]
+    fn overrides_take_precedence_over_the_file() {
+        let path =
+            std::env::temp_dir().join(format!("nullstiff-datasets-config-{}.toml", std::process::id()));
+        std::fs::write(&path, "postures = 2\nseed = 5\n[protocol]\nforce_n = 10.0\n").unwrap();
+        let from_file = TrialConfig::from_config(Some(&path), &TrialOverrides::default()).unwrap();
+        assert_eq!(
+            (from_file.postures, from_file.seed, from_file.protocol.force_n),
+            (2, 5, 10.0)
+        );
+        let overrides = TrialOverrides {
+            postures: Some(3),
+            seed: None,
+            force_n: Some(20.0),
+            ideal: true,
+        };
+        let merged = TrialConfig::from_config(Some(&path), &overrides).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        assert_eq!(
+            (merged.postures, merged.seed, merged.protocol.force_n),
+            (3, 5, 20.0)
+        );
+        assert_eq!(merged.sensors, Sensors::ideal());
+        assert_eq!(merged.clock, Clock::ideal());
+        assert_eq!(
+            TrialConfig::from_config(None, &TrialOverrides::default()).unwrap(),
+            TrialConfig::default()
+        );
+        let missing = TrialConfig::from_config(Some(&path), &overrides)
+            .unwrap_err()
+            .to_string();
+        assert!(missing.contains(&path.display().to_string()), "{missing}");
     }
 }

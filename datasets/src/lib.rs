@@ -2,7 +2,7 @@
 //! same topics, schemas and metadata as a real recording, or published live on iceoryx2 as a simulated rig.
 //!
 //! Main items: [`TrialConfig`] (postures, load protocol, sensor and clock models; TOML), [`Trial`]
-//! (a planned trial and its log-time-ordered [`Sample`]s), [`write::generate_file`] and
+//! (a planned trial and its log-time-ordered [`Sample`]s), [`write::generate_file`], [`write::write_samples`] and
 //! [`publish::publish`], [`load_robot`].
 //!
 //! Displacements come from the exact static equilibrium K(q − q_cmd) = J(q)ᵀF at every sample, not
@@ -27,7 +27,7 @@ mod robot;
 mod trial;
 pub mod write;
 
-pub use config::{Clock, EncoderSide, Load, Protocol, Rates, Sensors, TrialConfig};
+pub use config::{Clock, EncoderSide, Load, Protocol, Rates, Sensors, TrialConfig, TrialOverrides};
 pub use error::{DatasetsError, Result};
 pub use robot::{RobotSource, load_robot};
 pub use trial::{

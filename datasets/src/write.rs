@@ -8,8 +8,9 @@ use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::TrialMetadata;
 
+use crate::config::TrialConfig;
 use crate::error::{Result, io_error};
-use crate::robot::RobotSource;
+use crate::robot::{RobotSource, load_robot};
 use crate::trial::{Sample, Trial};
 
 /// What a generation wrote.
@@ -130,4 +131,43 @@ pub fn generate_file(trial: &Trial, source: &RobotSource, path: &Path, progress:
 pub fn expected_messages(trial: &Trial) -> u64 {
     let r = &trial.config().rates;
     (trial.duration_ns() as f64 * 1e-9 * (r.wrench_hz + r.joint_state_hz + r.tracker_hz)) as u64
+}
+
+/// The committed samples: (file name, robot, postures, seed), with [`sample_config`].
+pub const SAMPLES: [(&str, &str, usize, u64); 3] = [
+    ("mrr-r1.mcap", "mrr-r1", 3, 1),
+    ("sia10f-planar.mcap", "sia10f-planar", 4, 1),
+    ("sia10f.mcap", "sia10f", 3, 1),
+];
+
+/// The compact protocol of the committed samples: the default noise and clocks, shorter plateaus and
+/// lower rates, so that the samples stay small.
+pub fn sample_config() -> TrialConfig {
+    let mut c = TrialConfig::default();
+    c.protocol.ramp_s = 0.25;
+    c.protocol.hold_s = 1.0;
+    c.protocol.zero_s = 0.5;
+    c.protocol.move_s = 1.0;
+    c.rates.wrench_hz = 500.0;
+    c.rates.joint_state_hz = 100.0;
+    c.rates.tracker_hz = 100.0;
+    c
+}
+
+/// Writes the [`SAMPLES`] into `out_dir` (created if missing); `on_file` is called after each file.
+pub fn write_samples(out_dir: &Path, mut on_file: impl FnMut(&Path, &Written)) -> Result<()> {
+    std::fs::create_dir_all(out_dir).map_err(io_error(out_dir))?;
+    for (name, robot, postures, seed) in SAMPLES {
+        let source = load_robot(robot)?;
+        let config = TrialConfig {
+            postures,
+            seed,
+            ..sample_config()
+        };
+        let trial = Trial::plan(source.robot.clone(), config)?;
+        let path = out_dir.join(name);
+        let written = generate_file(&trial, &source, &path, false)?;
+        on_file(&path, &written);
+    }
+    Ok(())
 }

@@ -302,12 +302,12 @@ fn bad_configuration_is_refused_with_the_cause() {
 #[test]
 fn committed_samples_regenerate_bit_for_bit() {
     // The README promises `datasets samples` reproduces the committed files exactly.
-    let (name, robot, postures, seed) = nullstiff_datasets::cli::SAMPLES[0];
+    let (name, robot, postures, seed) = nullstiff_datasets::write::SAMPLES[0];
     let source = load_robot(robot).unwrap();
     let config = TrialConfig {
         postures,
         seed,
-        ..nullstiff_datasets::cli::sample_config()
+        ..nullstiff_datasets::write::sample_config()
     };
     let trial = Trial::plan(source.robot.clone(), config).unwrap();
     let (_, cursor) = write_trial(&trial, &source, Cursor::new(Vec::new()), || {}).unwrap();
