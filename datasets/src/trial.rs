@@ -665,3 +665,344 @@ impl Iterator for SampleStream<'_> {
         head.map(Ok)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::config::{Clock, Sensors};
+
+    fn robot(name: &str) -> Robot {
+        Robot::preset(name).unwrap()
+    }
+
+    /// One explicit posture of the 2R arm under a single zero load, so every sample is noise around a
+    /// known value.
+    fn still_trial(sensors: Sensors, clock: Clock) -> Trial {
+        let mut config = TrialConfig {
+            explicit_postures: Some(vec![vec![0.4, 1.1]]),
+            sensors,
+            clock,
+            ..TrialConfig::default()
+        };
+        config.protocol.loads = vec![Load {
+            label: "none".into(),
+            force_n: [0.0; 3],
+        }];
+        Trial::plan(robot("mrr-r1"), config).unwrap()
+    }
+
+    fn samples(trial: &Trial) -> Vec<(u64, Sample)> {
+        trial.samples().collect::<Result<_>>().unwrap()
+    }
+
+    fn wrenches(trial: &Trial) -> Vec<WrenchSample> {
+        samples(trial)
+            .into_iter()
+            .filter_map(|(_, s)| match s {
+                Sample::Wrench(w) => Some(w),
+                _ => None,
+            })
+            .collect()
+    }
+
+    fn mean_std(values: impl IntoIterator<Item = f64>) -> (f64, f64, usize) {
+        let v: Vec<f64> = values.into_iter().collect();
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let var = v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0);
+        (mean, var.sqrt(), v.len())
+    }
+
+    /// The sample mean is within five standard errors of zero and the spread within `rel` of `sd`.
+    fn assert_noise(values: impl IntoIterator<Item = f64>, sd: f64, rel: f64) {
+        let (mean, std, n) = mean_std(values);
+        assert!(n > 1000, "{n} samples");
+        assert!(
+            mean.abs() < 5.0 * sd / (n as f64).sqrt(),
+            "mean {mean} for sd {sd}"
+        );
+        assert!((std / sd - 1.0).abs() < rel, "std {std} for sd {sd}");
+    }
+
+    #[test]
+    fn schedule_has_the_configured_durations_and_force_profile() {
+        let config = TrialConfig {
+            explicit_postures: Some(vec![vec![0.4, 1.1], vec![0.6, 0.9]]),
+            ..TrialConfig::default().ideal()
+        };
+        let trial = Trial::plan(robot("mrr-r1"), config).unwrap();
+        // Per posture: zero 1 s, then for x+ and x−: ramp 0.5, hold 2, ramp 0.5, zero 1; a 2 s move between.
+        let per_posture = 1.0 + 2.0 * (0.5 + 2.0 + 0.5 + 1.0);
+        assert_eq!(trial.duration_ns(), seconds_ns(2.0 * per_posture + 2.0));
+        let at = |s: f64| trial.state_at(seconds_ns(s)).unwrap();
+        let force = |s: f64| at(s).1;
+        assert_eq!(force(0.5), [0.0; 3]);
+        assert_eq!(force(1.25), [20.0, 0.0, 0.0]); // half-way up the first ramp
+        assert_eq!(force(1.5), [40.0, 0.0, 0.0]); // hold starts
+        assert_eq!(force(3.4), [40.0, 0.0, 0.0]);
+        assert_eq!(force(3.625), [30.0, 0.0, 0.0]); // a quarter down
+        assert_eq!(force(4.5), [0.0; 3]);
+        assert_eq!(force(5.0 + 0.5 + 1.0), [-40.0, 0.0, 0.0]); // the x− hold
+        assert_eq!(force(per_posture - 0.01), [0.0; 3]);
+        // The move to posture 1 carries no load and passes through the middle of the path.
+        let (q_mid, f_mid) = at(per_posture + 1.0);
+        assert_eq!(f_mid, [0.0; 3]);
+        assert!((q_mid - DVector::from_vec(vec![0.5, 1.0])).norm() < 1e-12);
+        let (q1, _) = at(per_posture + 2.0 + 2.0);
+        assert_eq!(q1, DVector::from_vec(vec![0.6, 0.9]));
+        assert_eq!(force(per_posture + 2.0 + 1.0 + 0.5 + 1.0), [40.0, 0.0, 0.0]);
+        assert!(trial.state_at(trial.duration_ns()).is_none());
+        // One event per move, zero plateau and ramp-up, stamped at its phase start.
+        let events: Vec<(u64, String)> = trial
+            .events()
+            .into_iter()
+            .map(|(t, e)| (t, e.load_step.as_str().unwrap().to_string()))
+            .collect();
+        assert_eq!(events.len(), 2 * 5 + 1);
+        assert_eq!(events[1], (seconds_ns(1.0), "x+".to_string()));
+        assert_eq!(events[5].0, seconds_ns(per_posture));
+    }
+
+    #[test]
+    fn default_loads_push_both_ways_along_each_task_position_axis() {
+        let labels = |task: &str| -> Vec<(String, [f64; 3])> {
+            let r = robot("sia10f-planar").with_task(nullstiff_model::TaskSpace::parse(task).unwrap());
+            default_loads(&r, 40.0)
+                .into_iter()
+                .map(|l| (l.label, l.force_n))
+                .collect()
+        };
+        assert_eq!(
+            labels("xy"),
+            vec![
+                ("x+".to_string(), [40.0, 0.0, 0.0]),
+                ("x-".to_string(), [-40.0, 0.0, 0.0]),
+                ("y+".to_string(), [0.0, 40.0, 0.0]),
+                ("y-".to_string(), [0.0, -40.0, 0.0]),
+            ]
+        );
+        // Rotation axes get no load of their own.
+        assert_eq!(labels("x,rz").len(), 2);
+        assert_eq!(default_loads(&robot("sia10f"), 5.0).len(), 6);
+        assert_eq!(
+            task_force(&robot("sia10f"), [1.0, 2.0, 3.0]).as_slice(),
+            &[1.0, 2.0, 3.0]
+        );
+    }
+
+    #[test]
+    fn the_same_seed_gives_the_same_samples() {
+        let run = |seed: u64| {
+            let mut config = TrialConfig {
+                explicit_postures: Some(vec![vec![0.4, 1.1]]),
+                seed,
+                ..TrialConfig::default()
+            };
+            config.protocol.hold_s = 0.2;
+            config.protocol.zero_s = 0.2;
+            config.clock.dropout_probability = 0.05;
+            let trial = Trial::plan(robot("mrr-r1"), config).unwrap();
+            format!("{:?}", samples(&trial))
+        };
+        assert_eq!(run(7), run(7));
+        assert_ne!(run(7), run(8));
+    }
+
+    #[test]
+    fn sensor_noise_has_zero_mean_and_the_configured_spread() {
+        let sensors = Sensors {
+            force_noise_n: 0.1,
+            torque_noise_nm: 0.01,
+            tracker_noise_m: 1e-4,
+            encoder_noise_rad: 1e-4,
+            ..Sensors::ideal()
+        };
+        let trial = still_trial(sensors, Clock::ideal());
+        let all = samples(&trial);
+        let wrench: Vec<&WrenchSample> = all
+            .iter()
+            .filter_map(|(_, s)| if let Sample::Wrench(w) = s { Some(w) } else { None })
+            .collect();
+        for axis in 0..3 {
+            assert_noise(wrench.iter().map(|w| w.force_n[axis]), 0.1, 0.05);
+            assert_noise(wrench.iter().map(|w| w.torque_nm[axis]), 0.01, 0.05);
+        }
+        let q = DVector::from_vec(vec![0.4, 1.1]);
+        let tcp = trial
+            .robot()
+            .kinematics(&q)
+            .unwrap()
+            .base_from_tcp
+            .translation
+            .vector;
+        let poses: Vec<[f64; 3]> = all
+            .iter()
+            .filter_map(|(_, s)| {
+                if let Sample::TcpPose(p) = s {
+                    Some(p.position_m)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        for axis in 0..3 {
+            assert_noise(poses.iter().map(|p| p[axis] - tcp[axis]), 1e-4, 0.1);
+        }
+        let joints: Vec<&JointStateSample> = all
+            .iter()
+            .filter_map(|(_, s)| {
+                if let Sample::JointState(j) = s {
+                    Some(j)
+                } else {
+                    None
+                }
+            })
+            .collect();
+        for (i, qi) in q.iter().enumerate() {
+            assert_noise(joints.iter().map(|j| j.position_rad[i] - qi), 1e-4, 0.1);
+        }
+    }
+
+    #[test]
+    fn encoders_quantise_to_their_resolution() {
+        let res = 1e-3;
+        let sensors = Sensors {
+            encoder_resolution_rad: res,
+            ..Sensors::ideal()
+        };
+        let trial = still_trial(sensors, Clock::ideal());
+        for (_, s) in samples(&trial) {
+            if let Sample::JointState(j) = s {
+                for (i, q) in [0.4, 1.1].into_iter().enumerate() {
+                    let v = j.position_rad[i];
+                    assert!(((v / res).round() - v / res).abs() < 1e-9);
+                    assert!((v - q).abs() <= 0.5 * res + 1e-12);
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn drift_grows_linearly_in_one_fixed_direction() {
+        let sensors = Sensors {
+            force_drift_n_per_s: 0.01,
+            tracker_drift_m_per_s: 1e-6,
+            ..Sensors::ideal()
+        };
+        let trial = still_trial(sensors, Clock::ideal());
+        let start = trial.config().start_ns;
+        let mut direction: Option<Vector3<f64>> = None;
+        let mut last_t = 0.0;
+        for w in wrenches(&trial) {
+            let t_s = (w.stamp_ns - start) as f64 * 1e-9;
+            let f = Vector3::from(w.force_n);
+            if t_s > 0.0 {
+                assert!((f.norm() / t_s - 0.01).abs() < 1e-9, "{} N at {t_s} s", f.norm());
+                let d = *direction.get_or_insert(f.normalize());
+                assert!((f.normalize() - d).norm() < 1e-9);
+            }
+            assert!(w.torque_nm == [0.0; 3]);
+            last_t = t_s;
+        }
+        assert!(last_t > 4.9, "{last_t}");
+        let tcp = trial
+            .robot()
+            .kinematics(&DVector::from_vec(vec![0.4, 1.1]))
+            .unwrap()
+            .base_from_tcp
+            .translation
+            .vector;
+        for (_, s) in samples(&trial) {
+            if let Sample::TcpPose(p) = s {
+                let t_s = (p.stamp_ns - start) as f64 * 1e-9;
+                let drift = Vector3::from(p.position_m) - tcp;
+                assert!((drift.norm() - 1e-6 * t_s).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn clocks_have_the_configured_offset_jitter_latency_and_dropouts() {
+        let clock = Clock {
+            wrench_offset_ns: 150_000,
+            jitter_ns: 20_000.0,
+            latency_ns: 200_000.0,
+            dropout_probability: 0.2,
+            ..Clock::ideal()
+        };
+        let trial = still_trial(Sensors::ideal(), clock);
+        let start = trial.config().start_ns as f64;
+        let period_ns = 1e9 / trial.config().rates.wrench_hz;
+        let mut stamp_error = Vec::new();
+        let mut latency = Vec::new();
+        let mut sequences = Vec::new();
+        for (log, s) in samples(&trial) {
+            if let Sample::Wrench(w) = s {
+                let true_ns = start + (w.sequence as f64 * period_ns).round();
+                stamp_error.push(w.stamp_ns as f64 - true_ns - 150_000.0);
+                latency.push(log as f64 - true_ns);
+                sequences.push(w.sequence);
+            }
+        }
+        assert_noise(stamp_error, 20_000.0, 0.05);
+        let (mean_latency, _, _) = mean_std(latency.iter().copied());
+        assert!(latency.iter().all(|&l| l >= 0.0));
+        assert!((mean_latency / 200_000.0 - 1.0).abs() < 0.1, "{mean_latency}");
+        // Lost samples leave gaps in the sequence numbers, at the configured rate.
+        let sent = (trial.duration_ns() as f64 / period_ns).round();
+        let lost = 1.0 - sequences.len() as f64 / sent;
+        assert!((lost - 0.2).abs() < 0.02, "{lost}");
+        assert!(sequences.windows(2).all(|w| w[0] < w[1]));
+    }
+
+    fn check_spread(robot: &Robot, count: usize) {
+        let q0 = default_q0(robot);
+        let max_condition = 25.0;
+        let (postures, moves) = choose_postures(robot, &q0, count, max_condition).unwrap();
+        assert_eq!(postures.len(), count);
+        let target = robot.kinematics(&q0).unwrap().base_from_tcp;
+        for (i, q) in postures.iter().enumerate() {
+            let state = robot.kinematics(q).unwrap();
+            assert!(
+                state.task_error_to(&target).norm() < 1e-9,
+                "posture {i} left the TCP point"
+            );
+            let condition = pinv(&state.jacobian(), &PinvOptions::default())
+                .unwrap()
+                .condition();
+            assert!(condition <= max_condition, "posture {i}: condition {condition}");
+            assert!(robot.within_limits(q));
+            for other in &postures[..i] {
+                assert!((q - other).norm() > 0.05, "posture {i} repeats another");
+            }
+        }
+        // The moves follow the manifold from one posture to the next.
+        assert!(moves[0].is_empty());
+        for p in 1..count {
+            assert_eq!(moves[p].first(), Some(&postures[p - 1]));
+            assert_eq!(moves[p].last(), Some(&postures[p]));
+            for q in &moves[p] {
+                assert!(robot.kinematics(q).unwrap().task_error_to(&target).norm() < 1e-9);
+            }
+        }
+    }
+
+    #[test]
+    fn postures_are_distinct_well_conditioned_and_share_the_tcp_point() {
+        // Redundancy 1 (the traced curve) and 4 (the continuation along one null direction).
+        check_spread(&robot("mrr-r1"), 3);
+        check_spread(&robot("sia10f-planar"), 4);
+        check_spread(&robot("sia10f"), 3);
+    }
+
+    #[test]
+    fn a_robot_without_redundancy_has_no_self_motion_to_spread_over() {
+        let square = robot("mrr-r1").with_task(nullstiff_model::TaskSpace::parse("xy").unwrap());
+        assert!(matches!(
+            choose_postures(&square, &DVector::from_vec(vec![0.3, 1.0]), 2, 25.0),
+            Err(DatasetsError::Model(
+                nullstiff_model::ModelError::NoRedundancy { .. }
+            ))
+        ));
+    }
+}
