@@ -526,7 +526,11 @@ mod tests {
     use super::*;
 
     fn points(curve: &SelfMotionCurve) -> Vec<DVector<f64>> {
-        curve.points.iter().map(|p| DVector::from_column_slice(&p.q)).collect()
+        curve
+            .points
+            .iter()
+            .map(|p| DVector::from_column_slice(&p.q))
+            .collect()
     }
 
     #[test]
