@@ -44,9 +44,17 @@ pub enum AcquireError {
         /// iceoryx2's error, formatted.
         message: String,
     },
-    /// A command-line value or config file is not valid.
+    /// A command-line value is not valid (a usage error: exit status 2).
     #[error("invalid configuration: {0}")]
     Config(String),
+    /// A config file is not valid (bad input: exit status 1, like any other bad file).
+    #[error("{path}: {message}")]
+    ConfigFile {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong, with the key where there is one.
+        message: String,
+    },
     /// The robot description could not be loaded.
     #[error("robot {spec}: {message}")]
     Robot {
@@ -124,8 +132,8 @@ pub enum AcquireError {
 }
 
 impl AcquireError {
-    /// Whether the command line (a flag's value, the config file) was at fault rather than the
-    /// data or the run: `acquire` then exits with status 2, as clap does for the errors it finds.
+    /// Whether a flag's value was at fault rather than the data, a file or the run: `acquire` then
+    /// exits with status 2, as clap does for the errors it finds.
     pub fn is_usage(&self) -> bool {
         matches!(self, Self::Config(_))
     }

@@ -194,9 +194,9 @@ impl RecordOptions {
 
         let receive = &mut opts.receive;
         for (name, &hz) in &config.rates {
-            let in_file = |e: String| {
-                let file = config_file.unwrap_or(Path::new("config"));
-                AcquireError::Config(format!("{}: [rates] {name}: {e}", file.display()))
+            let in_file = |e: String| AcquireError::ConfigFile {
+                path: config_file.unwrap_or(Path::new("config")).to_path_buf(),
+                message: format!("[rates] {name}: {e}"),
             };
             let role: Role = name.parse().map_err(|e| in_file(format!("{e}")))?;
             receive.rates.insert(role, check_rate(role, hz).map_err(in_file)?);
@@ -251,7 +251,10 @@ impl RecordConfig {
     /// Reads and parses a config file.
     pub fn load(path: &Path) -> Result<Self> {
         let text = std::fs::read_to_string(path).map_err(io_error("read", path))?;
-        toml::from_str(&text).map_err(|e| AcquireError::Config(format!("{}: {e}", path.display())))
+        toml::from_str(&text).map_err(|e| AcquireError::ConfigFile {
+            path: path.to_path_buf(),
+            message: e.to_string(),
+        })
     }
 }
 
@@ -465,9 +468,10 @@ mod tests {
         let dir = tempfile::tempdir().unwrap();
         let config = dir.path().join("rig.toml");
         std::fs::write(&config, "[rates]\ngripper = 100.0\n").unwrap();
-        let message = RecordOptions::from_config(Some(&config), RecordFlags::new("x.mcap"))
-            .unwrap_err()
-            .to_string();
+        let err = RecordOptions::from_config(Some(&config), RecordFlags::new("x.mcap")).unwrap_err();
+        // A bad file is bad input (exit 1), not a usage error.
+        assert!(!err.is_usage());
+        let message = err.to_string();
         assert!(message.contains("rig.toml: [rates] gripper:"), "{message}");
     }
 
