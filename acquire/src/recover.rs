@@ -15,7 +15,6 @@
 //! saying what was kept.
 
 use std::collections::{BTreeMap, HashMap};
-use std::fs::File;
 use std::io::{BufWriter, Seek, Write};
 use std::path::Path;
 
@@ -99,7 +98,9 @@ impl std::fmt::Display for RecoverReport {
     }
 }
 
-/// Recovers `input` into `output` (created or truncated).
+/// Recovers `input` into `output` (created or replaced). The copy is written beside `output` under a
+/// temporary name and renamed over it only once it is complete and synced, so a failed or interrupted
+/// recovery leaves `output` as it was, even when it is `input` itself.
 pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
     let bytes = std::fs::read(input).map_err(io_error("read", input))?;
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
@@ -108,7 +109,15 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
             len: bytes.len(),
         });
     }
-    let file = File::create(output).map_err(io_error("create", output))?;
+    let dir = match output.parent() {
+        Some(parent) if !parent.as_os_str().is_empty() => parent,
+        _ => Path::new("."),
+    };
+    let file = tempfile::Builder::new()
+        .prefix(".recover-")
+        .suffix(".mcap.part")
+        .tempfile_in(dir)
+        .map_err(io_error("create", output))?;
     let mut out = BufWriter::new(file);
     let report = recover_bytes(&bytes, &mut out)?;
     if report.messages == 0 {
@@ -118,8 +127,12 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
             skipped_bytes: report.skipped_bytes,
         });
     }
-    out.flush().map_err(io_error("write", output))?;
-    out.get_ref().sync_all().map_err(io_error("sync", output))?;
+    let file = out
+        .into_inner()
+        .map_err(|e| io_error("write", output)(e.into_error()))?;
+    file.as_file().sync_all().map_err(io_error("sync", output))?;
+    file.persist(output)
+        .map_err(|e| io_error("rename into", output)(e.error))?;
     Ok(report)
 }
 
@@ -409,6 +422,36 @@ mod tests {
     use nullstiff_schemas::live::WrenchSample;
 
     use super::*;
+
+    #[test]
+    fn a_failed_recovery_in_place_leaves_the_file_as_it_was() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial.mcap");
+        // The magic and then garbage: no message to recover.
+        let mut bytes = mcap::MAGIC.to_vec();
+        bytes.extend_from_slice(&[0xAB; 64]);
+        std::fs::write(&path, &bytes).unwrap();
+        let err = recover(&path, &path).unwrap_err();
+        assert!(matches!(err, AcquireError::NothingRecovered { .. }), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), bytes);
+        // No temporary file is left behind either.
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn a_recovery_in_place_replaces_the_file_with_the_indexed_copy() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial.mcap");
+        let (bytes, starts) = trial(3);
+        // Cut the file in the middle of its last chunk, as a crash would.
+        let cut = &bytes[..starts[3] + 40];
+        std::fs::write(&path, cut).unwrap();
+        let report = recover(&path, &path).unwrap();
+        assert_eq!(report.messages, 20);
+        let fixed = std::fs::read(&path).unwrap();
+        assert!(mcap::Summary::read(&fixed).unwrap().is_some(), "indexed");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
 
     /// A trial file with `chunks` flushed chunks of 10 wrench samples each, and where each chunk starts.
     fn trial(chunks: u64) -> (Vec<u8>, Vec<usize>) {
