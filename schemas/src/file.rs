@@ -376,6 +376,31 @@ impl FileExtras {
     }
 }
 
+impl FileExtras {
+    /// Keeps a top-level record if it is a metadata record or an attachment and hands any other back,
+    /// for readers that walk the file themselves and meet these records on the way.
+    pub fn take_record<'a>(
+        &mut self,
+        record: mcap::records::Record<'a>,
+    ) -> Option<mcap::records::Record<'a>> {
+        match record {
+            mcap::records::Record::Metadata(m) => {
+                self.metadata.insert(m.name, m.metadata);
+                None
+            }
+            mcap::records::Record::Attachment { header, data, .. } => {
+                self.attachments.push(AttachmentData {
+                    name: header.name,
+                    media_type: header.media_type,
+                    data: data.into_owned(),
+                });
+                None
+            }
+            other => Some(other),
+        }
+    }
+}
+
 /// Reads metadata records and attachments by scanning the file's top-level records, so it also works
 /// on files without a summary section or end magic (as long as the records themselves are whole).
 pub fn read_extras(mcap_bytes: &[u8]) -> Result<FileExtras> {
@@ -383,19 +408,7 @@ pub fn read_extras(mcap_bytes: &[u8]) -> Result<FileExtras> {
     let reader =
         mcap::read::LinearReader::new_with_options(mcap_bytes, mcap::read::Options::IgnoreEndMagic.into())?;
     for record in reader {
-        match record? {
-            mcap::records::Record::Metadata(m) => {
-                extras.metadata.insert(m.name, m.metadata);
-            }
-            mcap::records::Record::Attachment { header, data, .. } => {
-                extras.attachments.push(AttachmentData {
-                    name: header.name,
-                    media_type: header.media_type,
-                    data: data.into_owned(),
-                })
-            }
-            _ => {}
-        }
+        extras.take_record(record?);
     }
     Ok(extras)
 }
