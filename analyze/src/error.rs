@@ -3,7 +3,7 @@
 use nullstiff_model::ModelError;
 use nullstiff_schemas::Role;
 
-use crate::read::TopicInfo;
+use crate::topic::TopicInfo;
 
 fn list_topics(topics: &[TopicInfo]) -> String {
     if topics.is_empty() {

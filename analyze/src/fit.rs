@@ -287,3 +287,138 @@ pub fn matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
     let m = rows.first().map_or(0, Vec::len);
     DMatrix::from_fn(n, m, |r, c| rows[r][c])
 }
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{DVector, Matrix3};
+
+    use super::*;
+    use crate::segment::Plateau;
+
+    const ZERO: usize = 30;
+    const HOLD: usize = 50;
+
+    /// A posture of six loads (±10 N along x, y, z), each between zero plateaus, with displacement
+    /// `c · (F − bias)` on top of a pose and a force bias that drift linearly in time.
+    fn posture(c: &Matrix3<f64>) -> (Aligned, PostureSegment) {
+        let loads = [
+            Vector3::new(10.0, 0.0, 0.0),
+            Vector3::new(-10.0, 0.0, 0.0),
+            Vector3::new(0.0, 10.0, 0.0),
+            Vector3::new(0.0, -10.0, 0.0),
+            Vector3::new(0.0, 0.0, 10.0),
+            Vector3::new(0.0, 0.0, -10.0),
+        ];
+        let (x0, x_drift) = (Vector3::new(0.5, 0.1, 0.3), Vector3::new(2e-6, -1e-6, 3e-6));
+        let (f_bias, f_drift) = (Vector3::new(0.3, -0.2, 0.1), Vector3::new(0.01, 0.02, -0.01));
+        let mut applied = Vec::new();
+        let mut plateaus = Vec::new();
+        let zero = |from: usize| Span {
+            start: from,
+            end: from + ZERO,
+        };
+        applied.extend(vec![Vector3::zeros(); ZERO]);
+        for (k, load) in loads.iter().enumerate() {
+            let start = applied.len();
+            applied.extend((0..HOLD).map(|i| load * (1.0 + 0.02 * (i as f64).cos())));
+            applied.extend(vec![Vector3::zeros(); ZERO]);
+            plateaus.push(Plateau {
+                label: format!("load {k}"),
+                span: Span {
+                    start,
+                    end: start + HOLD,
+                },
+                zero_before: zero(start - ZERO),
+                zero_after: Some(zero(start + HOLD)),
+            });
+        }
+        let t_ns: Vec<i64> = (0..applied.len() as i64).map(|i| i * 1_000_000).collect();
+        let seconds = |i: usize| t_ns[i] as f64 * 1e-9;
+        let force_n: Vec<Vector3<f64>> = (0..applied.len())
+            .map(|i| applied[i] + f_bias + f_drift * seconds(i))
+            .collect();
+        let position_m: Vec<Vector3<f64>> = (0..applied.len())
+            .map(|i| x0 + x_drift * seconds(i) + c * applied[i])
+            .collect();
+        let aligned = Aligned {
+            tracker_t_ns: t_ns.clone(),
+            t_ns,
+            force_n,
+            position_m,
+            q_rad: vec![vec![0.4; applied.len()], vec![-0.2; applied.len()]],
+        };
+        let segment = PostureSegment {
+            index: 3,
+            q_rad: DVector::from_vec(vec![0.4, -0.2]),
+            plateaus,
+        };
+        (aligned, segment)
+    }
+
+    fn kx_true() -> Matrix3<f64> {
+        Matrix3::new(
+            30_000.0, 4_000.0, -2_000.0, 4_000.0, 15_000.0, 1_000.0, -2_000.0, 1_000.0, 20_000.0,
+        )
+    }
+
+    #[test]
+    fn the_fit_recovers_a_known_compliance_through_drift_and_bias() {
+        let kx = kx_true();
+        let c = kx.try_inverse().unwrap();
+        let (a, segment) = posture(&c);
+        let fit = fit_posture(&a, &segment, &[0, 1, 2]).unwrap();
+        assert_eq!(fit.index, 3);
+        assert_eq!(fit.q, [0.4, -0.2]);
+        assert_eq!(fit.samples, 6 * HOLD);
+        assert_eq!(fit.loads.len(), 6);
+        assert!(
+            (fit.loads[0].force_n[0] - 10.0).abs() < 0.05,
+            "{:?}",
+            fit.loads[0]
+        );
+        for i in 0..3 {
+            for j in 0..3 {
+                let (got, want) = (fit.kx[i][j], kx[(i, j)]);
+                assert!(
+                    (got - want).abs() < 1e-6 * kx.norm(),
+                    "Kx[{i}][{j}] = {got}, not {want}"
+                );
+                let (got, want) = (fit.compliance_m_per_n[i][j], c[(i, j)]);
+                assert!((got - want).abs() < 1e-12, "C[{i}][{j}] = {got}, not {want}");
+                assert!(fit.kx_ci95_low[i][j] <= fit.kx[i][j] && fit.kx[i][j] <= fit.kx_ci95_high[i][j]);
+            }
+        }
+        assert!(fit.r2 > 1.0 - 1e-9, "R² = {}", fit.r2);
+        assert!(fit.residual_rms_m < 1e-12);
+        assert!((fit.load_condition - 1.0).abs() < 0.05);
+    }
+
+    #[test]
+    fn a_planar_task_fits_the_rows_it_names() {
+        let kx = kx_true();
+        let c = kx.try_inverse().unwrap();
+        let (a, mut segment) = posture(&c);
+        // x and z only, loaded along x and z: the fit is of C's x-z block.
+        segment
+            .plateaus
+            .retain(|p| !matches!(p.label.as_str(), "load 2" | "load 3"));
+        let fit = fit_posture(&a, &segment, &[0, 2]).unwrap();
+        let c_xz = nalgebra::Matrix2::new(c[(0, 0)], c[(0, 2)], c[(2, 0)], c[(2, 2)]);
+        let k_xz = c_xz.try_inverse().unwrap();
+        assert!((fit.kx[0][1] - k_xz[(0, 1)]).abs() < 1e-6 * k_xz.norm());
+        assert!((fit.kx[1][1] - k_xz[(1, 1)]).abs() < 1e-6 * k_xz.norm());
+    }
+
+    #[test]
+    fn loads_along_one_axis_do_not_span_the_task_and_the_missing_directions_are_named() {
+        let (a, mut segment) = posture(&kx_true().try_inverse().unwrap());
+        // ±x and ±y: nothing along z.
+        segment.plateaus.truncate(4);
+        let err = fit_posture(&a, &segment, &[0, 1, 2]).unwrap_err();
+        let AnalyzeError::LoadsDoNotSpan { posture, missing, .. } = err else {
+            panic!("expected LoadsDoNotSpan, got {err}");
+        };
+        assert_eq!(posture, 3);
+        assert_eq!(missing, ["z"]);
+    }
+}

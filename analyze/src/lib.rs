@@ -16,6 +16,7 @@
 
 pub mod analysis;
 pub mod cli;
+pub mod columns;
 pub mod commands;
 pub mod compare;
 mod error;
@@ -26,6 +27,7 @@ pub mod read;
 pub mod report;
 pub mod robot;
 pub mod segment;
+pub mod topic;
 
 pub use error::{AnalyzeError, Result};
 

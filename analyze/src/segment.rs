@@ -6,8 +6,14 @@ use polars::prelude::{
     AsOfOptions, AsofStrategy, DataFrame, DataFrameJoinOps, JoinArgs, JoinType, NamedFrom, Series,
 };
 
+use crate::columns::{
+    DISPLACEMENT_M, FORCE_N, LOAD_STEP, POSITION_M, POSTURE, T_NS, f64_column, joint_rad, time_column,
+};
 use crate::error::{AnalyzeError, Result};
-use crate::read::{Recording, f64_column, time_column};
+use crate::read::Recording;
+
+/// The matched tracker sample's stamp (ns), a column of the joined frame only.
+const T_TRACKER_NS: &str = "t_tracker";
 
 /// The recording on the wrench timeline: every wrench sample with the nearest tracker and joint sample.
 #[derive(Debug, Clone)]
@@ -38,8 +44,8 @@ fn asof_nearest(left: &DataFrame, right: &DataFrame) -> Result<DataFrame> {
     };
     Ok(left.join(
         right,
-        ["t_ns"],
-        ["t_ns"],
+        [T_NS],
+        [T_NS],
         JoinArgs::new(JoinType::AsOf(Box::new(opts))),
         None,
     )?)
@@ -55,8 +61,8 @@ fn is_base_frame(frame: &str) -> bool {
 pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
     let mut warnings = Vec::new();
     let (tracker, cols) = match (&rec.pose, &rec.displacement) {
-        (Some(p), _) => (p, ["x", "y", "z"]),
-        (None, Some(d)) => (d, ["dx", "dy", "dz"]),
+        (Some(p), _) => (p, POSITION_M),
+        (None, Some(d)) => (d, DISPLACEMENT_M),
         (None, None) => {
             return Err(AnalyzeError::MissingRole {
                 role: nullstiff_schemas::Role::TcpPose,
@@ -65,8 +71,8 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
             });
         }
     };
-    let mut tracker = tracker.select(["t_ns", cols[0], cols[1], cols[2]])?;
-    let tt = Series::new("t_tracker".into(), time_column(&tracker)?.to_vec());
+    let mut tracker = tracker.select([T_NS, cols[0], cols[1], cols[2]])?;
+    let tt = Series::new(T_TRACKER_NS.into(), time_column(&tracker)?.to_vec());
     tracker.with_column(tt.into())?;
     let joined = asof_nearest(&asof_nearest(&rec.wrench, &tracker)?, &rec.joints)?;
     let n = joined.height();
@@ -79,12 +85,12 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
         }
         Ok(c.into_no_null_iter().collect())
     };
-    let (fx, fy, fz) = (col("fx")?, col("fy")?, col("fz")?);
+    let (fx, fy, fz) = (col(FORCE_N[0])?, col(FORCE_N[1])?, col(FORCE_N[2])?);
     let (x, y, z) = (col(cols[0])?, col(cols[1])?, col(cols[2])?);
-    let tracker_t: Vec<i64> = joined.column("t_tracker")?.i64()?.into_no_null_iter().collect();
+    let tracker_t: Vec<i64> = joined.column(T_TRACKER_NS)?.i64()?.into_no_null_iter().collect();
     let mut q_rad = Vec::with_capacity(rec.joint_names.len());
     for i in 0..rec.joint_names.len() {
-        q_rad.push(col(&format!("q{i}"))?);
+        q_rad.push(col(&joint_rad(i))?);
     }
     if q_rad.len() != robot.dof() {
         return Err(AnalyzeError::JointCountMismatch {
@@ -205,8 +211,8 @@ pub fn segment(
 
 fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
     let t = time_column(events)?;
-    let postures: Vec<i32> = events.column("posture")?.i32()?.into_no_null_iter().collect();
-    let label_column = events.column("load_step")?.str()?;
+    let postures: Vec<i32> = events.column(POSTURE)?.i32()?.into_no_null_iter().collect();
+    let label_column = events.column(LOAD_STEP)?.str()?;
     let labels: Vec<String> = (0..label_column.len())
         .map(|i| label_column.get(i).unwrap_or("").to_string())
         .collect();
@@ -330,7 +336,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<PostureSegment>> {
     let jt = time_column(&rec.joints)?;
     let cols: Vec<&[f64]> = (0..rec.joint_names.len())
-        .map(|i| f64_column(&rec.joints, &format!("q{i}")))
+        .map(|i| f64_column(&rec.joints, &joint_rad(i)))
         .collect::<Result<_>>()?;
     let n = jt.len();
     let speed: Vec<f64> = (1..n)
@@ -437,56 +443,49 @@ fn direction_label(a: &Aligned, s: Span) -> String {
 #[cfg(test)]
 mod tests {
     use nullstiff_schemas::file::FileExtras;
-    use polars::prelude::{DataFrame, NamedFrom, Series};
+    use polars::prelude::{Column, DataFrame, NamedFrom, Series};
 
     use super::*;
+    use crate::columns::{ORIENTATION_XYZW, TORQUE_NM};
 
     fn frame(cols: Vec<(&str, Vec<f64>)>, t: Vec<i64>) -> DataFrame {
-        let mut c: Vec<polars::prelude::Column> = vec![Series::new("t_ns".into(), t).into()];
+        let mut c: Vec<Column> = vec![Series::new(T_NS.into(), t).into()];
         c.extend(cols.into_iter().map(|(n, v)| Series::new(n.into(), v).into()));
         DataFrame::new_infer_height(c).unwrap()
     }
 
-    fn recording(wrench_frame: &str) -> Recording {
-        let t = vec![0, 1_000_000, 2_000_000];
+    fn constant(names: &[&'static str], values: &[f64], n: usize) -> Vec<(&'static str, Vec<f64>)> {
+        names.iter().zip(values).map(|(&c, &v)| (c, vec![v; n])).collect()
+    }
+
+    /// A recording with constant wrench and pose and the joint positions `q_rad` (one vector per joint)
+    /// at stamps `t`.
+    fn recording_with(wrench_frame: &str, t: Vec<i64>, q_rad: Vec<Vec<f64>>) -> Recording {
+        let n = t.len();
+        let joint_cols: Vec<String> = (0..q_rad.len()).map(joint_rad).collect();
+        let joints = joint_cols.iter().map(String::as_str).zip(q_rad).collect();
+        let mut wrench = constant(&FORCE_N, &[1.0, 0.0, 0.0], n);
+        wrench.extend(constant(&TORQUE_NM, &[0.0; 3], n));
+        let mut pose = constant(&POSITION_M, &[0.5, 0.1, 0.0], n);
+        pose.extend(constant(&ORIENTATION_XYZW, &[0.0, 0.0, 0.0, 1.0], n));
         Recording {
             path: "test".into(),
-            wrench: frame(
-                vec![
-                    ("fx", vec![1.0; 3]),
-                    ("fy", vec![0.0; 3]),
-                    ("fz", vec![0.0; 3]),
-                    ("tx", vec![0.0; 3]),
-                    ("ty", vec![0.0; 3]),
-                    ("tz", vec![0.0; 3]),
-                ],
-                t.clone(),
-            ),
+            wrench: frame(wrench, t.clone()),
             wrench_frame: wrench_frame.into(),
-            joints: frame(
-                vec![("q0", vec![0.5; 3]), ("q1", vec![0.5; 3]), ("q2", vec![0.5; 3])],
-                t.clone(),
-            ),
-            joint_names: vec!["a".into(), "b".into(), "c".into()],
+            joint_names: joint_cols.iter().map(|c| format!("joint {c}")).collect(),
+            joints: frame(joints, t.clone()),
             joint_side: nullstiff_schemas::live::PositionSide::Link,
-            pose: Some(frame(
-                vec![
-                    ("x", vec![0.5; 3]),
-                    ("y", vec![0.1; 3]),
-                    ("z", vec![0.0; 3]),
-                    ("qx", vec![0.0; 3]),
-                    ("qy", vec![0.0; 3]),
-                    ("qz", vec![0.0; 3]),
-                    ("qw", vec![1.0; 3]),
-                ],
-                t,
-            )),
+            pose: Some(frame(pose, t)),
             displacement: None,
             events: None,
             extras: FileExtras::default(),
             warnings: vec![],
             topics: vec![],
         }
+    }
+
+    fn recording(wrench_frame: &str) -> Recording {
+        recording_with(wrench_frame, vec![0, 1_000_000, 2_000_000], vec![vec![0.5; 3]; 3])
     }
 
     #[test]
@@ -500,5 +499,152 @@ mod tests {
         let (a, warnings) = align(&recording("base_link"), &robot).unwrap();
         assert_eq!(a.force_n[1], Vector3::new(1.0, 0.0, 0.0));
         assert!(warnings.is_empty());
+    }
+
+    const ZERO: usize = 40;
+    const RAMP: usize = 4;
+    const HOLD: usize = 60;
+
+    /// One posture's force: zero, then per load a ramp up, a hold, a ramp down and zero again; with a
+    /// ripple of ±1 % on the holds. Returns the forces and the hold spans.
+    fn posture_forces(start: usize, loads: &[Vector3<f64>]) -> (Vec<Vector3<f64>>, Vec<Span>) {
+        let mut f = vec![Vector3::zeros(); ZERO];
+        let mut holds = Vec::new();
+        for load in loads {
+            f.extend((1..=RAMP).map(|k| load * (k as f64 / (RAMP + 1) as f64)));
+            let from = start + f.len();
+            f.extend((0..HOLD).map(|k| load * (1.0 + 0.01 * (k as f64).sin())));
+            holds.push(Span {
+                start: from,
+                end: from + HOLD,
+            });
+            f.extend((1..=RAMP).rev().map(|k| load * (k as f64 / (RAMP + 1) as f64)));
+            f.extend(vec![Vector3::zeros(); ZERO]);
+        }
+        (f, holds)
+    }
+
+    fn aligned(force_n: Vec<Vector3<f64>>, q_rad: Vec<Vec<f64>>) -> Aligned {
+        let t_ns: Vec<i64> = (0..force_n.len() as i64).map(|k| k * 1_000_000).collect();
+        Aligned {
+            position_m: vec![Vector3::zeros(); force_n.len()],
+            tracker_t_ns: t_ns.clone(),
+            t_ns,
+            force_n,
+            q_rad,
+        }
+    }
+
+    /// The settled part of the zero plateau `k` of a posture starting at `start` (10 % trimmed).
+    fn zero_span(start: usize, k: usize) -> Span {
+        let from = start + k * (ZERO + 2 * RAMP + HOLD);
+        Span {
+            start: from + ZERO / 10,
+            end: from + ZERO - ZERO / 10,
+        }
+    }
+
+    #[test]
+    fn load_plateaus_are_found_by_force_magnitude_with_ramps_excluded_and_zeros_around() {
+        let loads = [Vector3::new(10.0, 0.0, 0.0), Vector3::new(0.0, -10.0, 0.0)];
+        let (f, holds) = posture_forces(0, &loads);
+        let n = f.len();
+        let a = aligned(f, vec![vec![0.3; n]]);
+        let windows = force_windows(&a, Span { start: 0, end: n });
+        let labels: Vec<&str> = windows.iter().map(|(l, _)| l.as_str()).collect();
+        assert_eq!(labels, ["zero", "x+", "zero", "y-", "zero"]);
+        let segment = posture_from_windows(4, &windows, &a).unwrap();
+        assert_eq!(segment.index, 4);
+        assert!((segment.q_rad[0] - 0.3).abs() < 1e-12);
+        assert_eq!(segment.plateaus.len(), 2);
+        for (k, p) in segment.plateaus.iter().enumerate() {
+            assert_eq!(p.span, holds[k], "{}", p.label);
+            assert_eq!(p.zero_before, zero_span(0, k));
+            assert_eq!(p.zero_after, Some(zero_span(0, k + 1)));
+        }
+    }
+
+    #[test]
+    fn automatic_segmentation_splits_postures_where_the_joints_move() {
+        let loads = [
+            Vector3::new(10.0, 0.0, 0.0),
+            Vector3::new(0.0, 10.0, 0.0),
+            Vector3::new(-10.0, 0.0, 0.0),
+        ];
+        let (first, holds_first) = posture_forces(0, &loads);
+        let moving = 20;
+        let second_start = first.len() + moving;
+        let (second, holds_second) = posture_forces(second_start, &loads);
+        let (q_first, q_second) = (0.2, 0.7);
+        let mut force = first.clone();
+        force.extend(vec![Vector3::zeros(); moving]);
+        force.extend(second.iter().copied());
+        let q: Vec<f64> = (0..force.len())
+            .map(|k| match k {
+                k if k < first.len() => q_first,
+                k if k < second_start => {
+                    q_first + (q_second - q_first) * (k - first.len() + 1) as f64 / (moving + 1) as f64
+                }
+                _ => q_second,
+            })
+            .collect();
+        let q_rad = vec![q.clone(), q.iter().map(|x| -x).collect()];
+        let a = aligned(force, q_rad.clone());
+        let rec = recording_with("base_link", a.t_ns.clone(), q_rad);
+        let (postures, how) = segment(&rec, &a, &SegmentOptions::default()).unwrap();
+        assert_eq!(how, "automatic");
+        assert_eq!(postures.len(), 2);
+        for (p, (q, holds, start)) in postures.iter().zip([
+            (q_first, &holds_first, 0),
+            (q_second, &holds_second, second_start),
+        ]) {
+            assert!((p.q_rad[0] - q).abs() < 1e-12 && (p.q_rad[1] + q).abs() < 1e-12);
+            let labels: Vec<&str> = p.plateaus.iter().map(|l| l.label.as_str()).collect();
+            assert_eq!(labels, ["x+", "y+", "x-"]);
+            let spans: Vec<Span> = p.plateaus.iter().map(|l| l.span).collect();
+            assert_eq!(&spans, holds);
+            assert_eq!(p.plateaus[1].zero_before, zero_span(start, 1));
+        }
+    }
+
+    #[test]
+    fn events_give_the_windows_and_labels_when_present() {
+        let loads = [Vector3::new(0.0, 0.0, 5.0), Vector3::new(0.0, 0.0, -5.0)];
+        let (f, holds) = posture_forces(0, &loads);
+        let n = f.len();
+        let a = aligned(f, vec![vec![0.1; n]]);
+        // Each event opens its window at the start of its section: zero, load (ramp included), zero, ….
+        let period = ZERO + 2 * RAMP + HOLD;
+        let mut t = Vec::new();
+        let mut labels = Vec::new();
+        for k in 0..loads.len() {
+            t.extend([k * period, k * period + ZERO]);
+            labels.extend(["zero", if k == 0 { "up" } else { "down" }]);
+        }
+        t.push(loads.len() * period);
+        labels.push("zero");
+        let t_ns: Vec<i64> = t.iter().map(|&k| a.t_ns[k]).collect();
+        let mut rec = recording_with("base_link", a.t_ns.clone(), vec![vec![0.1; n]]);
+        let events = DataFrame::new_infer_height(vec![
+            Series::new(T_NS.into(), t_ns).into(),
+            Series::new(POSTURE.into(), vec![0i32; labels.len()]).into(),
+            Series::new(LOAD_STEP.into(), labels).into(),
+        ])
+        .unwrap();
+        rec.events = Some(events);
+        let (postures, how) = segment(&rec, &a, &SegmentOptions::default()).unwrap();
+        assert_eq!(how, "events");
+        assert_eq!(postures.len(), 1);
+        let labels: Vec<&str> = postures[0].plateaus.iter().map(|l| l.label.as_str()).collect();
+        assert_eq!(labels, ["up", "down"]);
+        for (k, p) in postures[0].plateaus.iter().enumerate() {
+            assert_eq!(p.span, holds[k]);
+            assert_eq!(p.zero_before, zero_span(0, k));
+        }
+        let ignored = SegmentOptions {
+            ignore_events: true,
+            ..SegmentOptions::default()
+        };
+        assert_eq!(segment(&rec, &a, &ignored).unwrap().1, "automatic");
     }
 }

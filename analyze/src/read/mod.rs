@@ -1,60 +1,25 @@
 //! Reading a recording (ours or a rosbag2 MCAP) into one polars frame per role, in one pass.
+//!
+//! Three steps, one file each: `topics.rs` decides which channel carries which role, `walk.rs` reads the
+//! file's records and decodes the messages, and `frames.rs` builds the frames, with the column names of
+//! [`crate::columns`].
 
-use std::collections::BTreeMap;
+mod frames;
+mod topics;
+mod walk;
+
 use std::path::Path;
-use std::str::FromStr;
 
-use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
-use nullstiff_schemas::ros::{AnyMessage, decode_any};
-use polars::prelude::{Column, DataFrame, NamedFrom, Series};
+use polars::prelude::DataFrame;
 
+pub use self::topics::TopicMap;
 use crate::error::{AnalyzeError, Result};
+use crate::topic::TopicInfo;
 
-/// Which topic carries which role: `--topic ROLE=NAME` overrides; otherwise the channel's schema name
-/// decides (a file with two channels of one type needs an override).
-#[derive(Debug, Clone, Default)]
-pub struct TopicMap {
-    overrides: BTreeMap<Role, String>,
-}
-
-impl TopicMap {
-    /// Parses `ROLE=NAME` entries such as `wrench=/ft/wrench`.
-    pub fn parse(entries: &[String]) -> Result<Self> {
-        let mut overrides = BTreeMap::new();
-        for e in entries {
-            let (role, topic) = e
-                .split_once('=')
-                .ok_or_else(|| AnalyzeError::BadTopicMap(e.clone()))?;
-            let role = Role::from_str(role.trim()).map_err(|_| AnalyzeError::BadTopicMap(e.clone()))?;
-            overrides.insert(role, topic.trim().to_string());
-        }
-        Ok(Self { overrides })
-    }
-
-    /// Adds entries from a config file's `[topics]` table (`role = "name"`); flags win.
-    pub fn with_defaults(mut self, table: &BTreeMap<String, String>) -> Result<Self> {
-        for (role, topic) in table {
-            let r = Role::from_str(role).map_err(|_| AnalyzeError::BadTopicMap(format!("{role}={topic}")))?;
-            self.overrides.entry(r).or_insert_with(|| topic.clone());
-        }
-        Ok(self)
-    }
-}
-
-/// One topic of the file, for error messages.
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct TopicInfo {
-    /// Topic name.
-    pub topic: String,
-    /// Schema name.
-    pub schema: String,
-    /// Messages read.
-    pub messages: u64,
-}
-
-/// A recording as columns. Times are `t_ns` (header stamp, or log time where stamps are unset).
+/// A recording as columns, named as [`crate::columns`] says. Times are `t_ns` (header stamp, or log
+/// time where stamps are unset).
 #[derive(Debug, Clone)]
 pub struct Recording {
     /// The file read.
@@ -83,73 +48,6 @@ pub struct Recording {
     pub topics: Vec<TopicInfo>,
 }
 
-#[derive(Default)]
-struct Columns {
-    t: Vec<i64>,
-    v: Vec<Vec<f64>>,
-    frame: Option<String>,
-    stamps_missing: usize,
-    log_t: Vec<i64>,
-    non_finite: usize,
-    first_non_finite_ns: Option<u64>,
-}
-
-impl Columns {
-    fn push(&mut self, stamp_ns: u64, log_ns: u64, values: &[f64]) {
-        if self.v.is_empty() {
-            self.v = vec![Vec::new(); values.len()];
-        }
-        if stamp_ns == 0 {
-            self.stamps_missing += 1;
-        }
-        if values.iter().any(|v| !v.is_finite()) {
-            self.non_finite += 1;
-            self.first_non_finite_ns.get_or_insert(stamp_ns);
-        }
-        self.t.push(stamp_ns as i64);
-        self.log_t.push(log_ns as i64);
-        for (col, &x) in self.v.iter_mut().zip(values) {
-            col.push(x);
-        }
-    }
-
-    fn append(&mut self, other: Columns) {
-        if self.v.is_empty() {
-            self.v = vec![Vec::new(); other.v.len()];
-        }
-        self.t.extend(other.t);
-        self.log_t.extend(other.log_t);
-        for (mine, theirs) in self.v.iter_mut().zip(other.v) {
-            mine.extend(theirs);
-        }
-        self.frame = self.frame.take().or(other.frame);
-        self.stamps_missing += other.stamps_missing;
-        self.non_finite += other.non_finite;
-        self.first_non_finite_ns = self.first_non_finite_ns.or(other.first_non_finite_ns);
-    }
-
-    fn frame(self, names: &[&str]) -> Result<DataFrame> {
-        // Header stamps are preferred; a stream without them falls back to log time.
-        let t = if self.stamps_missing > 0 {
-            self.log_t
-        } else {
-            self.t
-        };
-        let mut cols: Vec<Column> = vec![Series::new("t_ns".into(), t).into()];
-        for (name, v) in names.iter().zip(self.v) {
-            cols.push(Series::new((*name).into(), v).into());
-        }
-        let sorted = cols[0].i64()?.cont_slice().is_ok_and(|t| t.is_sorted());
-        let df = DataFrame::new_infer_height(cols)?;
-        // Streams arrive in stamp order almost always; sort only the ones that do not.
-        if sorted {
-            Ok(df)
-        } else {
-            Ok(df.sort(["t_ns"], Default::default())?)
-        }
-    }
-}
-
 /// Reads a recording. A damaged or truncated file is read up to the damage, with a warning.
 pub fn read_recording(path: &Path, topics: &TopicMap) -> Result<Recording> {
     let bytes = std::fs::read(path).map_err(|source| AnalyzeError::Read {
@@ -159,420 +57,240 @@ pub fn read_recording(path: &Path, topics: &TopicMap) -> Result<Recording> {
     read_bytes(&bytes, &path.display().to_string(), topics)
 }
 
-/// A channel as the reader sees it.
-#[derive(Debug, Clone)]
-struct ChannelInfo {
-    topic: String,
-    schema: String,
-    role: Option<Role>,
-}
-
-/// Decoded columns of (part of) a file.
-#[derive(Default)]
-struct Decoded {
-    wrench: Columns,
-    joints: Columns,
-    pose: Columns,
-    disp: Columns,
-    events: Columns,
-    event_labels: Vec<String>,
-    event_postures: Vec<i32>,
-    joint_names: Vec<String>,
-    joint_side: Option<PositionSide>,
-    decode_errors: u64,
-    messages: u64,
-    counts: BTreeMap<u16, u64>,
-}
-
-impl Decoded {
-    fn message(&mut self, channel_id: u16, info: Option<&ChannelInfo>, log: u64, data: &[u8]) {
-        self.messages += 1;
-        *self.counts.entry(channel_id).or_default() += 1;
-        let Some(info) = info else { return };
-        let Some(role) = info.role else { return };
-        let Ok(message) = decode_any(&info.schema, data) else {
-            self.decode_errors += 1;
-            return;
-        };
-        match (role, message) {
-            (Role::Wrench, AnyMessage::Wrench(w)) => {
-                let (f, t) = (&w.wrench.force, &w.wrench.torque);
-                self.wrench.frame.get_or_insert_with(|| w.header.frame_id.clone());
-                self.wrench
-                    .push(stamp(&w.header), log, &[f.x, f.y, f.z, t.x, t.y, t.z]);
-            }
-            (Role::JointState, AnyMessage::JointState(j)) => {
-                if self.joint_names.is_empty() {
-                    self.joint_side = Some(PositionSide::from_frame_id(&j.header.frame_id));
-                    self.joint_names = j.name;
-                }
-                if j.position.len() != self.joint_names.len() {
-                    self.decode_errors += 1;
-                    return;
-                }
-                self.joints.push(stamp(&j.header), log, &j.position);
-            }
-            (Role::TcpPose, AnyMessage::TcpPose(p)) => {
-                let (x, q) = (&p.pose.position, &p.pose.orientation);
-                self.pose.frame.get_or_insert_with(|| p.header.frame_id.clone());
-                self.pose
-                    .push(stamp(&p.header), log, &[x.x, x.y, x.z, q.x, q.y, q.z, q.w]);
-            }
-            (Role::TcpDisplacement, AnyMessage::TcpDisplacement(d)) => {
-                self.disp
-                    .push(stamp(&d.header), log, &[d.vector.x, d.vector.y, d.vector.z]);
-            }
-            (Role::Events, AnyMessage::Event(e)) => {
-                let f = &e.commanded_force;
-                self.events.push(stamp(&e.header), log, &[f.x, f.y, f.z]);
-                self.event_labels.push(e.load_step);
-                self.event_postures.push(e.posture_index);
-            }
-            _ => self.decode_errors += 1,
-        }
-    }
-
-    /// Appends a later part of the file.
-    fn append(&mut self, other: Decoded) {
-        for (mine, theirs) in [
-            (&mut self.wrench, other.wrench),
-            (&mut self.joints, other.joints),
-            (&mut self.pose, other.pose),
-            (&mut self.disp, other.disp),
-            (&mut self.events, other.events),
-        ] {
-            mine.append(theirs);
-        }
-        self.event_labels.extend(other.event_labels);
-        self.event_postures.extend(other.event_postures);
-        if self.joint_names.is_empty() {
-            self.joint_names = other.joint_names;
-            self.joint_side = other.joint_side;
-        }
-        self.decode_errors += other.decode_errors;
-        self.messages += other.messages;
-        for (k, v) in other.counts {
-            *self.counts.entry(k).or_default() += v;
-        }
-    }
-}
-
-fn check_ambiguity(topics: &TopicMap, channels: &BTreeMap<u16, ChannelInfo>, path: &str) -> Result<()> {
-    let mut seen: BTreeMap<Role, &str> = BTreeMap::new();
-    for c in channels.values() {
-        if let Some(role) = c.role
-            && !topics.overrides.contains_key(&role)
-            && let Some(other) = seen.insert(role, &c.topic)
-        {
-            return Err(AnalyzeError::AmbiguousRole {
-                role,
-                topics: vec![other.to_string(), c.topic.clone()],
-                path: path.into(),
-            });
-        }
-    }
-    Ok(())
-}
-
 /// Reads a recording held in memory. Indexed files are decoded chunk by chunk on every core; files
 /// without a summary (truncated, unindexed) are read in one pass up to the first damage.
 pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recording> {
-    use mcap::records::Record;
-    let options = mcap::read::Options::IgnoreEndMagic.into();
-    let summary = mcap::Summary::read(bytes)
-        .ok()
-        .flatten()
-        .filter(|s| !s.channels.is_empty() && !s.chunk_indexes.is_empty());
-    let mut channels: BTreeMap<u16, ChannelInfo> = BTreeMap::new();
-    if let Some(summary) = &summary {
-        for (id, c) in &summary.channels {
-            let schema = c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
-            let role = role_of(topics, &c.topic, &schema);
-            channels.insert(
-                *id,
-                ChannelInfo {
-                    topic: c.topic.clone(),
-                    schema,
-                    role,
-                },
-            );
-        }
-        check_ambiguity(topics, &channels, path)?;
-    }
-    let reader =
-        mcap::read::LinearReader::new_with_options(bytes, options).map_err(|e| AnalyzeError::Corrupt {
-            path: path.into(),
-            reason: e.to_string(),
-        })?;
-    let mut schemas: BTreeMap<u16, String> = BTreeMap::new();
-    let mut extras = FileExtras::default();
-    let mut warnings = Vec::new();
-    let mut decoded = Decoded::default();
-    let mut chunks = Vec::new();
-    let mut damaged = None;
-    // Sequential records, and in the sequential path the chunks' contents, in file order.
-    let mut handle = |record: Record<'_>,
-                      decoded: &mut Decoded,
-                      channels: &mut BTreeMap<u16, ChannelInfo>|
-     -> Result<()> {
-        match record {
-            Record::Schema { header, .. } => {
-                schemas.insert(header.id, header.name);
-            }
-            // Channel records repeat (in chunks and in the summary); the first one counts.
-            Record::Channel(c) if channels.contains_key(&c.id) => {}
-            Record::Channel(c) => {
-                let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
-                let role = role_of(topics, &c.topic, &schema);
-                channels.insert(
-                    c.id,
-                    ChannelInfo {
-                        topic: c.topic,
-                        schema,
-                        role,
-                    },
-                );
-                check_ambiguity(topics, channels, path)?;
-            }
-            Record::Message { header, data } => {
-                let info = channels.get(&header.channel_id);
-                decoded.message(header.channel_id, info, header.log_time, &data);
-            }
-            _ => {}
-        }
-        Ok(())
-    };
-    for record in reader {
-        let record = match record {
-            Ok(r) => r,
-            Err(e) => {
-                damaged = Some(e.to_string());
-                break;
-            }
-        };
-        match record {
-            Record::Metadata(m) => {
-                extras.metadata.insert(m.name, m.metadata);
-            }
-            Record::Attachment { header, data, .. } => {
-                extras.attachments.push(nullstiff_schemas::file::AttachmentData {
-                    name: header.name,
-                    media_type: header.media_type,
-                    data: data.into_owned(),
-                })
-            }
-            Record::Chunk { header, data } if summary.is_some() => chunks.push((header, data)),
-            Record::Chunk { header, data } => {
-                let inner = mcap::read::ChunkReader::new(header, &data).map_err(|e| AnalyzeError::Corrupt {
-                    path: path.into(),
-                    reason: e.to_string(),
-                });
-                match inner {
-                    Ok(inner) => {
-                        for r in inner {
-                            match r {
-                                Ok(r) => handle(r, &mut decoded, &mut channels)?,
-                                Err(e) => {
-                                    damaged = Some(e.to_string());
-                                    break;
-                                }
-                            }
-                        }
-                    }
-                    Err(e) => damaged = Some(e.to_string()),
-                }
-                if damaged.is_some() {
-                    break;
-                }
-            }
-            other => handle(other, &mut decoded, &mut channels)?,
-        }
-    }
-    if !chunks.is_empty() {
-        // Contiguous halves keep file order when the parts are appended.
-        let workers = std::thread::available_parallelism()
-            .map_or(1, |n| n.get())
-            .clamp(1, 8);
-        let per = chunks.len().div_ceil(workers);
-        let channels = &channels;
-        let parts: Vec<(Decoded, Option<String>)> = std::thread::scope(|scope| {
-            let handles: Vec<_> = chunks
-                .chunks(per)
-                .map(|part| {
-                    scope.spawn(move || {
-                        let mut d = Decoded::default();
-                        for (header, data) in part {
-                            let reader = match mcap::read::ChunkReader::new(header.clone(), data) {
-                                Ok(r) => r,
-                                Err(e) => return (d, Some(e.to_string())),
-                            };
-                            for record in reader {
-                                match record {
-                                    Ok(Record::Message { header, data }) => d.message(
-                                        header.channel_id,
-                                        channels.get(&header.channel_id),
-                                        header.log_time,
-                                        &data,
-                                    ),
-                                    Ok(_) => {}
-                                    Err(e) => return (d, Some(e.to_string())),
-                                }
-                            }
-                        }
-                        (d, None)
-                    })
-                })
-                .collect();
-            handles
-                .into_iter()
-                .map(|h| {
-                    h.join()
-                        .unwrap_or_else(|_| (Decoded::default(), Some("decoder thread failed".into())))
-                })
-                .collect()
-        });
-        for (part, error) in parts {
-            decoded.append(part);
-            if let Some(e) = error {
-                damaged.get_or_insert(e);
-                break;
-            }
-        }
-    }
-    if let Some(e) = damaged {
-        if decoded.messages == 0 && channels.is_empty() {
-            return Err(AnalyzeError::Corrupt {
-                path: path.into(),
-                reason: e,
-            });
-        }
-        warnings.push(format!(
-            "the file is damaged after {} messages ({e}); analysed up to there",
-            decoded.messages
-        ));
-    }
-    finish(decoded, channels, extras, warnings, path)
+    frames::recording(walk::walk(bytes, path, topics)?, path)
 }
 
-fn finish(
-    d: Decoded,
-    channels: BTreeMap<u16, ChannelInfo>,
-    extras: FileExtras,
-    mut warnings: Vec<String>,
-    path: &str,
-) -> Result<Recording> {
-    if d.decode_errors > 0 {
-        warnings.push(format!(
-            "{} messages could not be decoded or were malformed and were skipped",
-            d.decode_errors
-        ));
+#[cfg(test)]
+mod tests {
+    use std::io::Cursor;
+
+    use nullstiff_schemas::Role;
+    use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
+    use nullstiff_schemas::live::{JointStateSample, TcpPoseSample, TrialEventSample, WrenchSample};
+    use nullstiff_schemas::metadata::TrialMetadata;
+
+    use super::*;
+    use crate::columns::{FORCE_N, LOAD_STEP, POSITION_M, POSTURE, f64_column, joint_rad, time_column};
+
+    const T0_NS: u64 = 1_700_000_000_000_000_000;
+    const MS: u64 = 1_000_000;
+    const ALL: [Role; 4] = [Role::JointState, Role::Wrench, Role::TcpPose, Role::Events];
+
+    fn writer(roles: &[Role], chunk_size: Option<u64>) -> TrialWriter<Cursor<Vec<u8>>> {
+        TrialWriterOptions::new()
+            .roles(roles)
+            .chunk_size(chunk_size)
+            .create(Cursor::new(Vec::new()))
+            .unwrap()
     }
-    let topics_seen: Vec<TopicInfo> = channels
-        .iter()
-        .map(|(id, c)| TopicInfo {
-            topic: c.topic.clone(),
-            schema: c.schema.clone(),
-            messages: d.counts.get(id).copied().unwrap_or(0),
+
+    fn bytes(w: TrialWriter<Cursor<Vec<u8>>>) -> Vec<u8> {
+        w.into_inner().unwrap().into_inner()
+    }
+
+    /// Samples `k = 0 … n−1` of each registered stream (events at every fifth k), with values set by k.
+    fn write_samples(w: &mut TrialWriter<Cursor<Vec<u8>>>, n: u64, stamp: impl Fn(u64) -> u64) {
+        let names = ["j0", "j1", "j2"];
+        let (pose, events) = (
+            w.channel(Role::TcpPose).is_some(),
+            w.channel(Role::Events).is_some(),
+        );
+        for k in 0..n {
+            let (t, log) = (stamp(k), T0_NS + k * MS + 7);
+            let x = k as f64;
+            w.write_sample(
+                &WrenchSample::new(t, k, "tool0", [x, 2.0 * x, -x], [0.1 * x, 0.0, -0.1 * x]).unwrap(),
+                log,
+            )
+            .unwrap();
+            let q = [0.1 * x, 0.2, -0.3];
+            let joints = JointStateSample::new(t, k, PositionSide::Motor, &names, &q, None, None).unwrap();
+            w.write_sample(&joints, log).unwrap();
+            if pose {
+                let p = TcpPoseSample::new(t, k, "base_link", [0.5, 0.1 * x, 0.2], [0.0, 0.0, 0.0, 1.0]);
+                w.write_sample(&p.unwrap(), log).unwrap();
+            }
+            if events && k % 5 == 0 {
+                let label = if k == 0 { "zero" } else { "x+" };
+                let event = TrialEventSample::new(t, k, 2, label, [10.0, 0.0, 0.0], "base_link", "").unwrap();
+                w.write_sample(&event, log).unwrap();
+            }
+        }
+    }
+
+    fn names(df: &DataFrame) -> Vec<String> {
+        df.get_column_names().iter().map(|n| n.to_string()).collect()
+    }
+
+    #[test]
+    fn a_written_trial_reads_back_into_one_frame_per_role_with_the_columns_and_values_written() {
+        let mut w = writer(&ALL, None);
+        let trial = TrialMetadata {
+            rig: "test rig".into(),
+            ..TrialMetadata::default()
+        };
+        w.write_metadata(&trial).unwrap();
+        w.attach_robot_description("arm.toml", "application/toml", b"name = 'arm'")
+            .unwrap();
+        write_samples(&mut w, 10, |k| T0_NS + k * MS);
+        let rec = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap();
+
+        assert_eq!(names(&rec.wrench), ["t_ns", "fx", "fy", "fz", "tx", "ty", "tz"]);
+        assert_eq!(rec.wrench.height(), 10);
+        assert_eq!(time_column(&rec.wrench).unwrap()[3], (T0_NS + 3 * MS) as i64);
+        assert_eq!(f64_column(&rec.wrench, FORCE_N[1]).unwrap()[4], 8.0);
+        assert_eq!(f64_column(&rec.wrench, "tz").unwrap()[5], -0.5);
+        assert_eq!(rec.wrench_frame, "tool0");
+
+        assert_eq!(names(&rec.joints), ["t_ns", "q0", "q1", "q2"]);
+        assert_eq!(rec.joint_names, ["j0", "j1", "j2"]);
+        assert_eq!(rec.joint_side, PositionSide::Motor);
+        assert!((f64_column(&rec.joints, &joint_rad(0)).unwrap()[7] - 0.7).abs() < 1e-15);
+        assert_eq!(f64_column(&rec.joints, &joint_rad(2)).unwrap()[7], -0.3);
+
+        let pose = rec.pose.as_ref().unwrap();
+        assert_eq!(names(pose), ["t_ns", "x", "y", "z", "qx", "qy", "qz", "qw"]);
+        assert_eq!(f64_column(pose, POSITION_M[1]).unwrap()[2], 0.2);
+        assert_eq!(f64_column(pose, "qw").unwrap()[9], 1.0);
+        assert!(rec.displacement.is_none());
+
+        let events = rec.events.as_ref().unwrap();
+        assert_eq!(names(events), ["t_ns", "posture", "load_step", "fx", "fy", "fz"]);
+        assert_eq!(
+            time_column(events).unwrap(),
+            [T0_NS as i64, (T0_NS + 5 * MS) as i64]
+        );
+        let postures: Vec<i32> = events
+            .column(POSTURE)
+            .unwrap()
+            .i32()
+            .unwrap()
+            .into_no_null_iter()
+            .collect();
+        assert_eq!(postures, [2, 2]);
+        let labels: Vec<&str> = events
+            .column(LOAD_STEP)
+            .unwrap()
+            .str()
+            .unwrap()
+            .iter()
+            .flatten()
+            .collect();
+        assert_eq!(labels, ["zero", "x+"]);
+        assert_eq!(f64_column(events, FORCE_N[0]).unwrap(), [10.0, 10.0]);
+
+        assert_eq!(rec.extras.trial().unwrap().rig, "test rig");
+        assert_eq!(rec.extras.attachments.len(), 1);
+        assert_eq!(rec.extras.attachments[0].data, b"name = 'arm'");
+        assert!(rec.warnings.is_empty(), "{:?}", rec.warnings);
+        let counts: Vec<(&str, u64)> = rec
+            .topics
+            .iter()
+            .map(|t| (t.topic.as_str(), t.messages))
+            .collect();
+        assert_eq!(counts.len(), 4);
+        assert!(counts.contains(&(Role::Wrench.default_topic(), 10)));
+        assert!(counts.contains(&(Role::Events.default_topic(), 2)));
+    }
+
+    #[test]
+    fn out_of_order_stamps_are_sorted_and_a_stream_without_stamps_falls_back_to_log_time() {
+        // Stamps 9, 8, …, 0 ms: reversed.
+        let mut w = writer(&ALL, None);
+        write_samples(&mut w, 10, |k| T0_NS + (9 - k) * MS);
+        let rec = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap();
+        let t = time_column(&rec.wrench).unwrap();
+        assert!(t.is_sorted());
+        assert_eq!(f64_column(&rec.wrench, FORCE_N[0]).unwrap()[0], 9.0);
+
+        let mut w = writer(&ALL, None);
+        write_samples(&mut w, 4, |_| 0);
+        let rec = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap();
+        let log: Vec<i64> = (0..4).map(|k| (T0_NS + k * MS + 7) as i64).collect();
+        assert_eq!(time_column(&rec.wrench).unwrap(), log.as_slice());
+        assert_eq!(time_column(&rec.joints).unwrap(), log.as_slice());
+    }
+
+    #[test]
+    fn a_truncated_file_is_read_up_to_the_damage_with_its_metadata_and_a_warning() {
+        let mut w = writer(&ALL, Some(4096));
+        w.write_metadata(&TrialMetadata {
+            rig: "cut".into(),
+            ..TrialMetadata::default()
         })
-        .collect();
-    for (role, cols) in [
-        (Role::Wrench, &d.wrench),
-        (Role::JointState, &d.joints),
-        (Role::TcpPose, &d.pose),
-        (Role::TcpDisplacement, &d.disp),
-    ] {
-        if cols.non_finite > 0 {
-            return Err(AnalyzeError::NonFinite {
-                role,
-                path: path.into(),
-                count: cols.non_finite,
-                first_stamp_ns: cols.first_non_finite_ns.unwrap_or(0),
-            });
-        }
+        .unwrap();
+        write_samples(&mut w, 400, |k| T0_NS + k * MS);
+        let full = bytes(w);
+        let whole = read_bytes(&full, "memory", &TopicMap::default()).unwrap();
+        let cut = read_bytes(&full[..full.len() / 2], "cut", &TopicMap::default()).unwrap();
+        assert!(cut.wrench.height() > 0 && cut.wrench.height() < whole.wrench.height());
+        assert_eq!(cut.extras.trial().unwrap().rig, "cut");
+        assert_eq!(cut.warnings.len(), 1);
+        assert!(cut.warnings[0].contains("damaged after"), "{}", cut.warnings[0]);
+        // The rows read are the rows written.
+        let n = cut.wrench.height();
+        assert_eq!(
+            f64_column(&cut.wrench, FORCE_N[0]).unwrap(),
+            &f64_column(&whole.wrench, FORCE_N[0]).unwrap()[..n]
+        );
+        let not_mcap = read_bytes(b"not an mcap file", "junk", &TopicMap::default());
+        assert!(matches!(not_mcap, Err(AnalyzeError::Corrupt { .. })));
     }
-    let missing = |role: Role| AnalyzeError::MissingRole {
-        role,
-        path: path.into(),
-        available: topics_seen.clone(),
-    };
-    if d.wrench.t.is_empty() {
-        return Err(missing(Role::Wrench));
-    }
-    if d.joints.t.is_empty() {
-        return Err(missing(Role::JointState));
-    }
-    if d.pose.t.is_empty() && d.disp.t.is_empty() {
-        return Err(missing(Role::TcpPose));
-    }
-    let wrench_frame = d.wrench.frame.clone().unwrap_or_default();
-    let joint_cols: Vec<String> = (0..d.joint_names.len()).map(|i| format!("q{i}")).collect();
-    let joint_col_refs: Vec<&str> = joint_cols.iter().map(String::as_str).collect();
-    let events = if d.events.t.is_empty() {
-        None
-    } else {
-        let t = if d.events.stamps_missing == 0 {
-            d.events.t.clone()
-        } else {
-            d.events.log_t.clone()
+
+    #[test]
+    fn a_missing_role_names_the_topics_there_are() {
+        let mut w = writer(&[Role::JointState, Role::Wrench], None);
+        write_samples(&mut w, 3, |k| T0_NS + k * MS);
+        let Err(AnalyzeError::MissingRole { role, available, .. }) =
+            read_bytes(&bytes(w), "memory", &TopicMap::default())
+        else {
+            panic!("expected a missing role");
         };
-        let df = DataFrame::new_infer_height(vec![
-            Series::new("t_ns".into(), t).into(),
-            Series::new("posture".into(), d.event_postures).into(),
-            Series::new("load_step".into(), d.event_labels).into(),
-            Series::new("fx".into(), d.events.v[0].clone()).into(),
-            Series::new("fy".into(), d.events.v[1].clone()).into(),
-            Series::new("fz".into(), d.events.v[2].clone()).into(),
-        ])?;
-        Some(df.sort(["t_ns"], Default::default())?)
-    };
-    Ok(Recording {
-        path: path.into(),
-        wrench: d.wrench.frame(&["fx", "fy", "fz", "tx", "ty", "tz"])?,
-        wrench_frame,
-        joints: d.joints.frame(&joint_col_refs)?,
-        joint_names: d.joint_names,
-        joint_side: d.joint_side.unwrap_or_default(),
-        pose: if d.pose.t.is_empty() {
-            None
-        } else {
-            Some(d.pose.frame(&["x", "y", "z", "qx", "qy", "qz", "qw"])?)
-        },
-        displacement: if d.disp.t.is_empty() {
-            None
-        } else {
-            Some(d.disp.frame(&["dx", "dy", "dz"])?)
-        },
-        events,
-        extras,
-        warnings,
-        topics: topics_seen,
-    })
-}
-
-fn stamp(h: &nullstiff_schemas::ros::Header) -> u64 {
-    h.stamp.to_ns().unwrap_or(0)
-}
-
-fn role_of(map: &TopicMap, topic: &str, schema: &str) -> Option<Role> {
-    if let Some((role, _)) = map.overrides.iter().find(|(_, t)| t.as_str() == topic) {
-        return Some(*role);
+        assert_eq!(role, Role::TcpPose);
+        assert_eq!(available.len(), 2);
+        assert!(available.iter().all(|t| t.messages == 3));
     }
-    // The recorder's own statistics come from the summary metadata; the stream is not analysed.
-    let role = Role::from_schema_name(schema).filter(|r| *r != Role::RecorderStats)?;
-    // A role mapped explicitly to another topic ignores this one.
-    if map.overrides.contains_key(&role) {
-        None
-    } else {
-        Some(role)
+
+    #[test]
+    fn non_finite_values_are_an_error_with_the_first_stamp() {
+        let mut w = writer(&ALL, None);
+        write_samples(&mut w, 3, |k| T0_NS + k * MS);
+        let bad = WrenchSample::new(T0_NS + 3 * MS, 3, "tool0", [f64::NAN, 0.0, 0.0], [0.0; 3]).unwrap();
+        w.write_sample(&bad, T0_NS).unwrap();
+        let err = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap_err();
+        assert!(matches!(
+            err,
+            AnalyzeError::NonFinite { role: Role::Wrench, count: 1, first_stamp_ns, .. }
+                if first_stamp_ns == T0_NS + 3 * MS
+        ));
     }
-}
 
-/// A column of a frame as a slice of f64.
-pub fn f64_column<'a>(df: &'a DataFrame, name: &str) -> Result<&'a [f64]> {
-    Ok(df.column(name)?.f64()?.cont_slice()?)
-}
-
-/// The `t_ns` column.
-pub fn time_column(df: &DataFrame) -> Result<&[i64]> {
-    Ok(df.column("t_ns")?.i64()?.cont_slice()?)
+    #[test]
+    fn an_override_picks_the_topic_of_a_role() {
+        let mut w = TrialWriterOptions::new()
+            .roles(&ALL)
+            .topic(Role::TcpPose, "/vicon/tcp")
+            .create(Cursor::new(Vec::new()))
+            .unwrap();
+        write_samples(&mut w, 3, |k| T0_NS + k * MS);
+        let data = bytes(w);
+        // Mapped to a topic the file does not have, the pose is missing; mapped to its own, it is read.
+        let elsewhere = TopicMap::parse(&["tcp_pose=/other".to_string()]).unwrap();
+        let err = read_bytes(&data, "memory", &elsewhere).unwrap_err();
+        assert!(matches!(
+            err,
+            AnalyzeError::MissingRole {
+                role: Role::TcpPose,
+                ..
+            }
+        ));
+        let here = TopicMap::parse(&["tcp_pose=/vicon/tcp".to_string()]).unwrap();
+        assert_eq!(
+            read_bytes(&data, "memory", &here).unwrap().pose.unwrap().height(),
+            3
+        );
+    }
 }
