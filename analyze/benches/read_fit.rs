@@ -1,10 +1,11 @@
 //! The read path (`read_bytes`: MCAP walk, decoding, frames) on a synthetic 7-DOF trial held in memory,
 //! and the per-posture fit (`fit_posture`) on one of its segmented postures.
 //!
-//! Run: `cargo bench -p nullstiff-analyze --bench read_fit`. Medians measured on the 2-core shared Xeon
-//! sandbox (2026-12-16, other builds running): read_bytes of the default `sia10f` trial (4 postures,
-//! 106 s, 159 055 messages, 11.8 MB) 163 ms, about 1 M messages/s; fit_posture of one posture (6 loads,
-//! 12 173 wrench samples) 4.19 ms. `bench/analyze.sh` times the whole `analyze fit` on a one-hour file.
+//! Run: `cargo bench -p nullstiff-analyze --bench read_fit`. Medians of two runs on the 2-core shared
+//! Xeon sandbox (2026-12-16, other builds running, so ±10 %): read_bytes of the default `sia10f` trial
+//! (4 postures, 106 s, 159 055 messages, 11.8 MB) 163 / 170 ms, about 1 M messages/s, the same as the
+//! single-file reader before the split (criterion: no significant change); fit_posture of one posture
+//! (6 loads, 12 173 wrench samples) 4.19 / 4.10 ms. `bench/analyze.sh` times `analyze fit` on one hour.
 #![allow(clippy::unwrap_used)]
 
 use std::hint::black_box;
