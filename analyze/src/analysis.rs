@@ -5,16 +5,17 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{
     Criterion, JointStiffnessChoice, Robot, RobotFile, SelfMotionOptions, StiffnessMap, optimize_self_motion,
-    rows, self_motion_coordinate,
+    self_motion_coordinate,
 };
-use nullstiff_schemas::metadata::{GroundTruth, MEDIA_TYPE_TOML, ROBOT_DESCRIPTION_PREFIX, TrialMetadata};
-use serde::Serialize;
+use nullstiff_schemas::metadata::{MEDIA_TYPE_TOML, ROBOT_DESCRIPTION_PREFIX};
+use nullstiff_schemas::results::row_major::RowMajor;
+pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
 
 use crate::compare::{
     JointStiffness, identify, predict_cct, predict_series, relative_error, stiffness_for_cct,
 };
 use crate::error::{AnalyzeError, Result};
-use crate::fit::{PostureFit, fit_posture, matrix, task_components};
+use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::{Recording, TopicMap, read_recording};
 use crate::segment::{SegmentOptions, align, segment};
 
@@ -27,29 +28,6 @@ pub struct AnalysisOptions {
     pub robot: Option<String>,
     /// Segmentation thresholds.
     pub segment: SegmentOptions,
-}
-
-/// The fits of one file.
-#[derive(Debug, Clone, Serialize)]
-pub struct FileFit {
-    /// The file.
-    pub file: String,
-    /// Robot used.
-    pub robot: String,
-    /// Task coordinates.
-    pub task: String,
-    /// `events` or `automatic`.
-    pub segmentation: &'static str,
-    /// Per-posture fits.
-    pub postures: Vec<PostureFit>,
-    /// Problems that did not stop the analysis.
-    pub warnings: Vec<String>,
-    /// Trial metadata, when the file has it.
-    pub trial: Option<TrialMetadata>,
-    /// Ground truth of synthetic trials.
-    pub ground_truth: Option<GroundTruth>,
-    /// The recorder's per-topic counters, when recorded by `acquire`.
-    pub recorder_summary: Option<serde_json::Value>,
 }
 
 /// The robot of a recording: `--robot` if given, else the description attached to the file, else the
@@ -123,18 +101,13 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
         }
     }
     let ground_truth = rec.extras.ground_truth().ok().flatten();
-    let recorder_summary = rec
-        .extras
-        .recorder_summary()
-        .ok()
-        .flatten()
-        .and_then(|s| serde_json::to_value(s).ok());
+    let recorder_summary = rec.extras.recorder_summary().ok().flatten();
     Ok((
         FileFit {
             file: rec.path.clone(),
             robot: robot.name.clone(),
             task: robot.task().name(),
-            segmentation: how,
+            segmentation: how.to_string(),
             postures,
             warnings: all_warnings,
             trial: rec.extras.trial(),
@@ -145,79 +118,15 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
     ))
 }
 
-/// One posture compared with the model.
-#[derive(Debug, Clone, Serialize)]
-pub struct ComparedPosture {
-    /// File the posture comes from.
-    pub file: String,
-    /// The fit.
-    #[serde(flatten)]
-    pub fit: PostureFit,
-    /// Predicted Kx by series compliance of the joint stiffness (N/m).
-    pub kx_predicted: Vec<Vec<f64>>,
-    /// Predicted Kx including the loaded (CCT) correction at the applied loads (N/m).
-    pub kx_predicted_cct: Vec<Vec<f64>>,
-    /// ‖Kx − Kx_predicted‖_F / ‖Kx_predicted‖_F.
-    pub error_rel: f64,
-    /// The same against the CCT prediction.
-    pub error_rel_cct: f64,
-    /// Self-motion coordinate of the posture (rad), where the robot has a natural one.
-    pub self_motion_coordinate: Option<f64>,
-    /// True Kx of a synthetic trial.
-    pub kx_true: Option<Vec<Vec<f64>>>,
-    /// ‖Kx − Kx_true‖_F / ‖Kx_true‖_F.
-    pub error_rel_true: Option<f64>,
-}
-
-/// The optimum for one criterion.
-#[derive(Debug, Clone, Serialize)]
-pub struct CriterionOptimum {
-    /// `offdiag` or `mismatch`.
-    pub criterion: &'static str,
-    /// Optimal posture (rad).
-    pub q: Vec<f64>,
-    /// Criterion value there.
-    pub value: f64,
-    /// At the start posture.
-    pub start_value: f64,
-    /// Predicted Kx at the optimum (series compliance of the joint stiffness used).
-    pub kx_predicted: Vec<Vec<f64>>,
-    /// Self-motion coordinate of the optimum.
-    pub self_motion_coordinate: Option<f64>,
-    /// The criterion along the traced self-motion curve (arc length rad, value), for r = 1.
-    pub curve: Option<Vec<(f64, f64)>>,
-}
-
-/// The null-space optimum of the trial's TCP point for a desired Kxd.
-#[derive(Debug, Clone, Serialize)]
-pub struct OptimumReport {
-    /// Desired TCP stiffness (N/m).
-    pub kxd: Vec<Vec<f64>>,
-    /// One optimum per criterion.
-    pub optima: Vec<CriterionOptimum>,
-}
-
-/// Measured vs predicted over all files.
-#[derive(Debug, Clone, Serialize)]
-pub struct Comparison {
-    /// Every posture of every file.
-    pub postures: Vec<ComparedPosture>,
-    /// The joint stiffness used for the predictions.
-    pub joint_stiffness: JointStiffness,
-    /// Null-space optimum, when a Kxd was given.
-    pub optimum: Option<OptimumReport>,
-    /// Robot used.
-    pub robot: String,
-    /// Task coordinates.
-    pub task: String,
-    /// The per-file fits (postures repeated in `postures`).
-    #[serde(skip)]
+/// A comparison with what it was computed from.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    /// The results, as `compare --json` prints them and the report draws them.
+    pub comparison: Comparison,
+    /// The per-file fits (their postures are repeated in the comparison).
     pub files: Vec<FileFit>,
-    /// Warnings of all files.
-    pub warnings: Vec<String>,
     /// The robot model used.
-    #[serde(skip)]
-    pub robot_model: Robot,
+    pub robot: Robot,
 }
 
 /// Where the joint stiffness of a comparison comes from.
@@ -229,13 +138,22 @@ pub enum StiffnessSource {
     Identified,
 }
 
+/// The true Kx of posture `index` of a synthetic trial, when the file has one of the fit's shape.
+pub fn true_kx(file: &FileFit, fit: &PostureFit) -> Option<DMatrix<f64>> {
+    let truth = file.ground_truth.as_ref()?;
+    let posture = truth.postures.iter().find(|p| p.index as usize == fit.index)?;
+    DMatrix::from_row_major(posture.kx_n_per_m.clone())
+        .ok()
+        .filter(|k| k.shape() == fit.kx.shape())
+}
+
 /// Compares every posture of `files` with the model; optionally finds the optimum for `kxd`.
 pub fn compare_files(
     files: &[&Path],
     opts: &AnalysisOptions,
     source: &StiffnessSource,
     kxd: Option<&DMatrix<f64>>,
-) -> Result<Comparison> {
+) -> Result<Analysis> {
     let mut fits = Vec::new();
     let mut robot: Option<Robot> = None;
     for path in files {
@@ -270,55 +188,42 @@ pub fn compare_files(
     let mut postures = Vec::new();
     for file in &fits {
         for fit in &file.postures {
-            let q = DVector::from_column_slice(&fit.q);
-            let kx = matrix(&fit.kx);
-            let predicted = predict_series(&robot, &q, &compliances)?;
-            let loads: Vec<DVector<f64>> = fit
-                .loads
-                .iter()
-                .map(|l| DVector::from_column_slice(&l.force_n))
-                .collect();
-            let cct = predict_cct(&robot, &q, &k_cct, &loads)?;
-            let truth = file
-                .ground_truth
-                .as_ref()
-                .and_then(|t| t.postures.iter().find(|p| p.index as usize == fit.index))
-                .map(|p| p.kx_n_per_m.clone());
+            let predicted = predict_series(&robot, &fit.q, &compliances)?;
+            let loads: Vec<DVector<f64>> = fit.loads.iter().map(|l| l.force_n.clone()).collect();
+            let cct = predict_cct(&robot, &fit.q, &k_cct, &loads)?;
+            let truth = true_kx(file, fit);
             postures.push(ComparedPosture {
                 file: file.file.clone(),
-                error_rel: relative_error(&kx, &predicted),
-                error_rel_cct: relative_error(&kx, &cct),
-                kx_predicted: rows(&predicted),
-                kx_predicted_cct: rows(&cct),
-                self_motion_coordinate: self_motion_coordinate(&robot, &q)?,
-                error_rel_true: truth.as_ref().map(|t| relative_error(&kx, &matrix(t))),
+                error_rel: relative_error(&fit.kx, &predicted),
+                error_rel_cct: relative_error(&fit.kx, &cct),
+                kx_predicted: predicted,
+                kx_predicted_cct: cct,
+                self_motion_coordinate: self_motion_coordinate(&robot, &fit.q)?,
+                error_rel_true: truth.as_ref().map(|t| relative_error(&fit.kx, t)),
                 kx_true: truth,
                 fit: fit.clone(),
             });
         }
     }
     let optimum = match (kxd, postures.first()) {
-        (Some(kxd), Some(first)) => Some(optimum(
-            &robot,
-            &DVector::from_column_slice(&first.fit.q),
-            kxd,
-            &k_cct,
-        )?),
+        (Some(kxd), Some(first)) => Some(optimum(&robot, &first.fit.q, kxd, &k_cct)?),
         _ => None,
     };
     let warnings = fits
         .iter()
         .flat_map(|f| f.warnings.iter().map(move |w| format!("{}: {w}", f.file)))
         .collect();
-    Ok(Comparison {
-        postures,
-        joint_stiffness,
-        optimum,
-        robot: robot.name.clone(),
-        task: robot.task().name(),
+    Ok(Analysis {
+        comparison: Comparison {
+            postures,
+            joint_stiffness,
+            optimum,
+            robot: robot.name.clone(),
+            task: robot.task().name(),
+            warnings,
+        },
         files: fits,
-        warnings,
-        robot_model: robot,
+        robot,
     })
 }
 
@@ -328,7 +233,7 @@ pub fn optimum(
     q0: &DVector<f64>,
     kxd: &DMatrix<f64>,
     k_joint: &DVector<f64>,
-) -> Result<OptimumReport> {
+) -> Result<Optimum> {
     let m = robot.task().dim();
     if kxd.shape() != (m, m) {
         return Err(AnalyzeError::BadKxd {
@@ -347,21 +252,21 @@ pub fn optimum(
     let mut optima = Vec::new();
     for criterion in &criteria {
         let o = optimize_self_motion(robot, q0, criterion, &SelfMotionOptions::default())?;
-        let q = DVector::from_column_slice(&o.q);
+        let q = DVector::from_vec(o.q);
         let j = robot.kinematics(&q)?.jacobian();
         let kx = nullstiff_model::tcp_stiffness(&j, k_joint, StiffnessMap::SeriesCompliance)?;
         optima.push(CriterionOptimum {
-            criterion: criterion.name(),
+            criterion: criterion.name().to_string(),
             self_motion_coordinate: self_motion_coordinate(robot, &q)?,
-            q: o.q,
+            q,
             value: o.value,
             start_value: o.start_value,
-            kx_predicted: rows(&kx),
+            kx_predicted: kx,
             curve: o.curve,
         });
     }
-    Ok(OptimumReport {
-        kxd: rows(kxd),
+    Ok(Optimum {
+        kxd: kxd.clone(),
         optima,
     })
 }

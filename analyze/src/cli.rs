@@ -1,21 +1,41 @@
-//! The `analyze` command line.
+//! The `analyze` command line: parses the flags, turns them into the library's options, and calls the
+//! command. Only the binary uses it; the library knows no clap type.
 
+use std::io::Write;
 use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
+use nalgebra::DVector;
+use nullstiff_analyze::commands::{
+    self, BatchOptions, CompareOptions, FitOptions, OptimizeOptions, OutputOptions, Overrides, ReportOptions,
+    parse_kxd,
+};
+use nullstiff_analyze::paper::{self, PaperOptions};
+use nullstiff_analyze::predict::{self, PredictOptions};
+use nullstiff_analyze::read::TopicMap;
+use nullstiff_analyze::robot::parse_numbers;
+use nullstiff_analyze::segment::SegmentOptions;
+use nullstiff_analyze::{Result, report};
+use nullstiff_model::StiffnessMap;
 
 /// Analyse stiffness trials and the stiffness model.
 #[derive(Debug, Parser)]
-#[command(name = "analyze", version, about)]
-pub struct Cli {
+#[command(
+    name = "analyze",
+    version,
+    about,
+    after_help = "Exit status: 0 on success, 1 on a data or runtime error (unreadable file, failed fit, ...), \
+                  2 on a usage error (bad or missing arguments)."
+)]
+pub(crate) struct Cli {
     /// What to do.
     #[command(subcommand)]
-    pub command: Command,
+    pub(crate) command: Command,
 }
 
 /// The subcommands.
 #[derive(Debug, Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Per-posture TCP stiffness Kx of recordings.
     Fit(FitArgs),
     /// Measured Kx against the model's prediction; identified joint stiffness; null-space optimum.
@@ -34,169 +54,297 @@ pub enum Command {
 
 /// Reading and segmentation options shared by the commands that read files.
 #[derive(Debug, Args, Clone)]
-pub struct InputArgs {
+pub(crate) struct InputArgs {
     /// Recordings (MCAP).
     #[arg(required = true)]
-    pub files: Vec<PathBuf>,
+    pub(crate) files: Vec<PathBuf>,
     /// Map a role to a topic: ROLE=NAME (roles: joint_state, wrench, tcp_pose, tcp_displacement, events).
     #[arg(long = "topic", value_name = "ROLE=NAME")]
-    pub topics: Vec<String>,
+    pub(crate) topics: Vec<String>,
     /// Analysis configuration (TOML): `robot`, `[topics]`, `kxd`, `joint_stiffness`.
     #[arg(long)]
-    pub config: Option<PathBuf>,
+    pub(crate) config: Option<PathBuf>,
     /// Robot preset or robot file; overrides the robot the file describes.
     #[arg(long)]
-    pub robot: Option<String>,
+    pub(crate) robot: Option<String>,
     /// Segment automatically even when the file has trial events.
     #[arg(long)]
-    pub ignore_events: bool,
+    pub(crate) ignore_events: bool,
     /// Automatic segmentation: joint speed (rad per sample) above which the robot moves.
     #[arg(long)]
-    pub motion_threshold: Option<f64>,
+    pub(crate) motion_threshold: Option<f64>,
     /// Automatic segmentation: stationary clusters closer than this (rad) are one posture.
     #[arg(long)]
-    pub posture_tolerance: Option<f64>,
+    pub(crate) posture_tolerance: Option<f64>,
 }
 
 /// Output selection.
 #[derive(Debug, Args, Clone)]
-pub struct OutputArgs {
+pub(crate) struct OutputArgs {
     /// Print JSON instead of a table.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Also write the per-posture table as CSV.
     #[arg(long)]
-    pub csv: Option<PathBuf>,
+    pub(crate) csv: Option<PathBuf>,
     /// Also write the per-posture table as Parquet.
     #[arg(long)]
-    pub parquet: Option<PathBuf>,
+    pub(crate) parquet: Option<PathBuf>,
 }
 
 /// `analyze fit`.
 #[derive(Debug, Args)]
-pub struct FitArgs {
+pub(crate) struct FitArgs {
     /// Input.
     #[command(flatten)]
-    pub input: InputArgs,
+    pub(crate) input: InputArgs,
     /// Output.
     #[command(flatten)]
-    pub output: OutputArgs,
+    pub(crate) output: OutputArgs,
 }
 
 /// `analyze compare`.
 #[derive(Debug, Args)]
-pub struct CompareArgs {
+pub(crate) struct CompareArgs {
     /// Input.
     #[command(flatten)]
-    pub input: InputArgs,
+    pub(crate) input: InputArgs,
     /// Identify the joint stiffness from all postures instead of using the nominal one.
     #[arg(long)]
-    pub identify: bool,
+    pub(crate) identify: bool,
     /// Joint stiffness, comma separated (N·m/rad), instead of the robot's nominal one.
     #[arg(long)]
-    pub joint_stiffness: Option<String>,
+    pub(crate) joint_stiffness: Option<String>,
     /// Desired TCP stiffness for the null-space optimum: `k1,k2` (diagonal) or rows `a,b;c,d` (N/m).
     #[arg(long)]
-    pub kxd: Option<String>,
+    pub(crate) kxd: Option<String>,
     /// Output.
     #[command(flatten)]
-    pub output: OutputArgs,
+    pub(crate) output: OutputArgs,
 }
 
 /// `analyze paper`.
 #[derive(Debug, Args)]
-pub struct PaperArgs {
+pub(crate) struct PaperArgs {
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
     /// Folder for the figures.
-    #[arg(long, default_value = "reports/paper-mrr-r1")]
-    pub out: PathBuf,
+    #[arg(long, default_value = paper::DEFAULT_OUT)]
+    pub(crate) out: PathBuf,
 }
 
 /// `analyze report`.
 #[derive(Debug, Args)]
-pub struct ReportArgs {
+pub(crate) struct ReportArgs {
     /// Input.
     #[command(flatten)]
-    pub input: InputArgs,
+    pub(crate) input: InputArgs,
     /// Output folder.
     #[arg(long)]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Insist on identifying the joint stiffness (by default it falls back to the nominal one when the
     /// postures cannot identify it).
     #[arg(long)]
-    pub identify: bool,
+    pub(crate) identify: bool,
     /// Desired TCP stiffness for the optimum: `k1,k2` or rows `a,b;c,d` (N/m); default: the mean measured Kx.
     #[arg(long)]
-    pub kxd: Option<String>,
+    pub(crate) kxd: Option<String>,
 }
 
 /// `analyze predict`.
 #[derive(Debug, Args)]
-pub struct PredictArgs {
+pub(crate) struct PredictArgs {
     /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML).
     #[arg(long)]
-    pub robot: String,
+    pub(crate) robot: String,
     /// Joint coordinates, comma separated (rad).
     #[arg(long, allow_hyphen_values = true)]
-    pub q: String,
+    pub(crate) q: String,
     /// Diagonal joint stiffness, comma separated (N·m/rad); the robot's nominal one when omitted.
     #[arg(long)]
-    pub joint_stiffness: Option<String>,
+    pub(crate) joint_stiffness: Option<String>,
     /// Task coordinates, e.g. `xy` or `xyz`; the robot's own when omitted.
     #[arg(long)]
-    pub task: Option<String>,
+    pub(crate) task: Option<String>,
     /// Map from joint to TCP stiffness.
     #[arg(long, value_enum, default_value = "series-compliance")]
-    pub map: MapArg,
+    pub(crate) map: MapArg,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// `analyze optimize`.
 #[derive(Debug, Args)]
-pub struct OptimizeArgs {
+pub(crate) struct OptimizeArgs {
     /// Robot preset or robot file.
     #[arg(long)]
-    pub robot: String,
+    pub(crate) robot: String,
     /// Desired TCP stiffness: `k1,k2` (diagonal) or rows `a,b;c,d` (N/m).
     #[arg(long)]
-    pub kxd: String,
+    pub(crate) kxd: String,
     /// Start posture, comma separated (rad); its TCP point fixes the self-motion manifold.
     #[arg(long, allow_hyphen_values = true)]
     pub q0: String,
     /// Joint stiffness for the mismatch criterion (N·m/rad); the nominal one when omitted.
     #[arg(long)]
-    pub joint_stiffness: Option<String>,
+    pub(crate) joint_stiffness: Option<String>,
     /// Print JSON instead of text.
     #[arg(long)]
-    pub json: bool,
+    pub(crate) json: bool,
 }
 
 /// `analyze batch`.
 #[derive(Debug, Args)]
-pub struct BatchArgs {
+pub(crate) struct BatchArgs {
     /// Files or glob patterns.
     #[arg(required = true)]
-    pub patterns: Vec<String>,
+    pub(crate) patterns: Vec<String>,
     /// Output table: `.parquet` or `.csv`.
     #[arg(long)]
-    pub out: PathBuf,
+    pub(crate) out: PathBuf,
     /// Map a role to a topic: ROLE=NAME.
     #[arg(long = "topic", value_name = "ROLE=NAME")]
-    pub topics: Vec<String>,
+    pub(crate) topics: Vec<String>,
     /// Robot preset or robot file for every file.
     #[arg(long)]
-    pub robot: Option<String>,
+    pub(crate) robot: Option<String>,
 }
 
 /// `--map` values.
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum MapArg {
+pub(crate) enum MapArg {
     /// Cx = J K⁻¹ Jᵀ, Kx = Cx⁻¹ (physical).
     SeriesCompliance,
     /// Kx = J⁺ᵀ K J⁺ (the paper's eq. 17).
     PseudoInverseCongruence,
+}
+
+impl From<MapArg> for StiffnessMap {
+    fn from(m: MapArg) -> Self {
+        match m {
+            MapArg::SeriesCompliance => Self::SeriesCompliance,
+            MapArg::PseudoInverseCongruence => Self::PseudoInverseCongruence,
+        }
+    }
+}
+
+fn vector(flag: &'static str, text: &str) -> Result<DVector<f64>> {
+    parse_numbers(flag, text).map(DVector::from_vec)
+}
+
+impl InputArgs {
+    fn overrides(&self, joint_stiffness: Option<&str>, kxd: Option<&str>) -> Result<Overrides> {
+        Ok(Overrides {
+            topics: TopicMap::parse(&self.topics)?,
+            robot: self.robot.clone(),
+            joint_stiffness: joint_stiffness
+                .map(|t| vector("--joint-stiffness", t))
+                .transpose()?,
+            kxd: kxd.map(parse_kxd).transpose()?,
+            segment: SegmentOptions {
+                motion_threshold_rad: self.motion_threshold,
+                posture_tolerance_rad: self.posture_tolerance,
+                ignore_events: self.ignore_events,
+            },
+        })
+    }
+}
+
+impl From<OutputArgs> for OutputOptions {
+    fn from(o: OutputArgs) -> Self {
+        Self {
+            json: o.json,
+            csv: o.csv,
+            parquet: o.parquet,
+        }
+    }
+}
+
+/// Runs one parsed command, writing its human or JSON output to `out`.
+pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
+    match cli.command {
+        Command::Fit(a) => {
+            let overrides = a.input.overrides(None, None)?;
+            let opts = FitOptions::from_config(
+                a.input.files,
+                a.input.config.as_deref(),
+                &overrides,
+                a.output.into(),
+            )?;
+            commands::fit(&opts, out)
+        }
+        Command::Compare(a) => {
+            let overrides = a
+                .input
+                .overrides(a.joint_stiffness.as_deref(), a.kxd.as_deref())?;
+            let opts = CompareOptions::from_config(
+                a.input.files,
+                a.input.config.as_deref(),
+                &overrides,
+                a.identify,
+                a.output.into(),
+            )?;
+            commands::compare(&opts, out)
+        }
+        Command::Predict(a) => {
+            let opts = PredictOptions {
+                q: vector("--q", &a.q)?,
+                joint_stiffness: a
+                    .joint_stiffness
+                    .as_deref()
+                    .map(|t| vector("--joint-stiffness", t))
+                    .transpose()?,
+                robot: a.robot,
+                task: a.task,
+                map: a.map.into(),
+                json: a.json,
+            };
+            predict::run(&opts, out)
+        }
+        Command::Optimize(a) => {
+            let opts = OptimizeOptions {
+                q0: vector("--q0", &a.q0)?,
+                kxd: parse_kxd(&a.kxd)?,
+                joint_stiffness: a
+                    .joint_stiffness
+                    .as_deref()
+                    .map(|t| vector("--joint-stiffness", t))
+                    .transpose()?,
+                robot: a.robot,
+                json: a.json,
+            };
+            commands::optimize(&opts, out)
+        }
+        Command::Batch(a) => {
+            let overrides = Overrides {
+                topics: TopicMap::parse(&a.topics)?,
+                robot: a.robot,
+                ..Overrides::default()
+            };
+            commands::batch(
+                &BatchOptions::from_config(a.patterns, None, &overrides, a.out)?,
+                out,
+            )
+        }
+        Command::Paper(a) => paper::run(
+            &PaperOptions {
+                json: a.json,
+                out: a.out,
+            },
+            out,
+        ),
+        Command::Report(a) => {
+            let overrides = a.input.overrides(None, a.kxd.as_deref())?;
+            let opts = ReportOptions::from_config(
+                a.input.files,
+                a.input.config.as_deref(),
+                &overrides,
+                a.identify,
+                a.out,
+            )?;
+            report::run(&opts, out)
+        }
+    }
 }

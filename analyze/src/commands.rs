@@ -1,23 +1,24 @@
-//! The file-reading commands: `fit`, `compare`, `optimize`, `batch`, and their outputs.
+//! The file-reading commands: `fit`, `compare`, `optimize`, `batch`, their options and their outputs.
 
 use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
+use nullstiff_schemas::results::row_major::RowMajor;
 use polars::prelude::{Column, CsvWriter, DataFrame, NamedFrom, ParquetWriter, SerWriter, Series};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{
-    AnalysisOptions, Comparison, FileFit, StiffnessSource, compare_files, fit_file, optimum,
+    AnalysisOptions, Comparison, FileFit, StiffnessSource, compare_files, fit_file, optimum, true_kx,
 };
-use crate::cli::{BatchArgs, CompareArgs, FitArgs, InputArgs, OptimizeArgs, OutputArgs};
+use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
 use crate::read::TopicMap;
 use crate::robot::{load_robot, parse_numbers};
 use crate::segment::SegmentOptions;
 
-/// An analysis configuration file.
+/// An analysis configuration file (TOML): `robot`, `[topics]`, `kxd`, `joint_stiffness`.
 #[derive(Debug, Clone, Default, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AnalysisConfig {
@@ -32,33 +33,221 @@ pub struct AnalysisConfig {
     pub joint_stiffness: Option<Vec<f64>>,
 }
 
-fn load_config(path: Option<&PathBuf>) -> Result<AnalysisConfig> {
-    match path {
-        None => Ok(AnalysisConfig::default()),
-        Some(p) => {
-            let text = std::fs::read_to_string(p).map_err(|source| AnalyzeError::Read {
-                path: p.display().to_string(),
-                source,
-            })?;
-            toml::from_str(&text).map_err(|e| AnalyzeError::Config(e.to_string()))
-        }
+impl AnalysisConfig {
+    /// Reads the file at `path`; no path is the empty configuration.
+    pub fn load(path: Option<&Path>) -> Result<Self> {
+        let Some(p) = path else {
+            return Ok(Self::default());
+        };
+        let text = std::fs::read_to_string(p).map_err(|source| AnalyzeError::Read {
+            path: p.display().to_string(),
+            source,
+        })?;
+        toml::from_str(&text).map_err(|e| AnalyzeError::Config(e.to_string()))
+    }
+
+    fn kxd(&self) -> Result<Option<DMatrix<f64>>> {
+        self.kxd
+            .clone()
+            .map(|rows| DMatrix::from_row_major(rows).map_err(|e| AnalyzeError::Config(format!("kxd: {e}"))))
+            .transpose()
     }
 }
 
-/// Options from the input flags and the config file (flags win).
-pub fn options(input: &InputArgs) -> Result<(AnalysisOptions, AnalysisConfig)> {
-    let config = load_config(input.config.as_ref())?;
-    let topics = TopicMap::parse(&input.topics)?.with_defaults(&config.topics)?;
-    let opts = AnalysisOptions {
-        topics,
-        robot: input.robot.clone().or_else(|| config.robot.clone()),
-        segment: SegmentOptions {
-            motion_threshold_rad: input.motion_threshold,
-            posture_tolerance_rad: input.posture_tolerance,
-            ignore_events: input.ignore_events,
-        },
-    };
-    Ok((opts, config))
+/// What the command line says, each value over the configuration file's.
+#[derive(Debug, Clone, Default)]
+pub struct Overrides {
+    /// Role → topic (`--topic ROLE=NAME`).
+    pub topics: TopicMap,
+    /// Robot preset or robot file (`--robot`).
+    pub robot: Option<String>,
+    /// Joint stiffness (N·m/rad, `--joint-stiffness`).
+    pub joint_stiffness: Option<DVector<f64>>,
+    /// Desired TCP stiffness (N/m, `--kxd`).
+    pub kxd: Option<DMatrix<f64>>,
+    /// Segmentation thresholds and `--ignore-events`.
+    pub segment: SegmentOptions,
+}
+
+impl AnalysisOptions {
+    /// Reading options from the configuration and the overrides (overrides win).
+    pub fn from_config(config: &AnalysisConfig, overrides: &Overrides) -> Result<Self> {
+        Ok(Self {
+            topics: overrides.topics.clone().with_defaults(&config.topics)?,
+            robot: overrides.robot.clone().or_else(|| config.robot.clone()),
+            segment: overrides.segment,
+        })
+    }
+}
+
+/// Where the per-posture table goes besides the terminal.
+#[derive(Debug, Clone, Default)]
+pub struct OutputOptions {
+    /// Print JSON instead of a table.
+    pub json: bool,
+    /// Also write the per-posture table as CSV.
+    pub csv: Option<PathBuf>,
+    /// Also write the per-posture table as Parquet.
+    pub parquet: Option<PathBuf>,
+}
+
+/// Options of [`fit`].
+#[derive(Debug, Clone, Default)]
+pub struct FitOptions {
+    /// Recordings (MCAP).
+    pub files: Vec<PathBuf>,
+    /// Reading and segmentation.
+    pub analysis: AnalysisOptions,
+    /// Output.
+    pub output: OutputOptions,
+}
+
+impl FitOptions {
+    /// The options from the configuration file at `config` (if any) and the overrides.
+    pub fn from_config(
+        files: Vec<PathBuf>,
+        config: Option<&Path>,
+        overrides: &Overrides,
+        output: OutputOptions,
+    ) -> Result<Self> {
+        let config = AnalysisConfig::load(config)?;
+        Ok(Self {
+            files,
+            analysis: AnalysisOptions::from_config(&config, overrides)?,
+            output,
+        })
+    }
+}
+
+/// Options of [`compare`].
+#[derive(Debug, Clone)]
+pub struct CompareOptions {
+    /// Recordings (MCAP).
+    pub files: Vec<PathBuf>,
+    /// Reading and segmentation.
+    pub analysis: AnalysisOptions,
+    /// The joint stiffness of the predictions.
+    pub stiffness: StiffnessSource,
+    /// Desired TCP stiffness for the null-space optimum (N/m).
+    pub kxd: Option<DMatrix<f64>>,
+    /// Output.
+    pub output: OutputOptions,
+}
+
+impl CompareOptions {
+    /// The options from the configuration file at `config` (if any) and the overrides; `identify`
+    /// identifies the joint stiffness instead of using the given or nominal one.
+    pub fn from_config(
+        files: Vec<PathBuf>,
+        config: Option<&Path>,
+        overrides: &Overrides,
+        identify: bool,
+        output: OutputOptions,
+    ) -> Result<Self> {
+        let config = AnalysisConfig::load(config)?;
+        let stiffness = if identify {
+            StiffnessSource::Identified
+        } else {
+            StiffnessSource::Nominal(
+                overrides
+                    .joint_stiffness
+                    .clone()
+                    .or_else(|| config.joint_stiffness.clone().map(DVector::from_vec)),
+            )
+        };
+        Ok(Self {
+            files,
+            analysis: AnalysisOptions::from_config(&config, overrides)?,
+            stiffness,
+            kxd: match &overrides.kxd {
+                Some(k) => Some(k.clone()),
+                None => config.kxd()?,
+            },
+            output,
+        })
+    }
+}
+
+/// Options of [`crate::report::run`].
+#[derive(Debug, Clone, Default)]
+pub struct ReportOptions {
+    /// Recordings (MCAP).
+    pub files: Vec<PathBuf>,
+    /// Reading and segmentation.
+    pub analysis: AnalysisOptions,
+    /// Output folder.
+    pub out: PathBuf,
+    /// Insist on identifying the joint stiffness (else fall back to the nominal one when the postures
+    /// cannot identify it).
+    pub identify: bool,
+    /// Desired TCP stiffness for the optimum (N/m); the mean measured Kx when `None`.
+    pub kxd: Option<DMatrix<f64>>,
+}
+
+impl ReportOptions {
+    /// The options from the configuration file at `config` (if any) and the overrides.
+    pub fn from_config(
+        files: Vec<PathBuf>,
+        config: Option<&Path>,
+        overrides: &Overrides,
+        identify: bool,
+        out: PathBuf,
+    ) -> Result<Self> {
+        let config = AnalysisConfig::load(config)?;
+        Ok(Self {
+            files,
+            analysis: AnalysisOptions::from_config(&config, overrides)?,
+            out,
+            identify,
+            kxd: match &overrides.kxd {
+                Some(k) => Some(k.clone()),
+                None => config.kxd()?,
+            },
+        })
+    }
+}
+
+/// Options of [`batch`].
+#[derive(Debug, Clone, Default)]
+pub struct BatchOptions {
+    /// Files or glob patterns.
+    pub patterns: Vec<String>,
+    /// Output table: `.parquet`, else CSV.
+    pub out: PathBuf,
+    /// Reading and segmentation, for every file.
+    pub analysis: AnalysisOptions,
+}
+
+impl BatchOptions {
+    /// The options from the configuration file at `config` (if any) and the overrides.
+    pub fn from_config(
+        patterns: Vec<String>,
+        config: Option<&Path>,
+        overrides: &Overrides,
+        out: PathBuf,
+    ) -> Result<Self> {
+        let config = AnalysisConfig::load(config)?;
+        Ok(Self {
+            patterns,
+            out,
+            analysis: AnalysisOptions::from_config(&config, overrides)?,
+        })
+    }
+}
+
+/// Options of [`optimize`].
+#[derive(Debug, Clone)]
+pub struct OptimizeOptions {
+    /// Robot preset or robot file.
+    pub robot: String,
+    /// Desired TCP stiffness (N/m).
+    pub kxd: DMatrix<f64>,
+    /// Start posture (rad); its TCP point fixes the self-motion manifold.
+    pub q0: DVector<f64>,
+    /// Joint stiffness for the mismatch criterion (N·m/rad); the nominal one when `None`.
+    pub joint_stiffness: Option<DVector<f64>>,
+    /// Print JSON instead of text.
+    pub json: bool,
 }
 
 /// Parses `k1,k2` (diagonal) or `a,b;c,d` (rows) into a matrix.
@@ -107,15 +296,14 @@ fn fit_json(fits: &[FileFit]) -> Result<FitOutput<'_>> {
 }
 
 /// `analyze fit`.
-pub fn fit(args: &FitArgs, out: &mut dyn Write) -> Result<()> {
-    let (opts, _) = options(&args.input)?;
+pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
     let mut fits = Vec::new();
-    for path in &args.input.files {
-        fits.push(fit_file(path, &opts)?.0);
+    for path in &opts.files {
+        fits.push(fit_file(path, &opts.analysis)?.0);
     }
     let table = fit_table(&fits, None)?;
-    write_tables(&args.output, table)?;
-    if args.output.json {
+    write_tables(&opts.output, table)?;
+    if opts.output.json {
         serde_json::to_writer_pretty(&mut *out, &fit_json(&fits)?)?;
         writeln!(out)?;
         return Ok(());
@@ -147,32 +335,17 @@ pub fn fit(args: &FitArgs, out: &mut dyn Write) -> Result<()> {
 }
 
 /// `analyze compare`.
-pub fn compare(args: &CompareArgs, out: &mut dyn Write) -> Result<()> {
-    let (opts, config) = options(&args.input)?;
-    let source = if args.identify {
-        StiffnessSource::Identified
-    } else {
-        let k = match (&args.joint_stiffness, &config.joint_stiffness) {
-            (Some(t), _) => Some(DVector::from_vec(parse_numbers("--joint-stiffness", t)?)),
-            (None, Some(k)) => Some(DVector::from_vec(k.clone())),
-            (None, None) => None,
-        };
-        StiffnessSource::Nominal(k)
-    };
-    let kxd = match (&args.kxd, &config.kxd) {
-        (Some(t), _) => Some(parse_kxd(t)?),
-        (None, Some(rows)) => Some(crate::fit::matrix(rows)),
-        (None, None) => None,
-    };
-    let paths: Vec<&Path> = args.input.files.iter().map(PathBuf::as_path).collect();
-    let comparison = compare_files(&paths, &opts, &source, kxd.as_ref())?;
-    write_tables(&args.output, fit_table(&comparison.files, Some(&comparison))?)?;
-    if args.output.json {
-        serde_json::to_writer_pretty(&mut *out, &comparison)?;
+pub fn compare(opts: &CompareOptions, out: &mut dyn Write) -> Result<()> {
+    let paths: Vec<&Path> = opts.files.iter().map(PathBuf::as_path).collect();
+    let analysis = compare_files(&paths, &opts.analysis, &opts.stiffness, opts.kxd.as_ref())?;
+    let comparison = &analysis.comparison;
+    write_tables(&opts.output, fit_table(&analysis.files, Some(comparison))?)?;
+    if opts.output.json {
+        serde_json::to_writer_pretty(&mut *out, comparison)?;
         writeln!(out)?;
         return Ok(());
     }
-    print_comparison(&comparison, out)
+    print_comparison(comparison, out)
 }
 
 /// Prints a comparison as a terminal table.
@@ -194,17 +367,7 @@ pub fn print_comparison(c: &Comparison, out: &mut dyn Write) -> Result<()> {
         writeln!(out, "  joint {i}: {value}{se}")?;
     }
     if let Some(id) = &c.joint_stiffness.identifiability {
-        writeln!(
-            out,
-            "  identifiability: rank {}, condition {:.2}, poorly observed: {}",
-            id.rank,
-            id.condition,
-            if id.poorly_observed.is_empty() {
-                "none".to_string()
-            } else {
-                id.poorly_observed.join(", ")
-            }
-        )?;
+        writeln!(out, "  identifiability: {id}")?;
     }
     writeln!(
         out,
@@ -247,14 +410,14 @@ pub fn print_comparison(c: &Comparison, out: &mut dyn Write) -> Result<()> {
     Ok(())
 }
 
-fn write_matrix(out: &mut dyn Write, title: &str, m: &[Vec<f64>], se: Option<&Vec<Vec<f64>>>) -> Result<()> {
+fn write_matrix(out: &mut dyn Write, title: &str, m: &DMatrix<f64>, se: Option<&DMatrix<f64>>) -> Result<()> {
     writeln!(out, "{title}")?;
-    for (r, row) in m.iter().enumerate() {
+    for (r, row) in m.row_iter().enumerate() {
         let cells: Vec<String> = row
             .iter()
             .enumerate()
-            .map(|(c, v)| match se {
-                Some(se) => format!("{v:>12.1} ± {:<9.1}", se[r][c]),
+            .map(|(c, v)| match se.and_then(|se| se.get((r, c))) {
+                Some(se) => format!("{v:>12.1} ± {se:<9.1}"),
                 None => format!("{v:>12.1}"),
             })
             .collect();
@@ -264,20 +427,18 @@ fn write_matrix(out: &mut dyn Write, title: &str, m: &[Vec<f64>], se: Option<&Ve
 }
 
 /// `analyze optimize`.
-pub fn optimize(args: &OptimizeArgs, out: &mut dyn Write) -> Result<()> {
-    let robot = load_robot(&args.robot)?;
-    let q0 = DVector::from_vec(parse_numbers("--q0", &args.q0)?);
-    robot.check_q(&q0)?;
-    let kxd = parse_kxd(&args.kxd)?;
-    let k = match &args.joint_stiffness {
-        Some(t) => DVector::from_vec(parse_numbers("--joint-stiffness", t)?),
+pub fn optimize(opts: &OptimizeOptions, out: &mut dyn Write) -> Result<()> {
+    let robot = load_robot(&opts.robot)?;
+    robot.check_q(&opts.q0)?;
+    let k = match &opts.joint_stiffness {
+        Some(k) => k.clone(),
         None => robot
             .nominal_joint_stiffness
             .clone()
             .ok_or(AnalyzeError::NoJointStiffness)?,
     };
-    let report = optimum(&robot, &q0, &kxd, &k)?;
-    if args.json {
+    let report = optimum(&robot, &opts.q0, &opts.kxd, &k)?;
+    if opts.json {
         serde_json::to_writer_pretty(&mut *out, &report)?;
         writeln!(out)?;
         return Ok(());
@@ -286,7 +447,10 @@ pub fn optimize(args: &OptimizeArgs, out: &mut dyn Write) -> Result<()> {
         writeln!(
             out,
             "{}: {:.4e} → {:.4e} at q = {:?}",
-            o.criterion, o.start_value, o.value, o.q
+            o.criterion,
+            o.start_value,
+            o.value,
+            o.q.as_slice()
         )?;
         write_matrix(out, "  Kx predicted [N/m]", &o.kx_predicted, None)?;
     }
@@ -308,29 +472,20 @@ pub fn fit_table(fits: &[FileFit], comparison: Option<&Comparison>) -> Result<Da
             for (i, q) in p.q.iter().enumerate() {
                 put(format!("q{i}_rad"), Some(*q));
             }
-            let m = p.kx.len();
+            let m = p.kx.nrows();
             for r in 0..m {
                 for c in r..m {
-                    put(format!("kx_{r}{c}_n_per_m"), Some(p.kx[r][c]));
-                    put(format!("kx_{r}{c}_stderr"), Some(p.kx_stderr[r][c]));
+                    put(format!("kx_{r}{c}_n_per_m"), Some(p.kx[(r, c)]));
+                    put(format!("kx_{r}{c}_stderr"), p.kx_stderr.get((r, c)).copied());
                 }
             }
             put("r2".into(), Some(p.r2));
             put("residual_rms_m".into(), Some(p.residual_rms_m));
             put("load_condition".into(), Some(p.load_condition));
             put("samples".into(), Some(p.samples as f64));
-            let truth = f
-                .ground_truth
-                .as_ref()
-                .and_then(|t| t.postures.iter().find(|t| t.index as usize == p.index));
             put(
                 "error_rel_true".into(),
-                truth.map(|t| {
-                    crate::compare::relative_error(
-                        &crate::fit::matrix(&p.kx),
-                        &crate::fit::matrix(&t.kx_n_per_m),
-                    )
-                }),
+                true_kx(f, p).map(|t| relative_error(&p.kx, &t)),
             );
             if let Some(c) = comparison {
                 let cp = c
@@ -356,7 +511,7 @@ pub fn fit_table(fits: &[FileFit], comparison: Option<&Comparison>) -> Result<Da
     Ok(DataFrame::new_infer_height(columns)?)
 }
 
-fn write_tables(output: &OutputArgs, mut table: DataFrame) -> Result<()> {
+fn write_tables(output: &OutputOptions, mut table: DataFrame) -> Result<()> {
     if let Some(path) = &output.csv {
         write_table(path, &mut table, false)?;
     }
@@ -381,9 +536,9 @@ pub fn write_table(path: &Path, table: &mut DataFrame, parquet: bool) -> Result<
 }
 
 /// `analyze batch`: every file, a progress bar, one table; failing files are listed, not fatal.
-pub fn batch(args: &BatchArgs, out: &mut dyn Write) -> Result<()> {
+pub fn batch(opts: &BatchOptions, out: &mut dyn Write) -> Result<()> {
     let mut paths = Vec::new();
-    for pattern in &args.patterns {
+    for pattern in &opts.patterns {
         let matches: Vec<PathBuf> = glob::glob(pattern)
             .map(|g| g.filter_map(|p| p.ok()).collect())
             .unwrap_or_default();
@@ -393,11 +548,6 @@ pub fn batch(args: &BatchArgs, out: &mut dyn Write) -> Result<()> {
             paths.extend(matches);
         }
     }
-    let opts = AnalysisOptions {
-        topics: TopicMap::parse(&args.topics)?,
-        robot: args.robot.clone(),
-        segment: SegmentOptions::default(),
-    };
     let bar = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
         indicatif::ProgressBar::new(paths.len() as u64)
     } else {
@@ -407,7 +557,7 @@ pub fn batch(args: &BatchArgs, out: &mut dyn Write) -> Result<()> {
     let mut failures = Vec::new();
     for path in &paths {
         bar.set_message(path.display().to_string());
-        match fit_file(path, &opts) {
+        match fit_file(path, &opts.analysis) {
             Ok((fit, _)) => fits.push(fit),
             Err(e) => failures.push((
                 path.display().to_string(),
@@ -418,14 +568,14 @@ pub fn batch(args: &BatchArgs, out: &mut dyn Write) -> Result<()> {
     }
     bar.finish_and_clear();
     let mut table = fit_table(&fits, None)?;
-    let parquet = args.out.extension().is_some_and(|e| e == "parquet");
-    write_table(&args.out, &mut table, parquet)?;
+    let parquet = opts.out.extension().is_some_and(|e| e == "parquet");
+    write_table(&opts.out, &mut table, parquet)?;
     writeln!(
         out,
         "{} files, {} postures → {}",
         fits.len(),
         table.height(),
-        args.out.display()
+        opts.out.display()
     )?;
     for (path, error) in &failures {
         writeln!(out, "failed: {path}: {error}")?;

@@ -3,60 +3,13 @@
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{Robot, invert_spd, loaded_compliance, static_equilibrium};
-use serde::Serialize;
+pub use nullstiff_schemas::results::{Identifiability, JointStiffness, StiffnessOrigin};
 
 use crate::error::{AnalyzeError, Result};
-use crate::fit::{PostureFit, matrix};
+use crate::fit::PostureFit;
 
 /// A joint whose relative standard error exceeds this is reported as poorly observed.
 pub const POORLY_OBSERVED_REL_STDERR: f64 = 0.05;
-
-/// How well the posture set determines the joint compliances.
-#[derive(Debug, Clone, Serialize)]
-pub struct Identifiability {
-    /// Rank of the (column-normalised) design matrix.
-    pub rank: usize,
-    /// Its condition number.
-    pub condition: f64,
-    /// Relative standard error of each joint stiffness (infinite when unobserved).
-    pub relative_stderr: Vec<f64>,
-    /// Joint names that are poorly observed or not observed at all.
-    pub poorly_observed: Vec<String>,
-}
-
-/// The joint stiffness behind the predictions.
-#[derive(Debug, Clone, Serialize)]
-pub struct JointStiffness {
-    /// Joint stiffness (N·m/rad); `null` where a joint is not observed by the task.
-    pub values: Vec<Option<f64>>,
-    /// Standard errors (N·m/rad); `null` where unknown.
-    pub stderr: Vec<Option<f64>>,
-    /// `nominal` or `identified`.
-    pub source: &'static str,
-    /// For identified stiffness: rank, condition and poorly observed joints.
-    #[serde(skip_serializing_if = "Option::is_none")]
-    pub identifiability: Option<Identifiability>,
-}
-
-impl JointStiffness {
-    /// The nominal stiffness, all known.
-    pub fn nominal(k: &DVector<f64>) -> Self {
-        Self {
-            values: k.iter().map(|&v| Some(v)).collect(),
-            stderr: vec![None; k.len()],
-            source: "nominal",
-            identifiability: None,
-        }
-    }
-
-    /// Joint compliances (rad/N·m); an unobserved joint gets 0 (it adds nothing to this task's Cx).
-    pub fn compliances(&self) -> DVector<f64> {
-        DVector::from_iterator(
-            self.values.len(),
-            self.values.iter().map(|v| v.map_or(0.0, |k| 1.0 / k)),
-        )
-    }
-}
 
 /// Identifies the diagonal joint stiffness from the fitted compliances of every posture, by weighted
 /// least squares with non-negative compliances.
@@ -65,8 +18,8 @@ pub fn identify(robot: &Robot, fits: &[PostureFit]) -> Result<JointStiffness> {
     let mut rows: Vec<Vec<f64>> = Vec::new();
     let mut b: Vec<f64> = Vec::new();
     for fit in fits {
-        let j = robot.kinematics(&DVector::from_column_slice(&fit.q))?.jacobian();
-        let (c, se) = (matrix(&fit.compliance_m_per_n), matrix(&fit.compliance_stderr));
+        let j = robot.kinematics(&fit.q)?.jacobian();
+        let (c, se) = (&fit.compliance_m_per_n, &fit.compliance_stderr);
         let m = j.nrows();
         for r in 0..m {
             for s in r..m {
@@ -155,7 +108,7 @@ pub fn identify(robot: &Robot, fits: &[PostureFit]) -> Result<JointStiffness> {
     Ok(JointStiffness {
         values,
         stderr,
-        source: "identified",
+        source: StiffnessOrigin::Identified,
         identifiability: Some(Identifiability {
             rank,
             condition,
@@ -214,3 +167,4 @@ pub fn stiffness_for_cct(js: &JointStiffness, nominal: Option<&DVector<f64>>) ->
 pub fn relative_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm()
 }
+

@@ -2,7 +2,6 @@
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use nullstiff_model::{Robot, TaskAxis, invert_spd};
-use serde::Serialize;
 
 use crate::error::{AnalyzeError, Result};
 use crate::segment::{Aligned, PostureSegment, Span};
@@ -13,49 +12,7 @@ const Z95: f64 = 1.959_963_984_540_054;
 /// Loads whose smallest singular value is below this fraction of the largest do not span the task.
 const SPAN_RATIO: f64 = 0.05;
 
-/// One load plateau as fitted: mean force and displacement after drift compensation.
-#[derive(Debug, Clone, Serialize)]
-pub struct LoadPoint {
-    /// Load label.
-    pub label: String,
-    /// Mean task force (N).
-    pub force_n: Vec<f64>,
-    /// Mean task displacement relative to the unloaded pose (m).
-    pub displacement_m: Vec<f64>,
-    /// Samples in the hold.
-    pub samples: usize,
-}
-
-/// The fit at one posture.
-#[derive(Debug, Clone, Serialize)]
-pub struct PostureFit {
-    /// Posture index.
-    pub index: usize,
-    /// Mean joint posture at zero load (rad).
-    pub q: Vec<f64>,
-    /// TCP stiffness Kx (N/m), row-major.
-    pub kx: Vec<Vec<f64>>,
-    /// Standard errors of Kx (N/m).
-    pub kx_stderr: Vec<Vec<f64>>,
-    /// Lower 95 % confidence bound of each Kx element.
-    pub kx_ci95_low: Vec<Vec<f64>>,
-    /// Upper 95 % confidence bound.
-    pub kx_ci95_high: Vec<Vec<f64>>,
-    /// The compliance C = Kx⁻¹ (m/N).
-    pub compliance_m_per_n: Vec<Vec<f64>>,
-    /// Standard errors of C.
-    pub compliance_stderr: Vec<Vec<f64>>,
-    /// Wrench samples used.
-    pub samples: usize,
-    /// Coefficient of determination of Δx.
-    pub r2: f64,
-    /// Residual RMS (m).
-    pub residual_rms_m: f64,
-    /// Condition number of the load set.
-    pub load_condition: f64,
-    /// The load plateaus.
-    pub loads: Vec<LoadPoint>,
-}
+pub use nullstiff_schemas::results::{LoadPoint, PostureFit};
 
 /// Position rows of the task; rotation axes cannot be fitted from a force and a tracked position.
 pub fn task_components(robot: &Robot) -> Result<Vec<usize>> {
@@ -146,8 +103,8 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         let n = (plateau.span.end - plateau.span.start).max(1) as f64;
         loads.push(LoadPoint {
             label: plateau.label.clone(),
-            force_n: (fsum / n).iter().copied().collect(),
-            displacement_m: (xsum / n).iter().copied().collect(),
+            force_n: fsum / n,
+            displacement_m: xsum / n,
             samples: plateau.span.end - plateau.span.start,
         });
     }
@@ -251,16 +208,15 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
             .max(0.0)
             .sqrt()
     });
-    let rows = nullstiff_model::rows;
     Ok(PostureFit {
         index: segment.index,
-        q: segment.q_rad.iter().copied().collect(),
-        kx: rows(&kx),
-        kx_stderr: rows(&kx_stderr),
-        kx_ci95_low: rows(&(&kx - &kx_stderr * Z95)),
-        kx_ci95_high: rows(&(&kx + &kx_stderr * Z95)),
-        compliance_m_per_n: rows(&c),
-        compliance_stderr: rows(&c_stderr),
+        q: segment.q_rad.clone(),
+        kx_ci95_low: &kx - &kx_stderr * Z95,
+        kx_ci95_high: &kx + &kx_stderr * Z95,
+        kx,
+        kx_stderr,
+        compliance_m_per_n: c,
+        compliance_stderr: c_stderr,
         samples: samples.len(),
         r2: if tss > 0.0 { 1.0 - rss / tss } else { 1.0 },
         residual_rms_m: (rss / observations.max(1) as f64).sqrt(),

@@ -5,7 +5,11 @@
 //!
 //! Main items: [`read::read_recording`] (one pass, one frame per role), [`segment::align`] and
 //! [`segment::segment`], [`fit::fit_posture`], [`compare::identify`], [`analysis::fit_file`] and
-//! [`analysis::compare_files`] (the whole pipeline), [`cli::Cli`] and [`run`].
+//! [`analysis::compare_files`] (the whole pipeline). The results are the shared types of
+//! [`nullstiff_schemas::results`]. Each command is a function taking its options struct
+//! ([`commands::FitOptions`], [`commands::CompareOptions`], [`predict::PredictOptions`],
+//! [`commands::OptimizeOptions`], [`commands::BatchOptions`], [`commands::ReportOptions`],
+//! [`paper::PaperOptions`]) and a writer; the `analyze` binary only parses its flags into them.
 //!
 //! ```
 //! let summary = nullstiff_analyze::paper::summarize()?;
@@ -15,7 +19,6 @@
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 pub mod analysis;
-pub mod cli;
 pub mod commands;
 pub mod compare;
 mod error;
@@ -28,18 +31,3 @@ pub mod robot;
 pub mod segment;
 
 pub use error::{AnalyzeError, Result};
-
-use std::io::Write;
-
-/// Runs one parsed command, writing its human or JSON output to `out`.
-pub fn run(cli: cli::Cli, out: &mut dyn Write) -> Result<()> {
-    match cli.command {
-        cli::Command::Fit(args) => commands::fit(&args, out),
-        cli::Command::Compare(args) => commands::compare(&args, out),
-        cli::Command::Predict(args) => predict::run(&args, out),
-        cli::Command::Optimize(args) => commands::optimize(&args, out),
-        cli::Command::Batch(args) => commands::batch(&args, out),
-        cli::Command::Paper(args) => paper::run(&args, out),
-        cli::Command::Report(args) => report::run(&args, out),
-    }
-}

@@ -2,11 +2,33 @@
 
 use std::io::Write;
 
+use std::path::PathBuf;
+
 use nullstiff_model::paper::*;
 use serde::Serialize;
 
-use crate::cli::PaperArgs;
 use crate::error::Result;
+
+/// Options of [`run`].
+#[derive(Debug, Clone)]
+pub struct PaperOptions {
+    /// Print JSON instead of text.
+    pub json: bool,
+    /// Folder for the figures.
+    pub out: PathBuf,
+}
+
+impl Default for PaperOptions {
+    fn default() -> Self {
+        Self {
+            json: false,
+            out: PathBuf::from(DEFAULT_OUT),
+        }
+    }
+}
+
+/// The default folder of `analyze paper --out`.
+pub const DEFAULT_OUT: &str = "reports/paper-mrr-r1";
 
 /// What the reproduction reached, beside what the paper reports.
 #[derive(Debug, Clone, Serialize)]
@@ -59,15 +81,15 @@ pub fn summarize() -> Result<PaperSummary> {
 }
 
 /// `analyze paper`.
-pub fn run(args: &PaperArgs, out: &mut dyn Write) -> Result<()> {
+pub fn run(opts: &PaperOptions, out: &mut dyn Write) -> Result<()> {
     let s = summarize()?;
-    let figures = nullstiff_reports::paper_figures(&args.out)?;
-    if args.json {
+    let figures = nullstiff_reports::paper_figures(&opts.out)?;
+    if opts.json {
         serde_json::to_writer_pretty(&mut *out, &s)?;
         writeln!(out)?;
         return Ok(());
     }
-    writeln!(out, "figures (Fig. 8a, 8b, 9) in {}", args.out.display())?;
+    writeln!(out, "figures (Fig. 8a, 8b, 9) in {}", opts.out.display())?;
     for f in [&figures.fig8a, &figures.fig8b, &figures.fig9] {
         writeln!(out, "  {}: {} and {}", f.title, f.svg.display(), f.png.display())?;
     }

@@ -2,36 +2,54 @@
 
 use std::io::Write;
 
-use nalgebra::DVector;
-use nullstiff_model::{StiffnessMap, TaskSpace, rows, tcp_stiffness};
+use nalgebra::{DMatrix, DVector};
+use nullstiff_model::{StiffnessMap, TaskSpace, tcp_stiffness};
+use nullstiff_schemas::results::row_major;
 use serde::Serialize;
 
-use crate::cli::{MapArg, PredictArgs};
 use crate::error::Result;
-use crate::robot::{load_robot, parse_numbers};
+use crate::robot::load_robot;
+
+/// Options of [`predict`] and [`run`].
+#[derive(Debug, Clone)]
+pub struct PredictOptions {
+    /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML).
+    pub robot: String,
+    /// Joint coordinates (rad).
+    pub q: DVector<f64>,
+    /// Diagonal joint stiffness (N·m/rad); the robot's nominal one when `None`.
+    pub joint_stiffness: Option<DVector<f64>>,
+    /// Task coordinates, e.g. `xy` or `xyz`; the robot's own when `None`.
+    pub task: Option<String>,
+    /// Map from joint to TCP stiffness.
+    pub map: StiffnessMap,
+    /// Print JSON instead of text.
+    pub json: bool,
+}
 
 /// The prediction, in the JSON shape `{"kx": [[...]]}` plus context.
 #[derive(Debug, Clone, Serialize)]
 pub struct Prediction {
-    /// TCP stiffness (N/m), row-major.
-    pub kx: Vec<Vec<f64>>,
+    /// TCP stiffness (N/m), written row-major.
+    #[serde(with = "row_major")]
+    pub kx: DMatrix<f64>,
     /// Task coordinates of the rows and columns.
     pub task: String,
     /// The map used.
     pub map: &'static str,
     /// Joint stiffness used (N·m/rad).
-    pub joint_stiffness: Vec<f64>,
+    #[serde(with = "row_major")]
+    pub joint_stiffness: DVector<f64>,
 }
 
 /// Computes the prediction.
-pub fn predict(args: &PredictArgs) -> Result<Prediction> {
-    let mut robot = load_robot(&args.robot)?;
-    if let Some(task) = &args.task {
+pub fn predict(opts: &PredictOptions) -> Result<Prediction> {
+    let mut robot = load_robot(&opts.robot)?;
+    if let Some(task) = &opts.task {
         robot = robot.with_task(TaskSpace::parse(task)?);
     }
-    let q = DVector::from_vec(parse_numbers("--q", &args.q)?);
-    let k = match &args.joint_stiffness {
-        Some(text) => DVector::from_vec(parse_numbers("--joint-stiffness", text)?),
+    let k = match &opts.joint_stiffness {
+        Some(k) => k.clone(),
         None => robot
             .nominal_joint_stiffness
             .clone()
@@ -39,30 +57,26 @@ pub fn predict(args: &PredictArgs) -> Result<Prediction> {
                 "the robot has no nominal joint stiffness; pass --joint-stiffness".into(),
             ))?,
     };
-    let map = match args.map {
-        MapArg::SeriesCompliance => StiffnessMap::SeriesCompliance,
-        MapArg::PseudoInverseCongruence => StiffnessMap::PseudoInverseCongruence,
-    };
-    let j = robot.kinematics(&q)?.jacobian();
-    let kx = tcp_stiffness(&j, &k, map)?;
+    let j = robot.kinematics(&opts.q)?.jacobian();
+    let kx = tcp_stiffness(&j, &k, opts.map)?;
     Ok(Prediction {
-        kx: rows(&kx),
+        kx,
         task: robot.task().name(),
-        map: map.name(),
-        joint_stiffness: k.iter().copied().collect(),
+        map: opts.map.name(),
+        joint_stiffness: k,
     })
 }
 
 /// `analyze predict`.
-pub fn run(args: &PredictArgs, out: &mut dyn Write) -> Result<()> {
-    let p = predict(args)?;
-    if args.json {
+pub fn run(opts: &PredictOptions, out: &mut dyn Write) -> Result<()> {
+    let p = predict(opts)?;
+    if opts.json {
         serde_json::to_writer(&mut *out, &p)?;
         writeln!(out)?;
         return Ok(());
     }
     writeln!(out, "Kx ({}; task {}) in N/m:", p.map, p.task)?;
-    for row in &p.kx {
+    for row in p.kx.row_iter() {
         let cells: Vec<String> = row.iter().map(|v| format!("{v:>14.1}")).collect();
         writeln!(out, "  {}", cells.join(" "))?;
     }

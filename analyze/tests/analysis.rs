@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 use common::{keep, trial_file};
 use nullstiff_analyze::AnalyzeError;
 use nullstiff_analyze::analysis::{AnalysisOptions, StiffnessSource, compare_files, fit_file};
+use nullstiff_analyze::compare::StiffnessOrigin;
 use nullstiff_analyze::read::TopicMap;
 use nullstiff_analyze::segment::SegmentOptions;
 use nullstiff_datasets::{Load, Sample, TrialConfig};
@@ -19,6 +20,7 @@ fn identified(path: &Path) -> nullstiff_analyze::analysis::Comparison {
         None,
     )
     .unwrap()
+    .comparison
 }
 
 fn check_accuracy(name: &str, config: TrialConfig, kx_tol: f64, k_tol: f64) {
@@ -34,10 +36,10 @@ fn check_accuracy(name: &str, config: TrialConfig, kx_tol: f64, k_tol: f64) {
             100.0 * e
         );
         // The stated uncertainty covers the actual error (within 5 standard errors).
-        let se = p.fit.kx_stderr[0][0];
-        let truth = p.kx_true.as_ref().unwrap()[0][0];
+        let se = p.fit.kx_stderr[(0, 0)];
+        let truth = p.kx_true.as_ref().unwrap()[(0, 0)];
         assert!(
-            (p.fit.kx[0][0] - truth).abs() < 5.0 * se + 1e-6 * truth,
+            (p.fit.kx[(0, 0)] - truth).abs() < 5.0 * se + 1e-6 * truth,
             "{name}: error beyond 5σ ({se})"
         );
     }
@@ -50,7 +52,7 @@ fn check_accuracy(name: &str, config: TrialConfig, kx_tol: f64, k_tol: f64) {
             truth[i]
         );
     }
-    assert_eq!(c.joint_stiffness.source, "identified");
+    assert_eq!(c.joint_stiffness.source, StiffnessOrigin::Identified);
     let id = c.joint_stiffness.identifiability.as_ref().unwrap();
     assert_eq!(id.rank, 3);
 }
@@ -99,7 +101,8 @@ fn automatic_segmentation_finds_the_generated_postures_and_loads_without_events(
         &StiffnessSource::Nominal(None),
         None,
     )
-    .unwrap();
+    .unwrap()
+    .comparison;
     assert!(c.postures.iter().all(|p| p.error_rel_true.unwrap() < 0.01));
 }
 
@@ -126,7 +129,7 @@ fn a_rosbag2_file_with_other_topic_names_is_analysed_through_topic_mapping() {
     assert_eq!(fit.postures.len(), ours.postures.len());
     let truth = ours.ground_truth.as_ref().unwrap();
     for (p, t) in fit.postures.iter().zip(&truth.postures) {
-        let e = (p.kx[0][0] - t.kx_n_per_m[0][0]).abs() / t.kx_n_per_m[0][0];
+        let e = (p.kx[(0, 0)] - t.kx_n_per_m[0][0]).abs() / t.kx_n_per_m[0][0];
         assert!(e < 0.01, "posture {}: {:.3} % off the truth", p.index, 100.0 * e);
     }
 }

@@ -2,8 +2,10 @@
 //! paper's figures.
 //!
 //! Main items:
-//! - [`ReportInput`] (module [`input`]): what `analyze` fills — postures, measured and predicted Kx, loads,
-//!   joint stiffness, the null-space optimum, metadata, recorder statistics and warnings.
+//! - [`ReportInput`] (module [`input`]): what `analyze` fills — the analysis results
+//!   ([`nullstiff_schemas::results::Comparison`]: postures, measured and predicted Kx, loads, joint
+//!   stiffness, the null-space optimum, warnings) and what only the report shows (title, files, trial
+//!   metadata, recorder statistics, joint names, nominal and true joint stiffness).
 //! - [`render`]: writes `report.html` (self-contained, inline SVG), `summary.md` and every figure as
 //!   `figures/<name>.svg` and `.png`; returns the [`ReportFiles`].
 //! - [`markdown`]: the Markdown summary alone.
@@ -15,7 +17,7 @@
 //! use nullstiff_reports::{ReportInput, render};
 //!
 //! let input: ReportInput = serde_json::from_str(&std::fs::read_to_string("report-input.json")?)?;
-//! let robot = Robot::preset(&input.robot)?;
+//! let robot = Robot::preset(&input.comparison.robot)?;
 //! let files = render(&input, &robot, std::path::Path::new("report"))?;
 //! println!("{} with {} figures", files.html.display(), files.figures.len());
 //! # Ok::<(), Box<dyn std::error::Error>>(())
@@ -26,10 +28,12 @@
 mod error;
 mod escape;
 mod figure;
+mod files;
 mod html;
 pub mod input;
 mod markdown;
 mod paper;
+mod paper_figures;
 mod plots;
 mod report;
 mod summary;
@@ -37,22 +41,20 @@ mod summary;
 use std::path::Path;
 
 pub use error::{ReportError, Result};
-pub use input::{
-    CriterionReport, JointStiffnessReport, LoadReport, OptimumInput, PostureReport, RecorderRow, ReportInput,
-};
+pub use files::{FigureFiles, ReportFiles};
+pub use input::{RecorderRow, ReportInput};
 pub use markdown::markdown;
 pub use paper::{PaperFigures, paper_figures};
-pub use report::{FigureFiles, ReportFiles};
 
 /// Renders the report of `input` for `robot` into `out_dir`: `report.html`, `summary.md` and
 /// `figures/<name>.svg|png`. Figures the input cannot support (no optimum, redundancy > 1) are left out
 /// with a note in the report.
 pub fn render(input: &ReportInput, robot: &nullstiff_model::Robot, out_dir: &Path) -> Result<ReportFiles> {
     let (figures, notes) = report::figures(input, robot)?;
-    report::create_dir(out_dir)?;
-    let written = report::write_figures(out_dir, &figures)?;
+    files::create_dir(out_dir)?;
+    let written = files::write_figures(out_dir, &figures)?;
     let html = out_dir.join("report.html");
-    report::write(&html, html::page(input, &figures, &notes).as_bytes())?;
+    files::write(&html, html::page(input, &figures, &notes).as_bytes())?;
     let mut md = markdown(input);
     md.push_str("## Figures\n\n");
     for f in &written {
@@ -65,7 +67,7 @@ pub fn render(input: &ReportInput, robot: &nullstiff_model::Robot, out_dir: &Pat
         md.push_str(&format!("\n{n}\n"));
     }
     let markdown_path = out_dir.join("summary.md");
-    report::write(&markdown_path, md.as_bytes())?;
+    files::write(&markdown_path, md.as_bytes())?;
     Ok(ReportFiles {
         html,
         markdown: markdown_path,

@@ -1,8 +1,11 @@
 //! The report's text content, built once from the input and written as HTML or Markdown. Cells hold raw
 //! text; each writer escapes it for its format.
 
+use nalgebra::{DMatrix, DVector};
+use nullstiff_schemas::results::ComparedPosture;
+
 use crate::escape::{num, opt};
-use crate::input::{PostureReport, ReportInput};
+use crate::input::ReportInput;
 use crate::plots::robot::Z95;
 
 /// A table of raw-text cells.
@@ -64,22 +67,32 @@ pub(crate) fn element_names(task: &str, m: usize) -> Vec<(usize, usize, String)>
     out
 }
 
-fn get(m: &[Vec<f64>], i: usize, j: usize) -> Option<f64> {
-    m.get(i).and_then(|r| r.get(j)).copied()
+fn get(m: &DMatrix<f64>, i: usize, j: usize) -> Option<f64> {
+    m.get((i, j)).copied()
 }
 
-fn vector(v: &[f64]) -> String {
-    let parts: Vec<String> = v.iter().map(|x| num(*x)).collect();
+fn list<'a>(v: impl Iterator<Item = &'a f64>) -> String {
+    let parts: Vec<String> = v.map(|x| num(*x)).collect();
     format!("[{}]", parts.join(", "))
 }
 
-fn matrix(m: &[Vec<f64>]) -> String {
-    let rows: Vec<String> = m.iter().map(|r| vector(r)).collect();
+fn vector(v: &DVector<f64>) -> String {
+    list(v.iter())
+}
+
+fn matrix(m: &DMatrix<f64>) -> String {
+    let rows: Vec<String> = m.row_iter().map(|r| list(r.iter())).collect();
     format!("[{}]", rows.join(", "))
 }
 
 fn task_dim(input: &ReportInput) -> usize {
-    input.postures.iter().map(|p| p.kx.len()).max().unwrap_or(0)
+    input
+        .comparison
+        .postures
+        .iter()
+        .map(|p| p.fit.kx.nrows())
+        .max()
+        .unwrap_or(0)
 }
 
 /// All sections of the report, in order.
@@ -97,20 +110,20 @@ pub(crate) fn sections(input: &ReportInput) -> Vec<Section> {
 }
 
 fn overview(input: &ReportInput) -> Section {
+    let c = &input.comparison;
     let mut rows = vec![
-        vec!["robot".into(), input.robot.clone()],
-        vec!["task".into(), input.task.clone()],
-        vec!["postures".into(), input.postures.len().to_string()],
+        vec!["robot".into(), c.robot.clone()],
+        vec!["task".into(), c.task.clone()],
+        vec!["postures".into(), c.postures.len().to_string()],
         vec![
             "joint stiffness of the predictions".into(),
-            input.joint_stiffness.source.clone(),
+            c.joint_stiffness.source.to_string(),
         ],
     ];
     for f in &input.files {
         rows.push(vec!["file".into(), f.clone()]);
     }
-    let synthetic =
-        input.postures.iter().any(|p| p.kx_true.is_some()) || input.joint_stiffness.truth.is_some();
+    let synthetic = c.postures.iter().any(|p| p.kx_true.is_some()) || input.true_joint_stiffness.is_some();
     if synthetic {
         rows.push(vec![
             "ground truth".into(),
@@ -131,14 +144,15 @@ fn overview(input: &ReportInput) -> Section {
 }
 
 fn warnings(input: &ReportInput) -> Section {
+    let warnings = &input.comparison.warnings;
     let mut s = Section {
         id: "warnings",
         title: "Data-quality warnings".into(),
-        warn: !input.warnings.is_empty(),
-        items: input.warnings.clone(),
+        warn: !warnings.is_empty(),
+        items: warnings.clone(),
         ..Section::default()
     };
-    if input.warnings.is_empty() {
+    if warnings.is_empty() {
         s.paragraphs.push("None.".into());
     }
     s
@@ -175,15 +189,15 @@ fn recorder(input: &ReportInput) -> Section {
             .push("No recorder summary (the files were not written by acquire).".into());
         return s;
     }
-    let gaps: u64 = input.recorder.iter().map(|r| r.gaps).sum();
-    let dropped: u64 = input.recorder.iter().map(|r| r.dropped).sum();
+    let gaps: u64 = input.recorder.iter().map(|r| r.stats.sequence_gaps).sum();
+    let dropped: u64 = input.recorder.iter().map(|r| r.stats.dropped).sum();
     s.paragraphs.push(format!(
         "{gaps} sequence gaps and {dropped} dropped messages in total."
     ));
     s.warn = gaps > 0 || dropped > 0;
     s.tables.push(Table {
         caption: String::new(),
-        headers: ["file", "topic", "written", "gaps", "dropped"]
+        headers: ["file", "topic", "written", "gaps", "dropped", "flagged"]
             .map(String::from)
             .to_vec(),
         rows: input
@@ -192,10 +206,11 @@ fn recorder(input: &ReportInput) -> Section {
             .map(|r| {
                 vec![
                     r.file.clone(),
-                    r.topic.clone(),
-                    r.received.to_string(),
-                    r.gaps.to_string(),
-                    r.dropped.to_string(),
+                    r.stats.topic.clone(),
+                    r.stats.received.to_string(),
+                    r.stats.sequence_gaps.to_string(),
+                    r.stats.dropped.to_string(),
+                    r.stats.flagged.to_string(),
                 ]
             })
             .collect(),
@@ -205,17 +220,18 @@ fn recorder(input: &ReportInput) -> Section {
 
 fn postures(input: &ReportInput) -> Section {
     let rows = input
+        .comparison
         .postures
         .iter()
         .map(|p| {
             vec![
-                p.index.to_string(),
+                p.fit.index.to_string(),
                 p.file.clone(),
-                vector(&p.q),
+                vector(&p.fit.q),
                 opt(p.self_motion_coordinate),
-                num(p.r2),
-                num(p.residual_rms_m * 1e3),
-                num(p.load_condition),
+                num(p.fit.r2),
+                num(p.fit.residual_rms_m * 1e3),
+                num(p.fit.load_condition),
                 num(p.error_rel),
                 opt(p.error_rel_true),
             ]
@@ -245,16 +261,16 @@ fn postures(input: &ReportInput) -> Section {
     }
 }
 
-fn element_row(p: &PostureReport, i: usize, j: usize, name: &str) -> Vec<String> {
-    let value = get(&p.kx, i, j);
-    let err = get(&p.kx_stderr, i, j);
+fn element_row(p: &ComparedPosture, i: usize, j: usize, name: &str) -> Vec<String> {
+    let value = get(&p.fit.kx, i, j);
+    let err = get(&p.fit.kx_stderr, i, j);
     let measured = match (value, err) {
         (Some(v), Some(e)) => format!("{} ± {}", num(v), num(Z95 * e)),
         (Some(v), None) => num(v),
         _ => "–".into(),
     };
     vec![
-        p.index.to_string(),
+        p.fit.index.to_string(),
         name.to_string(),
         measured,
         opt(get(&p.kx_predicted, i, j)),
@@ -265,8 +281,9 @@ fn element_row(p: &PostureReport, i: usize, j: usize, name: &str) -> Vec<String>
 
 fn stiffness(input: &ReportInput) -> Section {
     let m = task_dim(input);
-    let names = element_names(&input.task, m);
+    let names = element_names(&input.comparison.task, m);
     let rows = input
+        .comparison
         .postures
         .iter()
         .flat_map(|p| names.iter().map(move |(i, j, n)| element_row(p, *i, *j, n)))
@@ -294,11 +311,15 @@ fn stiffness(input: &ReportInput) -> Section {
 }
 
 fn joints(input: &ReportInput) -> Section {
-    let js = &input.joint_stiffness;
-    let n = js.names.len().max(js.values.len());
+    let js = &input.comparison.joint_stiffness;
+    let n = input.joint_names.len().max(js.values.len());
     let rows = (0..n)
         .map(|i| {
-            let name = js.names.get(i).cloned().unwrap_or_else(|| format!("joint {i}"));
+            let name = input
+                .joint_names
+                .get(i)
+                .cloned()
+                .unwrap_or_else(|| format!("joint {i}"));
             let value = js.values.get(i).copied().flatten();
             let err = js.stderr.get(i).copied().flatten();
             let shown = match (value, err) {
@@ -309,8 +330,14 @@ fn joints(input: &ReportInput) -> Section {
             vec![
                 name,
                 shown,
-                opt(js.nominal.as_ref().and_then(|v| v.get(i).copied())),
-                opt(js.truth.as_ref().and_then(|v| v.get(i).copied())),
+                opt(input
+                    .nominal_joint_stiffness
+                    .as_ref()
+                    .and_then(|v| v.get(i).copied())),
+                opt(input
+                    .true_joint_stiffness
+                    .as_ref()
+                    .and_then(|v| v.get(i).copied())),
             ]
         })
         .collect();
@@ -337,7 +364,7 @@ fn joints(input: &ReportInput) -> Section {
 }
 
 fn optimum(input: &ReportInput) -> Option<Section> {
-    let o = input.optimum.as_ref()?;
+    let o = input.comparison.optimum.as_ref()?;
     let rows = o
         .optima
         .iter()
@@ -358,7 +385,7 @@ fn optimum(input: &ReportInput) -> Option<Section> {
         paragraphs: vec![format!(
             "Desired TCP stiffness Kxd = {} N/m, on the self-motion of posture {}'s TCP point.",
             matrix(&o.kxd),
-            input.postures.first().map_or(0, |p| p.index)
+            input.comparison.postures.first().map_or(0, |p| p.fit.index)
         )],
         tables: vec![Table {
             caption: String::new(),

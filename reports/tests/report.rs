@@ -141,7 +141,7 @@ fn text_from_recordings_is_escaped() {
 #[test]
 fn a_matrix_of_the_wrong_shape_is_an_error_not_a_panic() {
     let (mut input, robot) = fixture("sia10f-planar");
-    input.postures[1].kx_stderr = vec![vec![1.0, 2.0, 3.0]];
+    input.comparison.postures[1].fit.kx_stderr = nalgebra::dmatrix![1.0, 2.0, 3.0];
     let err = render(&input, &robot, &out_dir("report-bad-shape")).unwrap_err();
     assert!(
         matches!(
@@ -156,8 +156,9 @@ fn a_matrix_of_the_wrong_shape_is_an_error_not_a_panic() {
         ),
         "{err}"
     );
-    input.postures[1].kx_stderr = Vec::new();
-    input.postures[0].q.pop();
+    input.comparison.postures[1].fit.kx_stderr = nalgebra::DMatrix::zeros(0, 0);
+    let q = &mut input.comparison.postures[0].fit.q;
+    *q = q.rows(0, q.len() - 1).into_owned();
     assert!(matches!(
         render(&input, &robot, &out_dir("report-bad-q")),
         Err(ReportError::Model(_))
@@ -167,9 +168,9 @@ fn a_matrix_of_the_wrong_shape_is_an_error_not_a_panic() {
 #[test]
 fn a_report_without_optimum_or_loads_still_renders() {
     let (mut input, robot) = fixture("mrr-r1");
-    input.optimum = None;
-    for p in &mut input.postures {
-        p.loads.clear();
+    input.comparison.optimum = None;
+    for p in &mut input.comparison.postures {
+        p.fit.loads.clear();
         p.kx_true = None;
     }
     let files = render(&input, &robot, &out_dir("report-minimal")).unwrap();
@@ -204,8 +205,9 @@ fn regenerate_fixtures() {
 #[test]
 fn a_3d_task_projects_the_robot_on_xy_and_xz() {
     use nalgebra::DVector;
-    use nullstiff_model::{Robot, StiffnessMap, rows, tcp_stiffness};
-    use nullstiff_reports::{LoadReport, PostureReport, ReportInput};
+    use nullstiff_model::{Robot, StiffnessMap, tcp_stiffness};
+    use nullstiff_reports::ReportInput;
+    use nullstiff_schemas::results::{ComparedPosture, Comparison, LoadPoint, PostureFit};
 
     let robot = Robot::preset("sia10f").unwrap();
     let k = robot.nominal_joint_stiffness.clone().unwrap();
@@ -222,30 +224,37 @@ fn a_3d_task_projects_the_robot_on_xy_and_xz() {
             .jacobian();
         let kx = tcp_stiffness(&j, &k, StiffnessMap::SeriesCompliance).unwrap();
         let cx = kx.clone().try_inverse().unwrap();
-        PostureReport {
-            index,
-            q: q.to_vec(),
-            kx: rows(&(&kx * 1.03)),
-            kx_stderr: rows(&kx.abs().scale(0.02)),
-            kx_predicted: rows(&kx),
-            loads: (0..3)
-                .map(|a| {
-                    let f = DVector::from_fn(3, |i, _| if i == a { 40.0 } else { 0.0 });
-                    LoadReport {
-                        label: format!("{a}+"),
-                        force_n: f.iter().copied().collect(),
-                        displacement_m: (&cx * &f).iter().copied().collect(),
-                    }
-                })
-                .collect(),
-            ..PostureReport::default()
+        ComparedPosture {
+            fit: PostureFit {
+                index,
+                q: DVector::from_column_slice(q),
+                kx: &kx * 1.03,
+                kx_stderr: kx.abs().scale(0.02),
+                loads: (0..3)
+                    .map(|a| {
+                        let f = DVector::from_fn(3, |i, _| if i == a { 40.0 } else { 0.0 });
+                        LoadPoint {
+                            label: format!("{a}+"),
+                            displacement_m: &cx * &f,
+                            force_n: f,
+                            ..LoadPoint::default()
+                        }
+                    })
+                    .collect(),
+                ..PostureFit::default()
+            },
+            kx_predicted: kx,
+            ..ComparedPosture::default()
         }
     })
     .collect();
     let input = ReportInput {
-        robot: "sia10f".into(),
-        task: "xyz".into(),
-        postures,
+        comparison: Comparison {
+            robot: "sia10f".into(),
+            task: "xyz".into(),
+            postures,
+            ..Comparison::default()
+        },
         ..ReportInput::default()
     };
     let files = render(&input, &robot, &out_dir("report-sia10f-3d")).unwrap();

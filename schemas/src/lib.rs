@@ -22,6 +22,9 @@
 //!   [`metadata::GROUND_TRUTH_RECORD`] `nullstiff.ground_truth`, [`metadata::RECORDER_SUMMARY_RECORD`]
 //!   `nullstiff.recorder_summary`), the robot-description attachment, and typed views
 //!   ([`metadata::TrialMetadata`], [`metadata::GroundTruth`]).
+//! * [`results`]: the analysis results that `analyze` builds and `reports` draws
+//!   ([`results::PostureFit`], [`results::Comparison`], [`results::Optimum`], ...), matrices as
+//!   `nalgebra` values written row-major by [`results::row_major`].
 //! * [`control`]: the request-response payloads that control a running rig gateway (the Net F/T
 //!   tare on [`netft_control_service_name`] `nullstiff/<rig>/netft/control`).
 //! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
@@ -73,6 +76,7 @@ mod error;
 pub mod file;
 pub mod live;
 pub mod metadata;
+pub mod results;
 mod role;
 pub mod ros;
 pub mod schema;

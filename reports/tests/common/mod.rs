@@ -8,12 +8,15 @@ use std::path::PathBuf;
 
 use nalgebra::{DMatrix, DVector, dvector};
 use nullstiff_model::{
-    Criterion, JointStiffnessChoice, Robot, SelfMotionOptions, StiffnessMap, optimize_self_motion, rows,
+    Criterion, JointStiffnessChoice, Robot, SelfMotionOptions, StiffnessMap, optimize_self_motion,
     self_motion_coordinate, tcp_stiffness, trace_self_motion,
 };
-use nullstiff_reports::{
-    CriterionReport, JointStiffnessReport, LoadReport, OptimumInput, PostureReport, RecorderRow, ReportInput,
+use nullstiff_reports::{RecorderRow, ReportInput};
+use nullstiff_schemas::results::{
+    ComparedPosture, Comparison, CriterionOptimum, Identifiability, JointStiffness, LoadPoint, Optimum,
+    PostureFit, StiffnessOrigin,
 };
+use nullstiff_schemas::ros::TopicStats;
 
 /// Text that must come out escaped everywhere.
 pub const HOSTILE: &str = "<script>alert(1)</script>";
@@ -93,36 +96,46 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     f[a] = sign * level;
                     let x = &compliance * &f;
                     let name = ["x", "y", "z"][a];
-                    loads.push(LoadReport {
+                    loads.push(LoadPoint {
                         label: format!("{name}{}{level}", if sign > 0.0 { "+" } else { "-" }),
-                        force_n: f.iter().copied().collect(),
-                        displacement_m: x.iter().copied().collect(),
+                        force_n: f,
+                        displacement_m: x,
+                        samples: 500,
                     });
                 }
             }
         }
         let rel = |a: &DMatrix<f64>, b: &DMatrix<f64>| (a - b).norm() / b.norm();
-        postures.push(PostureReport {
+        let z95 = 1.959_963_984_540_054;
+        postures.push(ComparedPosture {
             file: "/data/trials/2025-01-02/trial-001.mcap".into(),
-            index,
-            q: q.iter().copied().collect(),
-            kx: rows(&kx),
-            kx_stderr: rows(&stderr),
-            kx_predicted: rows(&predicted),
-            kx_predicted_cct: rows(&(&predicted * 1.01)),
-            kx_true: Some(rows(&kx_true)),
+            fit: PostureFit {
+                index,
+                q: q.clone(),
+                kx_ci95_low: &kx - &stderr * z95,
+                kx_ci95_high: &kx + &stderr * z95,
+                compliance_stderr: compliance.map(|c| 0.015 * c.abs()),
+                compliance_m_per_n: compliance,
+                kx_stderr: stderr,
+                samples: 500 * loads.len(),
+                r2: 0.9991 - 0.0002 * index as f64,
+                residual_rms_m: 2.0e-6,
+                load_condition: 1.0,
+                loads,
+                kx: kx.clone(),
+            },
+            kx_predicted_cct: &predicted * 1.01,
             error_rel: rel(&kx, &predicted),
+            error_rel_cct: rel(&kx, &(&predicted * 1.01)),
+            kx_predicted: predicted,
             error_rel_true: Some(rel(&kx, &kx_true)),
-            r2: 0.9991 - 0.0002 * index as f64,
-            residual_rms_m: 2.0e-6,
-            load_condition: 1.0,
+            kx_true: Some(kx_true),
             self_motion_coordinate: self_motion_coordinate(&robot, &q).unwrap(),
-            loads,
         });
     }
     let kxd = postures
         .iter()
-        .map(|p| DMatrix::from_fn(m, m, |r, c| p.kx[r][c]))
+        .map(|p| p.fit.kx.clone())
         .fold(DMatrix::zeros(m, m), |a, k| a + k)
         / postures.len() as f64;
     let criteria = [
@@ -139,13 +152,13 @@ pub fn build_sample(preset: &str) -> ReportInput {
             let o = optimize_self_motion(&robot, &q0, c, &SelfMotionOptions::default()).unwrap();
             let q = DVector::from_column_slice(&o.q);
             let j = robot.kinematics(&q).unwrap().jacobian();
-            CriterionReport {
+            CriterionOptimum {
                 criterion: c.name().into(),
                 self_motion_coordinate: self_motion_coordinate(&robot, &q).unwrap(),
-                q: o.q,
+                q,
                 value: o.value,
                 start_value: o.start_value,
-                kx_predicted: rows(&tcp_stiffness(&j, &nominal, StiffnessMap::SeriesCompliance).unwrap()),
+                kx_predicted: tcp_stiffness(&j, &nominal, StiffnessMap::SeriesCompliance).unwrap(),
                 // Every 4th point keeps the fixture small; the curve stays smooth at 0.04 rad.
                 curve: o.curve.map(|c| c.into_iter().step_by(4).collect()),
             }
@@ -155,8 +168,6 @@ pub fn build_sample(preset: &str) -> ReportInput {
     ReportInput {
         title: format!("Stiffness validation: {preset} (4 postures) {QUOTES}"),
         files: vec![file.clone()],
-        robot: preset.into(),
-        task: robot.task().name(),
         trial_metadata: vec![vec![
             ("date".into(), "2025-01-02T10:11:12Z".into()),
             ("operator".into(), QUOTES.into()),
@@ -166,38 +177,47 @@ pub fn build_sample(preset: &str) -> ReportInput {
         recorder: vec![
             RecorderRow {
                 file: file.clone(),
-                topic: "wrench".into(),
-                received: 12000,
-                gaps: 0,
-                dropped: 0,
+                stats: TopicStats {
+                    topic: "wrench".into(),
+                    received: 12000,
+                    sequence_gaps: 0,
+                    dropped: 0,
+                    flagged: 0,
+                },
             },
             RecorderRow {
                 file: file.clone(),
-                topic: format!("tcp_pose {HOSTILE}"),
-                received: 11998,
-                gaps: 1,
-                dropped: 2,
+                stats: TopicStats {
+                    topic: format!("tcp_pose {HOSTILE}"),
+                    received: 11998,
+                    sequence_gaps: 1,
+                    dropped: 2,
+                    flagged: 3,
+                },
             },
         ],
-        warnings: vec![format!(
-            "{file}: posture 2 plateau x+40 is short {HOSTILE} & more"
-        )],
-        postures,
-        joint_stiffness: JointStiffnessReport {
-            names: robot.joints().iter().map(|j| j.name.clone()).collect(),
-            values: nominal.iter().map(|&v| Some(v * 1.02)).collect(),
-            stderr: nominal.iter().map(|&v| Some(v * 0.03)).collect(),
-            source: "identified".into(),
-            truth: Some(truth.iter().copied().collect()),
-            nominal: Some(nominal.iter().copied().collect()),
-            identifiability: Some(format!(
-                "rank {}, condition 4.2, poorly observed: none",
-                robot.dof()
-            )),
+        joint_names: robot.joints().iter().map(|j| j.name.clone()).collect(),
+        nominal_joint_stiffness: Some(nominal.clone()),
+        true_joint_stiffness: Some(truth),
+        comparison: Comparison {
+            postures,
+            joint_stiffness: JointStiffness {
+                values: nominal.iter().map(|&v| Some(v * 1.02)).collect(),
+                stderr: nominal.iter().map(|&v| Some(v * 0.03)).collect(),
+                source: StiffnessOrigin::Identified,
+                identifiability: Some(Identifiability {
+                    rank: robot.dof(),
+                    condition: 4.2,
+                    relative_stderr: vec![0.03 / 1.02; robot.dof()],
+                    poorly_observed: Vec::new(),
+                }),
+            },
+            optimum: Some(Optimum { kxd, optima }),
+            robot: preset.into(),
+            task: robot.task().name(),
+            warnings: vec![format!(
+                "{file}: posture 2 plateau x+40 is short {HOSTILE} & more"
+            )],
         },
-        optimum: Some(OptimumInput {
-            kxd: rows(&kxd),
-            optima,
-        }),
     }
 }

@@ -1,0 +1,375 @@
+//! The analysis results: per-posture fits, their comparison with the model, the joint stiffness behind
+//! the predictions and the null-space optimum. `analyze` builds them, prints them as JSON and hands them
+//! to `reports`, which draws them; both crates use these types, so they live below both.
+//!
+//! Matrices and vectors are `nalgebra` values; they are written as row-major nested lists (`[[k_xx,
+//! k_xy], [k_yx, k_yy]]`, `[q0, q1]`) by [`row_major`], the one serialisation edge.
+
+use std::fmt;
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+
+use crate::metadata::{GroundTruth, RecorderSummary, TrialMetadata};
+
+/// Serde `with` module writing a [`DMatrix`] as row-major nested lists and a [`DVector`] as a list
+/// (and an `Option` of either as the same or `null`). Reading rejects rows of unequal length.
+pub mod row_major {
+    use nalgebra::{DMatrix, DVector};
+    use serde::de::Error as _;
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    /// A value with a nested-list form.
+    pub trait RowMajor: Sized {
+        /// The nested-list form.
+        type Rows: Serialize + for<'de> Deserialize<'de>;
+        /// The value as nested lists.
+        fn to_row_major(&self) -> Self::Rows;
+        /// The value from nested lists; an error message when they do not form one.
+        fn from_row_major(rows: Self::Rows) -> Result<Self, String>;
+    }
+
+    impl RowMajor for DMatrix<f64> {
+        type Rows = Vec<Vec<f64>>;
+
+        fn to_row_major(&self) -> Self::Rows {
+            self.row_iter().map(|r| r.iter().copied().collect()).collect()
+        }
+
+        fn from_row_major(rows: Self::Rows) -> Result<Self, String> {
+            let cols = rows.first().map_or(0, Vec::len);
+            if let Some(bad) = rows.iter().position(|r| r.len() != cols) {
+                return Err(format!(
+                    "matrix row {bad} has {} values, row 0 has {cols}",
+                    rows[bad].len()
+                ));
+            }
+            Ok(DMatrix::from_fn(rows.len(), cols, |r, c| rows[r][c]))
+        }
+    }
+
+    impl RowMajor for DVector<f64> {
+        type Rows = Vec<f64>;
+
+        fn to_row_major(&self) -> Self::Rows {
+            self.iter().copied().collect()
+        }
+
+        fn from_row_major(rows: Self::Rows) -> Result<Self, String> {
+            Ok(DVector::from_vec(rows))
+        }
+    }
+
+    impl<T: RowMajor> RowMajor for Option<T> {
+        type Rows = Option<T::Rows>;
+
+        fn to_row_major(&self) -> Self::Rows {
+            self.as_ref().map(T::to_row_major)
+        }
+
+        fn from_row_major(rows: Self::Rows) -> Result<Self, String> {
+            rows.map(T::from_row_major).transpose()
+        }
+    }
+
+    /// Writes `value` as nested lists.
+    pub fn serialize<T: RowMajor, S: Serializer>(value: &T, serializer: S) -> Result<S::Ok, S::Error> {
+        value.to_row_major().serialize(serializer)
+    }
+
+    /// Reads nested lists into a value.
+    pub fn deserialize<'de, T: RowMajor, D: Deserializer<'de>>(deserializer: D) -> Result<T, D::Error> {
+        T::from_row_major(T::Rows::deserialize(deserializer)?).map_err(D::Error::custom)
+    }
+}
+
+/// One load plateau as fitted: mean force and displacement after drift compensation.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoadPoint {
+    /// Load label, e.g. `x+`.
+    pub label: String,
+    /// Mean task force (N), one value per task coordinate.
+    #[serde(with = "row_major")]
+    pub force_n: DVector<f64>,
+    /// Mean task displacement relative to the unloaded pose (m).
+    #[serde(with = "row_major")]
+    pub displacement_m: DVector<f64>,
+    /// Wrench samples in the hold.
+    pub samples: usize,
+}
+
+/// The fit of the TCP stiffness at one posture. An empty (0×0) matrix means "not measured".
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PostureFit {
+    /// Posture index, as in the trial events.
+    pub index: usize,
+    /// Mean joint posture at zero load (rad).
+    #[serde(with = "row_major")]
+    pub q: DVector<f64>,
+    /// TCP stiffness Kx (N/m), m×m.
+    #[serde(with = "row_major")]
+    pub kx: DMatrix<f64>,
+    /// Standard errors of Kx (N/m).
+    #[serde(with = "row_major")]
+    pub kx_stderr: DMatrix<f64>,
+    /// Lower 95 % confidence bound of each Kx element (N/m).
+    #[serde(with = "row_major")]
+    pub kx_ci95_low: DMatrix<f64>,
+    /// Upper 95 % confidence bound (N/m).
+    #[serde(with = "row_major")]
+    pub kx_ci95_high: DMatrix<f64>,
+    /// The compliance C = Kx⁻¹ (m/N).
+    #[serde(with = "row_major")]
+    pub compliance_m_per_n: DMatrix<f64>,
+    /// Standard errors of C (m/N).
+    #[serde(with = "row_major")]
+    pub compliance_stderr: DMatrix<f64>,
+    /// Wrench samples used.
+    pub samples: usize,
+    /// Coefficient of determination of Δx.
+    pub r2: f64,
+    /// Residual RMS (m).
+    pub residual_rms_m: f64,
+    /// Condition number of the load set.
+    pub load_condition: f64,
+    /// The load plateaus.
+    pub loads: Vec<LoadPoint>,
+}
+
+/// The fits of one file, with what the file says about itself.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct FileFit {
+    /// The file.
+    pub file: String,
+    /// Robot used.
+    pub robot: String,
+    /// Task coordinates, e.g. `xy`.
+    pub task: String,
+    /// `events` or `automatic`.
+    pub segmentation: String,
+    /// Per-posture fits.
+    pub postures: Vec<PostureFit>,
+    /// Problems that did not stop the analysis.
+    pub warnings: Vec<String>,
+    /// Trial metadata, when the file has it.
+    pub trial: Option<TrialMetadata>,
+    /// Ground truth of synthetic trials.
+    pub ground_truth: Option<GroundTruth>,
+    /// The recorder's per-topic counters, when recorded by `acquire`.
+    pub recorder_summary: Option<RecorderSummary>,
+}
+
+/// One posture compared with the model.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct ComparedPosture {
+    /// File the posture comes from.
+    pub file: String,
+    /// The fit.
+    #[serde(flatten)]
+    pub fit: PostureFit,
+    /// Predicted Kx by series compliance of the joint stiffness (N/m).
+    #[serde(with = "row_major")]
+    pub kx_predicted: DMatrix<f64>,
+    /// Predicted Kx including the loaded (CCT) correction at the applied loads (N/m).
+    #[serde(with = "row_major")]
+    pub kx_predicted_cct: DMatrix<f64>,
+    /// ‖Kx − Kx_predicted‖_F / ‖Kx_predicted‖_F.
+    pub error_rel: f64,
+    /// The same against the CCT prediction.
+    pub error_rel_cct: f64,
+    /// Self-motion coordinate of the posture (rad), where the robot has a natural one.
+    pub self_motion_coordinate: Option<f64>,
+    /// True Kx of a synthetic trial (N/m).
+    #[serde(with = "row_major", default)]
+    pub kx_true: Option<DMatrix<f64>>,
+    /// ‖Kx − Kx_true‖_F / ‖Kx_true‖_F.
+    pub error_rel_true: Option<f64>,
+}
+
+/// Where the joint stiffness of the predictions comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StiffnessOrigin {
+    /// The robot's nominal stiffness, or one given by the user.
+    #[default]
+    Nominal,
+    /// Identified from the measured postures.
+    Identified,
+}
+
+impl fmt::Display for StiffnessOrigin {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Nominal => "nominal",
+            Self::Identified => "identified",
+        })
+    }
+}
+
+/// How well the posture set determines the joint compliances.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Identifiability {
+    /// Rank of the (column-normalised) design matrix.
+    pub rank: usize,
+    /// Its condition number.
+    pub condition: f64,
+    /// Relative standard error of each joint stiffness (infinite, written `null`, when unobserved).
+    #[serde(deserialize_with = "infinite_when_null")]
+    pub relative_stderr: Vec<f64>,
+    /// Joint names that are poorly observed or not observed at all.
+    pub poorly_observed: Vec<String>,
+}
+
+/// JSON writes infinity as `null`; read it back as infinity.
+fn infinite_when_null<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+    let values: Vec<Option<f64>> = Vec::deserialize(d)?;
+    Ok(values.into_iter().map(|v| v.unwrap_or(f64::INFINITY)).collect())
+}
+
+impl fmt::Display for Identifiability {
+    /// `rank 3, condition 4.21, poorly observed: none`.
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "rank {}, condition {:.2}, poorly observed: {}",
+            self.rank,
+            self.condition,
+            if self.poorly_observed.is_empty() {
+                "none".to_string()
+            } else {
+                self.poorly_observed.join(", ")
+            }
+        )
+    }
+}
+
+/// The joint stiffness behind the predictions.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct JointStiffness {
+    /// Joint stiffness (N·m/rad); `null` where a joint is not observed by the task.
+    pub values: Vec<Option<f64>>,
+    /// Standard errors (N·m/rad); `null` where unknown.
+    pub stderr: Vec<Option<f64>>,
+    /// Nominal or identified.
+    pub source: StiffnessOrigin,
+    /// For identified stiffness: rank, condition and poorly observed joints.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub identifiability: Option<Identifiability>,
+}
+
+impl JointStiffness {
+    /// The nominal stiffness (N·m/rad), all known.
+    pub fn nominal(k: &DVector<f64>) -> Self {
+        Self {
+            values: k.iter().map(|&v| Some(v)).collect(),
+            stderr: vec![None; k.len()],
+            source: StiffnessOrigin::Nominal,
+            identifiability: None,
+        }
+    }
+
+    /// Joint compliances (rad/N·m); an unobserved joint gets 0 (it adds nothing to this task's Cx).
+    pub fn compliances(&self) -> DVector<f64> {
+        DVector::from_iterator(
+            self.values.len(),
+            self.values.iter().map(|v| v.map_or(0.0, |k| 1.0 / k)),
+        )
+    }
+}
+
+/// The optimum of one criterion on the self-motion manifold.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct CriterionOptimum {
+    /// `offdiag` or `mismatch`.
+    pub criterion: String,
+    /// Optimal posture (rad).
+    #[serde(with = "row_major")]
+    pub q: DVector<f64>,
+    /// Criterion value there.
+    pub value: f64,
+    /// At the start posture.
+    pub start_value: f64,
+    /// Predicted Kx at the optimum (N/m; series compliance of the joint stiffness used).
+    #[serde(with = "row_major")]
+    pub kx_predicted: DMatrix<f64>,
+    /// Self-motion coordinate of the optimum (rad).
+    pub self_motion_coordinate: Option<f64>,
+    /// The criterion along the traced self-motion curve (arc length rad, value), for redundancy 1.
+    pub curve: Option<Vec<(f64, f64)>>,
+}
+
+/// The null-space optimum of a TCP point for a desired Kxd.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Optimum {
+    /// Desired TCP stiffness (N/m).
+    #[serde(with = "row_major")]
+    pub kxd: DMatrix<f64>,
+    /// One optimum per criterion.
+    pub optima: Vec<CriterionOptimum>,
+}
+
+/// Measured against predicted over all files.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Comparison {
+    /// Every posture of every file.
+    pub postures: Vec<ComparedPosture>,
+    /// The joint stiffness used for the predictions.
+    pub joint_stiffness: JointStiffness,
+    /// Null-space optimum, when a Kxd was given.
+    pub optimum: Option<Optimum>,
+    /// Robot used.
+    pub robot: String,
+    /// Task coordinates.
+    pub task: String,
+    /// Warnings of all files, each prefixed with its file.
+    pub warnings: Vec<String>,
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{dmatrix, dvector};
+
+    use super::*;
+
+    #[test]
+    fn matrices_are_written_row_major_and_read_back() {
+        let fit = PostureFit {
+            q: dvector![0.5, -1.0],
+            kx: dmatrix![1.0, 2.0; 3.0, 4.0],
+            ..PostureFit::default()
+        };
+        let json = serde_json::to_value(&fit).unwrap();
+        assert_eq!(json["kx"], serde_json::json!([[1.0, 2.0], [3.0, 4.0]]));
+        assert_eq!(json["q"], serde_json::json!([0.5, -1.0]));
+        assert_eq!(json["kx_stderr"], serde_json::json!([]));
+        let back: PostureFit = serde_json::from_value(json).unwrap();
+        assert_eq!(back, fit);
+    }
+
+    #[test]
+    fn ragged_rows_are_an_error() {
+        let err = serde_json::from_str::<Optimum>(r#"{"kxd": [[1.0, 2.0], [3.0]], "optima": []}"#)
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("row 1 has 1 values"), "{err}");
+    }
+
+    #[test]
+    fn a_compared_posture_flattens_its_fit_and_infinity_survives() {
+        let p = ComparedPosture {
+            file: "a.mcap".into(),
+            kx_true: Some(dmatrix![5.0]),
+            ..ComparedPosture::default()
+        };
+        let json = serde_json::to_value(&p).unwrap();
+        assert_eq!(json["index"], 0);
+        assert_eq!(json["kx_true"], serde_json::json!([[5.0]]));
+        assert_eq!(serde_json::from_value::<ComparedPosture>(json).unwrap(), p);
+        let id: Identifiability = serde_json::from_str(
+            r#"{"rank": 1, "condition": 2.0, "relative_stderr": [0.1, null], "poorly_observed": ["j2"]}"#,
+        )
+        .unwrap();
+        assert_eq!(id.relative_stderr[1], f64::INFINITY);
+        assert_eq!(id.to_string(), "rank 1, condition 2.00, poorly observed: j2");
+    }
+}
