@@ -168,3 +168,100 @@ pub fn relative_error(a: &DMatrix<f64>, b: &DMatrix<f64>) -> f64 {
     (a - b).norm() / b.norm()
 }
 
+#[cfg(test)]
+mod tests {
+    use approx::assert_relative_eq;
+    use nalgebra::{DVector, dmatrix, dvector};
+    use nullstiff_model::{Robot, StiffnessMap, series_compliance, tcp_stiffness};
+
+    use super::*;
+
+    const POSTURES: [[f64; 3]; 4] = [
+        [0.3, 1.2, -0.9],
+        [0.5, 0.8, 0.4],
+        [-0.2, 1.5, 1.0],
+        [0.9, -0.7, 0.6],
+    ];
+
+    /// The fits a perfect measurement of `k` would give at [`POSTURES`]: C = J K⁻¹ Jᵀ exactly.
+    fn exact_fits(robot: &Robot, k: &DVector<f64>) -> Vec<PostureFit> {
+        POSTURES
+            .iter()
+            .enumerate()
+            .map(|(index, q)| {
+                let q = DVector::from_column_slice(q);
+                let j = robot.kinematics(&q).unwrap().jacobian();
+                let c = series_compliance(&j, k).unwrap();
+                PostureFit {
+                    index,
+                    kx: c.clone().try_inverse().unwrap(),
+                    compliance_stderr: c.map(|v| 1e-3 * v.abs()),
+                    compliance_m_per_n: c,
+                    q,
+                    ..PostureFit::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn relative_error_is_the_relative_frobenius_distance() {
+        let b = dmatrix![3.0, 0.0; 0.0, 4.0];
+        assert_eq!(relative_error(&b, &b), 0.0);
+        assert_relative_eq!(relative_error(&(&b * 1.1), &b), 0.1, max_relative = 1e-12);
+        // ‖(0, 5; 0, 0)‖ / ‖b‖ = 5 / 5.
+        assert_relative_eq!(
+            relative_error(&dmatrix![3.0, 5.0; 0.0, 4.0], &b),
+            1.0,
+            max_relative = 1e-12
+        );
+    }
+
+    #[test]
+    fn predict_series_is_the_models_series_compliance_stiffness() {
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        let k = dvector![4.0e4, 2.5e4, 1.2e4];
+        let compliances = k.map(|v| 1.0 / v);
+        for q in POSTURES {
+            let q = DVector::from_column_slice(&q);
+            let j = robot.kinematics(&q).unwrap().jacobian();
+            let model = tcp_stiffness(&j, &k, StiffnessMap::SeriesCompliance).unwrap();
+            let ours = predict_series(&robot, &q, &compliances).unwrap();
+            assert_relative_eq!(ours, model, max_relative = 1e-9);
+        }
+    }
+
+    #[test]
+    fn identify_recovers_the_joint_stiffness_of_exact_fits() {
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        let k = dvector![4.4e4, 2.2e4, 1.3e4];
+        let js = identify(&robot, &exact_fits(&robot, &k)).unwrap();
+        assert_eq!(js.source, StiffnessOrigin::Identified);
+        for (value, truth) in js.values.iter().zip(k.iter()) {
+            assert_relative_eq!(value.unwrap(), *truth, max_relative = 1e-8);
+        }
+        let id = js.identifiability.unwrap();
+        assert_eq!(id.rank, 3);
+        assert!(id.poorly_observed.is_empty(), "{id}");
+        // The identified stiffness predicts the fits back.
+        let fits = exact_fits(&robot, &k);
+        let compliances = JointStiffness::nominal(&k).compliances();
+        for f in &fits {
+            let predicted = predict_series(&robot, &f.q, &compliances).unwrap();
+            assert!(relative_error(&f.kx, &predicted) < 1e-9);
+        }
+    }
+
+    #[test]
+    fn stiffness_for_cct_fills_unobserved_joints_with_the_nominal_one() {
+        let js = JointStiffness {
+            values: vec![Some(10.0), None],
+            ..JointStiffness::default()
+        };
+        assert_eq!(
+            stiffness_for_cct(&js, Some(&dvector![1.0, 2.0])),
+            dvector![10.0, 2.0]
+        );
+        assert_eq!(stiffness_for_cct(&js, None), dvector![10.0, 1e4]);
+    }
+}

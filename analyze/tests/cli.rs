@@ -151,3 +151,26 @@ fn optimize_and_batch_work_from_the_command_line() {
     assert_eq!(csv.lines().count(), 11, "header + one row per (file, posture)");
     assert!(csv.lines().next().unwrap().starts_with("file,posture,"));
 }
+
+#[test]
+fn exit_status_is_0_on_success_1_on_a_data_error_2_on_a_usage_error() {
+    let status = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_analyze"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let help = status(&["--help"]);
+    assert_eq!(help.status.code(), Some(0));
+    let text = String::from_utf8_lossy(&help.stdout);
+    assert!(
+        text.contains("Exit status: 0") && text.contains("2 on a usage error"),
+        "{text}"
+    );
+    assert_eq!(
+        status(&["predict", "--robot", "ur5", "--q", "0,0"]).status.code(),
+        Some(1)
+    );
+    assert_eq!(status(&["predict", "--q", "0,0"]).status.code(), Some(2));
+    assert_eq!(status(&["no-such-command"]).status.code(), Some(2));
+}
