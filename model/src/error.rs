@@ -14,6 +14,30 @@ pub enum ModelError {
         /// The presets that exist, comma separated.
         known: String,
     },
+    /// `--robot SPEC` names neither a built-in preset nor an existing robot file.
+    #[error("unknown robot preset `{spec}`, and no robot file of that name; known presets: {known}")]
+    UnknownRobot {
+        /// What `--robot` said.
+        spec: String,
+        /// The presets that exist, comma separated.
+        known: String,
+    },
+    /// A robot description (a `--robot` spec or a recording's attached files) does not build a robot.
+    #[error("robot `{spec}`: {cause}")]
+    RobotDescription {
+        /// The `--robot` spec, or the attached robot file's name.
+        spec: String,
+        /// Why: an unreadable file, a bad robot file, a bad URDF, …
+        cause: Box<ModelError>,
+    },
+    /// A robot file or URDF could not be read from disk.
+    #[error("cannot read `{path}`: {cause}")]
+    ReadFile {
+        /// The file.
+        path: String,
+        /// The operating system's error, formatted (the error type stays `Clone`).
+        cause: String,
+    },
     /// A chain with no moving joint cannot be analysed.
     #[error("the robot `{robot}` has no moving joints between its base and tip")]
     ZeroJoints {

@@ -1,9 +1,12 @@
 //! The stiffness model of nullstiff: robot kinematics, stiffness maps, static equilibrium and null-space
-//! optimisation for redundant arms, after Petrović, Lukić & Danilov (2015). No I/O.
+//! optimisation for redundant arms, after Petrović, Lukić & Danilov (2015). No I/O, except
+//! [`RobotDescription::read`], the one reader of robot files.
 //!
 //! Main types and functions:
 //! - [`Robot`]: a serial chain (planar, DH or URDF) with a tool offset and a task selection
 //!   ([`TaskSpace`]); built-in presets via [`Robot::preset`], robot files via [`RobotFile`].
+//! - [`RobotDescription`]: a robot with the files that describe it, from a preset, a `--robot` spec or
+//!   a recording's attached [`DescriptionFile`]s.
 //! - [`KinematicState`]: forward kinematics, the task Jacobian J and its analytic derivatives ∂J/∂q_k.
 //! - [`pinv`], [`null_projector`], [`null_basis`]: J⁺ by damped SVD, P = I − J⁺J, a basis of N(J).
 //! - [`congruent_joint_stiffness`], [`tcp_stiffness`] with a named [`StiffnessMap`],
@@ -27,6 +30,7 @@
 #![forbid(unsafe_code)]
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
+mod description;
 mod error;
 mod file;
 mod kinematics;
@@ -37,6 +41,7 @@ mod robot;
 mod selfmotion;
 mod stiffness;
 
+pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDescription};
 pub use error::{ModelError, Result};
 pub use file::{ChainSpec, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};
 pub use kinematics::KinematicState;

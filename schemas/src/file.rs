@@ -374,6 +374,22 @@ impl FileExtras {
             .iter()
             .find(|a| a.name.starts_with(ROBOT_DESCRIPTION_PREFIX))
     }
+
+    /// The `robot_description/...` attachments as description files, named without the prefix, in
+    /// file order: what [`RobotDescription::from_files`](nullstiff_model::RobotDescription::from_files)
+    /// takes.
+    pub fn robot_description_files(&self) -> Vec<nullstiff_model::DescriptionFile> {
+        self.attachments
+            .iter()
+            .filter_map(|a| {
+                Some(nullstiff_model::DescriptionFile {
+                    name: a.name.strip_prefix(ROBOT_DESCRIPTION_PREFIX)?.to_owned(),
+                    media_type: a.media_type.clone(),
+                    bytes: a.data.clone(),
+                })
+            })
+            .collect()
+    }
 }
 
 /// Reads metadata records and attachments by scanning the file's top-level records, so it also works

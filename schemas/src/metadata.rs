@@ -33,10 +33,8 @@ pub const GROUND_TRUTH_RECORD: &str = "nullstiff.ground_truth";
 pub const RECORDER_SUMMARY_RECORD: &str = "nullstiff.recorder_summary";
 /// Attachment-name prefix of robot descriptions.
 pub const ROBOT_DESCRIPTION_PREFIX: &str = "robot_description/";
-/// Media type of a URDF robot description.
-pub const MEDIA_TYPE_URDF: &str = "application/xml";
-/// Media type of a nullstiff robot file (TOML).
-pub const MEDIA_TYPE_TOML: &str = "application/toml";
+// The model owns the robot description's files, so it names their media types.
+pub use nullstiff_model::{MEDIA_TYPE_TOML, MEDIA_TYPE_URDF};
 
 /// Keys of [`TRIAL_RECORD`].
 pub mod trial_keys {

@@ -161,6 +161,13 @@ fn a_written_trial_reads_back_through_the_generic_reader_and_our_decoders() {
     assert_eq!(extras.ground_truth().unwrap(), Some(truth));
     assert_eq!(extras.recorder_summary().unwrap(), Some(summary_record));
     assert_eq!(extras.robot_description().unwrap().data, b"[chain]\n");
+    let [described] = &extras.robot_description_files()[..] else {
+        panic!("one description file")
+    };
+    assert_eq!(
+        (described.name.as_str(), described.media_type.as_str(), &described.bytes[..]),
+        ("robot.toml", metadata::MEDIA_TYPE_TOML, &b"[chain]\n"[..])
+    );
 }
 
 #[test]
