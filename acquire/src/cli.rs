@@ -16,7 +16,6 @@ use crate::mark::{MarkOptions, mark};
 use crate::netft::{Backoff, Calibration, CalibrationSource, NetFtOptions, resolve_host, run_gateway};
 use crate::record::{RecordOptions, StatusMode, install_signal_handlers, record};
 use crate::recover::recover;
-use crate::robot::robot_description;
 use crate::tare::{TareOptions, tare};
 
 /// Records a rig's iceoryx2 services into MCAP files, marks trial events, salvages broken recordings.
@@ -432,7 +431,7 @@ impl RecordArgs {
 
         let robot = self.robot.clone().or(config.robot);
         if let Some(spec) = &robot {
-            opts.robot = robot_description(spec)?;
+            opts.robot = nullstiff_model::RobotDescription::read(spec)?.files().to_vec();
         }
         let mut trial = opts.trial.clone();
         trial.extra = config.metadata;

@@ -48,13 +48,8 @@ pub enum AcquireError {
     #[error("invalid configuration: {0}")]
     Config(String),
     /// The robot description could not be loaded.
-    #[error("robot {spec}: {message}")]
-    Robot {
-        /// What `--robot` said.
-        spec: String,
-        /// Why it failed.
-        message: String,
-    },
+    #[error(transparent)]
+    Robot(#[from] nullstiff_model::ModelError),
     /// `acquire mark` found no recorder on the events service.
     #[error("no subscriber on {service} after {waited_s:.1} s: is `acquire record` running with this --rig?")]
     NoRecorder {

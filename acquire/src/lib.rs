@@ -45,7 +45,6 @@ pub mod queue;
 mod receive;
 pub mod record;
 pub mod recover;
-pub mod robot;
 mod sink;
 pub mod stats;
 pub mod tare;

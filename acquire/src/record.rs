@@ -16,6 +16,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+use nullstiff_model::DescriptionFile;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::Compression;
 use nullstiff_schemas::metadata::TrialMetadata;
@@ -24,7 +25,6 @@ use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
 use crate::error::{AcquireError, Result};
 use crate::queue::BatchQueue;
 use crate::receive::{ReceiveOptions, receive_loop};
-use crate::robot::DescriptionFile;
 use crate::sink::{Sink, SinkOptions};
 use crate::stats::{Counters, Snapshot};
 use crate::stop;

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
+use nullstiff_model::DescriptionFile;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{Compression, TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::{RecorderSummary, TrialMetadata};
@@ -17,7 +18,6 @@ use nullstiff_schemas::ros::{RecorderStats, encode};
 use crate::error::{AcquireError, Result, io_error};
 use crate::queue::{BatchQueue, Popped};
 use crate::receive::now_ns;
-use crate::robot::DescriptionFile;
 use crate::stats::{Counters, Snapshot};
 use crate::stop;
 
@@ -365,7 +365,7 @@ fn open_part(
     writer.write_metadata(&opts.trial).map_err(write_error)?;
     for file in &opts.robot {
         writer
-            .attach_robot_description(&file.name, file.media_type, &file.bytes)
+            .attach_robot_description(&file.name, &file.media_type, &file.bytes)
             .map_err(write_error)?;
     }
     // On disk now: a file that is readable (and a disk that is writable) from the first second.
