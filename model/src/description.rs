@@ -79,13 +79,16 @@ impl RobotDescription {
     /// relative to the file. The robot is built here, so a bad description fails at start rather than
     /// in the analysis. The label is `spec` as given.
     ///
+    /// A spec that is no preset and no existing file is an unknown robot, listing the presets, unless it
+    /// ends in `.toml`: then it was meant as a file, and the error says why it cannot be read.
+    ///
     /// This is the model crate's one function that reads files.
     pub fn read(spec: &str) -> Result<Self> {
         if Preset::find(spec).is_ok() {
             return Self::preset(spec);
         }
         let path = Path::new(spec);
-        if !path.exists() {
+        if !path.exists() && !spec.ends_with(".toml") {
             return Err(ModelError::UnknownRobot {
                 spec: spec.into(),
                 known: preset_names(),
@@ -96,9 +99,10 @@ impl RobotDescription {
             cause: Box::new(cause),
         };
         let robot_file = read_bytes(path).map_err(in_spec)?;
-        let name = path
-            .file_name()
-            .map_or_else(|| FALLBACK_ROBOT_FILE_NAME.into(), |n| n.to_string_lossy().into_owned());
+        let name = path.file_name().map_or_else(
+            || FALLBACK_ROBOT_FILE_NAME.into(),
+            |n| n.to_string_lossy().into_owned(),
+        );
         let parsed = RobotFile::parse(&String::from_utf8_lossy(&robot_file)).map_err(in_spec)?;
         let mut files = vec![DescriptionFile::new(name, MEDIA_TYPE_TOML, robot_file)];
         if let Some(rel) = parsed.urdf_path() {
@@ -203,13 +207,19 @@ mod tests {
         assert!(sia10f.is_preset());
         assert_eq!(sia10f.label(), "sia10f");
         assert_eq!(sia10f.robot().dof(), 7);
-        assert_eq!(RobotDescription::read("mrr-r1").unwrap().files()[0].name, "mrr-r1.toml");
+        assert_eq!(
+            RobotDescription::read("mrr-r1").unwrap().files()[0].name,
+            "mrr-r1.toml"
+        );
         let err = RobotDescription::read("no-such-robot").unwrap_err();
         assert!(matches!(&err, ModelError::UnknownRobot { spec, .. } if spec == "no-such-robot"));
         let message = err.to_string();
         assert!(message.contains("mrr-r1"), "{message}");
         assert!(message.contains("known presets"), "{message}");
-        assert!(message.contains("unknown robot preset `no-such-robot`"), "{message}");
+        assert!(
+            message.contains("unknown robot preset `no-such-robot`"),
+            "{message}"
+        );
     }
 
     #[test]
@@ -227,7 +237,10 @@ mod tests {
         assert_eq!(names, ["arm.toml", "sia10f.urdf"]);
         assert_eq!(from_file.files()[0].media_type, MEDIA_TYPE_TOML);
         assert_eq!(from_file.files()[1].bytes, SIA10F_URDF.as_bytes());
-        assert_eq!(from_file.robot(), RobotDescription::preset("sia10f").unwrap().robot());
+        assert_eq!(
+            from_file.robot(),
+            RobotDescription::preset("sia10f").unwrap().robot()
+        );
 
         // Without its URDF the file is named in the error, with the path that was missing.
         std::fs::remove_file(dir.path().join("sia10f.urdf")).unwrap();
@@ -237,6 +250,23 @@ mod tests {
             "{err}"
         );
         assert!(err.to_string().contains("sia10f.urdf"), "{err}");
+    }
+
+    #[test]
+    fn a_missing_robot_file_is_named_with_the_cause() {
+        let dir = dir();
+        let missing = dir.path().join("arm.toml");
+        let spec = missing.to_str().unwrap();
+        let err = RobotDescription::read(spec).unwrap_err();
+        assert!(
+            matches!(&err, ModelError::RobotDescription { spec: s, cause } if s == spec && matches!(**cause, ModelError::ReadFile { .. })),
+            "{err}"
+        );
+        let message = err.to_string();
+        assert!(
+            message.contains(&format!("`{spec}`")) && message.contains("No such file"),
+            "{message}"
+        );
     }
 
     #[test]
@@ -274,6 +304,9 @@ mod tests {
         let mut missing_urdf = RobotDescription::preset("sia10f").unwrap().files().to_vec();
         missing_urdf.truncate(1);
         let err = RobotDescription::from_files(missing_urdf).unwrap_err();
-        assert!(matches!(&err, ModelError::RobotDescription { spec, .. } if spec == "sia10f.toml"), "{err}");
+        assert!(
+            matches!(&err, ModelError::RobotDescription { spec, .. } if spec == "sia10f.toml"),
+            "{err}"
+        );
     }
 }
