@@ -4,10 +4,10 @@ use std::path::Path;
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{
-    Criterion, JointStiffnessChoice, Robot, RobotFile, SelfMotionOptions, StiffnessMap, optimize_self_motion,
-    rows, self_motion_coordinate,
+    Criterion, JointStiffnessChoice, Robot, RobotDescription, SelfMotionOptions, StiffnessMap,
+    optimize_self_motion, rows, self_motion_coordinate,
 };
-use nullstiff_schemas::metadata::{GroundTruth, MEDIA_TYPE_TOML, ROBOT_DESCRIPTION_PREFIX, TrialMetadata};
+use nullstiff_schemas::metadata::{GroundTruth, TrialMetadata};
 use serde::Serialize;
 
 use crate::compare::{
@@ -58,20 +58,8 @@ pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
     if let Some(spec) = flag {
         return crate::robot::load_robot(spec);
     }
-    let attachments = &rec.extras.attachments;
-    if let Some(toml) = attachments
-        .iter()
-        .find(|a| a.name.starts_with(ROBOT_DESCRIPTION_PREFIX) && a.media_type == MEDIA_TYPE_TOML)
-    {
-        let text = String::from_utf8_lossy(&toml.data);
-        let file = RobotFile::parse(&text)?;
-        let urdf = file.urdf_path().and_then(|p| {
-            attachments
-                .iter()
-                .find(|a| a.name == format!("{ROBOT_DESCRIPTION_PREFIX}{p}"))
-                .map(|a| String::from_utf8_lossy(&a.data).into_owned())
-        });
-        return Ok(file.build(urdf.as_deref())?);
+    if let Some(description) = RobotDescription::from_files(rec.extras.robot_description_files())? {
+        return Ok(description.into_robot());
     }
     match rec
         .extras

@@ -23,9 +23,6 @@ pub enum AnalyzeError {
     /// The model refused the request (bad robot, singular posture, …).
     #[error(transparent)]
     Model(#[from] ModelError),
-    /// A robot could not be loaded (unreadable file, bad description).
-    #[error(transparent)]
-    Robot(#[from] nullstiff_datasets::DatasetsError),
     /// A message or metadata record could not be handled.
     #[error(transparent)]
     Schema(#[from] nullstiff_schemas::SchemaError),

@@ -1,12 +1,12 @@
 //! Resolving `--robot PRESET|FILE` and parsing number lists from flags.
 
-use nullstiff_model::Robot;
+use nullstiff_model::{Robot, RobotDescription};
 
 use crate::error::{AnalyzeError, Result};
 
-/// A preset name or a path to a robot file (TOML); see [`nullstiff_datasets::load_robot`].
+/// A preset name or a path to a robot file (TOML); see [`RobotDescription::read`].
 pub fn load_robot(spec: &str) -> Result<Robot> {
-    Ok(nullstiff_datasets::load_robot(spec)?.robot)
+    Ok(RobotDescription::read(spec)?.into_robot())
 }
 
 /// Parses `1.0,2.5,-3` into numbers.

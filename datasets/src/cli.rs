@@ -5,11 +5,11 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
+use nullstiff_model::RobotDescription;
 
 use crate::config::TrialConfig;
 use crate::error::{Result, io_error};
 use crate::publish::{PublishOptions, publish};
-use crate::robot::load_robot;
 use crate::trial::Trial;
 use crate::write::generate_file;
 
@@ -89,8 +89,8 @@ pub struct TrialArgs {
 
 impl TrialArgs {
     /// Plans the trial these arguments describe.
-    pub fn plan(&self) -> Result<(Trial, crate::robot::RobotSource)> {
-        let source = load_robot(&self.robot)?;
+    pub fn plan(&self) -> Result<(Trial, RobotDescription)> {
+        let source = RobotDescription::read(&self.robot)?;
         let mut config = match &self.config {
             Some(path) => TrialConfig::from_toml(&std::fs::read_to_string(path).map_err(io_error(path))?)?,
             None => TrialConfig::default(),
@@ -107,7 +107,7 @@ impl TrialArgs {
         if self.ideal {
             config = config.ideal();
         }
-        Ok((Trial::plan(source.robot.clone(), config)?, source))
+        Ok((Trial::plan(source.robot().clone(), config)?, source))
     }
 }
 
@@ -171,13 +171,13 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
         Command::Samples { out_dir } => {
             std::fs::create_dir_all(&out_dir).map_err(io_error(&out_dir))?;
             for (name, robot, postures, seed) in SAMPLES {
-                let source = load_robot(robot)?;
+                let source = RobotDescription::read(robot)?;
                 let config = TrialConfig {
                     postures,
                     seed,
                     ..sample_config()
                 };
-                let trial = Trial::plan(source.robot.clone(), config)?;
+                let trial = Trial::plan(source.robot().clone(), config)?;
                 let path = out_dir.join(name);
                 let written = generate_file(&trial, &source, &path, false)?;
                 println!("wrote {}: {written}", path.display());

@@ -3,15 +3,15 @@
 //!
 //! Main items: [`TrialConfig`] (postures, load protocol, sensor and clock models; TOML), [`Trial`]
 //! (a planned trial and its log-time-ordered [`Sample`]s), [`write::generate_file`] and
-//! [`publish::publish`], [`load_robot`].
+//! [`publish::publish`]; the robot comes as a [`RobotDescription`].
 //!
 //! Displacements come from the exact static equilibrium K(q − q_cmd) = J(q)ᵀF at every sample, not
 //! from C·F, so the loaded (CCT) effects are in the data.
 //!
 //! ```
-//! use nullstiff_datasets::{Trial, TrialConfig, load_robot};
-//! let source = load_robot("sia10f-planar")?;
-//! let trial = Trial::plan(source.robot.clone(), TrialConfig::default().ideal())?;
+//! use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
+//! let source = RobotDescription::read("sia10f-planar")?;
+//! let trial = Trial::plan(source.robot().clone(), TrialConfig::default().ideal())?;
 //! assert_eq!(trial.postures().len(), 4);
 //! let (written, _) = nullstiff_datasets::write::write_trial(&trial, &source, std::io::Cursor::new(Vec::new()), || {})?;
 //! assert!(written.messages["/wrench"] > 1000);
@@ -23,13 +23,13 @@ pub mod cli;
 mod config;
 mod error;
 pub mod publish;
-mod robot;
 mod trial;
 pub mod write;
 
 pub use config::{Clock, EncoderSide, Load, Protocol, Rates, Sensors, TrialConfig};
 pub use error::{DatasetsError, Result};
-pub use robot::{RobotSource, load_robot};
+// What `write_trial` takes, so its callers need not depend on the model crate.
+pub use nullstiff_model::RobotDescription;
 pub use trial::{
     BASE_FRAME, PosturePlan, Sample, SampleStream, Trial, choose_postures, default_loads, default_q0,
     task_force,

@@ -4,12 +4,12 @@ use std::collections::BTreeMap;
 use std::io::{Seek, Write};
 use std::path::Path;
 
+use nullstiff_model::RobotDescription;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::TrialMetadata;
 
 use crate::error::{Result, io_error};
-use crate::robot::RobotSource;
 use crate::trial::{Sample, Trial};
 
 /// What a generation wrote.
@@ -45,11 +45,11 @@ impl std::fmt::Display for Written {
 pub const TRIAL_ROLES: [Role; 4] = [Role::JointState, Role::Wrench, Role::TcpPose, Role::Events];
 
 /// The trial metadata record of a synthetic trial.
-pub fn trial_metadata(trial: &Trial, source: &RobotSource) -> TrialMetadata {
+pub fn trial_metadata(trial: &Trial, source: &RobotDescription) -> TrialMetadata {
     TrialMetadata {
         rig: "simulated".into(),
         operator: "nullstiff datasets".into(),
-        robot_preset: source.label.clone(),
+        robot_preset: source.label().to_owned(),
         date: nullstiff_schemas::metadata::iso8601(trial.config().start_ns),
         notes: format!(
             "synthetic trial: {} postures, {} loads, seed {}",
@@ -64,15 +64,15 @@ pub fn trial_metadata(trial: &Trial, source: &RobotSource) -> TrialMetadata {
 /// Writes the whole trial to `w`; `on_message` is called after each message (for progress).
 pub fn write_trial<W: Write + Seek>(
     trial: &Trial,
-    source: &RobotSource,
+    source: &RobotDescription,
     w: W,
     mut on_message: impl FnMut(),
 ) -> Result<(Written, W)> {
     let mut writer: TrialWriter<W> = TrialWriterOptions::new().roles(&TRIAL_ROLES).create(w)?;
     writer.write_metadata(&trial_metadata(trial, source))?;
     writer.write_ground_truth(&trial.ground_truth()?)?;
-    for (name, media_type, bytes) in &source.description {
-        writer.attach_robot_description(name, media_type, bytes)?;
+    for file in source.files() {
+        writer.attach_robot_description(&file.name, &file.media_type, &file.bytes)?;
     }
     let mut written = Written {
         duration_s: trial.duration_ns() as f64 * 1e-9,
@@ -98,7 +98,12 @@ pub fn write_trial<W: Write + Seek>(
 }
 
 /// Writes the trial to a file, with an optional progress bar.
-pub fn generate_file(trial: &Trial, source: &RobotSource, path: &Path, progress: bool) -> Result<Written> {
+pub fn generate_file(
+    trial: &Trial,
+    source: &RobotDescription,
+    path: &Path,
+    progress: bool,
+) -> Result<Written> {
     let file = std::fs::File::create(path).map_err(io_error(path))?;
     let bar = if progress {
         indicatif::ProgressBar::new(expected_messages(trial))

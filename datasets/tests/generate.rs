@@ -4,15 +4,15 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use nullstiff_datasets::{Trial, TrialConfig, load_robot, write::write_trial};
+use nullstiff_datasets::{RobotDescription, Trial, TrialConfig, write::write_trial};
 use nullstiff_model::{StiffnessMap, invert_spd, loaded_compliance, tcp_stiffness};
 use nullstiff_schemas::file::decode_message;
 use nullstiff_schemas::metadata::{GROUND_TRUTH_RECORD, GroundTruth};
 use nullstiff_schemas::ros::AnyMessage;
 
 fn generate(robot: &str, config: TrialConfig) -> (Trial, Vec<u8>) {
-    let source = load_robot(robot).unwrap();
-    let trial = Trial::plan(source.robot.clone(), config).unwrap();
+    let source = RobotDescription::read(robot).unwrap();
+    let trial = Trial::plan(source.robot().clone(), config).unwrap();
     let (_, cursor) = write_trial(&trial, &source, Cursor::new(Vec::new()), || {}).unwrap();
     (trial, cursor.into_inner())
 }
@@ -278,7 +278,7 @@ fn bad_configuration_is_refused_with_the_cause() {
     );
     let mut config = TrialConfig::default();
     config.protocol.hold_s = 0.0;
-    let robot = load_robot("mrr-r1").unwrap().robot;
+    let robot = RobotDescription::read("mrr-r1").unwrap().into_robot();
     assert!(
         Trial::plan(robot.clone(), config)
             .unwrap_err()
@@ -292,7 +292,7 @@ fn bad_configuration_is_refused_with_the_cause() {
     let err = Trial::plan(robot, too_many).unwrap_err().to_string();
     assert!(err.contains("well-conditioned"), "{err}");
     assert!(
-        load_robot("ur5")
+        RobotDescription::read("ur5")
             .unwrap_err()
             .to_string()
             .contains("known presets")
@@ -303,13 +303,13 @@ fn bad_configuration_is_refused_with_the_cause() {
 fn committed_samples_regenerate_bit_for_bit() {
     // The README promises `datasets samples` reproduces the committed files exactly.
     let (name, robot, postures, seed) = nullstiff_datasets::cli::SAMPLES[0];
-    let source = load_robot(robot).unwrap();
+    let source = RobotDescription::read(robot).unwrap();
     let config = TrialConfig {
         postures,
         seed,
         ..nullstiff_datasets::cli::sample_config()
     };
-    let trial = Trial::plan(source.robot.clone(), config).unwrap();
+    let trial = Trial::plan(source.robot().clone(), config).unwrap();
     let (_, cursor) = write_trial(&trial, &source, Cursor::new(Vec::new()), || {}).unwrap();
     let committed = std::fs::read(
         std::path::Path::new(env!("CARGO_MANIFEST_DIR"))

@@ -5,7 +5,7 @@ use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
 use iceoryx2::prelude::{NodeBuilder, ipc};
-use nullstiff_datasets::{Trial, TrialConfig, load_robot, write::write_trial};
+use nullstiff_datasets::{RobotDescription, Trial, TrialConfig, write::write_trial};
 use nullstiff_schemas::live::{JointStateSample, LivePayload, TcpPoseSample, TrialEventSample, WrenchSample};
 use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_service};
 
@@ -82,9 +82,9 @@ fn a_fast_publish_is_received_completely() {
     }
 
     // The same trial, generated in-process, says how many samples each stream has.
-    let source = load_robot("mrr-r1").unwrap();
+    let source = RobotDescription::read("mrr-r1").unwrap();
     let trial = Trial::plan(
-        source.robot.clone(),
+        source.robot().clone(),
         TrialConfig {
             postures: 2,
             ..TrialConfig::default()

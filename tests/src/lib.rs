@@ -237,10 +237,10 @@ pub fn messages_by_topic(bytes: &[u8]) -> Result<BTreeMap<String, Vec<Msg>>> {
 /// The messages `datasets publish --robot mrr-r1 --postures N` sends, per topic in sequence order:
 /// the same trial written to a file in-process.
 pub fn expected_trial(postures: usize) -> Result<BTreeMap<String, Vec<Msg>>> {
-    use nullstiff_datasets::{Trial, TrialConfig, load_robot, write::write_trial};
-    let source = load_robot("mrr-r1")?;
+    use nullstiff_datasets::{RobotDescription, Trial, TrialConfig, write::write_trial};
+    let source = RobotDescription::read("mrr-r1")?;
     let trial = Trial::plan(
-        source.robot.clone(),
+        source.robot().clone(),
         TrialConfig {
             postures,
             ..TrialConfig::default()

@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 use std::process::Command;
 
-use nullstiff_datasets::{Trial, TrialConfig, load_robot};
+use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
 
 #[test]
 fn the_demo_pipeline_produces_a_report_whose_numbers_match_the_ground_truth() {
@@ -45,8 +45,8 @@ fn the_demo_pipeline_produces_a_report_whose_numbers_match_the_ground_truth() {
         assert_eq!(row["dropped"], 0, "{row}");
     }
     // The report's numbers against the trial's ground truth (the same plan `datasets publish` ran).
-    let source = load_robot("sia10f-planar").unwrap();
-    let truth = Trial::plan(source.robot.clone(), TrialConfig::default())
+    let source = RobotDescription::read("sia10f-planar").unwrap();
+    let truth = Trial::plan(source.robot().clone(), TrialConfig::default())
         .unwrap()
         .ground_truth()
         .unwrap();

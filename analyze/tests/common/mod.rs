@@ -3,7 +3,7 @@
 use std::path::PathBuf;
 
 use nullstiff_datasets::write::{TRIAL_ROLES, trial_metadata};
-use nullstiff_datasets::{Sample, Trial, TrialConfig, load_robot};
+use nullstiff_datasets::{RobotDescription, Sample, Trial, TrialConfig};
 use nullstiff_schemas::file::TrialWriterOptions;
 
 /// Writes a synthetic trial; `alter` may drop (`None`) or change each sample.
@@ -13,8 +13,8 @@ pub(crate) fn trial_file(
     config: TrialConfig,
     alter: impl Fn(Sample) -> Option<Sample>,
 ) -> (PathBuf, Trial) {
-    let source = load_robot(robot).unwrap();
-    let trial = Trial::plan(source.robot.clone(), config).unwrap();
+    let source = RobotDescription::read(robot).unwrap();
+    let trial = Trial::plan(source.robot().clone(), config).unwrap();
     let path = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}-{}.mcap", std::process::id()));
     let file = std::io::BufWriter::new(std::fs::File::create(&path).unwrap());
     let mut w = TrialWriterOptions::new()
@@ -23,8 +23,9 @@ pub(crate) fn trial_file(
         .unwrap();
     w.write_metadata(&trial_metadata(&trial, &source)).unwrap();
     w.write_ground_truth(&trial.ground_truth().unwrap()).unwrap();
-    for (name, media, bytes) in &source.description {
-        w.attach_robot_description(name, media, bytes).unwrap();
+    for f in source.files() {
+        w.attach_robot_description(&f.name, &f.media_type, &f.bytes)
+            .unwrap();
     }
     for item in trial.samples() {
         let (log, sample) = item.unwrap();
