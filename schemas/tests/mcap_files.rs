@@ -165,7 +165,11 @@ fn a_written_trial_reads_back_through_the_generic_reader_and_our_decoders() {
         panic!("one description file")
     };
     assert_eq!(
-        (described.name.as_str(), described.media_type.as_str(), &described.bytes[..]),
+        (
+            described.name.as_str(),
+            described.media_type.as_str(),
+            &described.bytes[..]
+        ),
         ("robot.toml", metadata::MEDIA_TYPE_TOML, &b"[chain]\n"[..])
     );
 }
