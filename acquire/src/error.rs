@@ -56,13 +56,8 @@ pub enum AcquireError {
         message: String,
     },
     /// The robot description could not be loaded.
-    #[error("robot {spec}: {message}")]
-    Robot {
-        /// What `--robot` said.
-        spec: String,
-        /// Why it failed.
-        message: String,
-    },
+    #[error(transparent)]
+    Robot(#[from] nullstiff_model::ModelError),
     /// `acquire mark` found no recorder on the events service.
     #[error("no subscriber on {service} after {waited_s:.1} s: is `acquire record` running with this --rig?")]
     NoRecorder {

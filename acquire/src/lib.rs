@@ -43,7 +43,6 @@ pub mod mark;
 pub mod netft;
 pub mod record;
 pub mod recover;
-pub mod robot;
 pub mod stop;
 
 pub use error::{AcquireError, Result};

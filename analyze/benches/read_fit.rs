@@ -16,12 +16,12 @@ use nullstiff_analyze::fit::{fit_posture, task_components};
 use nullstiff_analyze::read::{TopicMap, read_bytes};
 use nullstiff_analyze::segment::{SegmentOptions, align, segment};
 use nullstiff_datasets::write::write_trial;
-use nullstiff_datasets::{Trial, TrialConfig, load_robot};
+use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
 
 /// The default synthetic trial of the 7-DOF arm, as the bytes of an MCAP file.
 fn trial_bytes() -> Vec<u8> {
-    let source = load_robot("sia10f").unwrap();
-    let trial = Trial::plan(source.robot.clone(), TrialConfig::default()).unwrap();
+    let source = RobotDescription::read("sia10f").unwrap();
+    let trial = Trial::plan(source.robot().clone(), TrialConfig::default()).unwrap();
     let (_, file) = write_trial(&trial, &source, Cursor::new(Vec::new()), || {}).unwrap();
     file.into_inner()
 }

@@ -5,11 +5,11 @@ use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use clap::{Args, Parser, Subcommand};
+use nullstiff_model::RobotDescription;
 
 use crate::config::{TrialConfig, TrialOverrides};
 use crate::error::Result;
 use crate::publish::{PublishOptions, publish};
-use crate::robot::load_robot;
 use crate::trial::Trial;
 use crate::write::{generate_file, write_samples};
 
@@ -100,8 +100,8 @@ pub struct TrialArgs {
 
 impl TrialArgs {
     /// Plans the trial these arguments describe.
-    pub fn plan(&self) -> Result<(Trial, crate::robot::RobotSource)> {
-        let source = load_robot(&self.robot)?;
+    pub fn plan(&self) -> Result<(Trial, RobotDescription)> {
+        let source = RobotDescription::read(&self.robot)?;
         let overrides = TrialOverrides {
             postures: self.postures,
             seed: self.seed,
@@ -109,7 +109,7 @@ impl TrialArgs {
             ideal: self.ideal,
         };
         let config = TrialConfig::from_config(self.config.as_deref(), &overrides)?;
-        Ok((Trial::plan(source.robot.clone(), config)?, source))
+        Ok((Trial::plan(source.robot().clone(), config)?, source))
     }
 }
 

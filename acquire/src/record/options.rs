@@ -15,8 +15,8 @@ use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
 use serde::Deserialize;
 
 use crate::error::{AcquireError, Result, io_error};
-use crate::robot::{DescriptionFile, robot_description};
 use crate::seconds;
+use nullstiff_model::{DescriptionFile, RobotDescription};
 
 /// How the status is shown while recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -209,7 +209,7 @@ impl RecordOptions {
 
         let robot = flags.robot.or(config.robot);
         if let Some(spec) = &robot {
-            opts.sink.robot = robot_description(spec)?;
+            opts.sink.robot = RobotDescription::read(spec)?.files().to_vec();
         }
         let trial = &mut opts.sink.trial;
         trial.extra = config.metadata;

@@ -9,6 +9,7 @@ use std::sync::Arc;
 use std::sync::atomic::Ordering;
 use std::time::Instant;
 
+use nullstiff_model::DescriptionFile;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::RecorderSummary;
@@ -345,7 +346,7 @@ fn open_part(
     writer.write_metadata(&opts.trial).map_err(write_error)?;
     for file in &opts.robot {
         writer
-            .attach_robot_description(&file.name, file.media_type, &file.bytes)
+            .attach_robot_description(&file.name, &file.media_type, &file.bytes)
             .map_err(write_error)?;
     }
     // On disk now: a file that is readable (and a disk that is writable) from the first second.
