@@ -118,6 +118,18 @@ pub enum AcquireError {
         /// What failed.
         message: String,
     },
+    /// The output exists already: nothing recorded is overwritten unless `--force` says so.
+    #[error("{path} exists already; choose another name, or give --force to replace it")]
+    OutputExists {
+        /// The existing file.
+        path: PathBuf,
+    },
+    /// `acquire recover` was asked to write over the file it salvages.
+    #[error("{path} would be both read and replaced; recover into another file")]
+    RecoverInPlace {
+        /// The file.
+        path: PathBuf,
+    },
     /// A worker thread stopped by panicking (a bug, never outside data).
     #[error("the {thread} thread panicked")]
     ThreadPanicked {
