@@ -237,13 +237,6 @@ fn direction_name(v: &DVector<f64>, components: &[usize], names: &[&str; 3]) -> 
     parts.join(" ")
 }
 
-/// A row-major nested list as a matrix.
-pub fn matrix(rows: &[Vec<f64>]) -> DMatrix<f64> {
-    let n = rows.len();
-    let m = rows.first().map_or(0, Vec::len);
-    DMatrix::from_fn(n, m, |r, c| rows[r][c])
-}
-
 #[cfg(test)]
 mod tests {
     use nalgebra::{DVector, Matrix3};
@@ -324,7 +317,7 @@ mod tests {
         let (a, segment) = posture(&c);
         let fit = fit_posture(&a, &segment, &[0, 1, 2]).unwrap();
         assert_eq!(fit.index, 3);
-        assert_eq!(fit.q, [0.4, -0.2]);
+        assert_eq!(fit.q.as_slice(), [0.4, -0.2]);
         assert_eq!(fit.samples, 6 * HOLD);
         assert_eq!(fit.loads.len(), 6);
         assert!(
@@ -334,14 +327,16 @@ mod tests {
         );
         for i in 0..3 {
             for j in 0..3 {
-                let (got, want) = (fit.kx[i][j], kx[(i, j)]);
+                let (got, want) = (fit.kx[(i, j)], kx[(i, j)]);
                 assert!(
                     (got - want).abs() < 1e-6 * kx.norm(),
                     "Kx[{i}][{j}] = {got}, not {want}"
                 );
-                let (got, want) = (fit.compliance_m_per_n[i][j], c[(i, j)]);
+                let (got, want) = (fit.compliance_m_per_n[(i, j)], c[(i, j)]);
                 assert!((got - want).abs() < 1e-12, "C[{i}][{j}] = {got}, not {want}");
-                assert!(fit.kx_ci95_low[i][j] <= fit.kx[i][j] && fit.kx[i][j] <= fit.kx_ci95_high[i][j]);
+                assert!(
+                    fit.kx_ci95_low[(i, j)] <= fit.kx[(i, j)] && fit.kx[(i, j)] <= fit.kx_ci95_high[(i, j)]
+                );
             }
         }
         assert!(fit.r2 > 1.0 - 1e-9, "R² = {}", fit.r2);
@@ -361,8 +356,8 @@ mod tests {
         let fit = fit_posture(&a, &segment, &[0, 2]).unwrap();
         let c_xz = nalgebra::Matrix2::new(c[(0, 0)], c[(0, 2)], c[(2, 0)], c[(2, 2)]);
         let k_xz = c_xz.try_inverse().unwrap();
-        assert!((fit.kx[0][1] - k_xz[(0, 1)]).abs() < 1e-6 * k_xz.norm());
-        assert!((fit.kx[1][1] - k_xz[(1, 1)]).abs() < 1e-6 * k_xz.norm());
+        assert!((fit.kx[(0, 1)] - k_xz[(0, 1)]).abs() < 1e-6 * k_xz.norm());
+        assert!((fit.kx[(1, 1)] - k_xz[(1, 1)]).abs() < 1e-6 * k_xz.norm());
     }
 
     #[test]
