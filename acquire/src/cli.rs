@@ -88,8 +88,11 @@ pub(crate) enum Command {
     Recover {
         /// The broken recording.
         input: PathBuf,
-        /// The file to write.
+        /// The file to write (not the input; an existing file only with --force).
         output: PathBuf,
+        /// Replace OUTPUT if it exists.
+        #[arg(long)]
+        force: bool,
         /// Print the report as JSON.
         #[arg(long)]
         json: bool,
@@ -377,9 +380,12 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             wait: seconds("wait", args.wait)?,
         })?
         .print(out, args.json),
-        Command::Recover { input, output, json } => {
-            recover(&input, &output)?.print(out, &input, &output, json)
-        }
+        Command::Recover {
+            input,
+            output,
+            force,
+            json,
+        } => recover(&input, &output, force)?.print(out, &input, &output, json),
     };
     printed.map_err(|source| AcquireError::Io {
         operation: "write",

@@ -21,6 +21,9 @@ use std::path::Path;
 use mcap::records::{self, MessageHeader, Record, op};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::metadata::{RECORDER_SUMMARY_RECORD, RecorderSummary};
+use nullstiff_schemas::records::{
+    RECORD_PREFIX_LEN, RecordError, chunk_records, parse_record, record_length_limit,
+};
 use nullstiff_schemas::ros::{AnyMessage, RecorderStats, decode_any};
 use serde::Serialize;
 
@@ -98,10 +101,24 @@ impl std::fmt::Display for RecoverReport {
     }
 }
 
-/// Recovers `input` into `output` (created or replaced). The copy is written beside `output` under a
-/// temporary name and renamed over it only once it is complete and synced, so a failed or interrupted
-/// recovery leaves `output` as it was, even when it is `input` itself.
-pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
+/// Recovers `input` into `output`, which must not exist unless `force` is given, and must not be
+/// `input` itself. The copy is written beside `output` under a temporary name, synced, and renamed
+/// into place only once it is complete, so a failed or interrupted recovery leaves nothing
+/// half-written.
+pub fn recover(input: &Path, output: &Path, force: bool) -> Result<RecoverReport> {
+    if let (Ok(a), Ok(b)) = (std::fs::metadata(input), std::fs::metadata(output)) {
+        use std::os::unix::fs::MetadataExt;
+        if (a.dev(), a.ino()) == (b.dev(), b.ino()) {
+            return Err(AcquireError::RecoverInPlace {
+                path: output.to_path_buf(),
+            });
+        }
+    }
+    if !force && output.exists() {
+        return Err(AcquireError::OutputExists {
+            path: output.to_path_buf(),
+        });
+    }
     let bytes = std::fs::read(input).map_err(io_error("read", input))?;
     if bytes.len() < mcap::MAGIC.len() || &bytes[..mcap::MAGIC.len()] != mcap::MAGIC {
         return Err(AcquireError::NotMcap {
@@ -131,8 +148,18 @@ pub fn recover(input: &Path, output: &Path) -> Result<RecoverReport> {
         .into_inner()
         .map_err(|e| io_error("write", output)(e.into_error()))?;
     file.as_file().sync_all().map_err(io_error("sync", output))?;
-    file.persist(output)
-        .map_err(|e| io_error("rename into", output)(e.error))?;
+    // Without --force, a file that appeared meanwhile is still not replaced.
+    let persisted = if force {
+        file.persist(output)
+    } else {
+        file.persist_noclobber(output)
+    };
+    persisted.map_err(|e| match e.error.kind() {
+        std::io::ErrorKind::AlreadyExists => AcquireError::OutputExists {
+            path: output.to_path_buf(),
+        },
+        _ => io_error("rename into", output)(e.error),
+    })?;
     Ok(report)
 }
 
@@ -228,16 +255,16 @@ impl<W: Write + Seek> Copier<W> {
         Ok(())
     }
 
-    fn chunk(&mut self, header: records::ChunkHeader, data: &[u8]) -> Result<()> {
-        // Read the whole chunk first: a damaged one (bad compression stream, CRC) is dropped whole,
-        // since records before the point of failure are not known to be intact either.
-        let records: std::result::Result<Vec<Record<'_>>, _> =
-            match mcap::read::ChunkReader::new(header, data) {
-                Ok(reader) => reader.collect(),
-                Err(e) => Err(e),
-            };
-        match records {
-            Ok(records) => {
+    fn chunk(&mut self, body: &[u8], limit: usize) -> Result<()> {
+        // Read the whole chunk first: a damaged one (bad compression stream, CRC, a malformed record)
+        // is dropped whole, since records before the point of failure are not known to be intact.
+        let mut records = Vec::new();
+        let read = chunk_records(body, limit, |record| {
+            records.push(record.into_owned());
+            Ok::<_, RecordError>(())
+        });
+        match read {
+            Ok(()) => {
                 self.report.chunks += 1;
                 for record in records {
                     self.content(record)?;
@@ -276,8 +303,15 @@ fn looks_like_chunk(body: &[u8]) -> bool {
     records_len == (body.len() - at - 8) as u64
 }
 
+/// How a record is looked for: where the walk expects one, or anywhere while resynchronising, where
+/// it must also look right and the bytes its parse reads come out of a budget.
+enum Lookup<'b> {
+    Expected,
+    Resync { budget: &'b mut usize },
+}
+
 /// The record at `pos`, if it is whole, parses, and (for a resync) looks right.
-fn record_at(bytes: &[u8], pos: usize, strict: bool) -> Option<(u8, &[u8])> {
+fn record_at<'a>(bytes: &'a [u8], pos: usize, lookup: Lookup<'_>) -> Option<(u8, &'a [u8])> {
     let opcode = *bytes.get(pos)?;
     let len_bytes = bytes.get(pos + 1..pos + 9)?;
     let len = u64::from_le_bytes(len_bytes.try_into().ok()?);
@@ -287,25 +321,30 @@ fn record_at(bytes: &[u8], pos: usize, strict: bool) -> Option<(u8, &[u8])> {
     if !(op::HEADER..=op::DATA_END).contains(&opcode) {
         return None;
     }
-    if strict {
+    if let Lookup::Resync { budget } = lookup {
+        // Data End is never a place to resume: 13 bytes that look like one would end the salvage.
         let plausible = match opcode {
             op::CHUNK => looks_like_chunk(body),
-            op::METADATA | op::ATTACHMENT | op::DATA_END | op::MESSAGE_INDEX => true,
+            op::METADATA | op::ATTACHMENT | op::MESSAGE_INDEX => true,
             _ => false,
         };
-        if !plausible {
+        // Parsing a candidate reads its whole claimed body (an attachment's CRC, a metadata map).
+        // Crafted bytes can make every offset a candidate that claims the rest of the file; the
+        // budget keeps the whole resynchronisation linear in the file size.
+        if !plausible || *budget < body.len() {
             return None;
         }
+        *budget -= body.len();
     }
-    mcap::parse_record(opcode, body).ok()?;
+    parse_record(opcode, body).ok()?;
     Some((opcode, body))
 }
 
 /// Recovers an in-memory file into `w`.
 pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverReport> {
     let mut profile = String::new();
-    if let Some((op::HEADER, body)) = record_at(bytes, mcap::MAGIC.len(), false)
-        && let Ok(Record::Header(header)) = mcap::parse_record(op::HEADER, body)
+    if let Some((op::HEADER, body)) = record_at(bytes, mcap::MAGIC.len(), Lookup::Expected)
+        && let Ok(Record::Header(header)) = parse_record(op::HEADER, body)
     {
         profile = header.profile;
     }
@@ -329,19 +368,26 @@ pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverRepor
         report: RecoverReport::default(),
     };
 
+    let limit = record_length_limit(bytes.len());
+    let mut budget = bytes.len().saturating_mul(2);
+    let mut data_end = false;
     let mut pos = mcap::MAGIC.len();
     while pos < bytes.len() {
-        let Some((opcode, body)) = record_at(bytes, pos, false) else {
+        let Some((opcode, body)) = record_at(bytes, pos, Lookup::Expected) else {
             // Broken here: find the next plausible record, or give up on the tail.
-            let next = (pos + 1..bytes.len()).find(|&p| record_at(bytes, p, true).is_some());
+            let next = (pos + 1..bytes.len())
+                .find(|&p| record_at(bytes, p, Lookup::Resync { budget: &mut budget }).is_some());
             let resume = next.unwrap_or(bytes.len());
             copier.report.skipped_bytes += (resume - pos) as u64;
             pos = resume;
             continue;
         };
-        pos += 9 + body.len();
-        match mcap::parse_record(opcode, body)? {
-            Record::Chunk { header, data } => copier.chunk(header, &data)?,
+        pos += RECORD_PREFIX_LEN + body.len();
+        if opcode == op::CHUNK {
+            copier.chunk(body, limit)?;
+            continue;
+        }
+        match parse_record(opcode, body).map_err(nullstiff_schemas::SchemaError::from)? {
             Record::Attachment { header, data, .. } => {
                 copier.writer.attach(&mcap::Attachment {
                     log_time: header.log_time,
@@ -357,13 +403,16 @@ pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverRepor
                 copier.writer.write_metadata(&m)?;
                 copier.report.metadata_records += 1;
             }
-            Record::DataEnd(_) | Record::Footer(_) => {
-                copier.report.complete = true;
-                break;
-            }
+            // Data End may be a few bytes that happen to look like one: walk on (the summary
+            // section after a real one holds nothing that is copied twice), up to the footer.
+            Record::DataEnd(_) => data_end = true,
+            Record::Footer(_) => break,
             record => copier.content(record)?,
         }
     }
+    // Complete means nothing was lost on the way, not only that a Data End was met.
+    copier.report.complete =
+        data_end && copier.report.skipped_bytes == 0 && copier.report.damaged_chunks == 0;
 
     let summary = match copier.summary.take() {
         Some(summary) => summary,
@@ -424,32 +473,46 @@ mod tests {
     use super::*;
 
     #[test]
-    fn a_failed_recovery_in_place_leaves_the_file_as_it_was() {
+    fn recovery_never_writes_over_its_input_or_an_existing_file_unless_forced() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("trial.mcap");
+        let (bytes, starts) = trial(3);
+        let cut = &bytes[..starts[3] + 40];
+        std::fs::write(&path, cut).unwrap();
+        let err = recover(&path, &path, true).unwrap_err();
+        assert!(matches!(err, AcquireError::RecoverInPlace { .. }), "{err}");
+        let link = dir.path().join("link.mcap");
+        std::fs::hard_link(&path, &link).unwrap();
+        let err = recover(&path, &link, true).unwrap_err();
+        assert!(matches!(err, AcquireError::RecoverInPlace { .. }), "{err}");
+        assert_eq!(std::fs::read(&path).unwrap(), cut);
+
+        let existing = dir.path().join("existing.mcap");
+        std::fs::write(&existing, b"keep me").unwrap();
+        let err = recover(&path, &existing, false).unwrap_err();
+        assert!(matches!(err, AcquireError::OutputExists { .. }), "{err}");
+        assert_eq!(std::fs::read(&existing).unwrap(), b"keep me");
+        let report = recover(&path, &existing, true).unwrap();
+        assert_eq!(report.messages, 20);
+        assert!(
+            mcap::Summary::read(&std::fs::read(&existing).unwrap())
+                .unwrap()
+                .is_some()
+        );
+    }
+
+    #[test]
+    fn a_failed_recovery_leaves_nothing_behind() {
         let dir = tempfile::tempdir().unwrap();
         let path = dir.path().join("trial.mcap");
         // The magic and then garbage: no message to recover.
         let mut bytes = mcap::MAGIC.to_vec();
         bytes.extend_from_slice(&[0xAB; 64]);
         std::fs::write(&path, &bytes).unwrap();
-        let err = recover(&path, &path).unwrap_err();
+        let out = dir.path().join("fixed.mcap");
+        let err = recover(&path, &out, false).unwrap_err();
         assert!(matches!(err, AcquireError::NothingRecovered { .. }), "{err}");
-        assert_eq!(std::fs::read(&path).unwrap(), bytes);
-        // No temporary file is left behind either.
-        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
-    }
-
-    #[test]
-    fn a_recovery_in_place_replaces_the_file_with_the_indexed_copy() {
-        let dir = tempfile::tempdir().unwrap();
-        let path = dir.path().join("trial.mcap");
-        let (bytes, starts) = trial(3);
-        // Cut the file in the middle of its last chunk, as a crash would.
-        let cut = &bytes[..starts[3] + 40];
-        std::fs::write(&path, cut).unwrap();
-        let report = recover(&path, &path).unwrap();
-        assert_eq!(report.messages, 20);
-        let fixed = std::fs::read(&path).unwrap();
-        assert!(mcap::Summary::read(&fixed).unwrap().is_some(), "indexed");
+        // Neither the output nor a temporary file is left behind.
         assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 
@@ -470,7 +533,7 @@ mod tests {
         let bytes = inner.into_inner();
         // Find chunk records by walking the top level.
         let mut pos = 8;
-        while let Some((opcode, body)) = record_at(&bytes, pos, false) {
+        while let Some((opcode, body)) = record_at(&bytes, pos, Lookup::Expected) {
             if opcode == op::CHUNK {
                 starts.push(pos);
             }
@@ -530,6 +593,59 @@ mod tests {
         let seqs = sequences(&out.into_inner());
         assert_eq!(seqs[..10], (0..10).collect::<Vec<_>>()[..]);
         assert_eq!(seqs[10..], (20..30).collect::<Vec<_>>()[..]);
-        assert!(report.complete);
+        assert!(!report.complete, "a file that had damage is never complete");
+    }
+
+    #[test]
+    fn bytes_that_look_like_data_end_in_a_damaged_region_do_not_end_the_salvage() {
+        let (bytes, starts) = trial(3);
+        // Garbage with a Data End pattern (opcode, length 4, CRC) in place of the second message chunk.
+        let mut crafted = bytes[..starts[2]].to_vec();
+        crafted.extend_from_slice(&[0xEE; 7]);
+        crafted.push(op::DATA_END);
+        crafted.extend_from_slice(&4u64.to_le_bytes());
+        crafted.extend_from_slice(&[0; 4]);
+        crafted.extend_from_slice(&bytes[starts[3]..]);
+        let report = recover_bytes(&crafted, Cursor::new(Vec::new())).unwrap();
+        assert_eq!(report.per_topic["/wrench"], 20);
+        assert!(!report.complete);
+        assert!(report.skipped_bytes >= 20);
+    }
+
+    #[test]
+    fn an_attachment_shorter_than_its_header_is_skipped_not_a_panic() {
+        let (bytes, starts) = trial(2);
+        let mut crafted = bytes[..starts[2]].to_vec();
+        crafted.push(op::ATTACHMENT);
+        crafted.extend_from_slice(&32u64.to_le_bytes());
+        crafted.extend_from_slice(&[0; 32]);
+        crafted.extend_from_slice(&bytes[starts[2]..]);
+        let report = recover_bytes(&crafted, Cursor::new(Vec::new())).unwrap();
+        assert_eq!(report.per_topic["/wrench"], 20);
+        assert_eq!(report.attachments, 0);
+    }
+
+    #[test]
+    fn resynchronising_over_crafted_candidates_is_linear() {
+        // Every offset holds a metadata opcode whose length claims the rest of the file: parsing each
+        // candidate in full would read the rest of the file at every offset (about 2^35 bytes here).
+        let (bytes, _) = trial(1);
+        let mut crafted = bytes[..8].to_vec();
+        let n = 1 << 18;
+        for i in 0..n {
+            let remaining = (n - i) * 9;
+            crafted.push(op::METADATA);
+            crafted.extend_from_slice(&(remaining as u64 - 9).to_le_bytes());
+        }
+        crafted.extend_from_slice(&bytes[8..]);
+        let start = std::time::Instant::now();
+        let report = recover_bytes(&crafted, Cursor::new(Vec::new())).unwrap();
+        assert!(!report.complete);
+        // Generous for a shared machine; the quadratic walk took minutes.
+        assert!(
+            start.elapsed() < std::time::Duration::from_secs(20),
+            "{:?}",
+            start.elapsed()
+        );
     }
 }

@@ -7,6 +7,7 @@ use nullstiff_model::{
     Criterion, JointStiffnessChoice, Robot, RobotDescription, SelfMotionOptions, StiffnessMap,
     optimize_self_motion, self_motion_coordinate,
 };
+use nullstiff_schemas::metadata::{GROUND_TRUTH_RECORD, GroundTruth, RECORDER_SUMMARY_RECORD};
 use nullstiff_schemas::results::row_major::RowMajor;
 pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
 
@@ -35,7 +36,13 @@ pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
     if let Some(spec) = flag {
         return crate::robot::load_robot(spec);
     }
-    if let Some(description) = RobotDescription::from_files(rec.extras.robot_description_files())? {
+    let attached = RobotDescription::from_files(rec.extras.robot_description_files()).map_err(|source| {
+        AnalyzeError::AttachedRobot {
+            path: rec.path.clone(),
+            source,
+        }
+    })?;
+    if let Some(description) = attached {
         return Ok(description.into_robot());
     }
     match rec
@@ -53,11 +60,15 @@ pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
 
 /// Reads, aligns, segments and fits one file.
 pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
-    let rec = read_recording(path, &opts.topics)?;
-    let robot = robot_for(&rec, opts.robot.as_deref())?;
+    fit_recording(&read_recording(path, &opts.topics)?, opts)
+}
+
+/// [`fit_file`] on a recording already read.
+pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
+    let robot = robot_for(rec, opts.robot.as_deref())?;
     let components = task_components(&robot)?;
-    let (aligned, mut warnings) = align(&rec, &robot)?;
-    let (segments, how) = segment(&rec, &aligned, &opts.segment)?;
+    let (aligned, mut warnings) = align(rec, &robot)?;
+    let (segments, how) = segment(rec, &aligned, &opts.segment)?;
     let damaged = !rec.warnings.is_empty();
     let mut postures = Vec::with_capacity(segments.len());
     let mut all_warnings = rec.warnings.clone();
@@ -87,8 +98,26 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
             ));
         }
     }
-    let ground_truth = rec.extras.ground_truth().ok().flatten();
-    let recorder_summary = rec.extras.recorder_summary().ok().flatten();
+    let ground_truth = match rec.extras.ground_truth() {
+        Ok(truth) => truth.and_then(|t| match check_ground_truth(&t, &robot) {
+            Ok(()) => Some(t),
+            Err(why) => {
+                all_warnings.push(format!("{GROUND_TRUTH_RECORD} skipped: {why}"));
+                None
+            }
+        }),
+        Err(e) => {
+            all_warnings.push(format!("{GROUND_TRUTH_RECORD} skipped: {e}"));
+            None
+        }
+    };
+    let recorder_summary = match rec.extras.recorder_summary() {
+        Ok(summary) => summary,
+        Err(e) => {
+            all_warnings.push(format!("{RECORDER_SUMMARY_RECORD} skipped: {e}"));
+            None
+        }
+    };
     Ok((
         FileFit {
             file: rec.path.clone(),
@@ -103,6 +132,28 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
         },
         robot,
     ))
+}
+
+/// Whether a file's ground truth fits the robot it is analysed with: one stiffness per joint, and
+/// per posture one angle per joint and a square, finite Kx of the task's size.
+fn check_ground_truth(truth: &GroundTruth, robot: &Robot) -> std::result::Result<(), String> {
+    let (dof, m) = (robot.dof(), robot.task().dim());
+    let finite = |v: &[f64]| v.iter().all(|x| x.is_finite());
+    if truth.joint_stiffness_nm_per_rad.len() != dof || !finite(&truth.joint_stiffness_nm_per_rad) {
+        return Err(format!(
+            "{} finite joint stiffnesses expected, found {:?}",
+            dof, truth.joint_stiffness_nm_per_rad
+        ));
+    }
+    for p in &truth.postures {
+        if p.q_rad.len() != dof || !finite(&p.q_rad) {
+            return Err(format!("posture {}: {dof} finite joint angles expected", p.index));
+        }
+        if p.kx_n_per_m.len() != m || p.kx_n_per_m.iter().any(|row| row.len() != m || !finite(row)) {
+            return Err(format!("posture {}: Kx must be a finite {m}×{m} matrix", p.index));
+        }
+    }
+    Ok(())
 }
 
 /// A comparison with what it was computed from.

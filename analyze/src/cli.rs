@@ -140,9 +140,12 @@ pub(crate) struct ReportArgs {
     /// Input.
     #[command(flatten)]
     pub(crate) input: InputArgs,
-    /// Output folder.
+    /// Output folder (a report already in it is replaced only with --force).
     #[arg(long)]
     pub(crate) out: PathBuf,
+    /// Replace a report that is already in the output folder.
+    #[arg(long)]
+    pub(crate) force: bool,
     /// Insist on identifying the joint stiffness (by default it falls back to the nominal one when the
     /// postures cannot identify it).
     #[arg(long)]
@@ -234,14 +237,16 @@ fn vector(flag: &'static str, text: &str) -> Result<DVector<f64>> {
     parse_numbers(flag, text).map(DVector::from_vec)
 }
 
+fn optional_vector(flag: &'static str, text: Option<&str>) -> Result<Option<DVector<f64>>> {
+    text.map(|t| vector(flag, t)).transpose()
+}
+
 impl InputArgs {
     fn overrides(&self, joint_stiffness: Option<&str>, kxd: Option<&str>) -> Result<Overrides> {
         Ok(Overrides {
             topics: TopicMap::parse(&self.topics)?,
             robot: self.robot.clone(),
-            joint_stiffness: joint_stiffness
-                .map(|t| vector("--joint-stiffness", t))
-                .transpose()?,
+            joint_stiffness: optional_vector("--joint-stiffness", joint_stiffness)?,
             kxd: kxd.map(parse_kxd).transpose()?,
             segment: SegmentOptions {
                 motion_threshold_rad: self.motion_threshold,
@@ -291,11 +296,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         Command::Predict(a) => {
             let opts = PredictOptions {
                 q: vector("--q", &a.q)?,
-                joint_stiffness: a
-                    .joint_stiffness
-                    .as_deref()
-                    .map(|t| vector("--joint-stiffness", t))
-                    .transpose()?,
+                joint_stiffness: optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?,
                 robot: a.robot,
                 task: a.task,
                 map: a.map.into(),
@@ -307,11 +308,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let opts = OptimizeOptions {
                 q0: vector("--q0", &a.q0)?,
                 kxd: parse_kxd(&a.kxd)?,
-                joint_stiffness: a
-                    .joint_stiffness
-                    .as_deref()
-                    .map(|t| vector("--joint-stiffness", t))
-                    .transpose()?,
+                joint_stiffness: optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?,
                 robot: a.robot,
                 json: a.json,
             };
@@ -343,6 +340,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 &overrides,
                 a.identify,
                 a.out,
+                a.force,
             )?;
             report::run(&opts, out)
         }

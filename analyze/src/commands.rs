@@ -177,6 +177,8 @@ pub struct ReportOptions {
     pub analysis: AnalysisOptions,
     /// Output folder.
     pub out: PathBuf,
+    /// Replace a report already in `out`.
+    pub force: bool,
     /// Insist on identifying the joint stiffness (else fall back to the nominal one when the postures
     /// cannot identify it).
     pub identify: bool,
@@ -192,12 +194,14 @@ impl ReportOptions {
         overrides: &Overrides,
         identify: bool,
         out: PathBuf,
+        force: bool,
     ) -> Result<Self> {
         let config = AnalysisConfig::load(config)?;
         Ok(Self {
             files,
             analysis: AnalysisOptions::from_config(&config, overrides)?,
             out,
+            force,
             identify,
             kxd: match &overrides.kxd {
                 Some(k) => Some(k.clone()),

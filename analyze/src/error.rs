@@ -150,6 +150,14 @@ pub enum AnalyzeError {
         /// The file.
         path: String,
     },
+    /// The robot description attached to a recording cannot be used.
+    #[error("`{path}`: its attached robot description is not usable ({source}); pass --robot PRESET|FILE")]
+    AttachedRobot {
+        /// The file.
+        path: String,
+        /// Why.
+        source: ModelError,
+    },
     /// Files of different robots in one comparison.
     #[error(
         "`{file}` was recorded with robot `{other}`, the first file with `{first}`; compare one robot at a time"
@@ -165,6 +173,12 @@ pub enum AnalyzeError {
     /// No input files.
     #[error("no input files (check the paths and globs)")]
     NoFiles,
+    /// The output exists already; it is replaced only with `--force`.
+    #[error("{path} exists already; choose another --out, or give --force to replace it")]
+    OutputExists {
+        /// The existing file.
+        path: String,
+    },
     /// The robot has no nominal joint stiffness.
     #[error("the robot has no nominal joint stiffness; pass --joint-stiffness or --identify")]
     NoJointStiffness,

@@ -10,6 +10,9 @@ use crate::analysis::{Analysis, StiffnessSource, compare_files};
 use crate::commands::ReportOptions;
 use crate::error::{AnalyzeError, Result};
 
+/// The files of a report folder that an existing report leaves, besides its figures.
+const REPORT_FILES: [&str; 3] = ["report.html", "summary.md", "report.json"];
+
 /// The report input of an analysis: its comparison, and the files' metadata and recorder counters.
 pub fn report_input(analysis: Analysis) -> ReportInput {
     let Analysis {
@@ -58,6 +61,14 @@ pub fn report_input(analysis: Analysis) -> ReportInput {
 /// `analyze report`: identified joint stiffness when the postures allow it (else nominal, with a
 /// warning); Kxd from the options, or the mean measured Kx.
 pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
+    // Refused before any analysis, so that nothing of an earlier report is touched.
+    if !opts.force
+        && let Some(existing) = REPORT_FILES.iter().map(|f| opts.out.join(f)).find(|p| p.exists())
+    {
+        return Err(AnalyzeError::OutputExists {
+            path: existing.display().to_string(),
+        });
+    }
     let paths: Vec<&Path> = opts.files.iter().map(PathBuf::as_path).collect();
     let mut analysis = match compare_files(&paths, &opts.analysis, &StiffnessSource::Identified, None) {
         Ok(a) => a,

@@ -92,6 +92,26 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
     for i in 0..rec.joint_names.len() {
         q_rad.push(col(&joint_rad(i))?);
     }
+    // A foreign file may list the robot's joints in another order: take them by name.
+    let robot_names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
+    let file_names: Vec<&str> = rec.joint_names.iter().map(String::as_str).collect();
+    if file_names != robot_names
+        && let Some(order) = robot_names
+            .iter()
+            .map(|name| file_names.iter().position(|n| n == name))
+            .collect::<Option<Vec<usize>>>()
+        && order.len() == file_names.len()
+    {
+        let mut by_name: Vec<Option<Vec<f64>>> = q_rad.into_iter().map(Some).collect();
+        q_rad = order
+            .iter()
+            .map(|&i| by_name[i].take().unwrap_or_default())
+            .collect();
+        warnings.push(format!(
+            "the file lists the joints as {}; they were matched to the robot's by name",
+            file_names.join(", ")
+        ));
+    }
     if q_rad.len() != robot.dof() {
         return Err(AnalyzeError::JointCountMismatch {
             robot: robot.name.clone(),
@@ -145,7 +165,7 @@ pub struct Span {
 
 impl Span {
     fn len(&self) -> usize {
-        self.end - self.start
+        self.end.saturating_sub(self.start)
     }
 }
 
@@ -184,10 +204,12 @@ pub struct SegmentOptions {
     pub ignore_events: bool,
 }
 
+/// The samples in `[from, to)`; empty, never inverted, when a foreign file's events run backwards.
 fn span_of(t: &[i64], from: i64, to: i64) -> Span {
+    let start = t.partition_point(|&x| x < from);
     Span {
-        start: t.partition_point(|&x| x < from),
-        end: t.partition_point(|&x| x < to),
+        start,
+        end: t.partition_point(|&x| x < to).max(start),
     }
 }
 
@@ -216,7 +238,7 @@ fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
     let labels: Vec<String> = (0..label_column.len())
         .map(|i| label_column.get(i).unwrap_or("").to_string())
         .collect();
-    let end_of_data = a.t_ns.last().copied().unwrap_or(0) + 1;
+    let end_of_data = a.t_ns.last().copied().unwrap_or(0).saturating_add(1);
     // Windows [t_e, t_next) per event, grouped by posture in order.
     let mut out: Vec<(usize, Vec<(String, Span)>)> = Vec::new();
     for i in 0..t.len() {
@@ -376,7 +398,7 @@ fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<
     }
     let mut out = Vec::new();
     for (index, ((s, e), _)) in clusters.into_iter().enumerate() {
-        let span = span_of(&a.t_ns, jt[s], jt[e - 1] + 1);
+        let span = span_of(&a.t_ns, jt[s], jt[e - 1].saturating_add(1));
         let windows = force_windows(a, span);
         let segment = posture_from_windows(index, &windows, a)?;
         if !segment.plateaus.is_empty() {
@@ -486,6 +508,17 @@ mod tests {
 
     fn recording(wrench_frame: &str) -> Recording {
         recording_with(wrench_frame, vec![0, 1_000_000, 2_000_000], vec![vec![0.5; 3]; 3])
+    }
+
+    #[test]
+    fn events_that_run_backwards_or_to_the_end_of_time_give_empty_spans_not_inverted_ones() {
+        let t = [0, 10, 20, 30, i64::MAX];
+        let backwards = span_of(&t, 25, 5);
+        assert_eq!((backwards.start, backwards.end), (3, 3));
+        assert_eq!(backwards.len(), 0);
+        let to_the_end = span_of(&t, 15, i64::MAX.saturating_add(1));
+        assert_eq!((to_the_end.start, to_the_end.end), (2, 4));
+        assert_eq!(settled(backwards).len(), 0);
     }
 
     #[test]

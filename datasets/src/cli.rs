@@ -48,7 +48,7 @@ pub enum Command {
         #[arg(long, default_value = "sim")]
         rig: String,
         /// Time scale: 1 real time, 10 ten times faster, 0 as fast as subscribers take it.
-        #[arg(long, default_value_t = 1.0)]
+        #[arg(long, default_value_t = 1.0, value_parser = speed)]
         speed: f64,
         /// Wait up to this many seconds for a subscriber on every service before starting.
         #[arg(long, default_value = "0", value_parser = seconds)]
@@ -73,6 +73,13 @@ pub enum Command {
 fn seconds(text: &str) -> std::result::Result<Duration, String> {
     let s: f64 = text.parse().map_err(|e| format!("{e}"))?;
     Duration::try_from_secs_f64(s.max(0.0)).map_err(|e| format!("{e}"))
+}
+
+/// A `--speed` flag: 0, or a finite factor within what [`crate::publish::check_speed`] accepts.
+fn speed(text: &str) -> std::result::Result<f64, String> {
+    let speed: f64 = text.parse().map_err(|e| format!("{e}"))?;
+    crate::publish::check_speed(speed).map_err(|e| e.to_string())?;
+    Ok(speed)
 }
 
 /// What defines a trial.
@@ -199,10 +206,24 @@ mod tests {
             &["--restart-pause", "inf"][..],
             &["--restart-after", "soon"],
             &["--postures", "-1"],
+            &["--speed", "inf"],
+            &["--speed", "NaN"],
+            &["--speed", "-1"],
+            &["--speed", "1e-300"],
             &["--no-such-flag"],
         ] {
             let e = publish_args(bad).unwrap_err();
             assert_eq!(e.exit_code(), 2, "{bad:?}: {e}");
+        }
+    }
+
+    #[test]
+    fn a_speed_of_zero_or_within_range_is_accepted() {
+        for good in ["0", "0.001", "1", "20", "1e6"] {
+            let Ok(Command::Publish { speed, .. }) = publish_args(&["--speed", good]) else {
+                panic!("--speed {good} did not parse");
+            };
+            assert_eq!(speed, good.parse::<f64>().unwrap());
         }
     }
 }

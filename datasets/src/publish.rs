@@ -104,8 +104,43 @@ impl<T: LivePayload> Port<T> {
     }
 }
 
+/// Seconds of wall time as a `Duration`, saturating where a foreign value would not fit.
+fn wall_time(seconds: f64) -> Duration {
+    Duration::try_from_secs_f64(seconds.max(0.0)).unwrap_or(Duration::MAX)
+}
+
+/// Sleeps for `duration`, or until `stop` is set (checked every 50 ms).
+fn sleep_unless_stopped(duration: Duration, stop: &AtomicBool) {
+    let until = Instant::now().checked_add(duration);
+    while !stop.load(Ordering::Relaxed) {
+        let left = until.map_or(Duration::MAX, |u| u.saturating_duration_since(Instant::now()));
+        if left.is_zero() {
+            break;
+        }
+        std::thread::sleep(left.min(Duration::from_millis(50)));
+    }
+}
+
+/// Slowest and fastest pacing accepted: a day of trial takes at most a millennium and at least a
+/// tenth of a second; beyond, a wait would not fit a `Duration` or pacing would mean nothing.
+pub const SPEED_RANGE: std::ops::RangeInclusive<f64> = 1e-3..=1e6;
+
+/// Whether `speed` is 0 (as fast as subscribers take it) or a finite factor in [`SPEED_RANGE`].
+pub fn check_speed(speed: f64) -> Result<()> {
+    if speed == 0.0 || SPEED_RANGE.contains(&speed) {
+        Ok(())
+    } else {
+        Err(DatasetsError::Config(format!(
+            "speed {speed} is neither 0 nor within {} to {}",
+            SPEED_RANGE.start(),
+            SPEED_RANGE.end()
+        )))
+    }
+}
+
 /// Publishes the trial's samples, paced by their receive times; stops early when `stop` is set.
 pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Result<Written> {
+    check_speed(opts.speed)?;
     // iceoryx2 warns about its missing optional config file on every start; errors still show.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let mut ports = Ports::open(&opts.rig)?;
@@ -121,8 +156,8 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
     let mut first_log = None;
     let mut restart = opts.restart_after.map(|after| {
         (
-            after.as_nanos() as u64,
-            (after + opts.restart_pause).as_nanos() as u64,
+            u64::try_from(after.as_nanos()).unwrap_or(u64::MAX),
+            u64::try_from(after.saturating_add(opts.restart_pause).as_nanos()).unwrap_or(u64::MAX),
         )
     });
     let mut skipped = std::collections::BTreeMap::<&str, u64>::new();
@@ -132,7 +167,7 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
         }
         let (log_ns, sample) = item?;
         if let Some((down_ns, up_ns)) = restart {
-            let trial_ns = log_ns - *first_log.get_or_insert(log_ns);
+            let trial_ns = log_ns.saturating_sub(*first_log.get_or_insert(log_ns));
             if trial_ns >= down_ns {
                 if trial_ns < up_ns {
                     *skipped.entry(sample.role().default_topic()).or_default() += 1;
@@ -141,11 +176,14 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                 // Down for the pause (in wall time at this speed), then back with new publishers.
                 drop(ports);
                 let pause_s = opts.restart_pause.as_secs_f64();
-                std::thread::sleep(Duration::from_secs_f64(if opts.speed > 0.0 {
-                    pause_s / opts.speed
-                } else {
-                    0.1
-                }));
+                sleep_unless_stopped(
+                    if opts.speed > 0.0 {
+                        wall_time(pause_s / opts.speed)
+                    } else {
+                        Duration::from_millis(100)
+                    },
+                    stop,
+                );
                 ports = Ports::open(&opts.rig)?;
                 eprintln!("restarted the publishers; skipped while down: {skipped:?}");
                 restart = None;
@@ -153,9 +191,9 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
         }
         if opts.speed > 0.0 {
             let first = *first_log.get_or_insert(log_ns);
-            let due = Duration::from_secs_f64((log_ns - first) as f64 * 1e-9 / opts.speed);
+            let due = wall_time(log_ns.saturating_sub(first) as f64 * 1e-9 / opts.speed);
             if let Some(wait) = due.checked_sub(t0.elapsed()) {
-                std::thread::sleep(wait);
+                sleep_unless_stopped(wait, stop);
             }
         }
         let topic = sample.role().default_topic().to_string();

@@ -174,4 +174,7 @@ pub enum SchemaError {
     /// The MCAP library failed.
     #[error("MCAP: {0}")]
     Mcap(#[from] ::mcap::McapError),
+    /// An MCAP record is malformed or claims more bytes than there are.
+    #[error("MCAP: {0}")]
+    Record(#[from] crate::records::RecordError),
 }

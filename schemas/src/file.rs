@@ -420,11 +420,23 @@ impl FileExtras {
 /// Reads metadata records and attachments by scanning the file's top-level records, so it also works
 /// on files without a summary section or end magic (as long as the records themselves are whole).
 pub fn read_extras(mcap_bytes: &[u8]) -> Result<FileExtras> {
+    if !mcap_bytes.starts_with(mcap::MAGIC) {
+        return Err(mcap::McapError::BadMagic.into());
+    }
     let mut extras = FileExtras::default();
-    let reader =
-        mcap::read::LinearReader::new_with_options(mcap_bytes, mcap::read::Options::IgnoreEndMagic.into())?;
-    for record in reader {
-        extras.take_record(record?);
+    for record in crate::records::TopLevel::new(mcap_bytes) {
+        let record = match record {
+            Ok(record) => record,
+            // A file cut at a record boundary still has whole records before the cut.
+            Err(crate::records::RecordError::Unfinished { .. }) => break,
+            Err(e) => return Err(e.into()),
+        };
+        if matches!(
+            record.opcode,
+            mcap::records::op::METADATA | mcap::records::op::ATTACHMENT
+        ) {
+            extras.take_record(crate::records::parse_record(record.opcode, record.body)?);
+        }
     }
     Ok(extras)
 }

@@ -76,6 +76,7 @@ mod error;
 pub mod file;
 pub mod live;
 pub mod metadata;
+pub mod records;
 pub mod results;
 mod role;
 pub mod ros;

@@ -35,8 +35,9 @@ impl Columns {
             self.non_finite += 1;
             self.first_non_finite_ns.get_or_insert(stamp_ns);
         }
-        self.t.push(stamp_ns as i64);
-        self.log_t.push(log_ns as i64);
+        // Stamps past 2262 (i64 ns) saturate instead of wrapping to times before 1970.
+        self.t.push(i64::try_from(stamp_ns).unwrap_or(i64::MAX));
+        self.log_t.push(i64::try_from(log_ns).unwrap_or(i64::MAX));
         for (col, &x) in self.v.iter_mut().zip(values) {
             col.push(x);
         }
@@ -59,6 +60,18 @@ impl Columns {
 
     fn is_empty(&self) -> bool {
         self.t.is_empty()
+    }
+
+    pub(super) fn len(&self) -> usize {
+        self.t.len()
+    }
+
+    /// Puts the value columns in the order `order` gives: column `i` becomes the old `order[i]`.
+    pub(super) fn reorder(&mut self, order: &[usize]) {
+        if self.v.len() == order.len() {
+            let mut old: Vec<Option<Vec<f64>>> = std::mem::take(&mut self.v).into_iter().map(Some).collect();
+            self.v = order.iter().map(|&i| old[i].take().unwrap_or_default()).collect();
+        }
     }
 
     /// The time column: header stamps are preferred; a stream without them falls back to log time.
@@ -111,6 +124,13 @@ pub(super) fn recording(walked: Walked, path: &str) -> Result<Recording> {
         warnings.push(format!(
             "{} messages could not be decoded or were malformed and were skipped",
             d.decode_errors
+        ));
+    }
+    if d.joint_mismatches > 0 {
+        warnings.push(format!(
+            "{} joint states were skipped: their joint names or count differ from the first one's ({})",
+            d.joint_mismatches,
+            d.joint_names.join(", ")
         ));
     }
     let topics = channels.topics(&d.counts);

@@ -293,4 +293,96 @@ mod tests {
             3
         );
     }
+
+    /// Offsets of the chunk records of a file, in order.
+    fn chunk_offsets(bytes: &[u8]) -> Vec<usize> {
+        nullstiff_schemas::records::TopLevel::new(bytes)
+            .map_while(std::result::Result::ok)
+            .filter(|r| r.opcode == mcap::records::op::CHUNK)
+            .map(|r| r.offset)
+            .collect()
+    }
+
+    #[test]
+    fn a_damaged_chunk_is_dropped_whole_and_counted_whether_the_file_is_indexed_or_not() {
+        let mut w = writer(&ALL, Some(4096));
+        write_samples(&mut w, 400, |k| T0_NS + k * MS);
+        let whole = bytes(w);
+        let all = read_bytes(&whole, "whole", &TopicMap::default()).unwrap();
+        let chunks = chunk_offsets(&whole);
+        assert!(chunks.len() > 4, "{} chunks", chunks.len());
+        // Flip bytes inside the third chunk's compressed records, its lengths intact.
+        let mut damaged = whole.clone();
+        let at = chunks[2] + 9 + 60;
+        for b in &mut damaged[at..at + 8] {
+            *b ^= 0x5a;
+        }
+        // Indexed (the summary is intact) and, cut before the summary, read in one pass.
+        let cut = chunks[chunks.len() - 1];
+        for (name, bytes) in [("indexed", &damaged[..]), ("unindexed", &damaged[..cut])] {
+            let rec = read_bytes(bytes, name, &TopicMap::default()).unwrap();
+            let height = rec.wrench.height();
+            assert!(height > 0 && height < all.wrench.height(), "{name}: {height}");
+            assert!(
+                rec.warnings
+                    .iter()
+                    .any(|w| w.starts_with("1 damaged chunk skipped whole")),
+                "{name}: {:?}",
+                rec.warnings
+            );
+            // What is kept is what was written: the rows before the damaged chunk are the first rows.
+            let kept = f64_column(&rec.wrench, FORCE_N[0]).unwrap();
+            let written = f64_column(&all.wrench, FORCE_N[0]).unwrap();
+            assert!(kept.iter().all(|f| written.contains(f)), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_file_with_only_unreadable_records_is_an_error_that_names_it() {
+        let mut bytes = mcap::MAGIC.to_vec();
+        // An attachment too short for its own header, then a record that claims 2^40 bytes.
+        bytes.push(mcap::records::op::ATTACHMENT);
+        bytes.extend_from_slice(&32u64.to_le_bytes());
+        bytes.extend_from_slice(&[0; 32]);
+        let err = read_bytes(&bytes, "short.mcap", &TopicMap::default()).unwrap_err();
+        assert!(err.to_string().contains("short.mcap"), "{err}");
+        bytes.truncate(8);
+        bytes.push(mcap::records::op::METADATA);
+        bytes.extend_from_slice(&(1u64 << 40).to_le_bytes());
+        let err = read_bytes(&bytes, "long.mcap", &TopicMap::default()).unwrap_err();
+        assert!(matches!(err, AnalyzeError::Corrupt { .. }), "{err}");
+    }
+
+    #[test]
+    fn joints_are_taken_by_name_in_every_message_that_names_them() {
+        let mut w = writer(&[Role::JointState, Role::Wrench], None);
+        let q = [0.1, 0.2, 0.3];
+        let joint = |k: u64, names: &[&str], q: &[f64]| {
+            JointStateSample::new(T0_NS + k * MS, k, PositionSide::Link, names, q, None, None).unwrap()
+        };
+        for k in 0..4 {
+            let wrench = WrenchSample::new(T0_NS + k * MS, k, "base", [1.0; 3], [0.0; 3]).unwrap();
+            w.write_sample(&wrench, T0_NS + k * MS).unwrap();
+        }
+        w.write_sample(&joint(0, &["a", "b", "c"], &q), T0_NS).unwrap();
+        // The same posture, listed in another order: a foreign bag may do that.
+        w.write_sample(&joint(1, &["c", "a", "b"], &[0.3, 0.1, 0.2]), T0_NS + MS)
+            .unwrap();
+        // Other joints entirely: skipped and counted.
+        w.write_sample(&joint(3, &["x", "y", "z"], &q), T0_NS + 3 * MS)
+            .unwrap();
+        let rec = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap();
+        assert_eq!(rec.joint_names, ["a", "b", "c"]);
+        assert_eq!(rec.joints.height(), 2);
+        for i in 0..3 {
+            assert_eq!(f64_column(&rec.joints, &joint_rad(i)).unwrap(), [q[i], q[i]]);
+        }
+        assert!(
+            rec.warnings
+                .iter()
+                .any(|w| w.starts_with("1 joint states were skipped")),
+            "{:?}",
+            rec.warnings
+        );
+    }
 }

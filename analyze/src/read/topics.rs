@@ -79,11 +79,6 @@ impl Channels {
         self.by_id.get(&id)
     }
 
-    /// Whether no channel is known.
-    pub(super) fn is_empty(&self) -> bool {
-        self.by_id.is_empty()
-    }
-
     /// Adds a channel without checking for a second channel of its role (see [`Channels::check`]).
     pub(super) fn insert(&mut self, topics: &TopicMap, id: u16, topic: String, schema: String) {
         let role = topics.role_of(&topic, &schema);

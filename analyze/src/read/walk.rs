@@ -2,13 +2,15 @@
 //! (in one pass up to the first damage when it is not), and each message decoded into its role's
 //! columns.
 
-use std::borrow::Cow;
 use std::collections::BTreeMap;
 
-use mcap::records::{ChunkHeader, Record};
+use mcap::records::{Record, op};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
+use nullstiff_schemas::records::{
+    RecordError, TopLevel, chunk_records, parse_record, read_summary, record_length_limit,
+};
 use nullstiff_schemas::ros::{AnyMessage, Header, decode_any};
 
 use super::frames::Columns;
@@ -28,6 +30,8 @@ pub(super) struct Decoded {
     pub(super) joint_names: Vec<String>,
     pub(super) joint_side: Option<PositionSide>,
     pub(super) decode_errors: u64,
+    /// Joint states whose names or count do not match the first one's.
+    pub(super) joint_mismatches: u64,
     pub(super) messages: u64,
     pub(super) counts: BTreeMap<u16, u64>,
 }
@@ -52,13 +56,16 @@ impl Decoded {
             (Role::JointState, AnyMessage::JointState(j)) => {
                 if self.joint_names.is_empty() {
                     self.joint_side = Some(PositionSide::from_frame_id(&j.header.frame_id));
-                    self.joint_names = j.name;
+                    self.joint_names = if j.name.is_empty() {
+                        (0..j.position.len()).map(|i| format!("joint{i}")).collect()
+                    } else {
+                        j.name.clone()
+                    };
                 }
-                if j.position.len() != self.joint_names.len() {
-                    self.decode_errors += 1;
-                    return;
+                match in_order(&self.joint_names, &j.name, &j.position) {
+                    Some(positions) => self.joints.push(stamp(&j.header), log, &positions),
+                    None => self.joint_mismatches += 1,
                 }
-                self.joints.push(stamp(&j.header), log, &j.position);
             }
             (Role::TcpPose, AnyMessage::TcpPose(p)) => {
                 let (x, q) = (&p.pose.position, &p.pose.orientation);
@@ -81,7 +88,20 @@ impl Decoded {
     }
 
     /// Appends a later part of the file.
-    fn append(&mut self, other: Decoded) {
+    fn append(&mut self, mut other: Decoded) {
+        if !self.joint_names.is_empty()
+            && !other.joint_names.is_empty()
+            && other.joint_names != self.joint_names
+        {
+            // A part decoded on another thread met the joints in another order first.
+            match permutation(&self.joint_names, &other.joint_names) {
+                Some(order) => other.joints.reorder(&order),
+                None => {
+                    self.joint_mismatches += other.joints.len() as u64;
+                    other.joints = Columns::default();
+                }
+            }
+        }
         for (mine, theirs) in [
             (&mut self.wrench, other.wrench),
             (&mut self.joints, other.joints),
@@ -98,11 +118,46 @@ impl Decoded {
             self.joint_side = other.joint_side;
         }
         self.decode_errors += other.decode_errors;
+        self.joint_mismatches += other.joint_mismatches;
         self.messages += other.messages;
         for (k, v) in other.counts {
             *self.counts.entry(k).or_default() += v;
         }
     }
+}
+
+/// For each name of `order`, where it is in `names`; `None` unless `names` is a permutation of it.
+fn permutation(order: &[String], names: &[String]) -> Option<Vec<usize>> {
+    if names.len() != order.len() {
+        return None;
+    }
+    let mut seen = vec![false; names.len()];
+    order
+        .iter()
+        .map(|name| {
+            let i = names.iter().position(|n| n == name)?;
+            (!std::mem::replace(&mut seen[i], true)).then_some(i)
+        })
+        .collect()
+}
+
+/// A joint state's positions in the order of the first one's names: mapped by name where the message
+/// names its joints, taken as they are where it does not; `None` where they cannot be matched.
+fn in_order<'p>(
+    order: &[String],
+    names: &[String],
+    position: &'p [f64],
+) -> Option<std::borrow::Cow<'p, [f64]>> {
+    if position.len() != order.len() {
+        return None;
+    }
+    if names.is_empty() || names == order {
+        return Some(std::borrow::Cow::Borrowed(position));
+    }
+    let at = permutation(order, names)?;
+    Some(std::borrow::Cow::Owned(
+        at.into_iter().map(|i| position[i]).collect(),
+    ))
 }
 
 /// A stamp in ns; 0 where the header has none (the frame then falls back to log time).
@@ -148,39 +203,71 @@ impl Sequential<'_> {
         Ok(())
     }
 
-    /// A chunk's records in order; the error of the first damage, if any.
+    /// A chunk's records in order, its messages kept only if the whole chunk reads.
     fn chunk(
         &mut self,
-        header: ChunkHeader,
-        data: &[u8],
+        body: &[u8],
+        limit: usize,
         decoded: &mut Decoded,
         channels: &mut Channels,
     ) -> Result<Option<String>> {
-        let inner = match mcap::read::ChunkReader::new(header, data) {
-            Ok(inner) => inner,
-            Err(e) => {
-                let error = AnalyzeError::Corrupt {
-                    path: self.path.into(),
-                    reason: e.to_string(),
-                };
-                return Ok(Some(error.to_string()));
+        let mut part = Decoded::default();
+        let read = chunk_records(body, limit, |record| {
+            self.record(record, &mut part, channels)
+                .map_err(ChunkFailure::Fatal)
+        });
+        match read {
+            Ok(()) => {
+                decoded.append(part);
+                Ok(None)
             }
-        };
-        for r in inner {
-            match r {
-                Ok(r) => self.record(r, decoded, channels)?,
-                Err(e) => return Ok(Some(e.to_string())),
-            }
+            Err(ChunkFailure::Damaged(e)) => Ok(Some(e.to_string())),
+            Err(ChunkFailure::Fatal(e)) => Err(e),
         }
-        Ok(None)
+    }
+}
+
+/// Why a chunk's records were not used: the chunk is damaged (skip it), or the analysis cannot go on.
+enum ChunkFailure {
+    Damaged(RecordError),
+    Fatal(AnalyzeError),
+}
+
+impl From<RecordError> for ChunkFailure {
+    fn from(e: RecordError) -> Self {
+        Self::Damaged(e)
+    }
+}
+
+/// Damage met on the walk.
+#[derive(Default)]
+struct Damage {
+    /// The record where reading had to stop, if any.
+    stopped: Option<String>,
+    /// Chunks skipped whole, and the first one's cause.
+    chunks: u64,
+    first_chunk: Option<String>,
+}
+
+impl Damage {
+    fn chunk(&mut self, cause: String) {
+        self.chunks += 1;
+        self.first_chunk.get_or_insert(cause);
     }
 }
 
 /// Walks a recording held in memory. Indexed files are decoded chunk by chunk on every core; files
-/// without a summary (truncated, unindexed) are read in one pass up to the first damage.
+/// without a summary (truncated, unindexed) in one pass. A damaged chunk is skipped whole; a damaged
+/// record outside chunks ends the walk there.
 pub(super) fn walk(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Walked> {
-    let options = mcap::read::Options::IgnoreEndMagic.into();
-    let summary = mcap::Summary::read(bytes)
+    if !bytes.starts_with(mcap::MAGIC) {
+        return Err(AnalyzeError::Corrupt {
+            path: path.into(),
+            reason: "not an MCAP file (it does not start with the MCAP magic)".into(),
+        });
+    }
+    let limit = record_length_limit(bytes.len());
+    let summary = read_summary(bytes)
         .ok()
         .flatten()
         .filter(|s| !s.channels.is_empty() && !s.chunk_indexes.is_empty());
@@ -192,11 +279,6 @@ pub(super) fn walk(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Walked
         }
         channels.check(topics, path)?;
     }
-    let reader =
-        mcap::read::LinearReader::new_with_options(bytes, options).map_err(|e| AnalyzeError::Corrupt {
-            path: path.into(),
-            reason: e.to_string(),
-        })?;
     let mut sequential = Sequential {
         topics,
         path,
@@ -205,43 +287,54 @@ pub(super) fn walk(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Walked
     let mut extras = FileExtras::default();
     let mut decoded = Decoded::default();
     let mut chunks = Vec::new();
-    let mut damaged = None;
-    for record in reader {
-        let record = match record {
-            Ok(r) => r,
+    let mut damage = Damage::default();
+    for raw in TopLevel::new(bytes) {
+        let raw = match raw {
+            Ok(raw) => raw,
             Err(e) => {
-                damaged = Some(e.to_string());
+                damage.stopped = Some(e.to_string());
+                break;
+            }
+        };
+        if raw.opcode == op::CHUNK {
+            if summary.is_some() {
+                chunks.push(raw.body);
+            } else if let Some(cause) = sequential.chunk(raw.body, limit, &mut decoded, &mut channels)? {
+                damage.chunk(cause);
+            }
+            continue;
+        }
+        let record = match parse_record(raw.opcode, raw.body) {
+            Ok(record) => record,
+            Err(e) => {
+                damage.stopped = Some(format!("at byte {}: {e}", raw.offset));
                 break;
             }
         };
         // Metadata and attachments are collected as `schemas::file::read_extras` does, in this pass.
-        let Some(record) = extras.take_record(record) else {
-            continue;
-        };
-        match record {
-            Record::Chunk { header, data } if summary.is_some() => chunks.push((header, data)),
-            Record::Chunk { header, data } => {
-                damaged = sequential.chunk(header, &data, &mut decoded, &mut channels)?;
-                if damaged.is_some() {
-                    break;
-                }
-            }
-            other => sequential.record(other, &mut decoded, &mut channels)?,
+        if let Some(record) = extras.take_record(record) {
+            sequential.record(record, &mut decoded, &mut channels)?;
         }
     }
-    if !chunks.is_empty()
-        && let Some(e) = decode_chunks(&chunks, &channels, &mut decoded)
-    {
-        damaged.get_or_insert(e);
-    }
+    decode_chunks(&chunks, limit, &channels, &mut decoded, &mut damage);
     let mut warnings = Vec::new();
-    if let Some(e) = damaged {
-        if decoded.messages == 0 && channels.is_empty() {
-            return Err(AnalyzeError::Corrupt {
-                path: path.into(),
-                reason: e,
-            });
-        }
+    if decoded.messages == 0
+        && let Some(cause) = damage.stopped.clone().or_else(|| damage.first_chunk.clone())
+    {
+        return Err(AnalyzeError::Corrupt {
+            path: path.into(),
+            reason: cause,
+        });
+    }
+    if damage.chunks > 0 {
+        warnings.push(format!(
+            "{} damaged chunk{} skipped whole, their messages not analysed (first: {})",
+            damage.chunks,
+            if damage.chunks == 1 { "" } else { "s" },
+            damage.first_chunk.unwrap_or_default()
+        ));
+    }
+    if let Some(e) = damage.stopped {
         warnings.push(format!(
             "the file is damaged after {} messages ({e}); analysed up to there",
             decoded.messages
@@ -255,59 +348,64 @@ pub(super) fn walk(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Walked
     })
 }
 
-/// Decodes the chunks of an indexed file on up to 8 threads into `decoded`, in file order up to the
-/// first damaged chunk; returns that damage.
+/// Decodes the chunks of an indexed file on up to 8 threads into `decoded`, in file order; a damaged
+/// chunk is skipped whole and counted in `damage`.
 fn decode_chunks(
-    chunks: &[(ChunkHeader, Cow<'_, [u8]>)],
+    chunks: &[&[u8]],
+    limit: usize,
     channels: &Channels,
     decoded: &mut Decoded,
-) -> Option<String> {
+    damage: &mut Damage,
+) {
+    if chunks.is_empty() {
+        return;
+    }
     // Contiguous parts keep file order when they are appended.
     let workers = std::thread::available_parallelism()
         .map_or(1, |n| n.get())
         .clamp(1, 8);
     let per = chunks.len().div_ceil(workers);
-    let parts: Vec<(Decoded, Option<String>)> = std::thread::scope(|scope| {
+    let parts: Vec<(Decoded, Damage)> = std::thread::scope(|scope| {
         let handles: Vec<_> = chunks
             .chunks(per)
             .map(|part| {
                 scope.spawn(move || {
-                    let mut d = Decoded::default();
-                    for (header, data) in part {
-                        let reader = match mcap::read::ChunkReader::new(header.clone(), data) {
-                            Ok(r) => r,
-                            Err(e) => return (d, Some(e.to_string())),
-                        };
-                        for record in reader {
-                            match record {
-                                Ok(Record::Message { header, data }) => d.message(
-                                    header.channel_id,
-                                    channels.get(header.channel_id),
-                                    header.log_time,
-                                    &data,
-                                ),
-                                Ok(_) => {}
-                                Err(e) => return (d, Some(e.to_string())),
+                    let mut decoded = Decoded::default();
+                    let mut damage = Damage::default();
+                    for body in part {
+                        let mut chunk = Decoded::default();
+                        let read = chunk_records(body, limit, |record| {
+                            if let Record::Message { header, data } = record {
+                                let info = channels.get(header.channel_id);
+                                chunk.message(header.channel_id, info, header.log_time, &data);
                             }
+                            Ok::<_, RecordError>(())
+                        });
+                        match read {
+                            Ok(()) => decoded.append(chunk),
+                            Err(e) => damage.chunk(e.to_string()),
                         }
                     }
-                    (d, None)
+                    (decoded, damage)
                 })
             })
             .collect();
         handles
             .into_iter()
             .map(|h| {
-                h.join()
-                    .unwrap_or_else(|_| (Decoded::default(), Some("decoder thread failed".into())))
+                h.join().unwrap_or_else(|_| {
+                    let mut damage = Damage::default();
+                    damage.chunk("decoder thread failed".into());
+                    (Decoded::default(), damage)
+                })
             })
             .collect()
     });
-    for (part, error) in parts {
+    for (part, part_damage) in parts {
         decoded.append(part);
-        if error.is_some() {
-            return error;
+        damage.chunks += part_damage.chunks;
+        if let Some(cause) = part_damage.first_chunk {
+            damage.first_chunk.get_or_insert(cause);
         }
     }
-    None
 }

@@ -1,0 +1,434 @@
+//! Reading MCAP records from bytes that came from outside: every length is bounded by what is
+//! actually there, and a damaged chunk is refused whole before any of its records is used.
+//!
+//! The mcap crate's own readers trust some lengths: an Attachment record shorter than its header
+//! panics in [`mcap::parse_record`] (it slices `body[header..len - 4]`), and the chunk reader
+//! reserves whatever length a decompressed record declares. Every reader of files in this workspace
+//! (`analyze`, `acquire recover`, [`crate::file::read_extras`]) goes through this module instead:
+//!
+//! * [`TopLevel`] walks a file's data section without copying; a record's length is checked against
+//!   the bytes that follow it.
+//! * [`parse_record`] is [`mcap::parse_record`] with the Attachment header checked first.
+//! * [`chunk_records`] decodes one chunk with the crate's sans-io reader, its decompressed size and
+//!   every record in it bounded by [`record_length_limit`], and its CRC checked before the first
+//!   record is handed out.
+
+use mcap::McapError;
+use mcap::records::{Record, op};
+use mcap::sans_io::linear_reader::{LinearReadEvent, LinearReader, LinearReaderOptions};
+
+/// Why records could not be read.
+#[derive(Debug, thiserror::Error)]
+pub enum RecordError {
+    /// The record's own bytes are malformed (the mcap crate's message).
+    #[error(transparent)]
+    Mcap(#[from] McapError),
+    /// A record claims more bytes than follow it in the file.
+    #[error("record with opcode {opcode:#04x} at byte {offset} claims {len} bytes, {available} remain")]
+    Truncated {
+        /// The record's opcode.
+        opcode: u8,
+        /// Its offset in the file.
+        offset: usize,
+        /// The length it declares.
+        len: u64,
+        /// Bytes after its length field.
+        available: usize,
+    },
+    /// The bytes end, at a record boundary or within a length field, before the Data End record.
+    #[error("the file ends at byte {offset} before its Data End record (it was cut short)")]
+    Unfinished {
+        /// Where the bytes end, or where the incomplete length field starts.
+        offset: usize,
+    },
+    /// An Attachment record is too short for the header it declares.
+    #[error("attachment record of {len} bytes is shorter than its header ({needed} bytes)")]
+    ShortAttachment {
+        /// The record's body length.
+        len: usize,
+        /// Header plus CRC, as its fields declare.
+        needed: usize,
+    },
+}
+
+/// Opcode (1 byte) and length (8 bytes) before every record body.
+pub const RECORD_PREFIX_LEN: usize = 9;
+
+const MIB: usize = 1 << 20;
+
+/// The largest chunk (decompressed) or record in a chunk accepted from a file of `file_len` bytes:
+/// 16 times the file, at least 64 MiB (a small file may hold a large compressible chunk), at most
+/// 1 GiB. A reader's memory is so bounded by the file's size, whatever lengths its bytes claim.
+pub fn record_length_limit(file_len: usize) -> usize {
+    file_len.saturating_mul(16).clamp(64 * MIB, 1024 * MIB)
+}
+
+/// [`mcap::parse_record`], except that an Attachment record shorter than its header plus CRC is an
+/// error instead of a panic.
+pub fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, RecordError> {
+    if opcode == op::ATTACHMENT {
+        let needed = attachment_header_len(body).map_or(usize::MAX, |h| h.saturating_add(4));
+        if needed > body.len() {
+            return Err(RecordError::ShortAttachment {
+                len: body.len(),
+                needed,
+            });
+        }
+    }
+    Ok(mcap::parse_record(opcode, body)?)
+}
+
+/// Bytes of an Attachment body before its data: log and create time, name, media type, data length.
+fn attachment_header_len(body: &[u8]) -> Option<usize> {
+    let string_end = |at: usize| -> Option<usize> {
+        let len = u32::from_le_bytes(body.get(at..at + 4)?.try_into().ok()?);
+        (at + 4).checked_add(usize::try_from(len).ok()?)
+    };
+    let after_name = string_end(16)?;
+    let after_media_type = string_end(after_name)?;
+    after_media_type.checked_add(8)
+}
+
+/// The records of a file's data section, from after the magic up to and including Data End (or the
+/// end of the bytes), each as its opcode, offset and body, borrowed from the file.
+///
+/// A record whose length runs past the end of the bytes ends the walk with
+/// [`RecordError::Truncated`], bytes that end before Data End with [`RecordError::Unfinished`].
+#[derive(Debug, Clone)]
+pub struct TopLevel<'a> {
+    bytes: &'a [u8],
+    pos: usize,
+    done: bool,
+    /// A section of records (the summary), which simply ends, rather than a file's data section.
+    section: bool,
+}
+
+/// One record as [`TopLevel`] finds it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct RawRecord<'a> {
+    /// The record's opcode ([`mcap::records::op`]).
+    pub opcode: u8,
+    /// Offset of its opcode byte in the file.
+    pub offset: usize,
+    /// Its body, without opcode and length.
+    pub body: &'a [u8],
+}
+
+impl<'a> TopLevel<'a> {
+    /// The records of `bytes`, a whole file that begins with the MCAP magic (not checked here).
+    pub fn new(bytes: &'a [u8]) -> Self {
+        Self {
+            bytes,
+            pos: mcap::MAGIC.len().min(bytes.len()),
+            done: false,
+            section: false,
+        }
+    }
+
+    /// The records of a section that holds nothing else, such as the summary section; offsets are
+    /// within `section`.
+    fn section(section: &'a [u8]) -> Self {
+        Self {
+            bytes: section,
+            pos: 0,
+            done: false,
+            section: true,
+        }
+    }
+}
+
+impl<'a> Iterator for TopLevel<'a> {
+    type Item = Result<RawRecord<'a>, RecordError>;
+
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.done {
+            return None;
+        }
+        let rest = &self.bytes[self.pos..];
+        let Some((prefix, after)) = rest.split_first_chunk::<RECORD_PREFIX_LEN>() else {
+            self.done = true;
+            if self.section && rest.is_empty() {
+                return None;
+            }
+            return Some(Err(RecordError::Unfinished { offset: self.pos }));
+        };
+        let opcode = prefix[0];
+        let mut len_bytes = [0u8; 8];
+        len_bytes.copy_from_slice(&prefix[1..]);
+        let len = u64::from_le_bytes(len_bytes);
+        let offset = self.pos;
+        let Some(body) = usize::try_from(len).ok().and_then(|n| after.get(..n)) else {
+            self.done = true;
+            return Some(Err(RecordError::Truncated {
+                opcode,
+                offset,
+                len,
+                available: after.len(),
+            }));
+        };
+        self.pos += RECORD_PREFIX_LEN + body.len();
+        if opcode == op::DATA_END {
+            self.done = true;
+        }
+        Some(Ok(RawRecord { opcode, offset, body }))
+    }
+}
+
+/// [`mcap::Summary::read`], after checking the Attachment records its parser would meet in the
+/// summary section (a short one would panic there). `None` for a file without footer or summary.
+pub fn read_summary(bytes: &[u8]) -> Result<Option<mcap::Summary>, RecordError> {
+    // The footer record: opcode, length, summary start, summary offset start, CRC; then the magic.
+    const FOOTER_RECORD_LEN: usize = RECORD_PREFIX_LEN + 8 + 8 + 4;
+    let Some(footer_at) = bytes.len().checked_sub(mcap::MAGIC.len() + FOOTER_RECORD_LEN) else {
+        return Ok(None);
+    };
+    let footer = &bytes[footer_at..];
+    if footer.first() != Some(&op::FOOTER) || !bytes.ends_with(mcap::MAGIC) {
+        return Ok(None);
+    }
+    let mut start = [0u8; 8];
+    start.copy_from_slice(&footer[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + 8]);
+    let summary_start = u64::from_le_bytes(start);
+    if let Some(section) = usize::try_from(summary_start)
+        .ok()
+        .filter(|&s| s > 0)
+        .and_then(|s| bytes.get(s..footer_at))
+    {
+        for record in TopLevel::section(section) {
+            let record = record?;
+            if record.opcode == op::ATTACHMENT {
+                parse_record(record.opcode, record.body)?;
+            }
+        }
+    }
+    Ok(mcap::Summary::read(bytes)?)
+}
+
+/// Calls `each` with every record of one chunk, given the chunk record's body.
+///
+/// The chunk is decompressed with the mcap crate's sans-io reader, its declared uncompressed size
+/// and every record in it bounded by `limit` (see [`record_length_limit`]); a non-zero CRC is
+/// checked over the whole decompressed chunk before `each` sees its first record. A record inside
+/// that is malformed ends the chunk with an error; `each` may then have seen the records before it,
+/// so a caller that must drop a damaged chunk whole keeps what `each` gathers until this returns
+/// `Ok`.
+pub fn chunk_records<E: From<RecordError>>(
+    chunk_body: &[u8],
+    limit: usize,
+    mut each: impl FnMut(Record<'_>) -> Result<(), E>,
+) -> Result<(), E> {
+    let options = LinearReaderOptions::default()
+        .with_skip_start_magic(true)
+        .with_skip_end_magic(true)
+        .with_validate_chunk_crcs(true)
+        .with_prevalidate_chunk_crcs(true)
+        .with_record_length_limit(limit);
+    let mut reader = LinearReader::new_with_options(options);
+    let mut prefix = [0u8; RECORD_PREFIX_LEN];
+    prefix[0] = op::CHUNK;
+    prefix[1..].copy_from_slice(&(chunk_body.len() as u64).to_le_bytes());
+    let mut fed = 0usize;
+    let total = RECORD_PREFIX_LEN + chunk_body.len();
+    while let Some(event) = reader.next_event() {
+        match event.map_err(RecordError::from)? {
+            LinearReadEvent::ReadRequest(want) => {
+                let n = want.min(total - fed);
+                let buf = reader.insert(n);
+                for (i, byte) in buf.iter_mut().enumerate() {
+                    let at = fed + i;
+                    *byte = match at.checked_sub(RECORD_PREFIX_LEN) {
+                        None => prefix[at],
+                        Some(body_at) => chunk_body[body_at],
+                    };
+                }
+                reader.notify_read(n);
+                fed += n;
+            }
+            LinearReadEvent::Record { data, opcode } => each(parse_record(opcode, data)?)?,
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use std::collections::BTreeMap;
+    use std::io::Cursor;
+
+    use super::*;
+
+    /// A small file with an attachment and one chunk of ten messages.
+    fn file(compression: Option<mcap::Compression>) -> Vec<u8> {
+        let mut cursor = Cursor::new(Vec::new());
+        {
+            let mut w = mcap::WriteOptions::new()
+                .compression(compression)
+                .create(&mut cursor)
+                .unwrap();
+            let channel = w.add_channel(0, "/t", "raw", &BTreeMap::new()).unwrap();
+            for i in 0..10u64 {
+                let header = mcap::records::MessageHeader {
+                    channel_id: channel,
+                    sequence: i as u32,
+                    log_time: i,
+                    publish_time: i,
+                };
+                w.write_to_known_channel(&header, &[i as u8; 16]).unwrap();
+            }
+            w.attach(&mcap::Attachment {
+                log_time: 1,
+                create_time: 1,
+                name: "a.txt".into(),
+                media_type: "text/plain".into(),
+                data: std::borrow::Cow::Borrowed(b"hello"),
+            })
+            .unwrap();
+            w.finish().unwrap();
+        }
+        cursor.into_inner()
+    }
+
+    fn messages_in_chunks(bytes: &[u8]) -> Result<usize, RecordError> {
+        let mut n = 0;
+        for record in TopLevel::new(bytes) {
+            let record = record?;
+            if record.opcode == op::CHUNK {
+                chunk_records(record.body, record_length_limit(bytes.len()), |r| {
+                    n += usize::from(matches!(r, Record::Message { .. }));
+                    Ok::<_, RecordError>(())
+                })?;
+            }
+        }
+        Ok(n)
+    }
+
+    #[test]
+    fn a_whole_file_walks_to_data_end_with_every_message() {
+        for compression in [None, Some(mcap::Compression::Zstd), Some(mcap::Compression::Lz4)] {
+            let bytes = file(compression);
+            let last = TopLevel::new(&bytes).last().unwrap().unwrap();
+            assert_eq!(last.opcode, op::DATA_END, "{compression:?}");
+            assert_eq!(messages_in_chunks(&bytes).unwrap(), 10, "{compression:?}");
+        }
+    }
+
+    #[test]
+    fn an_attachment_shorter_than_its_header_is_an_error_not_a_panic() {
+        // Times, empty name, empty media type, data length 0: 32 bytes and no room for the CRC.
+        let body = [0u8; 32];
+        assert!(matches!(
+            parse_record(op::ATTACHMENT, &body),
+            Err(RecordError::ShortAttachment { len: 32, needed: 36 })
+        ));
+        let mut whole = body.to_vec();
+        whole.extend_from_slice(&[0; 4]);
+        assert!(matches!(
+            parse_record(op::ATTACHMENT, &whole),
+            Ok(Record::Attachment { .. })
+        ));
+        // A name length that runs past the body.
+        let mut long_name = [0u8; 40];
+        long_name[16..20].copy_from_slice(&u32::MAX.to_le_bytes());
+        assert!(parse_record(op::ATTACHMENT, &long_name).is_err());
+    }
+
+    #[test]
+    fn bytes_that_end_before_data_end_say_so() {
+        let bytes = file(None);
+        let records: Vec<_> = TopLevel::new(&bytes).collect();
+        let data_end = records.iter().flatten().last().unwrap().offset;
+        for cut in [data_end, data_end + 4] {
+            let last = TopLevel::new(&bytes[..cut]).last().unwrap();
+            assert!(
+                matches!(last, Err(RecordError::Unfinished { offset }) if offset == data_end),
+                "{last:?}"
+            );
+        }
+    }
+
+    #[test]
+    fn a_record_longer_than_the_file_ends_the_walk() {
+        let mut bytes = mcap::MAGIC.to_vec();
+        bytes.push(op::METADATA);
+        bytes.extend_from_slice(&(1u64 << 40).to_le_bytes());
+        bytes.extend_from_slice(&[0; 10]);
+        let records: Vec<_> = TopLevel::new(&bytes).collect();
+        assert!(matches!(
+            records[..],
+            [Err(RecordError::Truncated { len, available: 10, .. })] if len == 1 << 40
+        ));
+    }
+
+    /// A chunk record body holding `records` uncompressed, with their CRC (or 0).
+    fn chunk_body(records: &[u8], crc: u32) -> Vec<u8> {
+        let mut body = Vec::new();
+        body.extend_from_slice(&0u64.to_le_bytes()); // start time
+        body.extend_from_slice(&0u64.to_le_bytes()); // end time
+        body.extend_from_slice(&(records.len() as u64).to_le_bytes());
+        body.extend_from_slice(&crc.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes()); // compression ""
+        body.extend_from_slice(&(records.len() as u64).to_le_bytes());
+        body.extend_from_slice(records);
+        body
+    }
+
+    #[test]
+    fn a_record_in_a_chunk_that_claims_a_terabyte_is_refused_without_allocating_it() {
+        let mut records = vec![op::MESSAGE];
+        records.extend_from_slice(&(1u64 << 40).to_le_bytes());
+        let body = chunk_body(&records, 0);
+        let result = chunk_records(&body, record_length_limit(body.len()), |_| {
+            Ok::<_, RecordError>(())
+        });
+        assert!(result.is_err());
+    }
+
+    #[test]
+    fn a_chunk_whose_crc_fails_yields_no_record() {
+        let bytes = file(None);
+        let chunk = TopLevel::new(&bytes)
+            .map(Result::unwrap)
+            .find(|r| r.opcode == op::CHUNK)
+            .unwrap();
+        let mut body = chunk.body.to_vec();
+        let last = body.len() - 1;
+        body[last] ^= 0xff; // the last byte of the last message's data
+        let mut seen = 0;
+        let result = chunk_records(&body, record_length_limit(bytes.len()), |_| {
+            seen += 1;
+            Ok::<_, RecordError>(())
+        });
+        assert!(matches!(
+            result,
+            Err(RecordError::Mcap(McapError::BadChunkCrc { .. }))
+        ));
+        assert_eq!(seen, 0);
+    }
+
+    #[test]
+    fn a_short_attachment_in_the_summary_section_is_an_error_not_a_panic() {
+        let bytes = file(None);
+        assert!(read_summary(&bytes).unwrap().is_some());
+        // Put a 32-byte Attachment record in place of the summary section.
+        let footer_at = bytes.len() - 8 - 29;
+        let mut start = [0u8; 8];
+        start.copy_from_slice(&bytes[footer_at + 9..footer_at + 17]);
+        let summary_start = u64::from_le_bytes(start) as usize;
+        let mut crafted = bytes[..summary_start].to_vec();
+        crafted.push(op::ATTACHMENT);
+        crafted.extend_from_slice(&32u64.to_le_bytes());
+        crafted.extend_from_slice(&[0; 32]);
+        crafted.extend_from_slice(&bytes[footer_at..]);
+        assert!(matches!(
+            read_summary(&crafted),
+            Err(RecordError::ShortAttachment { .. })
+        ));
+    }
+
+    #[test]
+    fn the_limit_scales_with_the_file_within_bounds() {
+        assert_eq!(record_length_limit(0), 64 * MIB);
+        assert_eq!(record_length_limit(10 * MIB), 160 * MIB);
+        assert_eq!(record_length_limit(usize::MAX), 1024 * MIB);
+    }
+}
