@@ -5,11 +5,19 @@
 //!
 //! * Counts are divided by the calibration factors (counts per N, counts per N·m), from the command
 //!   line or from the sensor's `netftapi2.xml` over HTTP.
-//! * The published sequence number is the RDT sequence (continued across reconnects, see below), so
-//!   lost UDP packets show as sequence gaps in the recording.
+//! * The published sequence number is the RDT sequence extended to 64 bits (continued across the
+//!   u32 wrap, about a week at 7 kHz, and across reconnects, see below), so lost UDP packets show as
+//!   sequence gaps in the recording. RDT sequences are compared in serial-number arithmetic
+//!   (RFC 1982): `0xffff_fffe` → `1` is 3 records forward.
+//! * A record at most 2¹⁶ behind the last one is late or repeated: it is skipped and counted as
+//!   out of order. A longer jump back (or one forward by more than 2²⁴) is a sensor that restarted
+//!   its numbering: the published numbers continue right after the last one, the restart is counted
+//!   and said on stderr.
 //! * A non-zero status word goes into `WrenchSample.status` (the recorder counts it as flagged) and
 //!   into the status line.
-//! * Datagrams that are not whole records are counted and skipped.
+//! * Datagrams that are not whole records are counted and skipped; datagrams from any other address
+//!   are dropped. Neither, nor skipped records, counts as data: a sensor that sends only those times
+//!   out and is reconnected.
 //! * Tare (bias): `--tare N` at start, or `acquire tare` while it runs, through the control service
 //!   `nullstiff/<rig>/netft/control` (see [`super::control`]); the stream goes on while the mean is
 //!   taken, and each tare is published as a trial event.
@@ -33,7 +41,9 @@ use serde::Serialize;
 use crate::error::{AcquireError, Result, ipc_error};
 use crate::netft::calibration::{CalibrationSource, fetch_calibration};
 use crate::netft::control::ControlServer;
-use crate::netft::rdt::{Command, DatagramError, RDT_PORT, REQUEST_BYTES, encode_request, parse_datagram};
+use crate::netft::rdt::{
+    Command, DatagramError, RDT_PORT, REQUEST_BYTES, encode_request, parse_datagram, serial_step,
+};
 use crate::netft::tare::{Bias, Tare};
 use crate::now_ns;
 use crate::stop::{StopFlag, StopReason};
@@ -142,8 +152,10 @@ pub struct NetFtStats {
     pub short_datagrams: u64,
     /// Datagrams skipped: too long or not whole records.
     pub long_datagrams: u64,
-    /// Records whose RDT sequence went backwards within a connection (skipped).
+    /// Records late or repeated by RDT sequence, at most 2¹⁶ back (skipped).
     pub out_of_order: u64,
+    /// Times the sensor restarted its RDT numbering within a connection (a longer jump back).
+    pub restarts: u64,
     /// Timeouts (the sensor stopped answering).
     pub timeouts: u64,
     /// Start requests sent after the first.
@@ -167,14 +179,18 @@ impl NetFtStats {
     /// One status line.
     pub fn status_line(&self) -> String {
         let mut line = format!(
-            "netft {:7.1} s | {} samples | gaps {} | bad datagrams {} (short {}, long {})",
+            "netft {:7.1} s | {} samples | gaps {} | out of order {} | bad datagrams {} (short {}, long {})",
             self.elapsed_s,
             self.published,
             self.sequence_gaps,
+            self.out_of_order,
             self.bad_datagrams(),
             self.short_datagrams,
             self.long_datagrams
         );
+        if self.restarts > 0 {
+            line.push_str(&format!(" | sequence restarts {}", self.restarts));
+        }
         if self.flagged > 0 {
             line.push_str(&format!(
                 " | STATUS 0x{:08x} on {} samples",
@@ -227,42 +243,99 @@ pub fn resolve_host(host: &str) -> Result<IpAddr> {
         .ok_or_else(|| AcquireError::Config(format!("--host {host}: not an address or a known name")))
 }
 
-/// Maps a sensor's RDT sequence onto the published sequence, across reconnects.
+/// Backwards steps of at most this many records are late or repeated datagrams (dropped and counted
+/// as out of order); a longer step back is a sensor that restarted its numbering. 2¹⁶ records are
+/// 9 s at the Net F/T's fastest 7 kHz, far more than any reordering on a LAN.
+const REORDER_WINDOW: i64 = 1 << 16;
+
+/// Forward steps above this many records within one connection are a restart too: at 7 kHz they
+/// are 40 minutes of records, and a silence that long times out (and reconnects) first.
+const MAX_FORWARD_STEP: i64 = 1 << 24;
+
+/// What became of one record's RDT sequence.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Step {
+    /// Published as `sequence`, with `gap` records missing before it.
+    Accepted {
+        /// The published number.
+        sequence: u64,
+        /// Records missing before it.
+        gap: u64,
+    },
+    /// The sensor restarted its numbering within a connection (a long jump back or an absurd one
+    /// forward): published as `sequence`, right after the last one, since nothing says how many
+    /// records the restart lost.
+    Restarted {
+        /// The published number.
+        sequence: u64,
+        /// The last RDT sequence before the restart.
+        from_rdt: u32,
+    },
+    /// Late or repeated (at most [`REORDER_WINDOW`] back): dropped.
+    Stale,
+}
+
+/// Maps a sensor's 32-bit RDT sequence onto the published 64-bit sequence: across its wrap at 2³²
+/// (serial-number arithmetic, [`serial_step`]), across restarts of its numbering and across
+/// reconnects.
 #[derive(Debug, Default)]
 struct SequenceMap {
-    offset: u64,
-    last_rdt: Option<u32>,
-    /// Next published number expected.
-    next: Option<u64>,
+    /// The last accepted RDT sequence and the number it was published as.
+    last: Option<(u32, u64)>,
     /// After a reconnect: the number the first record gets if the sensor restarted its numbering.
     restart_at: Option<u64>,
 }
 
 impl SequenceMap {
-    /// The published number of `rdt`, and the gap before it; `None` if it went backwards.
-    fn map(&mut self, rdt: u32) -> Option<(u64, u64)> {
+    /// The published number of `rdt`, or why it has none.
+    fn map(&mut self, rdt: u32) -> Step {
+        let Some((last_rdt, last_sequence)) = self.last else {
+            self.last = Some((rdt, u64::from(rdt)));
+            return Step::Accepted {
+                sequence: u64::from(rdt),
+                gap: 0,
+            };
+        };
+        let step = serial_step(rdt, last_rdt);
+        let next = last_sequence.saturating_add(1);
+        let forward = (1..=MAX_FORWARD_STEP).contains(&step);
         if let Some(target) = self.restart_at.take() {
-            let kept_counting = self.last_rdt.is_some_and(|last| rdt > last);
-            if !kept_counting {
-                self.offset = target.saturating_sub(u64::from(rdt));
-            }
-        } else if let Some(last) = self.last_rdt
-            && rdt <= last
-        {
-            return None;
+            // A sensor that kept counting through the silence keeps its numbers; one that restarted
+            // continues after the silence, sized at the nominal rate.
+            let sequence = if forward {
+                last_sequence.saturating_add(step.unsigned_abs())
+            } else {
+                target
+            };
+            self.last = Some((rdt, sequence));
+            return Step::Accepted {
+                sequence,
+                gap: sequence.saturating_sub(next),
+            };
         }
-        self.last_rdt = Some(rdt);
-        let sequence = self.offset + u64::from(rdt);
-        let gap = self.next.map_or(0, |n| sequence.saturating_sub(n));
-        self.next = Some(sequence + 1);
-        Some((sequence, gap))
+        if forward {
+            let sequence = last_sequence.saturating_add(step.unsigned_abs());
+            self.last = Some((rdt, sequence));
+            Step::Accepted {
+                sequence,
+                gap: sequence.saturating_sub(next),
+            }
+        } else if (-REORDER_WINDOW..=0).contains(&step) {
+            Step::Stale
+        } else {
+            self.last = Some((rdt, next));
+            Step::Restarted {
+                sequence: next,
+                from_rdt: last_rdt,
+            }
+        }
     }
 
     /// After a silence of about `missing` samples: a sensor that restarted its numbering continues
     /// after the last number plus the missing samples; one that kept counting keeps its numbers.
     fn reconnected(&mut self, missing: u64) {
-        if let Some(next) = self.next {
-            self.restart_at = Some(next + missing);
+        if let Some((_, last_sequence)) = self.last {
+            self.restart_at = Some(last_sequence.saturating_add(1).saturating_add(missing));
         }
     }
 }
@@ -356,7 +429,8 @@ pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> 
     let mut next_control = Instant::now();
     let mut tare = Tare::default();
     tare.start(opts.tare_samples);
-    let mut buf = [0u8; 2048];
+    // The largest UDP payload: no datagram is ever cut, so a long one is seen as long.
+    let mut buf = vec![0u8; 65_536];
     let mut seen_status = 0u32;
 
     while stop.is_running() {
@@ -376,41 +450,47 @@ pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> 
             control.poll(&node, &mut tare);
             next_control = now + Duration::from_millis(10);
         }
-        let len = match socket.recv(&mut buf) {
-            Ok(len) => len,
-            // Ctrl-C or SIGTERM: a socket with a receive timeout is not restarted (signal(7)); the
-            // loop condition sees the stop.
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+        // Checked on every turn, not only when the socket is quiet: a stream of datagrams none of
+        // which is accepted (stray, stale) is a silent sensor too.
+        if now.duration_since(last_data) >= opts.timeout && now >= next_attempt {
+            if silent_since.is_none() {
+                silent_since = Some(last_data);
+                stats.timeouts += 1;
+                eprintln!(
+                    "netft: no data from {sensor} for {:.1} s; reconnecting",
+                    now.duration_since(last_data).as_secs_f64()
+                );
+            }
+            // A network that is down now may come back: report, keep trying.
+            if let Err(e) = send(&encode_request(Command::Stop, 0)).and_then(|()| send(&start)) {
+                eprintln!("netft: {e}; retrying");
+            }
+            stats.reconnects += 1;
+            next_attempt = now + opts.backoff.delay(attempt);
+            attempt = attempt.saturating_add(1);
+        }
+        let len = match socket.recv_from(&mut buf) {
+            // The socket is connected, so the kernel drops other senders' datagrams; one that was
+            // queued before the connect is dropped here.
+            Ok((_, from)) if from != sensor => continue,
+            Ok((len, _)) => len,
             Err(e)
                 if matches!(
                     e.kind(),
-                    std::io::ErrorKind::WouldBlock
+                    // Ctrl-C or SIGTERM: a socket with a receive timeout is not restarted (signal(7));
+                    // the loop condition sees the stop.
+                    std::io::ErrorKind::Interrupted
+                        | std::io::ErrorKind::WouldBlock
                         | std::io::ErrorKind::TimedOut
+                        // ICMP port unreachable from an earlier send: the sensor is not there (yet).
                         | std::io::ErrorKind::ConnectionRefused
                 ) =>
             {
-                if now.duration_since(last_data) >= opts.timeout && now >= next_attempt {
-                    if silent_since.is_none() {
-                        silent_since = Some(last_data);
-                        stats.timeouts += 1;
-                        eprintln!(
-                            "netft: no data from {sensor} for {:.1} s; reconnecting",
-                            now.duration_since(last_data).as_secs_f64()
-                        );
-                    }
-                    // A network that is down now may come back: report, keep trying.
-                    if let Err(e) = send(&encode_request(Command::Stop, 0)).and_then(|()| send(&start)) {
-                        eprintln!("netft: {e}; retrying");
-                    }
-                    stats.reconnects += 1;
-                    next_attempt = now + opts.backoff.delay(attempt);
-                    attempt = attempt.saturating_add(1);
-                }
                 continue;
             }
             Err(e) => return Err(net_error(sensor, "receive")(e)),
         };
-        let records = match parse_datagram(&buf[..len], opts.buffered) {
+        let records = match parse_datagram(buf.get(..len).unwrap_or_default(), opts.buffered) {
             Ok(records) => records,
             Err(DatagramError::Short { .. }) => {
                 stats.short_datagrams += 1;
@@ -421,28 +501,41 @@ pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> 
                 continue;
             }
         };
-        last_data = Instant::now();
-        next_attempt = last_data + opts.timeout;
-        attempt = 0;
-        if let Some(since) = silent_since.take() {
-            let silence = since.elapsed();
-            let missing = (silence.as_secs_f64() * opts.rate_hz).round() as u64;
-            sequences.reconnected(missing);
-            eprintln!(
-                "netft: {sensor} answers again after {:.2} s (about {missing} samples missing)",
-                silence.as_secs_f64()
-            );
-            publish_event(format!(
-                "netft gap {:.3} s, about {missing} samples, reconnected",
-                silence.as_secs_f64()
-            ));
-        }
+        let mut accepted = false;
         for record in records {
-            let Some((sequence, gap)) = sequences.map(record.rdt_sequence) else {
-                stats.out_of_order += 1;
-                continue;
+            if let Some(since) = silent_since.take() {
+                let silence = since.elapsed();
+                let missing = (silence.as_secs_f64() * opts.rate_hz).round() as u64;
+                sequences.reconnected(missing);
+                eprintln!(
+                    "netft: {sensor} answers again after {:.2} s (about {missing} samples missing)",
+                    silence.as_secs_f64()
+                );
+                publish_event(format!(
+                    "netft gap {:.3} s, about {missing} samples, reconnected",
+                    silence.as_secs_f64()
+                ));
+            }
+            let sequence = match sequences.map(record.rdt_sequence) {
+                Step::Accepted { sequence, gap } => {
+                    stats.sequence_gaps += gap;
+                    sequence
+                }
+                Step::Restarted { sequence, from_rdt } => {
+                    stats.restarts += 1;
+                    eprintln!(
+                        "netft: RDT sequence went from {from_rdt} back to {}: the sensor restarted its \
+                         numbering; published numbers continue at {sequence}",
+                        record.rdt_sequence
+                    );
+                    sequence
+                }
+                Step::Stale => {
+                    stats.out_of_order += 1;
+                    continue;
+                }
             };
-            stats.sequence_gaps += gap;
+            accepted = true;
             let (raw_force, raw_torque) = calibration.convert(&record);
             let (force, torque, tared) = control.apply(&mut tare, raw_force, raw_torque);
             if let Some(result) = tared {
@@ -479,6 +572,12 @@ pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> 
                 Err(_) => stats.publish_failed += 1,
             }
         }
+        // Only accepted records show the sensor is alive: stale ones must not hold off a timeout.
+        if accepted {
+            last_data = Instant::now();
+            next_attempt = last_data + opts.timeout;
+            attempt = 0;
+        }
     }
     // Best effort: the process is ending either way.
     let _ = socket.send(&encode_request(Command::Stop, 0));
@@ -493,17 +592,25 @@ pub fn run_gateway(opts: &NetFtOptions, stop: &StopFlag) -> Result<NetFtReport> 
 mod tests {
     use super::*;
 
+    fn accepted(sequence: u64, gap: u64) -> Step {
+        Step::Accepted { sequence, gap }
+    }
+
     #[test]
     fn sequences_continue_across_a_restarted_sensor() {
         let mut map = SequenceMap::default();
-        assert_eq!(map.map(1), Some((1, 0)));
-        assert_eq!(map.map(2), Some((2, 0)));
-        assert_eq!(map.map(5), Some((5, 2)));
-        assert_eq!(map.map(4), None);
+        assert_eq!(map.map(1), accepted(1, 0));
+        assert_eq!(map.map(2), accepted(2, 0));
+        assert_eq!(map.map(5), accepted(5, 2));
+        assert_eq!(map.map(4), Step::Stale);
+        assert_eq!(map.map(5), Step::Stale, "a repeat");
         // 10 samples missed, then the sensor restarts at 1.
         map.reconnected(10);
-        assert_eq!(map.map(1), Some((16, 10)));
-        assert_eq!(map.map(2), Some((17, 0)));
+        assert_eq!(map.map(1), accepted(16, 10));
+        assert_eq!(map.map(2), accepted(17, 0));
+        // A sensor that kept counting through a silence keeps its numbers.
+        map.reconnected(3);
+        assert_eq!(map.map(6), accepted(21, 3));
         let backoff = Backoff {
             initial: Duration::from_millis(100),
             max: Duration::from_secs(1),
@@ -511,6 +618,71 @@ mod tests {
         assert_eq!(backoff.delay(0), Duration::from_millis(100));
         assert_eq!(backoff.delay(2), Duration::from_millis(400));
         assert_eq!(backoff.delay(30), Duration::from_secs(1));
+    }
+
+    #[test]
+    fn sequences_continue_past_the_u32_wrap() {
+        let mut map = SequenceMap::default();
+        assert_eq!(map.map(u32::MAX - 1), accepted((1 << 32) - 2, 0));
+        // Two records (2^32 - 1 and 0) lost across the wrap.
+        assert_eq!(map.map(1), accepted((1 << 32) + 1, 2));
+        assert_eq!(map.map(2), accepted((1 << 32) + 2, 0));
+        // Late records from before the wrap are stale, not a restart.
+        assert_eq!(map.map(u32::MAX), Step::Stale);
+        assert_eq!(map.map(3), accepted((1 << 32) + 3, 0));
+
+        let mut map = SequenceMap::default();
+        let published: Vec<Step> = (u32::MAX - 2..=u32::MAX)
+            .chain(0..3)
+            .map(|r| map.map(r))
+            .collect();
+        let want: Vec<Step> = ((1u64 << 32) - 3..(1 << 32) + 3)
+            .map(|s| accepted(s, 0))
+            .collect();
+        assert_eq!(published, want);
+    }
+
+    #[test]
+    fn a_long_jump_back_is_a_restart_and_keeps_the_numbers_going() {
+        let mut map = SequenceMap::default();
+        assert_eq!(map.map(100_000), accepted(100_000, 0));
+        assert_eq!(map.map(100_000 - 65_536), Step::Stale, "within the window");
+        assert_eq!(
+            map.map(1),
+            Step::Restarted {
+                sequence: 100_001,
+                from_rdt: 100_000
+            }
+        );
+        assert_eq!(map.map(2), accepted(100_002, 0));
+        assert_eq!(map.map(1), Step::Stale);
+        // An absurd step forward is a restart too.
+        assert_eq!(
+            map.map(2 + (1 << 25)),
+            Step::Restarted {
+                sequence: 100_003,
+                from_rdt: 2
+            }
+        );
+        assert_eq!(map.map(3 + (1 << 25)), accepted(100_004, 0));
+    }
+
+    #[test]
+    fn the_status_line_shows_out_of_order_records_and_restarts() {
+        let stats = NetFtStats {
+            published: 10,
+            out_of_order: 3,
+            restarts: 1,
+            ..NetFtStats::default()
+        };
+        let line = stats.status_line();
+        assert!(line.contains("| out of order 3 |"), "{line}");
+        assert!(line.contains("| sequence restarts 1"), "{line}");
+        let json = serde_json::to_value(&stats).unwrap();
+        assert_eq!(
+            (json["out_of_order"].as_u64(), json["restarts"].as_u64()),
+            (Some(3), Some(1))
+        );
     }
 
     #[test]

@@ -19,6 +19,6 @@ pub use control::{TareOptions, TareReport, tare};
 pub use gateway::{Backoff, NetFtOptions, NetFtReport, NetFtStats, resolve_host, run_gateway};
 pub use rdt::{
     Command, DatagramError, RDT_HEADER, RDT_PORT, RECORD_BYTES, REQUEST_BYTES, RdtRecord, decode_request,
-    encode_request, parse_datagram,
+    encode_request, parse_datagram, serial_step,
 };
 pub use tare::{Bias, TareResult};

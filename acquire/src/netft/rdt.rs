@@ -132,6 +132,14 @@ pub enum DatagramError {
     },
 }
 
+/// How far RDT sequence `a` is ahead of `b`, in serial-number arithmetic (RFC 1982) on 32 bits:
+/// positive if `a` comes after `b` within half the number space, negative if before, so that
+/// `0xffff_fffe` → `1` is 3 records forward, not 4 billion back. A step of exactly 2³¹ (which RFC 1982
+/// leaves undefined) counts as backwards.
+pub fn serial_step(a: u32, b: u32) -> i64 {
+    i64::from(a.wrapping_sub(b) as i32)
+}
+
 /// The records of one datagram: exactly one in real-time mode, one or more in buffered mode.
 pub fn parse_datagram(bytes: &[u8], buffered: bool) -> Result<Vec<RdtRecord>, DatagramError> {
     let len = bytes.len();
@@ -173,6 +181,46 @@ mod tests {
         );
         assert_eq!(decode_request(&[0x43, 0x21, 0, 2, 0, 0, 0, 0]), None);
         assert_eq!(decode_request(&[0x12, 0x34, 0, 2]), None);
+    }
+
+    #[test]
+    fn serial_steps_go_forward_across_the_wrap() {
+        assert_eq!(serial_step(5, 2), 3);
+        assert_eq!(serial_step(2, 5), -3);
+        assert_eq!(serial_step(1, u32::MAX - 1), 3, "2^32-2 → 1 is 3 forward");
+        assert_eq!(serial_step(u32::MAX - 1, 1), -3);
+        assert_eq!(serial_step(0, u32::MAX), 1);
+        assert_eq!(serial_step(7, 7), 0);
+        assert_eq!(serial_step(1 << 31, 0), -(1 << 31));
+        assert_eq!(serial_step((1 << 31) - 1, 0), (1 << 31) - 1);
+    }
+
+    #[test]
+    fn stray_datagram_sizes_are_errors_not_records() {
+        let record = RdtRecord::default().encode();
+        for len in [0, 1, 8, 35] {
+            assert_eq!(
+                parse_datagram(&vec![0x5a; len], false),
+                Err(DatagramError::Short { len })
+            );
+            assert_eq!(
+                parse_datagram(&vec![0x5a; len], true),
+                Err(DatagramError::Short { len })
+            );
+        }
+        for len in [37, 71, 72, 1500, 65_507] {
+            assert_eq!(
+                parse_datagram(&vec![0x5a; len], false),
+                Err(DatagramError::Long { len })
+            );
+        }
+        for len in [37, 71, 1500, 65_507] {
+            assert_eq!(
+                parse_datagram(&vec![0x5a; len], true),
+                Err(DatagramError::Misaligned { len })
+            );
+        }
+        assert_eq!(parse_datagram(&record, true).map(|r| r.len()), Ok(1));
     }
 
     #[test]
