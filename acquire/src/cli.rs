@@ -83,6 +83,12 @@ pub(crate) enum Command {
     /// Stream an ATI Net F/T (or Axia) sensor's RDT data onto the rig's wrench service.
     Netft(Box<NetFtArgs>),
     /// Ask a running `acquire netft` to tare from its next samples; prints the bias.
+    ///
+    /// The gateway's tare service has no authentication: any local process that can open the rig's
+    /// iceoryx2 services can tare it. iceoryx2 0.10 offers no per-service access rights; its shared
+    /// memory is owner-only, so that means processes of the gateway's user and root. Run the gateway
+    /// under a dedicated user where others must not re-zero it. The rate the gateway reports must be
+    /// within 0.1 to 100000 Hz, or the tare is cancelled.
     Tare(TareArgs),
     /// Salvage a truncated or damaged recording into a valid, indexed file.
     Recover {

@@ -9,8 +9,24 @@
 //! client still waits right before it commits a bias; a bias whose `Done` cannot be sent is rolled
 //! back. So a tare does not land after the operator was told it failed, except in the microseconds
 //! between that last check and the client's close.
+//!
+//! # Who may tare
+//!
+//! The control service takes requests from any process that can open it: there is no
+//! authentication, so any local process that can reach the rig's iceoryx2 services can re-zero
+//! the force stream of a running experiment. iceoryx2 0.10 has no per-service access rights
+//! (neither its service builders nor its config can restrict who opens a service), so the gateway
+//! cannot restrict the tare service beyond what iceoryx2 does for all services: without its
+//! `dev_permissions` feature (which nullstiff does not enable), the shared memory of a service is
+//! created owner read-write only (0600) and its static config owner read-only, so only processes of
+//! the user that runs the gateway, and root, can open it. Run the gateway under a dedicated user
+//! where other users of the machine must not tare it.
+//!
+//! `acquire tare` trusts the gateway's answer only within bounds: the rate it reports, which sizes
+//! the deadline, must be within [`TARE_RATE_RANGE_HZ`].
 
 use std::io::Write;
+use std::ops::RangeInclusive;
 use std::time::{Duration, Instant};
 
 use iceoryx2::active_request::ActiveRequest;
@@ -27,6 +43,36 @@ use serde::Serialize;
 use crate::error::{AcquireError, Result, ipc_error};
 use crate::netft::tare::{Bias, Tare, TareResult};
 use crate::now_ns;
+
+/// The gateway rates (Hz) `acquire tare` accepts in an answer: the Net F/T streams at most 7 kHz,
+/// and a rate outside this range (a corrupt or hostile answer) would make its deadline absurd.
+pub const TARE_RATE_RANGE_HZ: RangeInclusive<f64> = 0.1..=100_000.0;
+
+/// When a tare of `samples` accepted at `accepted_at` by a gateway at `rate_hz` is given up: `wait`
+/// plus the time the samples take. Fails on a rate outside [`TARE_RATE_RANGE_HZ`] (or not a number)
+/// and on a deadline past what an [`Instant`] holds, instead of panicking.
+fn tare_deadline(
+    accepted_at: Instant,
+    wait: Duration,
+    samples: u32,
+    rate_hz: f64,
+) -> std::result::Result<Instant, String> {
+    if !TARE_RATE_RANGE_HZ.contains(&rate_hz) {
+        return Err(format!(
+            "the gateway answered with a rate of {rate_hz} Hz, outside the {} to {} Hz a tare accepts; \
+             the tare is cancelled",
+            TARE_RATE_RANGE_HZ.start(),
+            TARE_RATE_RANGE_HZ.end()
+        ));
+    }
+    let too_long =
+        || format!("a deadline of --wait {wait:?} plus {samples} samples at {rate_hz} Hz is too far off");
+    let samples_take = Duration::try_from_secs_f64(f64::from(samples) / rate_hz).map_err(|_| too_long())?;
+    accepted_at
+        .checked_add(wait)
+        .and_then(|t| t.checked_add(samples_take))
+        .ok_or_else(too_long)
+}
 
 type ControlFactory = PortFactory<ipc::Service, NetFtRequest, (), NetFtResponse, ()>;
 type ControlRequest = ActiveRequest<ipc::Service, NetFtRequest, (), NetFtResponse, ()>;
@@ -312,7 +358,9 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
     if pending.number_of_server_connections() == 0 {
         return Err(no_gateway());
     }
-    let mut deadline = started + opts.wait;
+    let mut deadline = started
+        .checked_add(opts.wait)
+        .ok_or_else(|| AcquireError::Config(format!("--wait {:?}: too long", opts.wait)))?;
     // The gateway's rate, once it accepted.
     let mut accepted_at_hz = None;
     let mut interrupted = false;
@@ -351,15 +399,10 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
         };
         match NetFtState::from_code(answer.state) {
             Some(NetFtState::Accepted) => {
-                let rate_hz = if answer.rate_hz.is_finite() && answer.rate_hz > 0.0 {
-                    answer.rate_hz
-                } else {
-                    1.0
-                };
-                accepted_at_hz = Some(rate_hz);
-                let samples_take = Duration::try_from_secs_f64(f64::from(opts.samples) / rate_hz)
-                    .unwrap_or(Duration::from_secs(3600));
-                deadline = Instant::now() + opts.wait + samples_take;
+                // Dropping the request on the error cancels the tare on the gateway.
+                deadline = tare_deadline(Instant::now(), opts.wait, opts.samples, answer.rate_hz)
+                    .map_err(|message| failed(&message))?;
+                accepted_at_hz = Some(answer.rate_hz);
             }
             Some(NetFtState::Done) => {
                 return Ok(TareReport {
@@ -431,6 +474,38 @@ mod tests {
             states(&waiting),
             [Some(NetFtState::Accepted), Some(NetFtState::Done)]
         );
+    }
+
+    #[test]
+    fn the_tare_deadline_refuses_absurd_rates_instead_of_panicking() {
+        let now = Instant::now();
+        let wait = Duration::from_secs(5);
+        assert_eq!(
+            tare_deadline(now, wait, 1000, 1000.0),
+            Ok(now + Duration::from_secs(6))
+        );
+        assert_eq!(
+            tare_deadline(now, wait, 10, 0.1),
+            Ok(now + Duration::from_secs(105)),
+            "the range's low end is in it"
+        );
+        assert!(tare_deadline(now, wait, u32::MAX, 100_000.0).is_ok());
+        for rate_hz in [
+            0.0,
+            -1.0,
+            1e-300,
+            0.09,
+            100_001.0,
+            f64::MAX,
+            f64::INFINITY,
+            f64::NAN,
+        ] {
+            let err = tare_deadline(now, wait, u32::MAX, rate_hz).unwrap_err();
+            assert!(err.contains("outside the 0.1 to 100000 Hz"), "{rate_hz}: {err}");
+        }
+        // A --wait that an Instant cannot add is an error, not a panic.
+        let err = tare_deadline(now, Duration::MAX, 1, 1000.0).unwrap_err();
+        assert!(err.contains("too far off"), "{err}");
     }
 
     #[test]
