@@ -756,7 +756,7 @@ mod tests {
         let events: Vec<(u64, String)> = trial
             .events()
             .into_iter()
-            .map(|(t, e)| (t, e.load_step.as_str().unwrap().to_string()))
+            .map(|(t, e)| (t, e.load_step.copy_str().unwrap()))
             .collect();
         assert_eq!(events.len(), 2 * 5 + 1);
         assert_eq!(events[1], (seconds_ns(1.0), "x+".to_string()));

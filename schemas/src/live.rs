@@ -67,17 +67,23 @@ impl<const N: usize> FixedString<N> {
         out
     }
 
-    /// The string, up to the first NUL.
-    pub fn as_str(&self) -> Result<&str> {
-        let len = self.bytes.iter().position(|&b| b == 0).unwrap_or(N);
-        std::str::from_utf8(&self.bytes[..len]).map_err(|e| SchemaError::InvalidUtf8 {
-            valid_up_to: e.valid_up_to(),
+    /// A copy of the string, up to the first NUL.
+    ///
+    /// The field may sit in shared memory that its publisher can still write, so the bytes are
+    /// copied out first and the copy is what is validated and returned: a concurrent writer cannot
+    /// make the UTF-8 check and the use see different bytes.
+    pub fn copy_str(&self) -> Result<String> {
+        let mut bytes = self.bytes.to_vec();
+        let len = bytes.iter().position(|&b| b == 0).unwrap_or(N);
+        bytes.truncate(len);
+        String::from_utf8(bytes).map_err(|e| SchemaError::InvalidUtf8 {
+            valid_up_to: e.utf8_error().valid_up_to(),
         })
     }
 
-    /// The raw field.
-    pub fn as_bytes(&self) -> &[u8; N] {
-        &self.bytes
+    /// A copy of the raw field.
+    pub fn to_bytes(&self) -> [u8; N] {
+        self.bytes
     }
 }
 
@@ -89,9 +95,10 @@ impl<const N: usize> Default for FixedString<N> {
 
 impl<const N: usize> fmt::Debug for FixedString<N> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        match self.as_str() {
-            Ok(s) => fmt::Debug::fmt(s, f),
-            Err(_) => write!(f, "<invalid UTF-8 {:?}>", &self.bytes[..]),
+        let bytes = self.to_bytes();
+        match (Self { bytes }).copy_str() {
+            Ok(s) => fmt::Debug::fmt(&s, f),
+            Err(_) => write!(f, "<invalid UTF-8 {:?}>", &bytes[..]),
         }
     }
 }
@@ -147,6 +154,9 @@ fn flag(field: &'static str, value: u8) -> Result<bool> {
 }
 
 /// A live payload: fixed size, `Copy`, with a source stamp and a sequence number.
+///
+/// Every field of an implementor is an integer, a float or a byte array, so that any bytes a
+/// foreign writer leaves are a valid value and only the accessors judge them.
 pub trait LivePayload: ZeroCopySend + Copy + fmt::Debug + Send + Sync + 'static {
     /// The role whose service carries this payload.
     const ROLE: Role;
@@ -154,6 +164,16 @@ pub trait LivePayload: ZeroCopySend + Copy + fmt::Debug + Send + Sync + 'static 
     fn stamp_ns(&self) -> u64;
     /// Per-publisher sequence number.
     fn sequence(&self) -> u64;
+
+    /// A copy of a payload that may sit in shared memory its publisher can still write, read in one
+    /// pass: what a subscriber checks and uses afterwards is the copy, so a concurrent writer cannot
+    /// make a check and a use see different values.
+    fn snapshot(&self) -> Self {
+        // SAFETY: `self` is a valid, aligned reference; the read is volatile only so that the
+        // compiler, which assumes the memory behind `&self` never changes, cannot replace the copy
+        // with later reads of the shared memory. Any bit pattern is a valid value (see the trait).
+        unsafe { std::ptr::read_volatile(self) }
+    }
 }
 
 /// Joint state of up to [`MAX_JOINTS`] joints. 920 bytes.
@@ -274,11 +294,11 @@ impl JointStateSample {
         PositionSide::from_u8(self.position_side)
     }
 
-    /// Name of joint `i` (`i` < [`Self::joint_count`]).
-    pub fn name(&self, i: usize) -> Result<&str> {
+    /// A copy of the name of joint `i` (`i` < [`Self::joint_count`]).
+    pub fn name(&self, i: usize) -> Result<String> {
         let count = self.joint_count()?;
         match self.names.get(i) {
-            Some(name) if i < count => name.as_str(),
+            Some(name) if i < count => name.copy_str(),
             _ => Err(SchemaError::LengthMismatch {
                 field: "names",
                 len: count,
@@ -287,10 +307,10 @@ impl JointStateSample {
         }
     }
 
-    /// The valid joint names.
-    pub fn joint_names(&self) -> Result<Vec<&str>> {
+    /// Copies of the valid joint names.
+    pub fn joint_names(&self) -> Result<Vec<String>> {
         let count = self.joint_count()?;
-        self.names[..count].iter().map(FixedString::as_str).collect()
+        self.names.iter().take(count).map(FixedString::copy_str).collect()
     }
 
     /// The valid positions (rad).
@@ -527,21 +547,57 @@ mod tests {
     #[test]
     fn fixed_strings_reject_or_truncate_at_char_boundaries() {
         let s = FixedString::<4>::new("abc").unwrap();
-        assert_eq!(s.as_str().unwrap(), "abc");
+        assert_eq!(s.copy_str().unwrap(), "abc");
+        assert_eq!(s.to_bytes(), *b"abc\0");
         assert!(matches!(
             FixedString::<4>::new("abcd"),
             Err(SchemaError::StringTooLong { len: 4, max: 3 })
         ));
         // "aé" is 3 bytes; cutting "aéb" to 3 keeps it, cutting "éé" to 3 must drop half a char.
-        assert_eq!(FixedString::<4>::truncated("aéb").as_str().unwrap(), "aé");
-        assert_eq!(FixedString::<4>::truncated("éé").as_str().unwrap(), "é");
+        assert_eq!(FixedString::<4>::truncated("aéb").copy_str().unwrap(), "aé");
+        assert_eq!(FixedString::<4>::truncated("éé").copy_str().unwrap(), "é");
+    }
+
+    #[test]
+    fn fixed_strings_with_invalid_utf8_are_errors() {
         let raw = FixedString::<4> {
             bytes: [0xff, b'a', b'b', b'c'],
         };
         assert!(matches!(
-            raw.as_str(),
+            raw.copy_str(),
             Err(SchemaError::InvalidUtf8 { valid_up_to: 0 })
         ));
+        // Half a character after valid ones, and a field of all N bytes with no NUL.
+        let cut = FixedString::<4> {
+            bytes: [b'a', b'b', 0xc3, 0],
+        };
+        assert!(matches!(
+            cut.copy_str(),
+            Err(SchemaError::InvalidUtf8 { valid_up_to: 2 })
+        ));
+        let full = FixedString::<4> { bytes: *b"abcd" };
+        assert_eq!(full.copy_str().unwrap(), "abcd");
+        // Bytes after the first NUL are not part of the string, valid or not.
+        let tail = FixedString::<4> {
+            bytes: [b'a', 0, 0xff, 0xfe],
+        };
+        assert_eq!(tail.copy_str().unwrap(), "a");
+        assert_eq!(format!("{raw:?}"), "<invalid UTF-8 [255, 97, 98, 99]>");
+        assert_eq!(format!("{full:?}"), "\"abcd\"");
+
+        // Through a sample: the joint's name is an error, its neighbours are not.
+        let mut s =
+            JointStateSample::new(1, 2, PositionSide::Link, &["j1", "j2"], &[0.1, 0.2], None, None).unwrap();
+        let mut bad = [b'x'; JOINT_NAME_BYTES];
+        bad[0] = 0xff;
+        s.names[1] = FixedString { bytes: bad };
+        assert_eq!(s.name(0).unwrap(), "j1");
+        assert!(matches!(
+            s.name(1),
+            Err(SchemaError::InvalidUtf8 { valid_up_to: 0 })
+        ));
+        assert!(s.joint_names().is_err());
+        assert_eq!(s.snapshot(), s);
     }
 
     #[test]

@@ -428,7 +428,7 @@ impl ToRos for JointStateSample {
     fn to_ros(&self) -> Result<JointState> {
         Ok(JointState {
             header: Header::new(self.stamp_ns, self.side()?.frame_id())?,
-            name: self.joint_names()?.into_iter().map(str::to_owned).collect(),
+            name: self.joint_names()?,
             position: self.positions_rad()?.to_vec(),
             velocity: self
                 .velocities_rad_per_s()?
@@ -443,7 +443,7 @@ impl ToRos for WrenchSample {
     type Msg = WrenchStamped;
     fn to_ros(&self) -> Result<WrenchStamped> {
         Ok(WrenchStamped {
-            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            header: Header::new(self.stamp_ns, self.frame_id.copy_str()?)?,
             wrench: Wrench {
                 force: self.force_n.into(),
                 torque: self.torque_nm.into(),
@@ -457,7 +457,7 @@ impl ToRos for TcpPoseSample {
     fn to_ros(&self) -> Result<PoseStamped> {
         let [x, y, z, w] = self.orientation_xyzw;
         Ok(PoseStamped {
-            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            header: Header::new(self.stamp_ns, self.frame_id.copy_str()?)?,
             pose: Pose {
                 position: self.position_m.into(),
                 orientation: Quaternion { x, y, z, w },
@@ -470,7 +470,7 @@ impl ToRos for TcpDisplacementSample {
     type Msg = Vector3Stamped;
     fn to_ros(&self) -> Result<Vector3Stamped> {
         Ok(Vector3Stamped {
-            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            header: Header::new(self.stamp_ns, self.frame_id.copy_str()?)?,
             vector: self.displacement_m.into(),
         })
     }
@@ -480,11 +480,11 @@ impl ToRos for TrialEventSample {
     type Msg = TrialEvent;
     fn to_ros(&self) -> Result<TrialEvent> {
         Ok(TrialEvent {
-            header: Header::new(self.stamp_ns, self.frame_id.as_str()?)?,
+            header: Header::new(self.stamp_ns, self.frame_id.copy_str()?)?,
             posture_index: self.posture_index,
-            load_step: self.load_step.as_str()?.to_owned(),
+            load_step: self.load_step.copy_str()?,
             commanded_force: self.commanded_force_n.into(),
-            note: self.note.as_str()?.to_owned(),
+            note: self.note.copy_str()?,
         })
     }
 }

@@ -416,7 +416,10 @@ pub fn tare(opts: &TareOptions) -> Result<TareReport> {
                 });
             }
             Some(NetFtState::Rejected) => {
-                let reason = answer.message.as_str().unwrap_or("(unreadable reason)");
+                let reason = answer
+                    .message
+                    .copy_str()
+                    .unwrap_or_else(|_| "(unreadable reason)".into());
                 return Err(failed(&format!("refused: {reason}")));
             }
             None => return Err(failed(&format!("unknown answer state {}", answer.state))),

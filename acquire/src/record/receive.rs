@@ -166,9 +166,9 @@ impl<T: Recordable> Input for TopicInput<T> {
             if taken % CLOCK_EVERY == 0 {
                 log_ns = now_ns();
             }
-            // Read in place in shared memory; the sample goes back to the publisher at the end of
-            // this iteration.
-            let payload = sample.payload();
+            // Copied out of shared memory once, since the publisher (maybe a foreign process) can
+            // still write it: the checks in `to_ros` and the encoding then see the same values.
+            let payload = sample.payload().snapshot();
             let origin = sample.origin().value();
             taken += 1;
             c.arrived.fetch_add(1, Ordering::Relaxed);
