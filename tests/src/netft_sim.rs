@@ -2,8 +2,8 @@
 //!
 //! The simulator is a thread: it answers an RDT start request (real-time or buffered, and it checks
 //! which) by streaming 36-byte records at a rate, one or several per datagram, with a known force
-//! profile, lost records, one non-zero status word and bad datagrams ([`Plan`]); it can stop and come
-//! back on the same port. [`http_server`] serves the sensor's `netftapi2.xml` over HTTP. It speaks
+//! profile, lost records, one non-zero status word, bad and stray datagrams, and RDT sequences that
+//! cross the u32 wrap ([`Plan`]); it can stop and come back on the same port. [`http_server`] serves the sensor's `netftapi2.xml` over HTTP. It speaks
 //! the protocol from its specification, not through the gateway's code, so the two check each other.
 
 use std::io::{Read, Write};
@@ -49,13 +49,36 @@ pub struct Plan {
     pub offset: bool,
     /// Ends the session early once set.
     pub stop: Option<Arc<AtomicBool>>,
+    /// Added (wrapping) to every RDT sequence: record `i` of the plan goes out as RDT sequence
+    /// `i + rdt_offset` mod 2³², so that a plan can cross the u32 wrap. `lose`, `status_at` and
+    /// `bad_at` count records, not RDT sequences.
+    pub rdt_offset: u32,
+    /// Before every datagram that holds a record `i` with `i % stray_every == 0` (0: never), the
+    /// strays of [`STRAYS_PER_ROUND`]: a 1-byte and a 37-byte datagram, a repeat of record `i - 10`
+    /// (stale), and a well-formed record far ahead from another socket (another address).
+    pub stray_every: u32,
+    /// After the last record, wrong-size datagrams and records from another socket, every 10 ms for
+    /// this long (even after the gateway is gone): a sensor that sends nothing the gateway can take.
+    pub stray_tail: Duration,
 }
+
+/// What one round of [`Plan::stray_every`] sends: a short, a long and a stale datagram from the
+/// sensor, and one record from another address.
+pub const STRAYS_PER_ROUND: u32 = 4;
 
 /// The known profile, in counts: Fx = rdt mN, Fy = -2 N, Fz = 0.5 N, Tx = rdt mN·m, Ty = -0.1 N·m
 /// (at [`COUNTS_PER_FORCE`] and [`COUNTS_PER_TORQUE`]).
+/// The RDT sequence is taken as an i32, so the values stay small on both sides of the u32 wrap.
 pub fn counts(rdt: u32) -> [i32; 6] {
     let r = rdt as i32;
-    [r * 1000, -2_000_000, 500_000, r * 10, -1000, 0]
+    [
+        r.wrapping_mul(1000),
+        -2_000_000,
+        500_000,
+        r.wrapping_mul(10),
+        -1000,
+        0,
+    ]
 }
 
 /// A sensor that is not zeroed: [`OFFSET_COUNTS`] on every axis, and on Fx a drift of 0.1 mN per
@@ -77,7 +100,7 @@ pub const DRIFT_FX_PER_RECORD: f64 = 1e-4;
 
 fn record(rdt: u32, status: u32, offset: bool) -> Vec<u8> {
     let mut out = Vec::with_capacity(36);
-    for word in [rdt, rdt * 4, status] {
+    for word in [rdt, rdt.wrapping_mul(4), status] {
         out.extend_from_slice(&word.to_be_bytes());
     }
     for c in if offset { offset_counts(rdt) } else { counts(rdt) } {
@@ -139,14 +162,19 @@ fn serve(socket: &UdpSocket, plan: &Plan) -> Result<u64> {
             socket.send_to(&[r.clone(), r].concat(), to)?;
             socket.send_to(b"garbage, not RDT", to)?;
         }
+        if plan.stray_every > 0 && (first..=last).any(|i| i % plan.stray_every == 0) {
+            let stale = first.saturating_sub(10).max(1).wrapping_add(plan.rdt_offset);
+            send_strays(socket, to)?;
+            socket.send_to(&record(stale, 0, plan.offset), to)?;
+        }
         let mut datagram = Vec::new();
-        for rdt in (first..=last).filter(|r| !plan.lose.contains(r)) {
-            let status = if plan.status_at == Some(rdt) {
+        for i in (first..=last).filter(|r| !plan.lose.contains(r)) {
+            let status = if plan.status_at == Some(i) {
                 STATUS_ERROR
             } else {
                 0
             };
-            datagram.extend(record(rdt, status, plan.offset));
+            datagram.extend(record(i.wrapping_add(plan.rdt_offset), status, plan.offset));
             sent += 1;
         }
         if !datagram.is_empty() {
@@ -154,7 +182,23 @@ fn serve(socket: &UdpSocket, plan: &Plan) -> Result<u64> {
         }
         first = last + 1;
     }
+    let tail_end = Instant::now() + plan.stray_tail;
+    while Instant::now() < tail_end {
+        // The tail may outlast the gateway, whose closed port then refuses: not the test's failure.
+        let _ = send_strays(socket, to);
+        std::thread::sleep(Duration::from_millis(10));
+    }
     Ok(sent)
+}
+
+/// A 1-byte and a 37-byte datagram from the sensor, and from another socket on the same host a
+/// well-formed record 1000 ahead of anything sent.
+fn send_strays(socket: &UdpSocket, to: SocketAddr) -> Result<()> {
+    socket.send_to(&[0x12], to)?;
+    socket.send_to(&[0x5a; 37], to)?;
+    let stranger = UdpSocket::bind((socket.local_addr()?.ip(), 0))?;
+    stranger.send_to(&record(u32::MAX / 2, 0, false), to)?;
+    Ok(())
 }
 
 /// A simulator thread on `socket` serving `plans` one after the other; between two plans it closes
@@ -238,10 +282,10 @@ pub fn sensor_socket() -> Result<(UdpSocket, u16)> {
 
 /// [`counts`] in N and N·m.
 pub fn ramp(seq: u32) -> ([f64; 3], [f64; 3]) {
-    let r = f64::from(seq);
+    let c = counts(seq).map(f64::from);
     (
-        [r * 1000.0 / COUNTS_PER_FORCE, -2.0, 0.5],
-        [r * 10.0 / COUNTS_PER_TORQUE, -0.1, 0.0],
+        [c[0], c[1], c[2]].map(|v| v / COUNTS_PER_FORCE),
+        [c[3], c[4], c[5]].map(|v| v / COUNTS_PER_TORQUE),
     )
 }
 

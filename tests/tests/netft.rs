@@ -10,7 +10,8 @@ use std::time::Duration;
 use anyhow::{Context, Result, bail, ensure};
 use nullstiff_e2e::netft_sim::{
     COUNTS_PER_FORCE, COUNTS_PER_TORQUE, DRIFT_FX_PER_RECORD, OFFSET_FORCE, OFFSET_TORQUE, Plan,
-    STATUS_ERROR, http_server, join, offset_stream, ramp, sensor_socket, simulator, untared,
+    STATUS_ERROR, STRAYS_PER_ROUND, http_server, join, offset_stream, ramp, sensor_socket, simulator,
+    untared,
 };
 use nullstiff_e2e::{Proc, bin, messages_by_topic, rig, start_recorder, status_topics};
 use nullstiff_schemas::file::read_extras;
@@ -207,6 +208,108 @@ fn values_gaps_status_and_bad_datagrams_reach_the_recording() -> Result<()> {
 
     let bytes = finish_recorder(recording, sent)?;
     check_plan_recorded(&bytes, &plan, 4, 1)?;
+    Ok(())
+}
+
+#[test]
+fn the_rdt_sequence_wraps_without_gaps_and_stray_datagrams_do_not_stop_the_gateway() -> Result<()> {
+    let rig = rig("netft-wrap");
+    let recording = record_wrench(&rig, "wrap.mcap")?;
+    let (socket, port) = sensor_socket()?;
+    // Records 1..=200 are RDT sequences 2^32 - 200 ..= 2^32 - 1, records 201..=400 are 0..=199.
+    let plan = Plan {
+        records: 400,
+        rate_hz: 1000.0,
+        rdt_offset: u32::MAX - 200,
+        stray_every: 50,
+        ..Plan::default()
+    };
+    let sim = simulator(socket, vec![plan.clone()], Duration::ZERO);
+    let gateway = start_gateway(port, &rig, &["--duration", "3", "--timeout", "10"])?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    join(sim)?;
+
+    // Eight rounds of strays (before records 50, 100, ..., 400): each a short, a long and a stale
+    // datagram from the sensor; the record from another address never reaches the gateway.
+    let rounds = u64::from(plan.records / plan.stray_every);
+    ensure!(STRAYS_PER_ROUND == 4 && rounds == 8);
+    ensure!(
+        stats["published"] == 400
+            && stats["sequence_gaps"] == 0
+            && stats["out_of_order"] == rounds
+            && stats["short_datagrams"] == rounds
+            && stats["long_datagrams"] == rounds
+            && stats["restarts"] == 0
+            && stats["timeouts"] == 0,
+        "{stats}"
+    );
+    ensure!(
+        stderr
+            .iter()
+            .any(|l| l.contains(&format!("| out of order {rounds} |"))),
+        "the status line lacks the out-of-order count:\n{}",
+        stderr.join("\n")
+    );
+
+    let bytes = finish_recorder(recording, 400)?;
+    let got = wrenches(&bytes)?;
+    // MCAP keeps 32 bits of the sequence; the recorder counted gaps on all 64.
+    let have: Vec<u32> = got.iter().map(|w| w.sequence).collect();
+    let want: Vec<u32> = (1..=plan.records)
+        .map(|i| i.wrapping_add(plan.rdt_offset))
+        .collect();
+    ensure!(have == want, "sequences {:?} .. {:?}", have.first(), have.last());
+    check_values(&got, ramp)?;
+    let wrench = wrench_summary(&bytes)?;
+    ensure!(
+        wrench.sequence_gaps == 0 && wrench.received == 400,
+        "the recorder saw the wrap as a gap: {wrench:?}"
+    );
+    Ok(())
+}
+
+#[test]
+fn a_sensor_that_sends_only_strays_times_out_and_is_reconnected() -> Result<()> {
+    let rig = rig("netft-strays");
+    let (socket, port) = sensor_socket()?;
+    // 200 good records, then, until after the gateway has ended, only datagrams it must not take,
+    // every 10 ms: more often than its socket's receive times out, so only the strays keep it busy.
+    let plan = Plan {
+        records: 200,
+        rate_hz: 1000.0,
+        stray_tail: Duration::from_secs(4),
+        ..Plan::default()
+    };
+    let sim = simulator(socket, vec![plan], Duration::ZERO);
+    let gateway = start_gateway(
+        port,
+        &rig,
+        &[
+            "--duration",
+            "2.5",
+            "--timeout",
+            "0.3",
+            "--backoff",
+            "0.05",
+            "--max-backoff",
+            "0.2",
+        ],
+    )?;
+    let (stats, stderr) = finish_gateway(gateway)?;
+    join(sim)?;
+    ensure!(
+        stats["published"] == 200
+            && stats["timeouts"] == 1
+            && stats["reconnects"].as_u64() >= Some(2)
+            && stats["short_datagrams"].as_u64() >= Some(50)
+            && stats["long_datagrams"].as_u64() >= Some(50),
+        "{stats}"
+    );
+    ensure!(
+        stderr.iter().any(|l| l.contains("reconnecting")),
+        "no timeout reported:\n{}",
+        stderr.join("\n")
+    );
     Ok(())
 }
 
