@@ -39,6 +39,12 @@ pub struct Time {
 }
 
 impl Time {
+    /// The latest time `sec` (`int32`) holds: 2038-01-19T03:14:07.999999999Z.
+    pub const MAX: Self = Self {
+        sec: i32::MAX,
+        nanosec: (NS_PER_S - 1) as u32,
+    };
+
     /// The time `stamp_ns` nanoseconds after the epoch; fails after 2038-01-19 (`sec` is `int32`).
     pub fn from_ns(stamp_ns: u64) -> Result<Self> {
         let sec =
@@ -47,6 +53,15 @@ impl Time {
             sec,
             nanosec: (stamp_ns % NS_PER_S) as u32,
         })
+    }
+
+    /// The time `stamp_ns` nanoseconds after the epoch, or [`Time::MAX`] for a stamp after 2038-01-19.
+    ///
+    /// Messages are stamped this way so a clock past 2038 never stops a recording: the ROS stamp then
+    /// reads 2038-01-19T03:14:07.999999999Z, while the MCAP log and publish times (`u64` ns) keep the
+    /// full value.
+    pub fn saturating_from_ns(stamp_ns: u64) -> Self {
+        Self::from_ns(stamp_ns).unwrap_or(Self::MAX)
     }
 
     /// Nanoseconds since the epoch; fails for negative times or `nanosec` >= 1e9.
@@ -72,10 +87,11 @@ pub struct Header {
 }
 
 impl Header {
-    /// A header from a stamp in ns and a frame.
+    /// A header from a stamp in ns and a frame. A stamp after 2038 saturates at [`Time::MAX`] (see
+    /// [`Time::saturating_from_ns`]); the message's MCAP times carry the full stamp.
     pub fn new(stamp_ns: u64, frame_id: impl Into<String>) -> Result<Self> {
         Ok(Self {
-            stamp: Time::from_ns(stamp_ns)?,
+            stamp: Time::saturating_from_ns(stamp_ns),
             frame_id: frame_id.into(),
         })
     }
@@ -223,6 +239,19 @@ pub struct RecorderStats {
     pub dropped: Vec<u64>,
     /// Samples with a non-zero sensor status word.
     pub flagged: Vec<u64>,
+    /// Samples whose sequence number went backwards on the same publisher, or jumped implausibly far.
+    pub out_of_order: Vec<u64>,
+}
+
+/// [`RecorderStats`] as files before `out_of_order` wrote it; read with `out_of_order` all zero.
+#[derive(Deserialize)]
+struct RecorderStatsWithoutOutOfOrder {
+    header: Header,
+    topics: Vec<String>,
+    received: Vec<u64>,
+    sequence_gaps: Vec<u64>,
+    dropped: Vec<u64>,
+    flagged: Vec<u64>,
 }
 
 /// Counters of one topic: one column of [`RecorderStats`].
@@ -238,6 +267,10 @@ pub struct TopicStats {
     pub dropped: u64,
     /// Samples with a non-zero sensor status word.
     pub flagged: u64,
+    /// Samples whose sequence number went backwards on the same publisher, or jumped implausibly far
+    /// (0 in files written before the recorder counted it).
+    #[serde(default)]
+    pub out_of_order: u64,
 }
 
 impl RecorderStats {
@@ -250,6 +283,7 @@ impl RecorderStats {
             sequence_gaps: topics.iter().map(|t| t.sequence_gaps).collect(),
             dropped: topics.iter().map(|t| t.dropped).collect(),
             flagged: topics.iter().map(|t| t.flagged).collect(),
+            out_of_order: topics.iter().map(|t| t.out_of_order).collect(),
         })
     }
 
@@ -261,6 +295,7 @@ impl RecorderStats {
             ("sequence_gaps", self.sequence_gaps.len()),
             ("dropped", self.dropped.len()),
             ("flagged", self.flagged.len()),
+            ("out_of_order", self.out_of_order.len()),
         ] {
             if len != n {
                 return Err(SchemaError::LengthMismatch {
@@ -277,6 +312,7 @@ impl RecorderStats {
                 sequence_gaps: self.sequence_gaps[i],
                 dropped: self.dropped[i],
                 flagged: self.flagged[i],
+                out_of_order: self.out_of_order[i],
             })
             .collect())
     }
@@ -288,6 +324,21 @@ pub trait RosMessage: Serialize + DeserializeOwned {
     const ROLE: Role;
     /// The MCAP schema name, e.g. `sensor_msgs/msg/JointState`.
     const SCHEMA_NAME: &'static str = Self::ROLE.ros_type();
+
+    /// Decodes a CDR body; returns the message and the bytes it used.
+    fn from_cdr<BO: ByteOrder>(body: &[u8]) -> Result<(Self, usize)> {
+        cdr_body::<Self, BO>(Self::SCHEMA_NAME, body)
+    }
+}
+
+fn cdr_body<T: DeserializeOwned, BO: ByteOrder>(schema: &'static str, body: &[u8]) -> Result<(T, usize)> {
+    cdr_encoding::from_bytes::<T, BO>(body).map_err(|e| match e {
+        cdr_encoding::Error::Eof => SchemaError::UnexpectedEnd {
+            schema,
+            len: body.len(),
+        },
+        e => SchemaError::Cdr(e),
+    })
 }
 
 impl RosMessage for JointState {
@@ -307,6 +358,28 @@ impl RosMessage for TrialEvent {
 }
 impl RosMessage for RecorderStats {
     const ROLE: Role = Role::RecorderStats;
+
+    /// Files written before `out_of_order` end the message after `flagged`: read those with
+    /// `out_of_order` zero rather than refuse them.
+    fn from_cdr<BO: ByteOrder>(body: &[u8]) -> Result<(Self, usize)> {
+        match cdr_body::<Self, BO>(Self::SCHEMA_NAME, body) {
+            Err(SchemaError::UnexpectedEnd { .. }) => {
+                let (old, used) = cdr_body::<RecorderStatsWithoutOutOfOrder, BO>(Self::SCHEMA_NAME, body)?;
+                let out_of_order = vec![0; old.topics.len()];
+                let stats = Self {
+                    header: old.header,
+                    topics: old.topics,
+                    received: old.received,
+                    sequence_gaps: old.sequence_gaps,
+                    dropped: old.dropped,
+                    flagged: old.flagged,
+                    out_of_order,
+                };
+                Ok((stats, used))
+            }
+            other => other,
+        }
+    }
 }
 
 /// Encodes a message as CDR little endian with the encapsulation header `00 01 00 00`.
@@ -357,13 +430,7 @@ pub fn decode<T: RosMessage>(data: &[u8]) -> Result<T> {
 }
 
 fn from_body<T: RosMessage, BO: ByteOrder>(body: &[u8]) -> Result<(T, usize)> {
-    cdr_encoding::from_bytes::<T, BO>(body).map_err(|e| match e {
-        cdr_encoding::Error::Eof => SchemaError::UnexpectedEnd {
-            schema: T::SCHEMA_NAME,
-            len: body.len(),
-        },
-        e => SchemaError::Cdr(e),
-    })
+    T::from_cdr::<BO>(body)
 }
 
 /// Any message this crate decodes, tagged by type.
@@ -589,6 +656,49 @@ impl TrialEvent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stamps_past_2038_saturate_in_headers() {
+        let last_ns = i32::MAX as u64 * NS_PER_S + 999_999_999;
+        assert_eq!(Time::from_ns(last_ns).unwrap(), Time::MAX);
+        assert!(Time::from_ns(last_ns + 1).is_err(), "the strict conversion still refuses");
+        for stamp_ns in [last_ns + 1, 4_102_444_800_000_000_000, u64::MAX] {
+            assert_eq!(Time::saturating_from_ns(stamp_ns), Time::MAX, "{stamp_ns}");
+            assert_eq!(Header::new(stamp_ns, "ft").unwrap().stamp, Time::MAX);
+        }
+        assert_eq!(Time::saturating_from_ns(5_000_000_007), Time { sec: 5, nanosec: 7 });
+        // The recorder's stats message of 2100 encodes (it stopped the recording before).
+        let stats = RecorderStats::from_topics(4_102_444_800_000_000_000, &[TopicStats::default()]).unwrap();
+        let back: RecorderStats = decode(&encode(&stats).unwrap()).unwrap();
+        assert_eq!(back.header.stamp, Time::MAX);
+    }
+
+    #[test]
+    fn recorder_stats_without_out_of_order_still_decode() {
+        let stats = RecorderStats::from_topics(
+            1_700_000_000_000_000_000,
+            &[TopicStats {
+                topic: "/wrench".into(),
+                received: 10,
+                sequence_gaps: 1,
+                dropped: 2,
+                flagged: 3,
+                out_of_order: 4,
+            }],
+        )
+        .unwrap();
+        let bytes = encode(&stats).unwrap();
+        assert_eq!(decode::<RecorderStats>(&bytes).unwrap(), stats);
+        // The old layout is the new one without the last sequence (u32 count 1, 4 bytes of padding, one u64).
+        let old = &bytes[..bytes.len() - 16];
+        let back: RecorderStats = decode(old).unwrap();
+        assert_eq!(back.out_of_order, [0]);
+        assert_eq!(back.flagged, [3]);
+        assert!(matches!(
+            decode::<RecorderStats>(&bytes[..bytes.len() - 30]),
+            Err(SchemaError::UnexpectedEnd { .. })
+        ));
+    }
 
     #[test]
     fn stamps_convert_both_ways_and_reject_what_does_not_fit() {

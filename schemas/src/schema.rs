@@ -164,6 +164,10 @@ uint64[] dropped
 
 # Samples written with a non-zero sensor status word.
 uint64[] flagged
+
+# Samples whose sequence number went backwards on the same publisher, or jumped further ahead than
+# the publisher can have sent (the recorder then counts from the new number again).
+uint64[] out_of_order
 "
     };
 }

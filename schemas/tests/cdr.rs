@@ -55,12 +55,14 @@ fn every_live_payload_round_trips_through_cdr() {
             sequence_gaps: 2,
             dropped: 1,
             flagged: 3,
+            out_of_order: 4,
         }],
     )
     .unwrap();
     let back: RecorderStats = decode(&encode(&stats).unwrap()).unwrap();
     assert_eq!(back, stats);
     assert_eq!(back.to_topics().unwrap()[0].sequence_gaps, 2);
+    assert_eq!(back.to_topics().unwrap()[0].out_of_order, 4);
 }
 
 // Expected bytes follow the ROS 2 (rmw, XCDR1 plain CDR) layout: encapsulation 00 01 00 00, then
