@@ -42,8 +42,18 @@ const CLOCK_EVERY: usize = 32;
 const PUSH_MESSAGES: usize = 1024;
 /// ... or is this old, so the write thread wakes up rarely (it costs CPU at lab rates).
 const PUSH_AGE: Duration = Duration::from_millis(10);
-/// Publishers remembered per topic for gap accounting.
+/// Publishers remembered per topic for gap accounting before an idle one is forgotten.
 const MAX_TRACKED_PUBLISHERS: usize = 16;
+/// Beyond [`MAX_TRACKED_PUBLISHERS`] the table grows only while every publisher in it is active; at
+/// this many (far beyond a service's publisher limit) the least recently seen goes regardless.
+const HARD_MAX_TRACKED_PUBLISHERS: usize = 64;
+/// A publisher seen this recently is active and is never forgotten to make room for another.
+const ACTIVE_WITHIN: Duration = Duration::from_secs(1);
+/// A publisher may run this much faster than its declared rate before a jump in its numbering is
+/// implausible...
+const JUMP_RATE_MARGIN: f64 = 2.0;
+/// ... plus this long of samples, so a short silence (or a coarse clock) never looks like a jump.
+const JUMP_SLACK: Duration = Duration::from_secs(1);
 
 /// Nanoseconds since the Unix epoch.
 pub fn now_ns() -> u64 {
@@ -73,7 +83,9 @@ impl Recordable for WrenchSample {
 #[derive(Debug, Clone, Copy)]
 struct Track {
     publisher: u128,
-    next: u64,
+    /// The newest sequence number seen (not the next expected one, so `u64::MAX` needs no overflow).
+    last: u64,
+    last_seen: Instant,
 }
 
 /// Sequence accounting of one topic, per publisher.
@@ -84,41 +96,85 @@ struct Track {
 /// restarted (a driver that keeps its counter): the numbers in between are a gap. A restarted
 /// publisher that counts from 0 again leaves no measurable gap; it is still counted as a joined
 /// publisher.
-#[derive(Debug, Default)]
+///
+/// A jump is *implausible* when it goes backwards, or forwards by more than the publisher can have
+/// sent since its previous sample: [`JUMP_RATE_MARGIN`] times the declared rate over the time between
+/// them plus [`JUMP_SLACK`]. Such a jump (a corrupted or reset counter, say to 2^63) is counted in
+/// `out_of_order`, not as a gap, and counting starts again from the new number, so the gaps after it
+/// are still counted. A duplicate (the same number again) is out of order but changes nothing.
+#[derive(Debug)]
 pub(crate) struct Tracks {
     tracks: Vec<Track>,
     seen_any: bool,
+    rate_hz: f64,
 }
 
 impl Tracks {
-    /// Accounts one sample; returns the gap it reveals.
-    pub(crate) fn observe(&mut self, publisher: u128, sequence: u64, counters: &TopicCounters) -> u64 {
+    /// Tracks for a topic published at `rate_hz`.
+    pub(crate) fn new(rate_hz: f64) -> Self {
+        Self {
+            tracks: Vec::new(),
+            seen_any: false,
+            rate_hz,
+        }
+    }
+
+    /// The largest forward step from `last` seen at `since` to a sample seen at `now` that is a gap
+    /// rather than an implausible jump.
+    fn max_plausible_step(&self, since: Instant, now: Instant) -> u64 {
+        let elapsed = now.saturating_duration_since(since) + JUMP_SLACK;
+        let samples = JUMP_RATE_MARGIN * self.rate_hz.max(0.0) * elapsed.as_secs_f64();
+        // Float to int saturates; at least 1 so that consecutive numbers are always plausible.
+        (samples as u64).max(1)
+    }
+
+    /// Accounts one sample seen at `now`; returns the gap it reveals.
+    pub(crate) fn observe(
+        &mut self,
+        publisher: u128,
+        sequence: u64,
+        now: Instant,
+        counters: &TopicCounters,
+    ) -> u64 {
         let mut gap = 0;
-        if let Some(track) = self.tracks.iter_mut().find(|t| t.publisher == publisher) {
-            if sequence >= track.next {
-                gap = sequence - track.next;
-                track.next = sequence + 1;
-            } else {
-                counters.out_of_order.fetch_add(1, Ordering::Relaxed);
+        if let Some(i) = self.tracks.iter().position(|t| t.publisher == publisher) {
+            let Some(track) = self.tracks.get(i).copied() else {
+                return 0;
+            };
+            let max_step = self.max_plausible_step(track.last_seen, now);
+            match sequence.checked_sub(track.last) {
+                Some(step) if step > 0 && step <= max_step => gap = step - 1,
+                // A duplicate, backwards, or too far ahead: count the event and count gaps from
+                // the new number on.
+                _ => {
+                    counters.out_of_order.fetch_add(1, Ordering::Relaxed);
+                }
+            }
+            if let Some(track) = self.tracks.get_mut(i) {
+                track.last = sequence;
+                track.last_seen = now;
             }
         } else {
             if self.seen_any {
                 counters.publishers_joined.fetch_add(1, Ordering::Relaxed);
                 let continued = (self.tracks.iter().enumerate())
-                    .filter(|(_, t)| t.next <= sequence)
-                    .max_by_key(|(_, t)| t.next)
-                    .map(|(i, _)| i);
-                if let Some(i) = continued {
-                    gap = sequence - self.tracks[i].next;
+                    .filter(|(_, t)| {
+                        t.last < sequence && sequence - t.last <= self.max_plausible_step(t.last_seen, now)
+                    })
+                    .max_by_key(|(_, t)| t.last)
+                    .map(|(i, t)| (i, sequence - t.last - 1));
+                if let Some((i, missing)) = continued {
+                    gap = missing;
                     self.tracks.remove(i);
                 }
             }
             if self.tracks.len() >= MAX_TRACKED_PUBLISHERS {
-                self.tracks.remove(0);
+                self.evict_one(now, counters);
             }
             self.tracks.push(Track {
                 publisher,
-                next: sequence + 1,
+                last: sequence,
+                last_seen: now,
             });
             self.seen_any = true;
         }
@@ -126,6 +182,19 @@ impl Tracks {
             counters.sequence_gaps.fetch_add(gap, Ordering::Relaxed);
         }
         gap
+    }
+
+    /// Forgets the least recently seen publisher if it is idle (or the table is at its hard limit).
+    fn evict_one(&mut self, now: Instant, counters: &TopicCounters) {
+        let oldest = (self.tracks.iter().enumerate())
+            .min_by_key(|(_, t)| t.last_seen)
+            .map(|(i, t)| (i, now.saturating_duration_since(t.last_seen)));
+        if let Some((i, idle)) = oldest
+            && (idle >= ACTIVE_WITHIN || self.tracks.len() >= HARD_MAX_TRACKED_PUBLISHERS)
+        {
+            self.tracks.remove(i);
+            counters.publishers_evicted.fetch_add(1, Ordering::Relaxed);
+        }
     }
 }
 
@@ -136,6 +205,9 @@ struct Round<'a> {
     room: usize,
     /// Take samples even without room, counting them as dropped.
     drop_excess: bool,
+    /// When the round started: what the sequence tracking takes as the samples' arrival (a round
+    /// lasts far less than the plausibility slack).
+    now: Instant,
 }
 
 trait Input {
@@ -172,7 +244,7 @@ impl<T: Recordable> Input for TopicInput<T> {
             let origin = sample.origin().value();
             taken += 1;
             c.arrived.fetch_add(1, Ordering::Relaxed);
-            self.tracks.observe(origin, payload.sequence(), c);
+            self.tracks.observe(origin, payload.sequence(), round.now, c);
             if payload.flagged() {
                 c.flagged.fetch_add(1, Ordering::Relaxed);
             }
@@ -235,7 +307,7 @@ fn open_input<T: Recordable>(
     Ok(Box::new(TopicInput {
         index,
         subscriber,
-        tracks: Tracks::default(),
+        tracks: Tracks::new(rate_hz),
         warned_invalid: false,
     }))
 }
@@ -315,6 +387,7 @@ pub(crate) fn receive_loop(
                 batch: &mut batch,
                 room,
                 drop_excess,
+                now: Instant::now(),
             };
             let (mut taken, mut more_waiting) = (0, false);
             for input in &mut inputs {
@@ -382,23 +455,113 @@ fn push(queue: &BatchQueue, batch: Batch, counters: &Counters) {
 mod tests {
     use super::*;
 
+    /// Observes with the clock at `at_ms` after `t0`.
+    fn at(t: &mut Tracks, t0: Instant, at_ms: u64, publisher: u128, sequence: u64, c: &TopicCounters) -> u64 {
+        t.observe(publisher, sequence, t0 + Duration::from_millis(at_ms), c)
+    }
+
     #[test]
     fn gaps_are_counted_per_publisher_and_across_restarts() {
         let c = TopicCounters::default();
-        let mut t = Tracks::default();
+        let mut t = Tracks::new(1000.0);
+        let t0 = Instant::now();
         // The recording may start mid-stream: no gap before the first sample.
-        assert_eq!(t.observe(1, 10, &c), 0);
-        assert_eq!(t.observe(1, 11, &c), 0);
-        assert_eq!(t.observe(1, 14, &c), 2);
+        assert_eq!(at(&mut t, t0, 0, 1, 10, &c), 0);
+        assert_eq!(at(&mut t, t0, 1, 1, 11, &c), 0);
+        assert_eq!(at(&mut t, t0, 4, 1, 14, &c), 2);
         // A second publisher on the same topic (acquire mark) numbers from 0: not a gap.
-        assert_eq!(t.observe(2, 0, &c), 0);
-        assert_eq!(t.observe(1, 15, &c), 0);
+        assert_eq!(at(&mut t, t0, 4, 2, 0, &c), 0);
+        assert_eq!(at(&mut t, t0, 5, 1, 15, &c), 0);
         // Publisher 1 restarts as publisher 3 and keeps its numbering: 16..=19 are missing.
-        assert_eq!(t.observe(3, 20, &c), 4);
-        assert_eq!(t.observe(3, 21, &c), 0);
-        assert_eq!(t.observe(3, 21, &c), 0, "a duplicate is not a gap");
+        assert_eq!(at(&mut t, t0, 10, 3, 20, &c), 4);
+        assert_eq!(at(&mut t, t0, 11, 3, 21, &c), 0);
+        assert_eq!(at(&mut t, t0, 11, 3, 21, &c), 0, "a duplicate is not a gap");
         assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 6);
         assert_eq!(c.publishers_joined.load(Ordering::Relaxed), 2);
         assert_eq!(c.out_of_order.load(Ordering::Relaxed), 1);
+    }
+
+    #[test]
+    fn a_jump_to_2_pow_63_re_baselines_and_gaps_are_still_counted() {
+        let c = TopicCounters::default();
+        let mut t = Tracks::new(1000.0);
+        let t0 = Instant::now();
+        assert_eq!(at(&mut t, t0, 0, 1, 100, &c), 0);
+        assert_eq!(at(&mut t, t0, 1, 1, 1u64 << 63, &c), 0, "not a gap of 2^63");
+        assert_eq!(c.out_of_order.load(Ordering::Relaxed), 1);
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 0);
+        // Counting goes on from the new number.
+        assert_eq!(at(&mut t, t0, 2, 1, (1u64 << 63) + 1, &c), 0);
+        assert_eq!(at(&mut t, t0, 5, 1, (1u64 << 63) + 4, &c), 2);
+        // Back down again (the counter was reset): one more event, and gaps from there.
+        assert_eq!(at(&mut t, t0, 6, 1, 0, &c), 0);
+        assert_eq!(at(&mut t, t0, 8, 1, 3, &c), 2);
+        assert_eq!(c.out_of_order.load(Ordering::Relaxed), 2);
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 4);
+    }
+
+    #[test]
+    fn a_long_silence_allows_a_long_gap_and_no_more() {
+        let c = TopicCounters::default();
+        let mut t = Tracks::new(1000.0);
+        let t0 = Instant::now();
+        at(&mut t, t0, 0, 1, 0, &c);
+        // 10 s silent at 1 kHz: 10 000 missing is plausible (2 × 1 kHz × 11 s allows 22 000).
+        assert_eq!(at(&mut t, t0, 10_000, 1, 10_001, &c), 10_000);
+        // 100 000 ahead 10 ms later is not: the publisher cannot have sent them.
+        assert_eq!(at(&mut t, t0, 10_010, 1, 110_001, &c), 0);
+        assert_eq!(c.out_of_order.load(Ordering::Relaxed), 1);
+        assert_eq!(at(&mut t, t0, 10_011, 1, 110_003, &c), 1);
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 10_001);
+    }
+
+    #[test]
+    fn u64_max_needs_no_overflow() {
+        let c = TopicCounters::default();
+        let mut t = Tracks::new(1000.0);
+        let t0 = Instant::now();
+        assert_eq!(at(&mut t, t0, 0, 1, u64::MAX - 2, &c), 0);
+        assert_eq!(at(&mut t, t0, 1, 1, u64::MAX, &c), 1);
+        assert_eq!(at(&mut t, t0, 2, 1, u64::MAX, &c), 0, "a duplicate at the top");
+        // Wrapping to 0 goes backwards: counted once, then counting goes on.
+        assert_eq!(at(&mut t, t0, 3, 1, 0, &c), 0);
+        assert_eq!(at(&mut t, t0, 4, 1, 2, &c), 1);
+        // A new publisher at u64::MAX does not continue anything past the top.
+        assert_eq!(at(&mut t, t0, 5, 2, u64::MAX, &c), 0);
+        assert_eq!(at(&mut t, t0, 6, 3, u64::MAX, &c), 0);
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 2);
+        assert_eq!(c.out_of_order.load(Ordering::Relaxed), 2);
+    }
+
+    #[test]
+    fn a_seventeenth_publisher_never_evicts_the_active_driver() {
+        let c = TopicCounters::default();
+        let mut t = Tracks::new(1000.0);
+        let t0 = Instant::now();
+        // The driver came first, so it is the oldest entry; 15 short-lived tools (acquire mark)
+        // follow, each numbering from 0.
+        at(&mut t, t0, 0, 1, 0, &c);
+        for tool in 0..15u64 {
+            at(&mut t, t0, tool, 100 + u128::from(tool), 0, &c);
+        }
+        // Much later the driver still publishes; one more tool arrives.
+        at(&mut t, t0, 5_000, 1, 5_000, &c);
+        at(&mut t, t0, 5_001, 999, 0, &c);
+        assert_eq!(c.publishers_evicted.load(Ordering::Relaxed), 1, "one idle tool forgotten");
+        // The driver's gaps are still counted as its own.
+        assert_eq!(at(&mut t, t0, 5_004, 1, 5_004, &c), 3);
+        assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 4_999 + 3);
+        assert_eq!(c.publishers_joined.load(Ordering::Relaxed), 16);
+
+        // When all 16 are active, none is forgotten: the table grows instead.
+        let c = TopicCounters::default();
+        let mut t = Tracks::new(1000.0);
+        // Each numbers below the others, so none is taken as another's restart.
+        for p in 0..17u128 {
+            at(&mut t, t0, 0, p, 10_000_000 - 1_000 * p as u64, &c);
+        }
+        assert_eq!(c.publishers_evicted.load(Ordering::Relaxed), 0);
+        assert_eq!(t.tracks.len(), 17);
+        assert_eq!(at(&mut t, t0, 1, 0, 10_000_002, &c), 1, "the first one is still tracked");
     }
 }

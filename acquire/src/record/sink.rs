@@ -207,6 +207,12 @@ impl Sink {
             .map(|t| (t.topic.as_str(), t.publishers_joined))
             .collect();
         record.insert("publishers_joined".into(), json(&joined));
+        let evicted: BTreeMap<&str, u64> = snapshot
+            .topics
+            .iter()
+            .map(|t| (t.topic.as_str(), t.publishers_evicted))
+            .collect();
+        record.insert("publishers_evicted".into(), json(&evicted));
         let write_error = self.write_error();
         self.writer()?
             .write_metadata_record(nullstiff_schemas::metadata::RECORDER_SUMMARY_RECORD, record)

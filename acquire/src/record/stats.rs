@@ -23,8 +23,12 @@ pub struct TopicCounters {
     pub flagged: AtomicU64,
     /// Publishers that appeared after the first one (restarts, or a second tool such as `acquire mark`).
     pub publishers_joined: AtomicU64,
-    /// Samples whose sequence number went backwards on the same publisher.
+    /// Samples whose sequence number went backwards on the same publisher or jumped implausibly far
+    /// ahead (gap counting then starts again from it).
     pub out_of_order: AtomicU64,
+    /// Publishers forgotten to make room for new ones (never one active in the last second); a gap
+    /// across a forgotten publisher's restart is not counted.
+    pub publishers_evicted: AtomicU64,
 }
 
 /// One topic's counters with its name.
@@ -89,6 +93,7 @@ impl Counters {
                     flagged: load(&t.counters.flagged),
                     publishers_joined: load(&t.counters.publishers_joined),
                     out_of_order: load(&t.counters.out_of_order),
+                    publishers_evicted: load(&t.counters.publishers_evicted),
                     rate_hz: 0.0,
                 })
                 .collect(),
@@ -120,8 +125,10 @@ pub struct TopicSnapshot {
     pub flagged: u64,
     /// Publishers that joined after the first.
     pub publishers_joined: u64,
-    /// Samples whose sequence went backwards.
+    /// Samples whose sequence went backwards or jumped implausibly far.
     pub out_of_order: u64,
+    /// Publishers forgotten to make room for new ones.
+    pub publishers_evicted: u64,
     /// Written samples per second since the previous status.
     pub rate_hz: f64,
 }
@@ -154,6 +161,7 @@ impl Snapshot {
                 sequence_gaps: t.sequence_gaps,
                 dropped: t.dropped,
                 flagged: t.flagged,
+                out_of_order: t.out_of_order,
             })
             .collect()
     }
@@ -187,6 +195,9 @@ impl Snapshot {
             if t.dropped > 0 {
                 let _ = write!(line, " DROPPED {}", t.dropped);
             }
+            if t.out_of_order > 0 {
+                let _ = write!(line, " out-of-order {}", t.out_of_order);
+            }
         }
         let _ = write!(line, " | {}", human_bytes(self.bytes_written));
         if self.lost() > 0 {
@@ -198,14 +209,20 @@ impl Snapshot {
     /// The final summary, a small table.
     pub fn summary_table(&self) -> String {
         let mut out = format!(
-            "{:<20} {:>10} {:>8} {:>8} {:>8} {:>6}\n",
-            "topic", "received", "gaps", "dropped", "flagged", "joins"
+            "{:<20} {:>10} {:>8} {:>8} {:>8} {:>12} {:>6}\n",
+            "topic", "received", "gaps", "dropped", "flagged", "out_of_order", "joins"
         );
         for t in &self.topics {
             let _ = writeln!(
                 out,
-                "{:<20} {:>10} {:>8} {:>8} {:>8} {:>6}",
-                t.topic, t.received, t.sequence_gaps, t.dropped, t.flagged, t.publishers_joined
+                "{:<20} {:>10} {:>8} {:>8} {:>8} {:>12} {:>6}",
+                t.topic,
+                t.received,
+                t.sequence_gaps,
+                t.dropped,
+                t.flagged,
+                t.out_of_order,
+                t.publishers_joined
             );
         }
         let _ = write!(
@@ -248,6 +265,7 @@ mod tests {
         let before = counters.snapshot();
         counters.topics[0].counters.written.store(1100, Ordering::Relaxed);
         counters.topics[0].counters.dropped.store(3, Ordering::Relaxed);
+        counters.topics[0].counters.out_of_order.store(2, Ordering::Relaxed);
         counters.bytes_written.store(3 << 20, Ordering::Relaxed);
         let now = counters
             .snapshot()
@@ -257,7 +275,11 @@ mod tests {
         assert!(line.contains("wrench 1000/s"), "{line}");
         assert!(line.contains("DROPPED 3"), "{line}");
         assert!(line.contains("3.0 MiB"), "{line}");
-        assert!(now.summary_table().contains("3 samples lost"));
+        assert!(line.contains("out-of-order 2"), "{line}");
+        let table = now.summary_table();
+        assert!(table.contains("3 samples lost"), "{table}");
+        assert!(table.contains("out_of_order"), "{table}");
+        assert_eq!(now.topic_stats()[0].out_of_order, 2);
         assert_eq!(human_bytes(17), "17 B");
     }
 }
