@@ -51,6 +51,9 @@ struct RecorderRowKeys {
     dropped: u64,
     #[serde(default)]
     flagged: u64,
+    /// Absent in reports of recordings made before the recorder counted it.
+    #[serde(default)]
+    out_of_order: u64,
 }
 
 impl From<RecorderRow> for RecorderRowKeys {
@@ -62,6 +65,7 @@ impl From<RecorderRow> for RecorderRowKeys {
             gaps: r.stats.sequence_gaps,
             dropped: r.stats.dropped,
             flagged: r.stats.flagged,
+            out_of_order: r.stats.out_of_order,
         }
     }
 }
@@ -76,6 +80,7 @@ impl From<RecorderRowKeys> for RecorderRow {
                 sequence_gaps: r.gaps,
                 dropped: r.dropped,
                 flagged: r.flagged,
+                out_of_order: r.out_of_order,
             },
         }
     }

@@ -191,13 +191,21 @@ fn recorder(input: &ReportInput) -> Section {
     }
     let gaps: u64 = input.recorder.iter().map(|r| r.stats.sequence_gaps).sum();
     let dropped: u64 = input.recorder.iter().map(|r| r.stats.dropped).sum();
+    let out_of_order: u64 = input.recorder.iter().map(|r| r.stats.out_of_order).sum();
     s.paragraphs.push(format!(
         "{gaps} sequence gaps and {dropped} dropped messages in total."
     ));
-    s.warn = gaps > 0 || dropped > 0;
+    if out_of_order > 0 {
+        // A jump in the numbering hides how much was lost across it: the gap count is a lower bound.
+        s.paragraphs.push(format!(
+            "{out_of_order} samples out of order (sequence numbers that went backwards or jumped \
+             implausibly far); losses across such a jump are not counted as gaps."
+        ));
+    }
+    s.warn = gaps > 0 || dropped > 0 || out_of_order > 0;
     s.tables.push(Table {
         caption: String::new(),
-        headers: ["file", "topic", "written", "gaps", "dropped", "flagged"]
+        headers: ["file", "topic", "written", "gaps", "dropped", "flagged", "out of order"]
             .map(String::from)
             .to_vec(),
         rows: input
@@ -211,6 +219,7 @@ fn recorder(input: &ReportInput) -> Section {
                     r.stats.sequence_gaps.to_string(),
                     r.stats.dropped.to_string(),
                     r.stats.flagged.to_string(),
+                    r.stats.out_of_order.to_string(),
                 ]
             })
             .collect(),
@@ -403,4 +412,37 @@ fn optimum(input: &ReportInput) -> Option<Section> {
         }],
         ..Section::default()
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::RecorderRow;
+    use nullstiff_schemas::ros::TopicStats;
+
+    #[test]
+    fn the_recorder_section_shows_and_warns_about_out_of_order_samples() {
+        let mut input = ReportInput::default();
+        input.recorder.push(RecorderRow {
+            file: "a.mcap".into(),
+            stats: TopicStats {
+                topic: "/wrench".into(),
+                received: 10,
+                out_of_order: 2,
+                ..TopicStats::default()
+            },
+        });
+        let s = recorder(&input);
+        assert!(s.warn, "a jump in the numbering hides losses");
+        assert!(s.paragraphs.iter().any(|p| p.starts_with("2 samples out of order")), "{:?}", s.paragraphs);
+        let table = &s.tables[0];
+        assert_eq!(table.headers.last().map(String::as_str), Some("out of order"));
+        assert_eq!(table.rows[0].last().map(String::as_str), Some("2"));
+        // Reports written before the counter existed still read, with 0.
+        let old: RecorderRow = serde_json::from_str(
+            r#"{"file":"a","topic":"/wrench","received":1,"gaps":0,"dropped":0,"flagged":0}"#,
+        )
+        .unwrap();
+        assert_eq!(old.stats.out_of_order, 0);
+    }
 }

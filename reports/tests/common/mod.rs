@@ -183,6 +183,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     sequence_gaps: 0,
                     dropped: 0,
                     flagged: 0,
+                    out_of_order: 0,
                 },
             },
             RecorderRow {
@@ -193,6 +194,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     sequence_gaps: 1,
                     dropped: 2,
                     flagged: 3,
+                    out_of_order: 1,
                 },
             },
         ],
