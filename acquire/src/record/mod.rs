@@ -127,17 +127,17 @@ pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport
 
     watch(opts, &counters, stop_flag, started);
 
-    let received = receiver
-        .join()
-        .map_err(|_| AcquireError::ThreadPanicked { thread: "receive" })?;
-    let written = writer
-        .join()
-        .map_err(|_| AcquireError::ThreadPanicked { thread: "write" })?;
+    // Both are joined before either result counts: a receive thread that panicked has closed the
+    // queue (see `receive`), and the writer must still finish and index the file.
+    let received = receiver.join();
+    let written = writer.join();
     if opts.status == StatusMode::Text && std::io::stderr().is_terminal() {
         eprintln!();
     }
+    let written = written.map_err(|_| AcquireError::ThreadPanicked { thread: "write" })?;
+    let received = received.map_err(|_| AcquireError::ThreadPanicked { thread: "receive" });
     let (snapshot, files) = written?;
-    received?;
+    received??;
     Ok(RecordReport {
         snapshot,
         files,

@@ -315,6 +315,22 @@ fn open_input<T: Recordable>(
 /// The node and the subscribers it owns.
 type Inputs = (Node<ipc::Service>, Vec<Box<dyn Input>>);
 
+/// Closes the queue however the receive thread ends, so the write thread always finishes (and
+/// indexes) the file. A panic also stops the recording as failed: nothing fills the queue any more.
+struct CloseOnExit<'a> {
+    queue: &'a BatchQueue,
+    stop: &'a StopFlag,
+}
+
+impl Drop for CloseOnExit<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.stop.fail(StopReason::ReceiveFailed);
+        }
+        self.queue.close();
+    }
+}
+
 /// Receives until `stop` stops, then takes what the subscribers still hold and closes the queue.
 ///
 /// `ready` is called once the subscribers exist (with the error if they could not be created), so the
@@ -327,6 +343,7 @@ pub(crate) fn receive_loop(
     stop: &StopFlag,
     ready: impl FnOnce(Result<()>),
 ) -> Result<()> {
+    let _close = CloseOnExit { queue, stop };
     let setup = || -> Result<Inputs> {
         let node = NodeBuilder::new()
             // The recorder handles SIGINT/SIGTERM itself (to finish the file).
@@ -356,7 +373,6 @@ pub(crate) fn receive_loop(
         Err(e) => {
             // The caller reports it; this thread just ends.
             ready(Err(e));
-            queue.close();
             return Ok(());
         }
     };
@@ -430,7 +446,6 @@ pub(crate) fn receive_loop(
         // The write thread finishes the file and the caller stops watching; the error goes up.
         stop.stop(StopReason::ReceiveFailed);
     }
-    queue.close();
     result
 }
 
@@ -454,10 +469,40 @@ fn push(queue: &BatchQueue, batch: Batch, counters: &Counters) {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::record::queue::Popped;
 
     /// Observes with the clock at `at_ms` after `t0`.
     fn at(t: &mut Tracks, t0: Instant, at_ms: u64, publisher: u128, sequence: u64, c: &TopicCounters) -> u64 {
         t.observe(publisher, sequence, t0 + Duration::from_millis(at_ms), c)
+    }
+
+    #[test]
+    fn a_panicking_receive_thread_still_closes_the_queue_and_fails_the_run() {
+        let (queue, stop) = (BatchQueue::new(4), StopFlag::new());
+        let panicked = std::thread::scope(|s| {
+            s.spawn(|| {
+                let _close = CloseOnExit {
+                    queue: &queue,
+                    stop: &stop,
+                };
+                panic!("a bug in the receive thread");
+            })
+            .join()
+            .is_err()
+        });
+        assert!(panicked);
+        assert!(matches!(queue.pop(Duration::ZERO), Popped::Closed), "the writer finishes");
+        assert_eq!(stop.reason(), StopReason::ReceiveFailed);
+
+        // Ending normally closes it too, and leaves the reason alone.
+        let (queue, stop) = (BatchQueue::new(4), StopFlag::new());
+        stop.stop(StopReason::Duration);
+        drop(CloseOnExit {
+            queue: &queue,
+            stop: &stop,
+        });
+        assert!(matches!(queue.pop(Duration::ZERO), Popped::Closed));
+        assert_eq!(stop.reason(), StopReason::Duration);
     }
 
     #[test]
