@@ -168,6 +168,10 @@ pub(crate) struct RecordArgs {
     /// Do not fdatasync at flushes (faster; a power loss may then lose more than one interval).
     #[arg(long)]
     pub(crate) no_fsync: bool,
+    /// Replace the output (and split parts) if they exist; without it an existing file is an error
+    /// and stays as it is.
+    #[arg(long)]
+    pub(crate) force: bool,
     /// Print the final summary as JSON on stdout.
     #[arg(long)]
     pub(crate) json: bool,
@@ -328,6 +332,7 @@ impl RecordArgs {
             compression_threads: self.compression_threads,
             chunk_size_bytes: self.chunk_size,
             fsync: !self.no_fsync,
+            force: self.force,
         }
     }
 

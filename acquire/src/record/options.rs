@@ -72,6 +72,8 @@ pub struct SinkOptions {
     pub chunk_size_bytes: u64,
     /// `fdatasync` at every flush.
     pub fsync: bool,
+    /// Replace existing output files; without it an existing output (or part) is an error.
+    pub force: bool,
     /// Trial metadata for every file.
     pub trial: TrialMetadata,
     /// Robot description files for every file.
@@ -112,6 +114,7 @@ impl RecordOptions {
                 compression_threads: 0,
                 chunk_size_bytes: 1 << 20,
                 fsync: true,
+                force: false,
                 trial: TrialMetadata {
                     rig: rig.clone(),
                     ..TrialMetadata::default()
@@ -191,6 +194,7 @@ impl RecordOptions {
         sink.compression_threads = flags.compression_threads;
         sink.chunk_size_bytes = flags.chunk_size_bytes;
         sink.fsync = flags.fsync;
+        sink.force = flags.force;
 
         let receive = &mut opts.receive;
         for (name, &hz) in &config.rates {
@@ -304,6 +308,8 @@ pub struct RecordFlags {
     pub chunk_size_bytes: u64,
     /// `fdatasync` at flushes.
     pub fsync: bool,
+    /// Replace existing output files.
+    pub force: bool,
 }
 
 impl RecordFlags {
@@ -332,6 +338,7 @@ impl RecordFlags {
             compression_threads: defaults.sink.compression_threads,
             chunk_size_bytes: defaults.sink.chunk_size_bytes,
             fsync: defaults.sink.fsync,
+            force: defaults.sink.force,
         }
     }
 }

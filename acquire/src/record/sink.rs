@@ -17,7 +17,7 @@ use nullstiff_schemas::ros::{RecorderStats, encode};
 use crate::error::{AcquireError, Result, io_error};
 use crate::now_ns;
 use crate::record::options::SinkOptions;
-use crate::record::queue::{BatchQueue, Popped};
+use crate::record::queue::{Batch, BatchQueue, Popped};
 use crate::record::stats::{Counters, Snapshot};
 use crate::stop::{StopFlag, StopReason};
 
@@ -32,8 +32,20 @@ pub(crate) struct SyncFile {
 }
 
 impl SyncFile {
-    fn create(path: &Path, counters: Arc<Counters>, fsync: bool) -> Result<Self> {
-        let file = File::create(path).map_err(io_error("create", path))?;
+    /// Creates `path`; unless `overwrite`, only if nothing is there (`O_EXCL`, so a file that appears
+    /// between any check and this call is not overwritten either).
+    fn create(path: &Path, counters: Arc<Counters>, fsync: bool, overwrite: bool) -> Result<Self> {
+        let file = if overwrite {
+            File::create(path)
+        } else {
+            File::options().write(true).create_new(true).open(path)
+        };
+        let file = file.map_err(|e| match e.kind() {
+            std::io::ErrorKind::AlreadyExists => AcquireError::OutputExists {
+                path: path.to_path_buf(),
+            },
+            _ => io_error("create", path)(e),
+        })?;
         Ok(Self {
             inner: BufWriter::with_capacity(1 << 18, file),
             pos: 0,
@@ -89,6 +101,48 @@ pub fn part_path(out: &Path, index: usize, split: bool) -> PathBuf {
     out.with_file_name(format!("{stem}_{index:03}.{ext}"))
 }
 
+/// Refuses to start when a file the recording would write exists already (unless `force`): `out`
+/// itself, or with splitting any part `<stem>_<digits>.<ext>` beside it, since later parts would
+/// overwrite them.
+fn check_outputs_absent(opts: &SinkOptions) -> Result<()> {
+    if opts.force {
+        return Ok(());
+    }
+    let split = opts.split_size_bytes.is_some();
+    let first = part_path(&opts.out, 0, split);
+    if std::fs::symlink_metadata(&first).is_ok() {
+        return Err(AcquireError::OutputExists { path: first });
+    }
+    if !split {
+        return Ok(());
+    }
+    let part0 = first.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    // `<stem>_000.<ext>` → prefix `<stem>_`, suffix `.<ext>`.
+    let Some((prefix, suffix)) = part0.split_once("_000.").map(|(p, s)| (format!("{p}_"), format!(".{s}")))
+    else {
+        return Ok(());
+    };
+    let dir = match first.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    // A directory that cannot be listed holds no part we could see; creating part 0 reports why.
+    let Ok(entries) = std::fs::read_dir(&dir) else {
+        return Ok(());
+    };
+    for entry in entries.flatten() {
+        let name = entry.file_name().to_string_lossy().into_owned();
+        let is_part = name
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(&suffix))
+            .is_some_and(|digits| digits.len() >= 3 && digits.bytes().all(|b| b.is_ascii_digit()));
+        if is_part {
+            return Err(AcquireError::OutputExists { path: dir.join(name) });
+        }
+    }
+    Ok(())
+}
+
 /// The write side of a recording: the open file and what it takes to start the next one.
 pub(crate) struct Sink {
     opts: SinkOptions,
@@ -108,6 +162,8 @@ pub(crate) struct Sink {
     paths: Vec<PathBuf>,
     newest_log_ns: u64,
     written_total: u64,
+    /// Per counters' topic, messages written when the last flush completed: what is safely on disk.
+    flushed_per_topic: Vec<u64>,
 }
 
 impl Sink {
@@ -118,8 +174,10 @@ impl Sink {
         counters: Arc<Counters>,
         started: Instant,
     ) -> Result<Self> {
+        check_outputs_absent(&opts)?;
         let path = part_path(&opts.out, 0, opts.split_size_bytes.is_some());
         let (writer, channel_ids, stats_channel) = open_part(&opts, &roles, &path, &counters)?;
+        let flushed_per_topic = vec![0; counters.topics.len()];
         Ok(Self {
             opts,
             roles,
@@ -135,6 +193,7 @@ impl Sink {
             part_start_bytes: 0,
             newest_log_ns: 0,
             written_total: 0,
+            flushed_per_topic,
         })
     }
 
@@ -179,12 +238,80 @@ impl Sink {
         self.write_stats()?;
         let write_error = self.write_error();
         self.writer()?.flush().map_err(write_error)?;
+        self.mark_flushed();
+        Ok(())
+    }
+
+    /// Everything written so far is on disk.
+    fn mark_flushed(&mut self) {
         self.counters
             .flushed_messages
             .store(self.written_total, Ordering::Relaxed);
         self.counters
             .flushed_log_ns
             .store(self.newest_log_ns, Ordering::Relaxed);
+        for (flushed, topic) in self.flushed_per_topic.iter_mut().zip(&self.counters.topics) {
+            *flushed = topic.counters.written.load(Ordering::Relaxed);
+        }
+    }
+
+    /// After a write error: what no completed flush covers may be lost, so it moves from written to
+    /// dropped, and the queue (with what the receive thread still drains, at most 2 s) is taken and
+    /// counted as dropped until the receive thread closes it. Then written is what is safely on disk,
+    /// and taken from iceoryx2 = written + dropped again.
+    fn count_losses_after_write_error(&mut self, queue: &BatchQueue) {
+        loop {
+            match queue.pop(std::time::Duration::from_millis(100)) {
+                Popped::Batch(batch) => {
+                    for entry in &batch.entries {
+                        self.count_dropped(entry.topic, 1);
+                    }
+                    queue.recycle(batch);
+                }
+                Popped::Timeout => {}
+                Popped::Closed => break,
+            }
+        }
+        for (flushed, topic) in self.flushed_per_topic.iter().zip(&self.counters.topics) {
+            let written = topic.counters.written.load(Ordering::Relaxed);
+            let unflushed = written.saturating_sub(*flushed);
+            topic.counters.written.fetch_sub(unflushed, Ordering::Relaxed);
+            topic.counters.dropped.fetch_add(unflushed, Ordering::Relaxed);
+        }
+    }
+
+    fn count_dropped(&self, topic: u16, n: u64) {
+        if let Some(t) = self.counters.topics.get(usize::from(topic)) {
+            t.counters.dropped.fetch_add(n, Ordering::Relaxed);
+        }
+    }
+
+    /// Writes one batch; on an error the messages not written are counted as dropped.
+    fn write_batch(&mut self, batch: &Batch, per_topic: &mut [u64]) -> Result<()> {
+        for (i, (entry, cdr)) in batch.iter().enumerate() {
+            let index = usize::from(entry.topic);
+            let Some(&channel) = self.channel_ids.get(index) else {
+                continue;
+            };
+            let write_error = self.write_error();
+            let written = self
+                .writer()
+                .and_then(|w| {
+                    w.write_to_channel(channel, entry.publish_ns, entry.log_ns, entry.sequence, cdr)
+                        .map_err(write_error)
+                });
+            if let Err(e) = written {
+                for rest in batch.entries.get(i..).unwrap_or_default() {
+                    self.count_dropped(rest.topic, 1);
+                }
+                return Err(e);
+            }
+            if let Some(count) = per_topic.get_mut(index) {
+                *count += 1;
+            }
+            self.written_total += 1;
+            self.newest_log_ns = self.newest_log_ns.max(entry.log_ns);
+        }
         Ok(())
     }
 
@@ -229,6 +356,7 @@ impl Sink {
 
     fn rotate(&mut self) -> Result<()> {
         self.finish_part(StopReason::Split)?;
+        self.mark_flushed();
         self.part += 1;
         let path = part_path(&self.opts.out, self.part, true);
         let (writer, channel_ids, stats_channel) = open_part(&self.opts, &self.roles, &path, &self.counters)?;
@@ -250,17 +378,31 @@ impl Sink {
         queue: &BatchQueue,
         stop_flag: &StopFlag,
     ) -> Result<(Snapshot, Vec<PathBuf>)> {
-        match self.write_all(queue, stop_flag) {
-            Ok(()) => {
-                self.finish_part(stop_flag.reason())
-                    .inspect_err(|_| stop_flag.fail(StopReason::WriteFailed))?;
-                Ok((self.snapshot(), self.paths.clone()))
-            }
-            Err(e) => {
-                stop_flag.fail(StopReason::WriteFailed);
-                Err(e)
-            }
-        }
+        let failed = match self.write_all(queue, stop_flag) {
+            Ok(()) => match self.finish_part(stop_flag.reason()) {
+                Ok(()) => {
+                    self.mark_flushed();
+                    return Ok((self.snapshot(), self.paths.clone()));
+                }
+                Err(e) => e,
+            },
+            Err(e) => e,
+        };
+        stop_flag.fail(StopReason::WriteFailed);
+        self.count_losses_after_write_error(queue);
+        // The final stats and summary, if the file still takes them (a full disk may have room
+        // again for a few bytes; a dead device does not): `acquire recover` needs neither.
+        let finished = self.writer.is_some() && self.finish_part(StopReason::WriteFailed).is_ok();
+        let s = self.snapshot();
+        let dropped: u64 = s.topics.iter().map(|t| t.dropped).sum();
+        let arrived: u64 = s.topics.iter().map(|t| t.arrived).sum();
+        eprintln!(
+            "write failed: {} messages safely on disk (flushed), {dropped} dropped, {arrived} received; \
+             final stats {}",
+            s.flushed_messages,
+            if finished { "written" } else { "not written" }
+        );
+        Err(failed)
     }
 
     fn write_all(&mut self, queue: &BatchQueue, stop_flag: &StopFlag) -> Result<()> {
@@ -270,19 +412,7 @@ impl Sink {
             let wait = next_flush.saturating_duration_since(Instant::now());
             match queue.pop(wait) {
                 Popped::Batch(batch) => {
-                    for (entry, cdr) in batch.iter() {
-                        let index = usize::from(entry.topic);
-                        let Some(&channel) = self.channel_ids.get(index) else {
-                            continue;
-                        };
-                        let write_error = self.write_error();
-                        self.writer()?
-                            .write_to_channel(channel, entry.publish_ns, entry.log_ns, entry.sequence, cdr)
-                            .map_err(write_error)?;
-                        per_topic[index] += 1;
-                        self.newest_log_ns = self.newest_log_ns.max(entry.log_ns);
-                    }
-                    self.written_total += batch.len() as u64;
+                    let result = self.write_batch(&batch, &mut per_topic);
                     queue.recycle(batch);
                     for (count, topic) in per_topic.iter_mut().zip(&self.counters.topics) {
                         if *count > 0 {
@@ -290,6 +420,7 @@ impl Sink {
                             *count = 0;
                         }
                     }
+                    result?;
                 }
                 Popped::Timeout => {}
                 Popped::Closed => return Ok(()),
@@ -321,7 +452,7 @@ fn open_part(
     path: &Path,
     counters: &Arc<Counters>,
 ) -> Result<(TrialWriter<SyncFile>, Vec<u16>, u16)> {
-    let file = SyncFile::create(path, counters.clone(), opts.fsync)?;
+    let file = SyncFile::create(path, counters.clone(), opts.fsync, opts.force)?;
     let write_error = |source| AcquireError::Write {
         path: path.to_path_buf(),
         source,
@@ -375,5 +506,36 @@ mod tests {
         assert_eq!(part_path(out, 0, false), out);
         assert_eq!(part_path(out, 0, true), Path::new("/data/trial_000.mcap"));
         assert_eq!(part_path(out, 12, true), Path::new("/data/trial_012.mcap"));
+    }
+
+    #[test]
+    fn existing_outputs_and_parts_are_refused_unless_forced() {
+        let dir = tempfile::tempdir().unwrap();
+        let out = dir.path().join("trial.mcap");
+        let mut opts = crate::record::RecordOptions::new(&out, "sim").sink;
+        assert!(check_outputs_absent(&opts).is_ok());
+        std::fs::write(&out, b"precious").unwrap();
+        let err = check_outputs_absent(&opts).unwrap_err();
+        assert!(matches!(&err, AcquireError::OutputExists { path } if path == &out), "{err}");
+        // Split, the output itself is not written; a later part would be.
+        opts.split_size_bytes = Some(1 << 20);
+        assert!(check_outputs_absent(&opts).is_ok());
+        std::fs::write(dir.path().join("trial_x.mcap"), b"").unwrap();
+        std::fs::write(dir.path().join("trial_01.mcap"), b"").unwrap();
+        assert!(check_outputs_absent(&opts).is_ok(), "not a part name");
+        let part = dir.path().join("trial_007.mcap");
+        std::fs::write(&part, b"").unwrap();
+        let err = check_outputs_absent(&opts).unwrap_err();
+        assert!(matches!(&err, AcquireError::OutputExists { path } if path == &part), "{err}");
+        opts.force = true;
+        assert!(check_outputs_absent(&opts).is_ok());
+
+        // The create itself refuses too (a file that appeared after the check), and keeps it.
+        let counters = Arc::new(Counters::new([]));
+        let err = SyncFile::create(&out, counters.clone(), false, false).err().unwrap();
+        assert!(matches!(err, AcquireError::OutputExists { .. }), "{err}");
+        assert_eq!(std::fs::read(&out).unwrap(), b"precious");
+        assert!(SyncFile::create(&out, counters, false, true).is_ok());
+        assert_eq!(std::fs::read(&out).unwrap(), b"", "forced: replaced");
     }
 }
