@@ -253,11 +253,147 @@ fn an_unwritable_path_or_a_full_disk_is_a_clear_error() -> Result<()> {
         "{missing}"
     );
     if std::path::Path::new("/dev/full").exists() {
-        let full = run("/dev/full")?;
+        // It exists, so only --force records into it.
+        let refused = run("/dev/full")?;
+        ensure!(refused.contains("/dev/full exists already"), "{refused}");
+        let output = Command::new(&acquire)
+            .args(["record", "--out", "/dev/full", "--force", "--rig", &rig("badpath"), "--duration", "5"])
+            .output()?;
+        ensure!(!output.status.success(), "recording into /dev/full must fail");
+        let full = String::from_utf8_lossy(&output.stderr).into_owned();
         ensure!(
             full.contains("writing /dev/full") && full.contains("No space left"),
             "{full}"
         );
     }
+    Ok(())
+}
+
+#[test]
+fn an_existing_output_or_part_is_left_byte_identical_unless_forced() -> Result<()> {
+    let acquire = bin("acquire")?;
+    let rig = rig("exists");
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("trial.mcap");
+    let precious = b"an earlier trial, not to be lost".to_vec();
+    std::fs::write(&out, &precious)?;
+    let record = |extra: &[&str]| -> Result<std::process::Output> {
+        let out = out.to_string_lossy();
+        let mut args = vec!["record", "--out", &out, "--rig", &rig, "--duration", "0.5", "--status", "off"];
+        args.extend_from_slice(extra);
+        Ok(Command::new(&acquire).args(&args).output()?)
+    };
+
+    let refused = record(&[])?;
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    ensure!(refused.status.code() == Some(1), "exit status {:?}: {stderr}", refused.status);
+    ensure!(stderr.contains("trial.mcap exists already") && stderr.contains("--force"), "{stderr}");
+    ensure!(std::fs::read(&out)? == precious, "the existing file changed");
+
+    // Split, a part it would write later counts as much as the first.
+    let part = dir.path().join("trial_003.mcap");
+    std::fs::write(&part, &precious)?;
+    let refused = record(&["--split-size", "64K"])?;
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    ensure!(refused.status.code() == Some(1), "exit status {:?}: {stderr}", refused.status);
+    ensure!(stderr.contains("trial_003.mcap exists already"), "{stderr}");
+    ensure!(std::fs::read(&part)? == precious, "the existing part changed");
+    ensure!(!dir.path().join("trial_000.mcap").exists(), "nothing was started");
+
+    let forced = record(&["--force"])?;
+    ensure!(
+        forced.status.success(),
+        "with --force it records: {}",
+        String::from_utf8_lossy(&forced.stderr)
+    );
+    let bytes = std::fs::read(&out)?;
+    ensure!(bytes != precious && mcap::Summary::read(&bytes)?.is_some(), "a new indexed file");
+    Ok(())
+}
+
+/// A tmpfs mounted for the life of the value (the test needs root; without it the test says so and
+/// passes, as there is no full disk to be had).
+struct TinyDisk(std::path::PathBuf);
+
+impl TinyDisk {
+    fn mount(dir: &std::path::Path, size: &str) -> Result<Option<Self>> {
+        let status = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={size}"), "tmpfs"])
+            .arg(dir)
+            .status();
+        Ok(match status {
+            Ok(s) if s.success() => Some(Self(dir.to_path_buf())),
+            _ => None,
+        })
+    }
+}
+
+impl Drop for TinyDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn after_a_full_disk_every_received_message_is_on_disk_or_counted_as_dropped() -> Result<()> {
+    let rig = rig("enospc");
+    let dir = tempfile::tempdir()?;
+    let disk = dir.path().join("disk");
+    std::fs::create_dir(&disk)?;
+    let Some(_mounted) = TinyDisk::mount(&disk, "2m")? else {
+        eprintln!("skipped: cannot mount a tmpfs here (not root?)");
+        return Ok(());
+    };
+    let out = disk.join("full.mcap");
+    let recorder = start_recorder(
+        &out,
+        &rig,
+        &[
+            // Uncompressed small chunks fill the disk in a few flush intervals, so some are on disk.
+            "--compression",
+            "none",
+            "--chunk-size",
+            "64KiB",
+            "--flush-interval",
+            "0.1",
+            "--status-interval",
+            "0.1",
+        ],
+    )?;
+    let _publisher = start_publisher(&rig, 2, 4.0, &[])?;
+    let (status, _, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "a full disk fails the run: {status:?}\n{}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains("No space left")),
+        "the cause is told:\n{}",
+        stderr.join("\n")
+    );
+    let Some(line) = stderr.iter().find(|l| l.starts_with("write failed: ")) else {
+        bail!("no loss accounting:\n{}", stderr.join("\n"));
+    };
+    // `write failed: N messages safely on disk (flushed), D dropped, R received; final stats ...`
+    let numbers: Vec<u64> = line
+        .split(|c: char| !c.is_ascii_digit())
+        .filter_map(|w| w.parse().ok())
+        .collect();
+    let [on_disk, dropped, received] = numbers[..] else {
+        bail!("unexpected accounting: {line}");
+    };
+    ensure!(on_disk > 0 && dropped > 0, "{line}");
+    ensure!(received == on_disk + dropped, "the counts do not add up: {line}");
+
+    // What it says is on disk is there: recovered into a disk with room.
+    let recovered = dir.path().join("recovered.mcap");
+    let report = Command::new(bin("acquire")?)
+        .args(["recover", &out.to_string_lossy(), &recovered.to_string_lossy(), "--json"])
+        .output()?;
+    ensure!(
+        report.status.success(),
+        "recover failed: {}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let expected = expected_trial(2)?;
+    let kept = ensure_prefixes(&messages_by_topic(&std::fs::read(&recovered)?)?, &expected)?;
+    ensure!(kept >= on_disk, "{kept} messages recovered, {on_disk} said to be on disk");
     Ok(())
 }
