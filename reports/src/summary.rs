@@ -205,9 +205,17 @@ fn recorder(input: &ReportInput) -> Section {
     s.warn = gaps > 0 || dropped > 0 || out_of_order > 0;
     s.tables.push(Table {
         caption: String::new(),
-        headers: ["file", "topic", "written", "gaps", "dropped", "flagged", "out of order"]
-            .map(String::from)
-            .to_vec(),
+        headers: [
+            "file",
+            "topic",
+            "written",
+            "gaps",
+            "dropped",
+            "flagged",
+            "out of order",
+        ]
+        .map(String::from)
+        .to_vec(),
         rows: input
             .recorder
             .iter()
@@ -434,7 +442,13 @@ mod tests {
         });
         let s = recorder(&input);
         assert!(s.warn, "a jump in the numbering hides losses");
-        assert!(s.paragraphs.iter().any(|p| p.starts_with("2 samples out of order")), "{:?}", s.paragraphs);
+        assert!(
+            s.paragraphs
+                .iter()
+                .any(|p| p.starts_with("2 samples out of order")),
+            "{:?}",
+            s.paragraphs
+        );
         let table = &s.tables[0];
         assert_eq!(table.headers.last().map(String::as_str), Some("out of order"));
         assert_eq!(table.rows[0].last().map(String::as_str), Some("2"));

@@ -661,12 +661,18 @@ mod tests {
     fn stamps_past_2038_saturate_in_headers() {
         let last_ns = i32::MAX as u64 * NS_PER_S + 999_999_999;
         assert_eq!(Time::from_ns(last_ns).unwrap(), Time::MAX);
-        assert!(Time::from_ns(last_ns + 1).is_err(), "the strict conversion still refuses");
+        assert!(
+            Time::from_ns(last_ns + 1).is_err(),
+            "the strict conversion still refuses"
+        );
         for stamp_ns in [last_ns + 1, 4_102_444_800_000_000_000, u64::MAX] {
             assert_eq!(Time::saturating_from_ns(stamp_ns), Time::MAX, "{stamp_ns}");
             assert_eq!(Header::new(stamp_ns, "ft").unwrap().stamp, Time::MAX);
         }
-        assert_eq!(Time::saturating_from_ns(5_000_000_007), Time { sec: 5, nanosec: 7 });
+        assert_eq!(
+            Time::saturating_from_ns(5_000_000_007),
+            Time { sec: 5, nanosec: 7 }
+        );
         // The recorder's stats message of 2100 encodes (it stopped the recording before).
         let stats = RecorderStats::from_topics(4_102_444_800_000_000_000, &[TopicStats::default()]).unwrap();
         let back: RecorderStats = decode(&encode(&stats).unwrap()).unwrap();

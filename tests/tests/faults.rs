@@ -257,7 +257,16 @@ fn an_unwritable_path_or_a_full_disk_is_a_clear_error() -> Result<()> {
         let refused = run("/dev/full")?;
         ensure!(refused.contains("/dev/full exists already"), "{refused}");
         let output = Command::new(&acquire)
-            .args(["record", "--out", "/dev/full", "--force", "--rig", &rig("badpath"), "--duration", "5"])
+            .args([
+                "record",
+                "--out",
+                "/dev/full",
+                "--force",
+                "--rig",
+                &rig("badpath"),
+                "--duration",
+                "5",
+            ])
             .output()?;
         ensure!(!output.status.success(), "recording into /dev/full must fail");
         let full = String::from_utf8_lossy(&output.stderr).into_owned();
@@ -279,15 +288,32 @@ fn an_existing_output_or_part_is_left_byte_identical_unless_forced() -> Result<(
     std::fs::write(&out, &precious)?;
     let record = |extra: &[&str]| -> Result<std::process::Output> {
         let out = out.to_string_lossy();
-        let mut args = vec!["record", "--out", &out, "--rig", &rig, "--duration", "0.5", "--status", "off"];
+        let mut args = vec![
+            "record",
+            "--out",
+            &out,
+            "--rig",
+            &rig,
+            "--duration",
+            "0.5",
+            "--status",
+            "off",
+        ];
         args.extend_from_slice(extra);
         Ok(Command::new(&acquire).args(&args).output()?)
     };
 
     let refused = record(&[])?;
     let stderr = String::from_utf8_lossy(&refused.stderr);
-    ensure!(refused.status.code() == Some(1), "exit status {:?}: {stderr}", refused.status);
-    ensure!(stderr.contains("trial.mcap exists already") && stderr.contains("--force"), "{stderr}");
+    ensure!(
+        refused.status.code() == Some(1),
+        "exit status {:?}: {stderr}",
+        refused.status
+    );
+    ensure!(
+        stderr.contains("trial.mcap exists already") && stderr.contains("--force"),
+        "{stderr}"
+    );
     ensure!(std::fs::read(&out)? == precious, "the existing file changed");
 
     // Split, a part it would write later counts as much as the first.
@@ -295,7 +321,11 @@ fn an_existing_output_or_part_is_left_byte_identical_unless_forced() -> Result<(
     std::fs::write(&part, &precious)?;
     let refused = record(&["--split-size", "64K"])?;
     let stderr = String::from_utf8_lossy(&refused.stderr);
-    ensure!(refused.status.code() == Some(1), "exit status {:?}: {stderr}", refused.status);
+    ensure!(
+        refused.status.code() == Some(1),
+        "exit status {:?}: {stderr}",
+        refused.status
+    );
     ensure!(stderr.contains("trial_003.mcap exists already"), "{stderr}");
     ensure!(std::fs::read(&part)? == precious, "the existing part changed");
     ensure!(!dir.path().join("trial_000.mcap").exists(), "nothing was started");
@@ -307,7 +337,10 @@ fn an_existing_output_or_part_is_left_byte_identical_unless_forced() -> Result<(
         String::from_utf8_lossy(&forced.stderr)
     );
     let bytes = std::fs::read(&out)?;
-    ensure!(bytes != precious && mcap::Summary::read(&bytes)?.is_some(), "a new indexed file");
+    ensure!(
+        bytes != precious && mcap::Summary::read(&bytes)?.is_some(),
+        "a new indexed file"
+    );
     Ok(())
 }
 
@@ -362,7 +395,11 @@ fn after_a_full_disk_every_received_message_is_on_disk_or_counted_as_dropped() -
     )?;
     let _publisher = start_publisher(&rig, 2, 4.0, &[])?;
     let (status, _, stderr) = recorder.wait(WATCHDOG)?;
-    ensure!(status.code() == Some(1), "a full disk fails the run: {status:?}\n{}", stderr.join("\n"));
+    ensure!(
+        status.code() == Some(1),
+        "a full disk fails the run: {status:?}\n{}",
+        stderr.join("\n")
+    );
     ensure!(
         stderr.iter().any(|l| l.contains("No space left")),
         "the cause is told:\n{}",
@@ -385,7 +422,12 @@ fn after_a_full_disk_every_received_message_is_on_disk_or_counted_as_dropped() -
     // What it says is on disk is there: recovered into a disk with room.
     let recovered = dir.path().join("recovered.mcap");
     let report = Command::new(bin("acquire")?)
-        .args(["recover", &out.to_string_lossy(), &recovered.to_string_lossy(), "--json"])
+        .args([
+            "recover",
+            &out.to_string_lossy(),
+            &recovered.to_string_lossy(),
+            "--json",
+        ])
         .output()?;
     ensure!(
         report.status.success(),
@@ -394,6 +436,9 @@ fn after_a_full_disk_every_received_message_is_on_disk_or_counted_as_dropped() -
     );
     let expected = expected_trial(2)?;
     let kept = ensure_prefixes(&messages_by_topic(&std::fs::read(&recovered)?)?, &expected)?;
-    ensure!(kept >= on_disk, "{kept} messages recovered, {on_disk} said to be on disk");
+    ensure!(
+        kept >= on_disk,
+        "{kept} messages recovered, {on_disk} said to be on disk"
+    );
     Ok(())
 }

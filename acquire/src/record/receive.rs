@@ -491,7 +491,10 @@ mod tests {
             .is_err()
         });
         assert!(panicked);
-        assert!(matches!(queue.pop(Duration::ZERO), Popped::Closed), "the writer finishes");
+        assert!(
+            matches!(queue.pop(Duration::ZERO), Popped::Closed),
+            "the writer finishes"
+        );
         assert_eq!(stop.reason(), StopReason::ReceiveFailed);
 
         // Ending normally closes it too, and leaves the reason alone.
@@ -592,7 +595,11 @@ mod tests {
         // Much later the driver still publishes; one more tool arrives.
         at(&mut t, t0, 5_000, 1, 5_000, &c);
         at(&mut t, t0, 5_001, 999, 0, &c);
-        assert_eq!(c.publishers_evicted.load(Ordering::Relaxed), 1, "one idle tool forgotten");
+        assert_eq!(
+            c.publishers_evicted.load(Ordering::Relaxed),
+            1,
+            "one idle tool forgotten"
+        );
         // The driver's gaps are still counted as its own.
         assert_eq!(at(&mut t, t0, 5_004, 1, 5_004, &c), 3);
         assert_eq!(c.sequence_gaps.load(Ordering::Relaxed), 4_999 + 3);
@@ -607,6 +614,10 @@ mod tests {
         }
         assert_eq!(c.publishers_evicted.load(Ordering::Relaxed), 0);
         assert_eq!(t.tracks.len(), 17);
-        assert_eq!(at(&mut t, t0, 1, 0, 10_000_002, &c), 1, "the first one is still tracked");
+        assert_eq!(
+            at(&mut t, t0, 1, 0, 10_000_002, &c),
+            1,
+            "the first one is still tracked"
+        );
     }
 }

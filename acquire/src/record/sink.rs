@@ -116,9 +116,14 @@ fn check_outputs_absent(opts: &SinkOptions) -> Result<()> {
     if !split {
         return Ok(());
     }
-    let part0 = first.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    let part0 = first
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
     // `<stem>_000.<ext>` → prefix `<stem>_`, suffix `.<ext>`.
-    let Some((prefix, suffix)) = part0.split_once("_000.").map(|(p, s)| (format!("{p}_"), format!(".{s}")))
+    let Some((prefix, suffix)) = part0
+        .split_once("_000.")
+        .map(|(p, s)| (format!("{p}_"), format!(".{s}")))
     else {
         return Ok(());
     };
@@ -294,12 +299,10 @@ impl Sink {
                 continue;
             };
             let write_error = self.write_error();
-            let written = self
-                .writer()
-                .and_then(|w| {
-                    w.write_to_channel(channel, entry.publish_ns, entry.log_ns, entry.sequence, cdr)
-                        .map_err(write_error)
-                });
+            let written = self.writer().and_then(|w| {
+                w.write_to_channel(channel, entry.publish_ns, entry.log_ns, entry.sequence, cdr)
+                    .map_err(write_error)
+            });
             if let Err(e) = written {
                 for rest in batch.entries.get(i..).unwrap_or_default() {
                     self.count_dropped(rest.topic, 1);
@@ -516,7 +519,10 @@ mod tests {
         assert!(check_outputs_absent(&opts).is_ok());
         std::fs::write(&out, b"precious").unwrap();
         let err = check_outputs_absent(&opts).unwrap_err();
-        assert!(matches!(&err, AcquireError::OutputExists { path } if path == &out), "{err}");
+        assert!(
+            matches!(&err, AcquireError::OutputExists { path } if path == &out),
+            "{err}"
+        );
         // Split, the output itself is not written; a later part would be.
         opts.split_size_bytes = Some(1 << 20);
         assert!(check_outputs_absent(&opts).is_ok());
@@ -526,13 +532,18 @@ mod tests {
         let part = dir.path().join("trial_007.mcap");
         std::fs::write(&part, b"").unwrap();
         let err = check_outputs_absent(&opts).unwrap_err();
-        assert!(matches!(&err, AcquireError::OutputExists { path } if path == &part), "{err}");
+        assert!(
+            matches!(&err, AcquireError::OutputExists { path } if path == &part),
+            "{err}"
+        );
         opts.force = true;
         assert!(check_outputs_absent(&opts).is_ok());
 
         // The create itself refuses too (a file that appeared after the check), and keeps it.
         let counters = Arc::new(Counters::new([]));
-        let err = SyncFile::create(&out, counters.clone(), false, false).err().unwrap();
+        let err = SyncFile::create(&out, counters.clone(), false, false)
+            .err()
+            .unwrap();
         assert!(matches!(err, AcquireError::OutputExists { .. }), "{err}");
         assert_eq!(std::fs::read(&out).unwrap(), b"precious");
         assert!(SyncFile::create(&out, counters, false, true).is_ok());

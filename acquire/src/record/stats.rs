@@ -265,7 +265,10 @@ mod tests {
         let before = counters.snapshot();
         counters.topics[0].counters.written.store(1100, Ordering::Relaxed);
         counters.topics[0].counters.dropped.store(3, Ordering::Relaxed);
-        counters.topics[0].counters.out_of_order.store(2, Ordering::Relaxed);
+        counters.topics[0]
+            .counters
+            .out_of_order
+            .store(2, Ordering::Relaxed);
         counters.bytes_written.store(3 << 20, Ordering::Relaxed);
         let now = counters
             .snapshot()
