@@ -677,6 +677,16 @@ mod tests {
         let stats = RecorderStats::from_topics(4_102_444_800_000_000_000, &[TopicStats::default()]).unwrap();
         let back: RecorderStats = decode(&encode(&stats).unwrap()).unwrap();
         assert_eq!(back.header.stamp, Time::MAX);
+        // A data sample of 2100 converts too (the recorder writes it, its MCAP times in full).
+        let sample =
+            TcpDisplacementSample::new(4_102_444_800_000_000_000, 7, "tcp", [1.0, 2.0, 3.0]).unwrap();
+        let msg = sample.to_ros().unwrap();
+        assert_eq!(msg.header.stamp, Time::MAX);
+        assert_eq!(msg.vector.x, 1.0);
+        assert_eq!(
+            sample.stamp_ns, 4_102_444_800_000_000_000,
+            "the live stamp keeps its value"
+        );
     }
 
     #[test]
