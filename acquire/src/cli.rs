@@ -428,18 +428,9 @@ mod tests {
     }
 
     #[test]
-    fn flags_override_the_config_file() {
-        let dir = tempfile::tempdir().unwrap();
-        let config = dir.path().join("rig.toml");
-        std::fs::write(
-            &config,
-            "rig = \"lab1\"\noperator = \"ada\"\ntopics = [\"wrench\", \"events\"]\n[rates]\nwrench = 2000.0\n\
-             events = 50.0\n[metadata]\nroom = \"B12\"\n",
-        )
-        .unwrap();
-        let opts = record_args(&[
-            "--config",
-            config.to_str().unwrap(),
+    fn each_flag_reaches_its_field() {
+        // How flags and the config file combine is tested with `RecordOptions::from_config`.
+        let flags = record_args(&[
             "--operator",
             "bob",
             "--robot",
@@ -449,19 +440,13 @@ mod tests {
             "--rate",
             "wrench=7000",
         ])
-        .options()
-        .unwrap();
-        assert_eq!(opts.rig(), "lab1");
-        assert_eq!(opts.roles, [Role::Wrench, Role::Events]);
-        assert_eq!(opts.sink.trial.operator, "bob");
-        assert_eq!(opts.sink.trial.robot_preset, "mrr-r1");
-        assert_eq!(opts.sink.trial.extra["room"], "B12");
-        assert_eq!(opts.sink.trial.extra["load_cell"], "ATI");
-        assert_eq!(opts.sink.robot.len(), 1);
-        assert_eq!(opts.rate_hz(Role::Wrench), 7000.0, "the flag overrides the file");
-        assert_eq!(opts.rate_hz(Role::Events), 50.0);
-        // 2 s at 7 kHz and at 50 Hz, each with the buffer margin.
-        assert_eq!(opts.effective_queue_capacity(), 14_016 + 116);
+        .flags();
+        let mut expected = RecordFlags::new("x.mcap");
+        expected.operator = Some("bob".into());
+        expected.robot = Some("mrr-r1".into());
+        expected.meta = vec![("load_cell".into(), "ATI".into())];
+        expected.rates = vec![(Role::Wrench, 7000.0)];
+        assert_eq!(format!("{flags:?}"), format!("{expected:?}"));
     }
 
     #[test]

@@ -355,7 +355,7 @@ mod tests {
 
     #[test]
     fn joints_are_taken_by_name_in_every_message_that_names_them() {
-        let mut w = writer(&[Role::JointState, Role::Wrench], None);
+        let mut w = writer(&[Role::JointState, Role::Wrench, Role::TcpPose], None);
         let q = [0.1, 0.2, 0.3];
         let joint = |k: u64, names: &[&str], q: &[f64]| {
             JointStateSample::new(T0_NS + k * MS, k, PositionSide::Link, names, q, None, None).unwrap()
@@ -363,6 +363,8 @@ mod tests {
         for k in 0..4 {
             let wrench = WrenchSample::new(T0_NS + k * MS, k, "base", [1.0; 3], [0.0; 3]).unwrap();
             w.write_sample(&wrench, T0_NS + k * MS).unwrap();
+            let pose = TcpPoseSample::new(T0_NS + k * MS, k, "base", [0.5; 3], [0.0, 0.0, 0.0, 1.0]).unwrap();
+            w.write_sample(&pose, T0_NS + k * MS).unwrap();
         }
         w.write_sample(&joint(0, &["a", "b", "c"], &q), T0_NS).unwrap();
         // The same posture, listed in another order: a foreign bag may do that.
@@ -374,8 +376,8 @@ mod tests {
         let rec = read_bytes(&bytes(w), "memory", &TopicMap::default()).unwrap();
         assert_eq!(rec.joint_names, ["a", "b", "c"]);
         assert_eq!(rec.joints.height(), 2);
-        for i in 0..3 {
-            assert_eq!(f64_column(&rec.joints, &joint_rad(i)).unwrap(), [q[i], q[i]]);
+        for (i, &qi) in q.iter().enumerate() {
+            assert_eq!(f64_column(&rec.joints, &joint_rad(i)).unwrap(), [qi, qi]);
         }
         assert!(
             rec.warnings
