@@ -217,6 +217,27 @@ pub fn chunk_records<E: From<RecordError>>(
     limit: usize,
     mut each: impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
+    // An uncompressed chunk's records are read in place: the sans-io reader subtracts a record's
+    // length from the chunk's remaining bytes unchecked (found by fuzzing `recover`).
+    if let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)?
+        && header.compression.is_empty()
+    {
+        if header.uncompressed_crc != 0 {
+            let calculated = crc32fast::hash(&data);
+            if calculated != header.uncompressed_crc {
+                return Err(RecordError::from(McapError::BadChunkCrc {
+                    saved: header.uncompressed_crc,
+                    calculated,
+                })
+                .into());
+            }
+        }
+        for record in TopLevel::section(&data) {
+            let record = record?;
+            each(parse_record(record.opcode, record.body)?)?;
+        }
+        return Ok(());
+    }
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)
         .with_skip_end_magic(true)
@@ -423,6 +444,19 @@ mod tests {
             read_summary(&crafted),
             Err(RecordError::ShortAttachment { .. })
         ));
+    }
+
+    #[test]
+    fn a_record_longer_than_its_uncompressed_chunk_is_an_error_not_an_overflow() {
+        // A message record that claims 2^20 bytes inside a chunk of 20 bytes.
+        let mut records = vec![op::MESSAGE];
+        records.extend_from_slice(&(1u64 << 20).to_le_bytes());
+        records.extend_from_slice(&[0; 11]);
+        let body = chunk_body(&records, 0);
+        let result = chunk_records(&body, record_length_limit(body.len()), |_| {
+            Ok::<_, RecordError>(())
+        });
+        assert!(matches!(result, Err(RecordError::Truncated { .. })), "{result:?}");
     }
 
     #[test]

@@ -4,6 +4,10 @@
 Every file must make `analyze fit`, `analyze batch` (as a failed file) and `acquire recover` stop
 with exit status 1 and a message naming the file; tests/tests/hostile.rs checks that.
 Run from anywhere: python3 tests/hostile/make.py
+
+record-longer-than-its-chunk.mcap is kept as the fuzzer found it (target `recover`): a record in an
+uncompressed chunk claims more bytes than the chunk holds, and mcap's sans-io reader subtracted them
+unchecked.
 """
 import pathlib
 import struct
