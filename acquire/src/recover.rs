@@ -310,8 +310,8 @@ enum Lookup<'b> {
     Resync { budget: &'b mut usize },
 }
 
-/// The record at `pos`, if it is whole, parses, and (for a resync) looks right.
-fn record_at<'a>(bytes: &'a [u8], pos: usize, lookup: Lookup<'_>) -> Option<(u8, &'a [u8])> {
+/// The record at `pos` (opcode, body, parsed), if it is whole, parses, and (for a resync) looks right.
+fn record_at<'a>(bytes: &'a [u8], pos: usize, lookup: Lookup<'_>) -> Option<(u8, &'a [u8], Record<'a>)> {
     let opcode = *bytes.get(pos)?;
     let len_bytes = bytes.get(pos + 1..pos + 9)?;
     let len = u64::from_le_bytes(len_bytes.try_into().ok()?);
@@ -336,16 +336,14 @@ fn record_at<'a>(bytes: &'a [u8], pos: usize, lookup: Lookup<'_>) -> Option<(u8,
         }
         *budget -= body.len();
     }
-    parse_record(opcode, body).ok()?;
-    Some((opcode, body))
+    let record = parse_record(opcode, body).ok()?;
+    Some((opcode, body, record))
 }
 
 /// Recovers an in-memory file into `w`.
 pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverReport> {
     let mut profile = String::new();
-    if let Some((op::HEADER, body)) = record_at(bytes, mcap::MAGIC.len(), Lookup::Expected)
-        && let Ok(Record::Header(header)) = parse_record(op::HEADER, body)
-    {
+    if let Some((_, _, Record::Header(header))) = record_at(bytes, mcap::MAGIC.len(), Lookup::Expected) {
         profile = header.profile;
     }
     let writer = mcap::WriteOptions::new()
@@ -373,7 +371,7 @@ pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverRepor
     let mut data_end = false;
     let mut pos = mcap::MAGIC.len();
     while pos < bytes.len() {
-        let Some((opcode, body)) = record_at(bytes, pos, Lookup::Expected) else {
+        let Some((opcode, body, record)) = record_at(bytes, pos, Lookup::Expected) else {
             // Broken here: find the next plausible record, or give up on the tail.
             let next = (pos + 1..bytes.len())
                 .find(|&p| record_at(bytes, p, Lookup::Resync { budget: &mut budget }).is_some());
@@ -387,7 +385,7 @@ pub fn recover_bytes<W: Write + Seek>(bytes: &[u8], w: W) -> Result<RecoverRepor
             copier.chunk(body, limit)?;
             continue;
         }
-        match parse_record(opcode, body).map_err(nullstiff_schemas::SchemaError::from)? {
+        match record {
             Record::Attachment { header, data, .. } => {
                 copier.writer.attach(&mcap::Attachment {
                     log_time: header.log_time,
@@ -533,7 +531,7 @@ mod tests {
         let bytes = inner.into_inner();
         // Find chunk records by walking the top level.
         let mut pos = 8;
-        while let Some((opcode, body)) = record_at(&bytes, pos, Lookup::Expected) {
+        while let Some((opcode, body, _)) = record_at(&bytes, pos, Lookup::Expected) {
             if opcode == op::CHUNK {
                 starts.push(pos);
             }
