@@ -413,61 +413,53 @@ mod tests {
         server.join().unwrap();
 
         // Content-Length promised more than came.
-        let (addr, server) = serve(
+        let (_, err) = fetch_error(
             vec![format!("HTTP/1.0 200 OK\r\nContent-Length: 500\r\n\r\n{XML}").into_bytes()],
             Duration::ZERO,
+            Duration::from_secs(10),
         );
-        let err = fetch_calibration(addr, Duration::from_secs(10))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
         assert!(err.contains("HTTP body ended after 60 of its 500 bytes"), "{err}");
+    }
+
+    /// What fetching fails with from a server that sends `parts` (then holds for `hold`), within `deadline`.
+    fn fetch_error(parts: Vec<Vec<u8>>, hold: Duration, deadline: Duration) -> (SocketAddr, String) {
+        let (addr, server) = serve(parts, hold);
+        let err = fetch_calibration(addr, deadline).unwrap_err().to_string();
+        server.join().unwrap();
+        (addr, err)
     }
 
     #[test]
     fn a_huge_body_a_bad_status_or_a_stalled_server_is_refused() {
-        let (addr, server) = serve(
+        let (_, err) = fetch_error(
             vec![b"HTTP/1.0 200 OK\r\nContent-Length: 10000000\r\n\r\n<netft>".to_vec()],
             Duration::ZERO,
+            Duration::from_secs(10),
         );
-        let err = fetch_calibration(addr, Duration::from_secs(10))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
         assert!(err.contains("HTTP body of 10000000 bytes refused"), "{err}");
 
         // No Content-Length and no end: refused past 1 MiB, not read forever.
         let mut parts = vec![b"HTTP/1.0 200 OK\r\n\r\n".to_vec()];
         parts.extend(std::iter::repeat_n(vec![b' '; 256 * 1024], 8));
-        let (addr, server) = serve(parts, Duration::ZERO);
-        let err = fetch_calibration(addr, Duration::from_secs(10))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
+        let (_, err) = fetch_error(parts, Duration::ZERO, Duration::from_secs(10));
         assert!(err.contains("HTTP body over 1048576 bytes refused"), "{err}");
 
-        let (addr, server) = serve(
+        let (addr, err) = fetch_error(
             vec![b"HTTP/1.0 404 Not Found\r\nContent-Length: 0\r\n\r\n".to_vec()],
             Duration::ZERO,
+            Duration::from_secs(10),
         );
-        let err = fetch_calibration(addr, Duration::from_secs(10))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
         assert!(
             err.contains(&format!("Net F/T sensor {addr}: HTTP: HTTP/1.0 404 Not Found")),
             "{err}"
         );
 
         // Headers, then nothing while the connection stays open: the total deadline ends it.
-        let (addr, server) = serve(
+        let (_, err) = fetch_error(
             vec![b"HTTP/1.0 200 OK\r\nContent-Length: 60\r\n\r\n<netft>".to_vec()],
             Duration::from_secs(2),
+            Duration::from_millis(300),
         );
-        let err = fetch_calibration(addr, Duration::from_millis(300))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
         assert!(err.contains("no complete response before the deadline"), "{err}");
     }
 
@@ -489,14 +481,11 @@ mod tests {
                     .into()
             )
         );
-        let (addr, server) = serve(
+        let (addr, err) = fetch_error(
             vec![b"HTTP/1.0 200 OK\r\n\r\n<netft><cfgcpf>1e-300</cfgcpf><cfgcpt>1</cfgcpt></netft>".to_vec()],
             Duration::ZERO,
+            Duration::from_secs(10),
         );
-        let err = fetch_calibration(addr, Duration::from_secs(10))
-            .unwrap_err()
-            .to_string();
-        server.join().unwrap();
         assert!(
             err.starts_with(&format!(
                 "Net F/T sensor {addr}: netftapi2.xml <cfgcpf> (counts-per-force) 1e-300"
