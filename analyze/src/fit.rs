@@ -222,6 +222,8 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         residual_rms_m: (rss / observations.max(1) as f64).sqrt(),
         load_condition,
         loads,
+        compliance_covariance: cov.view((0, 0), (u, u)).into_owned(),
+        ..PostureFit::default()
     })
 }
 

@@ -134,6 +134,96 @@ pub struct PostureFit {
     pub load_condition: f64,
     /// The load plateaus.
     pub loads: Vec<LoadPoint>,
+    /// Covariance of C's unique entries (m²/N²), in the row-major order of its upper triangle:
+    /// (0,0) (0,1) … (0,m−1) (1,1) … (m−1,m−1).
+    #[serde(with = "row_major", default)]
+    pub compliance_covariance: DMatrix<f64>,
+    /// The load set the fit used and what Kx means for it.
+    #[serde(default)]
+    pub protocol: LoadProtocol,
+    /// Effective number of independent samples behind the fit, after the noise's correlation in time.
+    #[serde(default)]
+    pub effective_samples: f64,
+    /// How the standard errors and intervals were computed.
+    #[serde(default)]
+    pub interval_method: String,
+    /// Hysteresis of each load.
+    #[serde(default)]
+    pub hysteresis: Vec<Hysteresis>,
+    /// The elastic Kx from the mid-line of the loading and unloading ramps (N/m), where ramps allow.
+    #[serde(with = "row_major", default)]
+    pub kx_elastic: Option<DMatrix<f64>>,
+    /// Its standard errors (N/m).
+    #[serde(with = "row_major", default)]
+    pub kx_elastic_stderr: Option<DMatrix<f64>>,
+    /// The even-order (loaded, CCT) part of the displacement along each direction loaded both ways.
+    #[serde(default)]
+    pub even_order: Vec<EvenOrder>,
+}
+
+/// Whether the loads along the task directions push one way or both.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum LoadSides {
+    /// Every loaded direction is pushed one way only (the paper's +X, +Y): Kx is the secant.
+    #[default]
+    OneSided,
+    /// Every loaded direction is pushed both ways: the even-order part is separated.
+    TwoSided,
+    /// Some directions both ways, some one way.
+    Mixed,
+}
+
+impl fmt::Display for LoadSides {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::OneSided => "one-sided",
+            Self::TwoSided => "two-sided",
+            Self::Mixed => "mixed",
+        })
+    }
+}
+
+/// The load set of one posture's fit.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoadProtocol {
+    /// One-sided, two-sided or mixed.
+    pub sides: LoadSides,
+    /// The labels of the loads used, in order.
+    pub loads: Vec<String>,
+    /// Task directions loaded both ways, e.g. `["x", "y"]`.
+    pub two_sided: Vec<String>,
+    /// What the fitted Kx is for this load set, in words.
+    pub kx_is: String,
+}
+
+/// Hysteresis of one load: what friction or backlash leaves behind.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct Hysteresis {
+    /// Load label.
+    pub label: String,
+    /// Set left on the zero plateau after unloading, along the load's displacement (m).
+    pub set_m: f64,
+    /// Widest gap between the loading and the unloading ramp at equal force, along the displacement (m).
+    pub loop_width_m: f64,
+    /// `loop_width_m` as a fraction of the hold's displacement.
+    pub loop_fraction: f64,
+}
+
+/// The even-order part of the displacement along one direction loaded both ways: half the sum of the
+/// displacements at +F and −F, which a linear compliance cannot produce.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EvenOrder {
+    /// Task direction, e.g. `x`.
+    pub direction: String,
+    /// Load magnitude it is given at (N).
+    pub force_n: f64,
+    /// The even-order displacement (m), one value per task coordinate.
+    #[serde(with = "row_major")]
+    pub displacement_m: DVector<f64>,
+    /// Its standard errors (m).
+    #[serde(with = "row_major")]
+    pub stderr_m: DVector<f64>,
 }
 
 /// The fits of one file, with what the file says about itself.
