@@ -1,0 +1,216 @@
+//! The design of a load-plateau fit, one for every consumer: `analyze` fits measured plateaus with it,
+//! `datasets` gives the ground truth it would find, and the CCT prediction applies it to the model's
+//! equilibrium displacements.
+//!
+//! For loads F_k (task coordinates) with displacements Δx_k, each referenced to its own zero plateaus:
+//!
+//! Δx_k = C F_k + Σ_a e_a (F_k,a / F̄_a)²
+//!
+//! with C symmetric (the compliance) and one even-order displacement e_a for each task direction `a`
+//! that is loaded both ways (F̄_a is the mean load magnitude along it). With ± loads, e_a is half the
+//! sum of the displacements at +F and −F: the loaded (CCT, geometric) part that a linear compliance
+//! cannot produce, and C is the tangent at zero load to second order. A direction loaded one way only
+//! has no e_a: C is then the secant at the applied load, the even-order part included.
+
+use nalgebra::{DMatrix, DVector};
+
+/// A load counts as along a direction when that component carries at least this share of its magnitude.
+const DOMINANT_SHARE: f64 = 0.7;
+
+/// Singular values below this fraction of the largest make a design rank-deficient.
+const RANK_TOLERANCE: f64 = 1e-9;
+
+/// The unknowns of a load set's fit and how each load's rows are built.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LoadDesign {
+    m: usize,
+    /// Task coordinates loaded both ways, with the mean load magnitude along each (N).
+    two_sided: Vec<(usize, f64)>,
+}
+
+impl LoadDesign {
+    /// The design of `forces` (task coordinates, N); directions loaded both ways get an even-order term.
+    pub fn new(forces: &[DVector<f64>]) -> Self {
+        let m = forces.first().map_or(0, |f| f.len());
+        let mut two_sided = Vec::new();
+        for a in 0..m {
+            let along: Vec<f64> = forces
+                .iter()
+                .filter(|f| f.len() == m && f[a].abs() >= DOMINANT_SHARE * f.norm() && f.norm() > 0.0)
+                .map(|f| f[a])
+                .collect();
+            if along.iter().any(|&v| v > 0.0) && along.iter().any(|&v| v < 0.0) {
+                let mean = along.iter().map(|v| v.abs()).sum::<f64>() / along.len() as f64;
+                two_sided.push((a, mean));
+            }
+        }
+        let design = Self { m, two_sided };
+        // A spanning set whose even-order terms leave the design rank-deficient is fitted as secants.
+        if design.has_full_rank(forces) {
+            design
+        } else {
+            Self::secant(m)
+        }
+    }
+
+    /// The design without even-order terms: C is the secant at the applied loads.
+    pub fn secant(m: usize) -> Self {
+        Self {
+            m,
+            two_sided: Vec::new(),
+        }
+    }
+
+    /// Task dimension.
+    pub fn dim(&self) -> usize {
+        self.m
+    }
+
+    /// Number of unique compliance entries, m(m+1)/2.
+    pub fn compliance_unknowns(&self) -> usize {
+        self.m * (self.m + 1) / 2
+    }
+
+    /// All unknowns: C's upper triangle, then each e_a.
+    pub fn unknowns(&self) -> usize {
+        self.compliance_unknowns() + self.m * self.two_sided.len()
+    }
+
+    /// Task coordinates with an even-order term and the load magnitude it is scaled to (N).
+    pub fn two_sided(&self) -> &[(usize, f64)] {
+        &self.two_sided
+    }
+
+    /// Index of C(i, j) among the unknowns (row-major upper triangle).
+    pub fn compliance_index(&self, i: usize, j: usize) -> usize {
+        let (i, j) = if i <= j { (i, j) } else { (j, i) };
+        i * self.m - i * (i + 1) / 2 + j
+    }
+
+    /// The m rows (one per task coordinate of Δx) that one load contributes.
+    pub fn rows(&self, force: &DVector<f64>) -> DMatrix<f64> {
+        let m = self.m;
+        let u = self.compliance_unknowns();
+        let mut rows = DMatrix::zeros(m, self.unknowns());
+        for axis in 0..m {
+            for b in 0..m {
+                rows[(axis, self.compliance_index(axis, b))] += force[b];
+            }
+            for (k, &(a, scale)) in self.two_sided.iter().enumerate() {
+                rows[(axis, u + k * m + axis)] = (force[a] / scale).powi(2);
+            }
+        }
+        rows
+    }
+
+    /// The stacked design of a load set, m rows per load.
+    pub fn matrix(&self, forces: &[DVector<f64>]) -> DMatrix<f64> {
+        let m = self.m;
+        let mut a = DMatrix::zeros(m * forces.len(), self.unknowns());
+        for (k, f) in forces.iter().enumerate() {
+            a.view_mut((k * m, 0), (m, self.unknowns()))
+                .copy_from(&self.rows(f));
+        }
+        a
+    }
+
+    /// Whether the stacked design of `forces` determines every unknown.
+    pub fn has_full_rank(&self, forces: &[DVector<f64>]) -> bool {
+        if forces.iter().any(|f| f.len() != self.m) || forces.len() * self.m < self.unknowns() {
+            return false;
+        }
+        let sv = self.matrix(forces).singular_values();
+        let max = sv.max();
+        max > 0.0 && sv.min() > RANK_TOLERANCE * max
+    }
+
+    /// C from the unknowns.
+    pub fn compliance(&self, theta: &DVector<f64>) -> DMatrix<f64> {
+        DMatrix::from_fn(self.m, self.m, |i, j| theta[self.compliance_index(i, j)])
+    }
+
+    /// The even-order displacement e_a of each two-sided direction: (coordinate, magnitude N, e_a m).
+    pub fn even_order(&self, theta: &DVector<f64>) -> Vec<(usize, f64, DVector<f64>)> {
+        let u = self.compliance_unknowns();
+        self.two_sided
+            .iter()
+            .enumerate()
+            .map(|(k, &(a, scale))| (a, scale, theta.rows(u + k * self.m, self.m).into_owned()))
+            .collect()
+    }
+
+    /// Unweighted least squares of exact (noise-free) displacements, e.g. a model's equilibrium
+    /// displacements at the applied loads; `None` when the design does not determine the unknowns.
+    pub fn fit(&self, forces: &[DVector<f64>], displacements: &[DVector<f64>]) -> Option<DVector<f64>> {
+        if forces.len() != displacements.len() || !self.has_full_rank(forces) {
+            return None;
+        }
+        let a = self.matrix(forces);
+        let y = DVector::from_iterator(
+            self.m * displacements.len(),
+            displacements.iter().flat_map(|d| d.iter().copied()),
+        );
+        a.svd(true, true).solve(&y, RANK_TOLERANCE).ok()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{dmatrix, dvector};
+
+    use super::*;
+
+    fn c_true() -> DMatrix<f64> {
+        dmatrix![2e-5, 3e-6; 3e-6, 5e-5]
+    }
+
+    #[test]
+    fn the_papers_one_sided_protocol_is_a_secant_design_that_recovers_c() {
+        let forces = [dvector![40.0, 0.0], dvector![0.0, 40.0]];
+        let design = LoadDesign::new(&forces);
+        assert!(design.two_sided().is_empty());
+        assert_eq!(design.unknowns(), 3);
+        let c = c_true();
+        let dx: Vec<DVector<f64>> = forces.iter().map(|f| &c * f).collect();
+        let theta = design.fit(&forces, &dx).unwrap();
+        assert!((design.compliance(&theta) - c).norm() < 1e-18);
+    }
+
+    #[test]
+    fn loads_both_ways_separate_the_even_order_part_even_when_asymmetric() {
+        // x both ways (+40, −20), y one way.
+        let forces = [dvector![40.0, 0.0], dvector![-20.0, 0.0], dvector![0.0, 30.0]];
+        let design = LoadDesign::new(&forces);
+        assert_eq!(design.two_sided(), &[(0, 30.0)]);
+        let c = c_true();
+        let e = dvector![4e-6, -1e-6];
+        let dx: Vec<DVector<f64>> = forces
+            .iter()
+            .map(|f| &c * f + &e * (f[0] / 30.0).powi(2))
+            .collect();
+        let theta = design.fit(&forces, &dx).unwrap();
+        assert!((design.compliance(&theta) - &c).norm() < 1e-15);
+        let even = design.even_order(&theta);
+        assert_eq!(even.len(), 1);
+        assert!((&even[0].2 - &e).norm() < 1e-15, "{}", even[0].2);
+    }
+
+    #[test]
+    fn a_set_that_does_not_span_the_task_has_no_full_rank_design() {
+        let forces = [dvector![40.0, 0.0], dvector![-40.0, 0.0]];
+        assert!(!LoadDesign::new(&forces).has_full_rank(&forces));
+        assert!(
+            LoadDesign::new(&forces)
+                .fit(&forces, &[dvector![1.0, 0.0], dvector![-1.0, 0.0]])
+                .is_none()
+        );
+    }
+
+    #[test]
+    fn rows_put_each_force_under_its_compliance_entry() {
+        let design = LoadDesign::secant(2);
+        let rows = design.rows(&dvector![3.0, 5.0]);
+        // Δx_x = C_xx F_x + C_xy F_y; Δx_y = C_xy F_x + C_yy F_y.
+        assert_eq!(rows, dmatrix![3.0, 5.0, 0.0; 0.0, 3.0, 5.0]);
+    }
+}
