@@ -21,12 +21,9 @@ fn mrr_r1_reproduction_converges_stiffness_before_position() {
         stiffness < position,
         "the secondary task converges first, as in the paper"
     );
-    // Within 10 % of the paper's steps for the documented gain and start posture.
-    assert!(
-        (stiffness as f64 - 241.0).abs() < 30.0,
-        "stiffness step {stiffness}"
-    );
-    assert!((position as f64 - 359.0).abs() < 10.0, "position step {position}");
+    // The exact steps the README documents for this gain and start posture (the paper: 241 and 359).
+    assert_eq!(stiffness, 255);
+    assert_eq!(position, PAPER_POSITION_STEP);
     let last = trajectory.steps.last().unwrap();
     assert_relative_eq!(last.x[0], mrr_r1_target_x_m(), epsilon = 1e-4);
     assert!(last.stiffness_mismatch < 1e-3);
