@@ -19,6 +19,9 @@ use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::{Recording, TopicMap, read_recording};
 use crate::segment::{SegmentOptions, align, segment};
 
+/// A loop wider than this share of a load's displacement is reported with its cause.
+pub const LOOP_WARNING_FRACTION: f64 = 0.05;
+
 /// What an analysis needs besides the files.
 #[derive(Debug, Clone, Default)]
 pub struct AnalysisOptions {
@@ -90,6 +93,27 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
     for p in &postures {
         if p.r2 < 0.99 {
             all_warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
+        }
+        for h in p
+            .hysteresis
+            .iter()
+            .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
+        {
+            all_warnings.push(format!(
+                "posture {}, load {}: the loading and unloading ramps are {:.1} % of the displacement apart \
+                 (loop {:.1} µm, set {:.1} µm after unloading): joint friction or backlash. The secant Kx \
+                 from the holds is stiffer than the elastic Kx from the loop's mid-line{}",
+                p.index,
+                h.label,
+                100.0 * h.loop_fraction,
+                1e6 * h.loop_width_m,
+                1e6 * h.set_m,
+                if p.kx_elastic.is_some() {
+                    " (kx_elastic)"
+                } else {
+                    "; the ramps were too short for it"
+                }
+            ));
         }
         if p.load_condition > 10.0 {
             all_warnings.push(format!(

@@ -14,6 +14,7 @@ use crate::analysis::{
 };
 use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
+use crate::fit::PostureFit;
 use crate::read::TopicMap;
 use crate::robot::{load_robot, parse_numbers};
 use crate::segment::SegmentOptions;
@@ -273,30 +274,44 @@ pub fn parse_kxd(text: &str) -> Result<DMatrix<f64>> {
     Ok(DMatrix::from_fn(m, m, |r, c| rows[r][c]))
 }
 
-/// The JSON of `analyze fit`: `{"postures": [...]}` over all files.
+/// The JSON of `analyze fit`: every posture of every file, with its file; the per-file context; and
+/// the warnings of all files, each prefixed with its file, as in `compare`.
 #[derive(Debug, Serialize)]
 pub struct FitOutput<'a> {
     /// Every posture, with its file.
-    pub postures: Vec<serde_json::Value>,
+    pub postures: Vec<FitPostureOutput<'a>>,
     /// The per-file context.
     pub files: &'a [FileFit],
+    /// Problems that did not stop the analysis.
+    pub warnings: Vec<String>,
 }
 
-fn fit_json(fits: &[FileFit]) -> Result<FitOutput<'_>> {
-    let mut postures = Vec::new();
-    for f in fits {
-        for p in &f.postures {
-            let mut v = serde_json::to_value(p)?;
-            if let Some(obj) = v.as_object_mut() {
-                obj.insert("file".into(), f.file.clone().into());
-            }
-            postures.push(v);
-        }
-    }
-    Ok(FitOutput {
-        postures,
+/// One posture of `analyze fit --json`.
+#[derive(Debug, Serialize)]
+pub struct FitPostureOutput<'a> {
+    /// The file it comes from.
+    pub file: &'a str,
+    /// The fit.
+    #[serde(flatten)]
+    pub fit: &'a PostureFit,
+}
+
+fn fit_json(fits: &[FileFit]) -> FitOutput<'_> {
+    FitOutput {
+        postures: fits
+            .iter()
+            .flat_map(|f| {
+                f.postures
+                    .iter()
+                    .map(|fit| FitPostureOutput { file: &f.file, fit })
+            })
+            .collect(),
         files: fits,
-    })
+        warnings: fits
+            .iter()
+            .flat_map(|f| f.warnings.iter().map(|w| format!("{}: {w}", f.file)))
+            .collect(),
+    }
 }
 
 /// `analyze fit`.
@@ -308,7 +323,7 @@ pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
     let table = fit_table(&fits, None)?;
     write_tables(&opts.output, table)?;
     if opts.output.json {
-        serde_json::to_writer_pretty(&mut *out, &fit_json(&fits)?)?;
+        serde_json::to_writer_pretty(&mut *out, &fit_json(&fits))?;
         writeln!(out)?;
         return Ok(());
     }
@@ -329,7 +344,33 @@ pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
                 p.residual_rms_m,
                 p.load_condition
             )?;
+            writeln!(
+                out,
+                "    loads {} ({}): Kx is {}; {:.0} effective samples",
+                p.protocol.loads.join(", "),
+                p.protocol.sides,
+                p.protocol.kx_is,
+                p.effective_samples
+            )?;
             write_matrix(out, "    Kx [N/m]", &p.kx, Some(&p.kx_stderr))?;
+            if let Some(elastic) = &p.kx_elastic {
+                write_matrix(
+                    out,
+                    "    Kx elastic, from the loops' mid-line [N/m]",
+                    elastic,
+                    p.kx_elastic_stderr.as_ref(),
+                )?;
+            }
+            for h in &p.hysteresis {
+                writeln!(
+                    out,
+                    "    hysteresis {}: loop {:.1} µm ({:.1} % of the displacement), set {:.1} µm",
+                    h.label,
+                    h.loop_width_m * 1e6,
+                    h.loop_fraction * 100.0,
+                    h.set_m * 1e6
+                )?;
+            }
         }
         for w in &f.warnings {
             writeln!(out, "  warning: {w}")?;
@@ -487,6 +528,18 @@ pub fn fit_table(fits: &[FileFit], comparison: Option<&Comparison>) -> Result<Da
             put("residual_rms_m".into(), Some(p.residual_rms_m));
             put("load_condition".into(), Some(p.load_condition));
             put("samples".into(), Some(p.samples as f64));
+            put("effective_samples".into(), Some(p.effective_samples));
+            if let Some(elastic) = &p.kx_elastic {
+                for r in 0..m {
+                    for c in r..m {
+                        put(format!("kx_elastic_{r}{c}_n_per_m"), elastic.get((r, c)).copied());
+                    }
+                }
+            }
+            put(
+                "loop_fraction_max".into(),
+                p.hysteresis.iter().map(|h| h.loop_fraction).reduce(f64::max),
+            );
             put(
                 "error_rel_true".into(),
                 true_kx(f, p).map(|t| relative_error(&p.kx, &t)),

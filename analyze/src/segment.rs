@@ -164,8 +164,14 @@ pub struct Span {
 }
 
 impl Span {
-    fn len(&self) -> usize {
+    /// Number of samples.
+    pub fn len(&self) -> usize {
         self.end.saturating_sub(self.start)
+    }
+
+    /// Whether it holds no sample.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
     }
 }
 
@@ -176,6 +182,8 @@ pub struct Plateau {
     pub label: String,
     /// Samples of the hold (ramps excluded).
     pub span: Span,
+    /// The whole load window: the ramp up, the hold and the ramp down.
+    pub window: Span,
     /// Zero plateau before the load.
     pub zero_before: Span,
     /// Zero plateau after the load, if any.
@@ -295,7 +303,7 @@ fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -
     let mut plateaus = Vec::new();
     let mut zeros = Vec::new();
     for (k, (label, span)) in windows.iter().enumerate() {
-        if span.len() == 0 {
+        if span.is_empty() {
             continue;
         }
         if is_zero_label(label) {
@@ -305,11 +313,11 @@ fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -
         let before = windows[..k]
             .iter()
             .rev()
-            .find(|(l, s)| is_zero_label(l) && s.len() > 0)
+            .find(|(l, s)| is_zero_label(l) && !s.is_empty())
             .map(|(_, s)| settled(*s));
         let after = windows[k + 1..]
             .iter()
-            .find(|(l, s)| is_zero_label(l) && s.len() > 0)
+            .find(|(l, s)| is_zero_label(l) && !s.is_empty())
             .map(|(_, s)| settled(*s));
         let (Some(zero_before), Some(hold)) = (before.or(after), hold_of(*span, a)) else {
             continue;
@@ -317,6 +325,7 @@ fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -
         plateaus.push(Plateau {
             label: label.clone(),
             span: hold,
+            window: *span,
             zero_before,
             zero_after: after.filter(|_| before.is_some()),
         });
@@ -515,10 +524,10 @@ mod tests {
         let t = [0, 10, 20, 30, i64::MAX];
         let backwards = span_of(&t, 25, 5);
         assert_eq!((backwards.start, backwards.end), (3, 3));
-        assert_eq!(backwards.len(), 0);
+        assert!(backwards.is_empty());
         let to_the_end = span_of(&t, 15, i64::MAX.saturating_add(1));
         assert_eq!((to_the_end.start, to_the_end.end), (2, 4));
-        assert_eq!(settled(backwards).len(), 0);
+        assert!(settled(backwards).is_empty());
     }
 
     #[test]

@@ -102,6 +102,9 @@ pub(crate) fn sections(input: &ReportInput) -> Vec<Section> {
     out.push(recorder(input));
     out.push(postures(input));
     out.push(stiffness(input));
+    if let Some(h) = hysteresis(input) {
+        out.push(h);
+    }
     out.push(joints(input));
     if let Some(o) = optimum(input) {
         out.push(o);
@@ -249,14 +252,41 @@ fn postures(input: &ReportInput) -> Section {
                 num(p.fit.r2),
                 num(p.fit.residual_rms_m * 1e3),
                 num(p.fit.load_condition),
+                if p.fit.protocol.loads.is_empty() {
+                    "–".to_string()
+                } else {
+                    format!("{} ({})", p.fit.protocol.loads.join(", "), p.fit.protocol.sides)
+                },
+                num(p.fit.effective_samples),
                 num(p.error_rel),
                 opt(p.error_rel_true),
             ]
         })
         .collect();
+    // What Kx is depends on the load set: say it once per distinct meaning.
+    let mut paragraphs: Vec<String> = Vec::new();
+    for p in &input.comparison.postures {
+        let text = format!("Kx is {}.", p.fit.protocol.kx_is);
+        if !p.fit.protocol.kx_is.is_empty() && !paragraphs.contains(&text) {
+            paragraphs.push(text);
+        }
+    }
+    if let Some(method) = input
+        .comparison
+        .postures
+        .iter()
+        .map(|p| p.fit.interval_method.as_str())
+        .find(|m| !m.is_empty())
+    {
+        paragraphs.push(format!(
+            "Intervals: {method}. Effective samples are the independent samples the holds are worth \
+             once the noise's correlation in time is accounted for."
+        ));
+    }
     Section {
         id: "postures",
         title: "Postures and fits".into(),
+        paragraphs,
         tables: vec![Table {
             caption: String::new(),
             headers: [
@@ -267,6 +297,8 @@ fn postures(input: &ReportInput) -> Section {
                 "R²",
                 "residual RMS (mm)",
                 "load condition",
+                "loads",
+                "effective samples",
                 "rel. error vs prediction",
                 "rel. error vs truth",
             ]
@@ -325,6 +357,82 @@ fn stiffness(input: &ReportInput) -> Section {
         }],
         ..Section::default()
     }
+}
+
+/// Friction and backlash: what each load leaves behind, and the elastic Kx from the loops' mid-lines.
+fn hysteresis(input: &ReportInput) -> Option<Section> {
+    let postures = &input.comparison.postures;
+    if postures.iter().all(|p| p.fit.hysteresis.is_empty()) {
+        return None;
+    }
+    let rows = postures
+        .iter()
+        .flat_map(|p| {
+            p.fit.hysteresis.iter().map(move |h| {
+                vec![
+                    p.fit.index.to_string(),
+                    h.label.clone(),
+                    num(h.set_m * 1e6),
+                    num(h.loop_width_m * 1e6),
+                    num(h.loop_fraction * 100.0),
+                ]
+            })
+        })
+        .collect();
+    let m = task_dim(input);
+    let names = element_names(&input.comparison.task, m);
+    let elastic_rows = postures
+        .iter()
+        .filter_map(|p| p.fit.kx_elastic.as_ref().map(|e| (p, e)))
+        .flat_map(|(p, e)| {
+            names.iter().map(move |(i, j, n)| {
+                let se = p.fit.kx_elastic_stderr.as_ref().and_then(|s| get(s, *i, *j));
+                vec![
+                    p.fit.index.to_string(),
+                    n.clone(),
+                    opt(get(&p.fit.kx, *i, *j)),
+                    match (get(e, *i, *j), se) {
+                        (Some(v), Some(s)) => format!("{} ± {}", num(v), num(Z95 * s)),
+                        (v, _) => opt(v),
+                    },
+                ]
+            })
+        })
+        .collect();
+    Some(Section {
+        id: "hysteresis",
+        title: "Hysteresis: friction and backlash".into(),
+        paragraphs: vec![
+            "Joint friction and backlash make the loading ramp lag and the unloading ramp lead the elastic \
+             line: the ramps run a loop width apart at equal force, and the zero plateau after a load keeps \
+             a set. The holds then give a secant Kx stiffer than the elastic one; the mid-line of the loop \
+             gives the elastic Kx. Loops wider than 5 % of the displacement are warned about."
+                .into(),
+        ],
+        tables: vec![
+            Table {
+                caption: "Per load".into(),
+                headers: [
+                    "posture",
+                    "load",
+                    "set (µm)",
+                    "loop width (µm)",
+                    "loop (% of displacement)",
+                ]
+                .map(String::from)
+                .to_vec(),
+                rows,
+            },
+            Table {
+                caption: "Secant (holds) and elastic (loop mid-line) Kx, N/m".into(),
+                headers: ["posture", "element", "secant", "elastic ± 1.96 σ"]
+                    .map(String::from)
+                    .to_vec(),
+                rows: elastic_rows,
+            },
+        ],
+        ..Section::default()
+    })
 }
 
 fn joints(input: &ReportInput) -> Section {

@@ -123,6 +123,8 @@ pub fn build_sample(preset: &str) -> ReportInput {
                 load_condition: 1.0,
                 loads,
                 kx: kx.clone(),
+                effective_samples: 120.0,
+                ..PostureFit::default()
             },
             kx_predicted_cct: &predicted * 1.01,
             error_rel: rel(&kx, &predicted),

@@ -1,0 +1,134 @@
+//! Hysteresis of a load from its ramps: joint friction (a play on each joint's deflection) and backlash
+//! make the loading ramp lag the elastic line and the unloading ramp lead it by the same amount once the
+//! joints slide, so the two ramps run parallel, a loop width apart, and their mid-line is the elastic
+//! response. The middle half of the load is used: near zero and near the hold the joints stick.
+
+use nalgebra::{DVector, Matrix3, Vector3};
+
+use super::noise::{NoiseModel, variance_factor};
+use crate::segment::{Aligned, Span};
+
+/// The share of the load, from below and from above, over which the ramps are compared.
+const MIDDLE: (f64, f64) = (0.25, 0.75);
+
+/// Fewest samples of each ramp inside the middle of the load.
+const MIN_SAMPLES: usize = 5;
+
+/// The distinct tracker samples of a span, each with the mean force of the wrench samples matched to it
+/// (m and N, task coordinates).
+pub(super) fn tracker_samples(
+    a: &Aligned,
+    span: Span,
+    take: &dyn Fn(&Vector3<f64>) -> DVector<f64>,
+) -> Vec<(DVector<f64>, DVector<f64>)> {
+    let mut out: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
+    let mut i = span.start;
+    while i < span.end.min(a.t_ns.len()) {
+        let stamp = a.tracker_t_ns[i];
+        let mut j = i;
+        let mut f = take(&a.force_n[i]) * 0.0;
+        while j < span.end && j < a.t_ns.len() && a.tracker_t_ns[j] == stamp {
+            f += take(&a.force_n[j]);
+            j += 1;
+        }
+        out.push((take(&a.position_m[i]), f / (j - i) as f64));
+        i = j;
+    }
+    out
+}
+
+/// One ramp's samples: (position m, force N).
+pub(super) struct Ramp(Vec<(DVector<f64>, DVector<f64>)>);
+
+impl Ramp {
+    pub(super) fn new(a: &Aligned, span: Span, take: &dyn Fn(&Vector3<f64>) -> DVector<f64>) -> Self {
+        Self(tracker_samples(a, span, take))
+    }
+}
+
+/// The loop of one load as measured on its ramps.
+pub(super) struct RampLoop {
+    /// Unit vector of the load's force.
+    pub unit: DVector<f64>,
+    /// Unit vector of the hold's displacement.
+    pub direction: DVector<f64>,
+    /// Gap between the unloading and the loading ramp at equal force, along `direction` (m).
+    pub loop_width_m: f64,
+    /// Slope of the mid-line, displacement per newton along `unit` (m/N): C·unit.
+    pub slope: DVector<f64>,
+    /// Variance of each slope component (m²/N²).
+    pub slope_variance: DVector<f64>,
+}
+
+impl RampLoop {
+    /// Fits y = a + b s + c h over both ramps' samples in the middle of the load, where s is the force
+    /// along the load above the zero plateau before it, y the displacement from that plateau, and
+    /// h = ±½ on the unloading and loading ramp: b is the mid-line's slope, c the loop's width.
+    /// Both ramps are referred to the plateau before the load, so the set left after it shows in the
+    /// loop and not in the slope. `None` when the ramps are too short or too fast to say.
+    pub(super) fn measure(
+        up: &Ramp,
+        down: &Ramp,
+        x_before_m: &DVector<f64>,
+        f_before_n: &DVector<f64>,
+        load: &nullstiff_schemas::results::LoadPoint,
+        noise: Option<&NoiseModel>,
+    ) -> Option<Self> {
+        let magnitude = load.force_n.norm();
+        let hold_m = load.displacement_m.norm();
+        if magnitude <= 0.0 || hold_m <= 0.0 {
+            return None;
+        }
+        let unit = &load.force_n / magnitude;
+        let direction = &load.displacement_m / hold_m;
+        let (lo, hi) = (MIDDLE.0 * magnitude, MIDDLE.1 * magnitude);
+        let mut rows: Vec<(f64, f64, DVector<f64>)> = Vec::new();
+        let mut counts = [0usize; 2];
+        for (branch, ramp, h) in [(0, up, -0.5), (1, down, 0.5)] {
+            for (x, f) in &ramp.0 {
+                let s = (f - f_before_n).dot(&unit);
+                if (lo..=hi).contains(&s) {
+                    rows.push((s, h, x - x_before_m));
+                    counts[branch] += 1;
+                }
+            }
+        }
+        if counts.iter().any(|&c| c < MIN_SAMPLES) {
+            return None;
+        }
+        let mut xtx = Matrix3::<f64>::zeros();
+        for (s, h, _) in &rows {
+            let r = Vector3::new(1.0, *s, *h);
+            xtx += r * r.transpose();
+        }
+        let inv = xtx.try_inverse()?;
+        let m = unit.len();
+        let mut slope = DVector::zeros(m);
+        let mut slope_variance = DVector::zeros(m);
+        let mut gap = DVector::zeros(m);
+        let n = rows.len();
+        for axis in 0..m {
+            let mut xty = Vector3::zeros();
+            for (s, h, y) in &rows {
+                xty += Vector3::new(1.0, *s, *h) * y[axis];
+            }
+            let beta = inv * xty;
+            let rss: f64 = rows
+                .iter()
+                .map(|(s, h, y)| (y[axis] - beta[0] - beta[1] * s - beta[2] * h).powi(2))
+                .sum();
+            // Correlated noise carries fewer independent samples than the ramps have.
+            let factor = noise.map_or(1.0, |model| variance_factor(n / 2, model.phi[axis]));
+            slope[axis] = beta[1];
+            gap[axis] = beta[2];
+            slope_variance[axis] = rss / (n.saturating_sub(3).max(1)) as f64 * inv[(1, 1)] * factor;
+        }
+        Some(Self {
+            loop_width_m: gap.dot(&direction),
+            unit,
+            direction,
+            slope,
+            slope_variance,
+        })
+    }
+}
