@@ -420,7 +420,11 @@ fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<
     Ok(out)
 }
 
-/// Splits a posture's samples into zero and load windows by the force magnitude.
+/// Splits a posture's samples into zero and load windows by the force magnitude. A slow ramp crosses
+/// any one threshold many times in the sensor's noise, and each crossing would open a window of its
+/// own; so the magnitude must rise above 15 % of the peak to start a load and fall below 5 % to end it.
+/// A zero window then keeps only the samples between its first and last below 3 % of the peak, so
+/// the tails of slow ramps stay out of the zero plateaus.
 fn force_windows(a: &Aligned, span: Span) -> Vec<(String, Span)> {
     let mags: Vec<f64> = (span.start..span.end).map(|i| a.force_n[i].norm()).collect();
     if mags.is_empty() {
@@ -429,18 +433,31 @@ fn force_windows(a: &Aligned, span: Span) -> Vec<(String, Span)> {
     let mut sorted = mags.clone();
     sorted.sort_by(f64::total_cmp);
     let peak = sorted[(sorted.len() * 99) / 100];
-    let loaded = |m: f64| m > 0.1 * peak;
+    let (enter, leave, rest) = (0.15 * peak, 0.05 * peak, 0.03 * peak);
+    let mut loaded = Vec::with_capacity(mags.len());
+    let mut state = mags[0] > enter;
+    for &m in &mags {
+        state = if state { m >= leave } else { m > enter };
+        loaded.push(state);
+    }
     let mut windows: Vec<(String, Span)> = Vec::new();
     let mut k = 0;
     while k < mags.len() {
-        let state = loaded(mags[k]);
+        let state = loaded[k];
         let mut j = k;
-        while j < mags.len() && loaded(mags[j]) == state {
+        while j < mags.len() && loaded[j] == state {
             j += 1;
         }
+        let (mut from, mut to) = (k, j);
+        if !state {
+            from = (k..j).find(|&i| mags[i] < rest).unwrap_or(j);
+            to = (from..j)
+                .rposition(|i| mags[i] < rest)
+                .map_or(from, |r| from + r + 1);
+        }
         let s = Span {
-            start: span.start + k,
-            end: span.start + j,
+            start: span.start + from,
+            end: span.start + to,
         };
         if s.len() >= 5 {
             let label = if state {
@@ -603,6 +620,39 @@ mod tests {
             assert_eq!(p.span, holds[k], "{}", p.label);
             assert_eq!(p.zero_before, zero_span(0, k));
             assert_eq!(p.zero_after, Some(zero_span(0, k + 1)));
+        }
+    }
+
+    /// A slow ramp in the F/T noise crosses a single threshold many times; each crossing used to open a
+    /// load window of its own (loads of 4 N and 0.2 N in a ±40 N trial), which biased Kx by up to 2 %.
+    #[test]
+    fn slow_ramps_in_sensor_noise_give_one_window_per_load() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, Normal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let noise = Normal::new(0.0, 0.05).unwrap();
+        // 40 N loads, ramps of 5000 samples (5 s at 1 kHz), holds of 2000, zeros of 2000.
+        let loads = [Vector3::new(40.0, 0.0, 0.0), Vector3::new(0.0, -40.0, 0.0)];
+        let (zero, ramp, hold) = (2000, 5000, 2000);
+        let mut f: Vec<Vector3<f64>> = vec![Vector3::zeros(); zero];
+        for load in &loads {
+            f.extend((1..=ramp).map(|k| load * (k as f64 / ramp as f64)));
+            f.extend(vec![*load; hold]);
+            f.extend((0..ramp).rev().map(|k| load * (k as f64 / ramp as f64)));
+            f.extend(vec![Vector3::zeros(); zero]);
+        }
+        let f: Vec<Vector3<f64>> = f
+            .into_iter()
+            .map(|v| v + Vector3::from_fn(|_, _| noise.sample(&mut rng)))
+            .collect();
+        let n = f.len();
+        let a = aligned(f, vec![vec![0.3; n]]);
+        let windows = force_windows(&a, Span { start: 0, end: n });
+        let labels: Vec<&str> = windows.iter().map(|(l, _)| l.as_str()).collect();
+        assert_eq!(labels, ["zero", "x+", "zero", "y-", "zero"]);
+        // The zero windows hold no more of the ramps than their first 3 % (1.2 N), noise aside.
+        for (_, s) in windows.iter().filter(|(l, _)| l == "zero") {
+            assert!((s.start..s.end).all(|i| a.force_n[i].norm() < 1.5), "{s:?}");
         }
     }
 
