@@ -274,6 +274,14 @@ pub struct ComparedPosture {
     pub kx_true: Option<DMatrix<f64>>,
     /// ‖Kx − Kx_true‖_F / ‖Kx_true‖_F.
     pub error_rel_true: Option<f64>,
+    /// Leave-one-posture-out validation: Kx predicted (series compliance) from the joint stiffness
+    /// identified on every other posture (N/m); `null` when the others do not identify it.
+    #[serde(with = "row_major", default)]
+    pub kx_predicted_loo: Option<DMatrix<f64>>,
+    /// ‖Kx − Kx_predicted_loo‖_F / ‖Kx_predicted_loo‖_F: the prediction error of a posture the
+    /// identification did not see, unlike `error_rel`.
+    #[serde(default)]
+    pub error_rel_loo: Option<f64>,
 }
 
 /// Where the joint stiffness of the predictions comes from.
@@ -345,7 +353,18 @@ pub struct JointStiffness {
     /// For identified stiffness: rank, condition and poorly observed joints.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub identifiability: Option<Identifiability>,
+    /// Joints (indices) whose identified compliance sits at the bound cᵢ = 0: not observed by the
+    /// postures, or the data prefer no compliance at all. Exactly the joints whose `values` entry is
+    /// `null`; every prediction treats them as rigid ([`JointStiffness::compliances`],
+    /// [`JointStiffness::finite_stiffness`]).
+    #[serde(default)]
+    pub at_bound: Vec<usize>,
 }
+
+/// A joint at the bound cᵢ = 0 is rigid; where a model needs a finite stiffness (the loaded equilibrium,
+/// the mismatch criterion), it gets this many times the stiffest known joint, which leaves its
+/// compliance below round-off against the others'.
+pub const RIGID_STIFFNESS_FACTOR: f64 = 1e6;
 
 impl JointStiffness {
     /// The nominal stiffness (N·m/rad), all known.
@@ -355,14 +374,40 @@ impl JointStiffness {
             stderr: vec![None; k.len()],
             source: StiffnessOrigin::Nominal,
             identifiability: None,
+            at_bound: Vec::new(),
         }
     }
 
-    /// Joint compliances (rad/N·m); an unobserved joint gets 0 (it adds nothing to this task's Cx).
+    /// Whether joint `i` is at the bound cᵢ = 0 (rigid in every prediction). The one test every
+    /// consumer uses; a joint without a value is at the bound whether or not `at_bound` lists it, so
+    /// results written before the list existed read the same.
+    pub fn is_at_bound(&self, i: usize) -> bool {
+        self.values.get(i).is_none_or(Option::is_none) || self.at_bound.contains(&i)
+    }
+
+    /// Joint compliances (rad/N·m); a joint at the bound gets 0: rigid, it adds nothing to Cx.
     pub fn compliances(&self) -> DVector<f64> {
         DVector::from_iterator(
             self.values.len(),
-            self.values.iter().map(|v| v.map_or(0.0, |k| 1.0 / k)),
+            (0..self.values.len()).map(|i| match self.values[i] {
+                Some(k) if !self.is_at_bound(i) => 1.0 / k,
+                _ => 0.0,
+            }),
+        )
+    }
+
+    /// Joint stiffness (N·m/rad) for the models that need a finite one: the value, and for a joint at
+    /// the bound [`RIGID_STIFFNESS_FACTOR`] times the stiffest known joint (rigid, as in
+    /// [`JointStiffness::compliances`]).
+    pub fn finite_stiffness(&self) -> DVector<f64> {
+        let known = |i: usize| self.values[i].filter(|_| !self.is_at_bound(i));
+        let stiffest = (0..self.values.len())
+            .filter_map(known)
+            .fold(0.0, f64::max)
+            .max(1.0);
+        DVector::from_iterator(
+            self.values.len(),
+            (0..self.values.len()).map(|i| known(i).unwrap_or(RIGID_STIFFNESS_FACTOR * stiffest)),
         )
     }
 }
@@ -434,6 +479,49 @@ mod tests {
         assert_eq!(json["kx_stderr"], serde_json::json!([]));
         let back: PostureFit = serde_json::from_value(json).unwrap();
         assert_eq!(back, fit);
+    }
+
+    #[test]
+    fn a_joint_at_the_bound_is_rigid_for_every_consumer() {
+        let js = JointStiffness {
+            values: vec![Some(2.0e4), None, Some(5.0e3)],
+            at_bound: vec![1],
+            ..JointStiffness::default()
+        };
+        assert!(js.is_at_bound(1) && !js.is_at_bound(0) && !js.is_at_bound(2));
+        assert_eq!(js.compliances(), dvector![5e-5, 0.0, 2e-4]);
+        assert_eq!(
+            js.finite_stiffness(),
+            dvector![2.0e4, RIGID_STIFFNESS_FACTOR * 2.0e4, 5.0e3]
+        );
+        // Results written before `at_bound` existed: a null value is at the bound all the same.
+        let old: JointStiffness = serde_json::from_str(
+            r#"{"values": [1.0, null], "stderr": [null, null], "source": "identified"}"#,
+        )
+        .unwrap();
+        assert!(old.is_at_bound(1));
+        assert_eq!(old.compliances(), dvector![1.0, 0.0]);
+        assert_eq!(old.finite_stiffness(), dvector![1.0, RIGID_STIFFNESS_FACTOR]);
+        assert!(JointStiffness::nominal(&dvector![3.0, 4.0]).at_bound.is_empty());
+    }
+
+    #[test]
+    fn the_leave_one_out_fields_are_written_and_old_results_still_read() {
+        let p = ComparedPosture {
+            kx_predicted_loo: Some(dmatrix![7.0]),
+            error_rel_loo: Some(0.25),
+            ..ComparedPosture::default()
+        };
+        let json = serde_json::to_value(&p).unwrap();
+        assert_eq!(json["kx_predicted_loo"], serde_json::json!([[7.0]]));
+        assert_eq!(json["error_rel_loo"], 0.25);
+        let mut old = json.clone();
+        let obj = old.as_object_mut().unwrap();
+        obj.remove("kx_predicted_loo");
+        obj.remove("error_rel_loo");
+        let back: ComparedPosture = serde_json::from_value(old).unwrap();
+        assert_eq!(back.kx_predicted_loo, None);
+        assert_eq!(back.error_rel_loo, None);
     }
 
     #[test]
