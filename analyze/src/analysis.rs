@@ -12,7 +12,8 @@ use nullstiff_schemas::results::row_major::RowMajor;
 pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
 
 use crate::compare::{
-    JointStiffness, identify, predict_cct, predict_series, relative_error, stiffness_for_cct,
+    JointStiffness, bound_warning, identify_rows, leave_one_out, posture_rows, predict_cct, predict_series,
+    relative_error, weighting_warning,
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
@@ -176,13 +177,90 @@ pub enum StiffnessSource {
     Identified,
 }
 
-/// The true Kx of posture `index` of a synthetic trial, when the file has one of the fit's shape.
+/// Largest joint-space distance (max over joints of the wrapped difference, rad; m for a prismatic
+/// joint) between a fit's posture and a ground-truth posture for the two to be matched.
+pub const TRUTH_MATCH_TOLERANCE_RAD: f64 = 0.02;
+
+/// How a fitted posture found (or missed) its ground truth.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TruthMatch {
+    /// The file has no ground truth.
+    NoTruth,
+    /// The true Kx of the matched truth posture (N/m).
+    Matched {
+        /// Index of the truth posture.
+        truth_index: i32,
+        /// Its Kx.
+        kx: DMatrix<f64>,
+    },
+    /// The file has ground truth, but none for this posture, for the reason given.
+    Unmatched(String),
+}
+
+fn joint_distance(a: &DVector<f64>, b: &[f64]) -> f64 {
+    if a.len() != b.len() {
+        return f64::INFINITY;
+    }
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| {
+            let d = x - y;
+            (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
+        })
+        .map(f64::abs)
+        .fold(0.0, f64::max)
+}
+
+/// The ground truth of a fitted posture. Event segmentation numbers postures as the trial did, so the
+/// truth of the same index is taken, provided its joint vector agrees; automatic segmentation numbers
+/// them in the order found, which need not be the trial's (a posture may be missed or split), so the
+/// truth posture nearest to the fit's joint vector is taken, within [`TRUTH_MATCH_TOLERANCE_RAD`].
+pub fn match_truth(file: &FileFit, fit: &PostureFit) -> TruthMatch {
+    let Some(truth) = file.ground_truth.as_ref() else {
+        return TruthMatch::NoTruth;
+    };
+    let candidate = if file.segmentation == "events" {
+        truth
+            .postures
+            .iter()
+            .find(|p| usize::try_from(p.index).ok() == Some(fit.index))
+    } else {
+        truth
+            .postures
+            .iter()
+            .min_by(|a, b| joint_distance(&fit.q, &a.q_rad).total_cmp(&joint_distance(&fit.q, &b.q_rad)))
+    };
+    let Some(posture) = candidate else {
+        return TruthMatch::Unmatched(format!(
+            "posture {}: the ground truth has no posture of that index",
+            fit.index
+        ));
+    };
+    let distance = joint_distance(&fit.q, &posture.q_rad);
+    if distance.is_nan() || distance > TRUTH_MATCH_TOLERANCE_RAD {
+        return TruthMatch::Unmatched(format!(
+            "posture {}: no ground-truth posture within {TRUTH_MATCH_TOLERANCE_RAD} rad of its joint vector              (nearest: truth posture {}, {distance:.4} rad away); compared without truth",
+            fit.index, posture.index
+        ));
+    }
+    match DMatrix::from_row_major(posture.kx_n_per_m.clone()) {
+        Ok(kx) if kx.shape() == fit.kx.shape() => TruthMatch::Matched {
+            truth_index: posture.index,
+            kx,
+        },
+        _ => TruthMatch::Unmatched(format!(
+            "posture {}: the true Kx of truth posture {} is not of the fit's shape",
+            fit.index, posture.index
+        )),
+    }
+}
+
+/// The true Kx of a fitted posture of a synthetic trial, as [`match_truth`] finds it.
 pub fn true_kx(file: &FileFit, fit: &PostureFit) -> Option<DMatrix<f64>> {
-    let truth = file.ground_truth.as_ref()?;
-    let posture = truth.postures.iter().find(|p| p.index as usize == fit.index)?;
-    DMatrix::from_row_major(posture.kx_n_per_m.clone())
-        .ok()
-        .filter(|k| k.shape() == fit.kx.shape())
+    match match_truth(file, fit) {
+        TruthMatch::Matched { kx, .. } => Some(kx),
+        _ => None,
+    }
 }
 
 /// Compares every posture of `files` with the model; optionally finds the optimum for `kxd`.
@@ -209,27 +287,73 @@ pub fn compare_files(
         fits.push(fit);
     }
     let robot = robot.ok_or(AnalyzeError::NoFiles)?;
+    compare_fits(fits, robot, source, kxd)
+}
+
+/// [`compare_files`] on fits already made.
+pub fn compare_fits(
+    fits: Vec<FileFit>,
+    robot: Robot,
+    source: &StiffnessSource,
+    kxd: Option<&DMatrix<f64>>,
+) -> Result<Analysis> {
+    if let Some(kxd) = kxd {
+        check_kxd(kxd, Some(robot.task().dim()))?;
+    }
+    let mut warnings: Vec<String> = fits
+        .iter()
+        .flat_map(|f| f.warnings.iter().map(move |w| format!("{}: {w}", f.file)))
+        .collect();
     let all: Vec<PostureFit> = fits.iter().flat_map(|f| f.postures.iter().cloned()).collect();
-    let nominal = robot.nominal_joint_stiffness.clone();
+    let rows = all
+        .iter()
+        .map(|f| posture_rows(&robot, f))
+        .collect::<Result<Vec<_>>>()?;
+    warnings.extend(weighting_warning(&rows));
     let joint_stiffness = match source {
-        StiffnessSource::Identified => identify(&robot, &all)?,
+        StiffnessSource::Identified => identify_rows(&robot, &rows.iter().collect::<Vec<_>>())?,
         StiffnessSource::Nominal(Some(k)) => {
             nullstiff_model::check_joint_stiffness(k, robot.dof())?;
             JointStiffness::nominal(k)
         }
-        StiffnessSource::Nominal(None) => {
-            JointStiffness::nominal(nominal.as_ref().ok_or(AnalyzeError::NoJointStiffness)?)
-        }
+        StiffnessSource::Nominal(None) => JointStiffness::nominal(
+            robot
+                .nominal_joint_stiffness
+                .as_ref()
+                .ok_or(AnalyzeError::NoJointStiffness)?,
+        ),
     };
+    warnings.extend(bound_warning(&robot, &joint_stiffness));
+    let loo = leave_one_out(&robot, &rows, &all);
+    warnings.extend(loo.warnings);
+    // One rule for joints at the bound: rigid, in the series and in the loaded prediction alike.
     let compliances = joint_stiffness.compliances();
-    let k_cct = stiffness_for_cct(&joint_stiffness, nominal.as_ref());
+    let k_model = joint_stiffness.finite_stiffness();
     let mut postures = Vec::new();
+    let mut loo_predictions = loo.predictions.into_iter();
     for file in &fits {
         for fit in &file.postures {
             let predicted = predict_series(&robot, &fit.q, &compliances)?;
-            let loads: Vec<DVector<f64>> = fit.loads.iter().map(|l| l.force_n.clone()).collect();
-            let cct = predict_cct(&robot, &fit.q, &k_cct, &loads)?;
-            let truth = true_kx(file, fit);
+            let forces: Vec<DVector<f64>> = fit.loads.iter().map(|l| l.force_n.clone()).collect();
+            let cct = match predict_cct(&robot, &fit.q, &k_model, &forces)? {
+                Some(cct) => cct,
+                None => {
+                    warnings.push(format!(
+                        "{}: posture {}: its loads do not determine C, so the CCT column repeats the series                          prediction",
+                        file.file, fit.index
+                    ));
+                    predicted.clone()
+                }
+            };
+            let truth = match match_truth(file, fit) {
+                TruthMatch::Matched { kx, .. } => Some(kx),
+                TruthMatch::NoTruth => None,
+                TruthMatch::Unmatched(why) => {
+                    warnings.push(format!("{}: {why}", file.file));
+                    None
+                }
+            };
+            let loo = loo_predictions.next().flatten();
             postures.push(ComparedPosture {
                 file: file.file.clone(),
                 error_rel: relative_error(&fit.kx, &predicted),
@@ -239,18 +363,16 @@ pub fn compare_files(
                 self_motion_coordinate: self_motion_coordinate(&robot, &fit.q)?,
                 error_rel_true: truth.as_ref().map(|t| relative_error(&fit.kx, t)),
                 kx_true: truth,
+                error_rel_loo: loo.as_ref().map(|l| relative_error(&fit.kx, l)),
+                kx_predicted_loo: loo,
                 fit: fit.clone(),
             });
         }
     }
     let optimum = match (kxd, postures.first()) {
-        (Some(kxd), Some(first)) => Some(optimum(&robot, &first.fit.q, kxd, &k_cct)?),
+        (Some(kxd), Some(first)) => Some(optimum(&robot, &first.fit.q, kxd, &k_model)?),
         _ => None,
     };
-    let warnings = fits
-        .iter()
-        .flat_map(|f| f.warnings.iter().map(move |w| format!("{}: {w}", f.file)))
-        .collect();
     Ok(Analysis {
         comparison: Comparison {
             postures,
@@ -265,6 +387,53 @@ pub fn compare_files(
     })
 }
 
+/// Relative tolerance of the symmetry check of Kxd, against its largest entry.
+pub const KXD_SYMMETRY_TOLERANCE: f64 = 1e-9;
+
+/// Checks a desired TCP stiffness: finite, square of the task's dimension (when known), symmetric
+/// within [`KXD_SYMMETRY_TOLERANCE`] and positive definite.
+pub fn check_kxd(kxd: &DMatrix<f64>, task_dim: Option<usize>) -> Result<()> {
+    let m = task_dim.unwrap_or(kxd.nrows());
+    if kxd.shape() != (m, m) {
+        return Err(AnalyzeError::BadKxd {
+            expected: m,
+            found: kxd.nrows(),
+        });
+    }
+    if let Some(at) = kxd.iter().position(|v| !v.is_finite()) {
+        return Err(AnalyzeError::KxdNotFinite {
+            row: at % m,
+            col: at / m,
+        });
+    }
+    let scale = kxd.amax();
+    for r in 0..m {
+        for c in r + 1..m {
+            let (upper, lower) = (kxd[(r, c)], kxd[(c, r)]);
+            if (upper - lower).abs() > KXD_SYMMETRY_TOLERANCE * scale {
+                return Err(AnalyzeError::KxdNotSymmetric {
+                    row: r,
+                    col: c,
+                    upper,
+                    lower,
+                    tolerance: KXD_SYMMETRY_TOLERANCE,
+                });
+            }
+        }
+    }
+    let min_eigenvalue = ((kxd + kxd.transpose()) * 0.5)
+        .symmetric_eigenvalues()
+        .iter()
+        .copied()
+        .fold(f64::INFINITY, f64::min);
+    if m == 0 || min_eigenvalue.is_nan() || min_eigenvalue <= 0.0 {
+        return Err(AnalyzeError::KxdNotPositiveDefinite {
+            min_eigenvalue: if m == 0 { 0.0 } else { min_eigenvalue },
+        });
+    }
+    Ok(())
+}
+
 /// The optimum posture on the self-motion manifold of `q0`'s TCP point, for both criteria.
 pub fn optimum(
     robot: &Robot,
@@ -272,13 +441,7 @@ pub fn optimum(
     kxd: &DMatrix<f64>,
     k_joint: &DVector<f64>,
 ) -> Result<Optimum> {
-    let m = robot.task().dim();
-    if kxd.shape() != (m, m) {
-        return Err(AnalyzeError::BadKxd {
-            expected: m,
-            found: kxd.nrows(),
-        });
-    }
+    check_kxd(kxd, Some(robot.task().dim()))?;
     let criteria = [
         Criterion::OffDiagonal { kxd: kxd.clone() },
         Criterion::Mismatch {
@@ -307,4 +470,112 @@ pub fn optimum(
         kxd: kxd.clone(),
         optima,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::{dmatrix, dvector};
+    use nullstiff_schemas::metadata::PostureTruth;
+
+    use super::*;
+
+    fn truth_posture(index: i32, q: [f64; 3], kxx: f64) -> PostureTruth {
+        PostureTruth {
+            index,
+            q_rad: q.to_vec(),
+            kx_n_per_m: vec![vec![kxx, 0.0], vec![0.0, 1.0]],
+            task: "xy".into(),
+        }
+    }
+
+    fn file(segmentation: &str) -> FileFit {
+        FileFit {
+            segmentation: segmentation.into(),
+            ground_truth: Some(GroundTruth {
+                joint_stiffness_nm_per_rad: vec![1.0; 3],
+                postures: vec![
+                    truth_posture(0, [0.3, 1.2, -0.9], 100.0),
+                    truth_posture(1, [0.5, 0.8, 0.4], 200.0),
+                    truth_posture(2, [-0.2, 1.5, 1.0], 300.0),
+                ],
+                ..GroundTruth::default()
+            }),
+            ..FileFit::default()
+        }
+    }
+
+    fn fit(index: usize, q: DVector<f64>) -> PostureFit {
+        PostureFit {
+            index,
+            q,
+            kx: DMatrix::identity(2, 2),
+            ..PostureFit::default()
+        }
+    }
+
+    #[test]
+    fn automatic_segmentation_matches_truth_by_joint_vector_not_index() {
+        let f = file("automatic");
+        // The segmenter missed truth posture 0: its posture 0 is the trial's posture 1, measured
+        // 3 mrad off (and one joint wrapped by a full turn).
+        let found = fit(0, dvector![0.503, 0.8 - std::f64::consts::TAU, 0.399]);
+        match match_truth(&f, &found) {
+            TruthMatch::Matched { truth_index, kx } => {
+                assert_eq!(truth_index, 1);
+                assert_eq!(kx, dmatrix![200.0, 0.0; 0.0, 1.0]);
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(true_kx(&f, &found).unwrap()[(0, 0)], 200.0);
+        // A posture far from every truth posture gets none, and says how far the nearest is.
+        let stray = fit(1, dvector![1.0, 0.0, 0.0]);
+        match match_truth(&f, &stray) {
+            TruthMatch::Unmatched(why) => {
+                assert!(
+                    why.starts_with("posture 1: no ground-truth posture within 0.02 rad"),
+                    "{why}"
+                )
+            }
+            other => panic!("{other:?}"),
+        }
+        assert_eq!(true_kx(&f, &stray), None);
+    }
+
+    #[test]
+    fn event_segmentation_matches_by_index_and_checks_the_joint_vector() {
+        let f = file("events");
+        assert_eq!(
+            true_kx(&f, &fit(2, dvector![-0.2, 1.5, 1.0])).unwrap()[(0, 0)],
+            300.0
+        );
+        // Same index, another posture: no truth rather than the wrong one.
+        assert!(matches!(
+            match_truth(&f, &fit(2, dvector![0.3, 1.2, -0.9])),
+            TruthMatch::Unmatched(_)
+        ));
+        assert!(matches!(
+            match_truth(&f, &fit(7, dvector![0.3, 1.2, -0.9])),
+            TruthMatch::Unmatched(_)
+        ));
+        assert_eq!(
+            match_truth(&FileFit::default(), &fit(0, dvector![0.0, 0.0, 0.0])),
+            TruthMatch::NoTruth
+        );
+        // A truth Kx of another shape is not a match.
+        let mut one_d = fit(0, dvector![0.3, 1.2, -0.9]);
+        one_d.kx = DMatrix::identity(1, 1);
+        assert!(matches!(match_truth(&f, &one_d), TruthMatch::Unmatched(_)));
+    }
+
+    #[test]
+    fn kxd_must_be_the_tasks_size() {
+        assert!(check_kxd(&dmatrix![1.0, 0.0; 0.0, 2.0], Some(2)).is_ok());
+        assert!(matches!(
+            check_kxd(&dmatrix![1.0], Some(2)),
+            Err(AnalyzeError::BadKxd {
+                expected: 2,
+                found: 1
+            })
+        ));
+    }
 }

@@ -10,7 +10,8 @@ use polars::prelude::{Column, CsvWriter, DataFrame, NamedFrom, ParquetWriter, Se
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{
-    AnalysisOptions, Comparison, FileFit, StiffnessSource, compare_files, fit_file, optimum, true_kx,
+    AnalysisOptions, Comparison, FileFit, StiffnessSource, check_kxd, compare_files, fit_file, optimum,
+    true_kx,
 };
 use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
@@ -254,23 +255,28 @@ pub struct OptimizeOptions {
     pub json: bool,
 }
 
-/// Parses `k1,k2` (diagonal) or `a,b;c,d` (rows) into a matrix.
+/// Parses `k1,k2` (diagonal) or `a,b;c,d` (rows) into a matrix, and checks that it is a stiffness:
+/// finite, symmetric and positive definite (its size is checked against the task where the robot is
+/// known, [`check_kxd`]).
 pub fn parse_kxd(text: &str) -> Result<DMatrix<f64>> {
     let rows: Vec<Vec<f64>> = text
         .split(';')
         .map(|r| parse_numbers("--kxd", r))
         .collect::<Result<_>>()?;
-    if rows.len() == 1 {
-        return Ok(DMatrix::from_diagonal(&DVector::from_vec(rows[0].clone())));
-    }
-    let m = rows.len();
-    if rows.iter().any(|r| r.len() != m) {
-        return Err(AnalyzeError::BadNumbers {
-            flag: "--kxd",
-            text: text.into(),
-        });
-    }
-    Ok(DMatrix::from_fn(m, m, |r, c| rows[r][c]))
+    let kxd = if rows.len() == 1 {
+        DMatrix::from_diagonal(&DVector::from_vec(rows[0].clone()))
+    } else {
+        let m = rows.len();
+        if rows.iter().any(|r| r.len() != m) {
+            return Err(AnalyzeError::BadNumbers {
+                flag: "--kxd",
+                text: text.into(),
+            });
+        }
+        DMatrix::from_fn(m, m, |r, c| rows[r][c])
+    };
+    check_kxd(&kxd, None)?;
+    Ok(kxd)
 }
 
 /// The JSON of `analyze fit`: `{"postures": [...]}` over all files.
@@ -366,35 +372,42 @@ pub fn print_comparison(c: &Comparison, out: &mut dyn Write) -> Result<()> {
         .zip(&c.joint_stiffness.stderr)
         .enumerate()
     {
-        let value = v.map_or("not observed".to_string(), |v| format!("{v:.1}"));
+        let value = match v {
+            Some(v) if !c.joint_stiffness.is_at_bound(i) => format!("{v:.1}"),
+            _ => "at the bound c = 0: rigid in every prediction".to_string(),
+        };
         let se = s.map_or(String::new(), |s| format!(" ± {s:.1}"));
         writeln!(out, "  joint {i}: {value}{se}")?;
     }
     if let Some(id) = &c.joint_stiffness.identifiability {
         writeln!(out, "  identifiability: {id}")?;
     }
+    let percent = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{:.3} %", 100.0 * e));
     writeln!(
         out,
-        "{:<8} {:>14} {:>14} {:>14} {:>12}",
-        "posture", "err series", "err CCT", "err truth", "coordinate"
+        "{:<8} {:>14} {:>14} {:>16} {:>14} {:>12}",
+        "posture", "err series", "err CCT", "err left out", "err truth", "coordinate"
     )?;
     for p in &c.postures {
-        let truth = p
-            .error_rel_true
-            .map_or("-".to_string(), |e| format!("{:.3} %", 100.0 * e));
         let coord = p
             .self_motion_coordinate
             .map_or("-".to_string(), |v| format!("{v:.4}"));
         writeln!(
             out,
-            "{:<8} {:>12.3} % {:>12.3} % {:>14} {:>12}",
+            "{:<8} {:>12.3} % {:>12.3} % {:>16} {:>14} {:>12}",
             p.fit.index,
             100.0 * p.error_rel,
             100.0 * p.error_rel_cct,
-            truth,
+            percent(p.error_rel_loo),
+            percent(p.error_rel_true),
             coord
         )?;
     }
+    writeln!(
+        out,
+        "(err left out: each posture predicted from the joint stiffness identified on the others; \
+         the series and CCT errors are in-sample when the stiffness is identified)"
+    )?;
     if let Some(o) = &c.optimum {
         for opt in &o.optima {
             writeln!(
@@ -498,6 +511,7 @@ pub fn fit_table(fits: &[FileFit], comparison: Option<&Comparison>) -> Result<Da
                     .find(|cp| cp.file == f.file && cp.fit.index == p.index);
                 put("error_rel_predicted".into(), cp.map(|cp| cp.error_rel));
                 put("error_rel_cct".into(), cp.map(|cp| cp.error_rel_cct));
+                put("error_rel_loo".into(), cp.and_then(|cp| cp.error_rel_loo));
             }
             row += 1;
             for col in numbers.values_mut() {
@@ -585,4 +599,107 @@ pub fn batch(opts: &BatchOptions, out: &mut dyn Write) -> Result<()> {
         writeln!(out, "failed: {path}: {error}")?;
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use nalgebra::dmatrix;
+    use nullstiff_schemas::results::{ComparedPosture, JointStiffness, PostureFit};
+
+    use super::*;
+
+    #[test]
+    fn kxd_is_parsed_as_a_diagonal_or_as_rows() {
+        assert_eq!(parse_kxd("3e4,2e4").unwrap(), dmatrix![3e4, 0.0; 0.0, 2e4]);
+        assert_eq!(
+            parse_kxd("3e4, 100; 100, 2e4").unwrap(),
+            dmatrix![3e4, 100.0; 100.0, 2e4]
+        );
+    }
+
+    #[test]
+    fn a_kxd_that_is_no_stiffness_is_refused_with_its_cause() {
+        let err = parse_kxd("3e4,100;-100,2e4").unwrap_err();
+        assert!(
+            matches!(err, AnalyzeError::KxdNotSymmetric { row: 0, col: 1, upper, lower, .. }
+                if upper == 100.0 && lower == -100.0),
+            "{err}"
+        );
+        assert!(err.to_string().contains("not symmetric"), "{err}");
+        // Within the relative tolerance is symmetric.
+        assert!(parse_kxd("3e4,100;100.000000001,2e4").is_ok());
+        let err = parse_kxd("1e3,2e3;2e3,1e3").unwrap_err();
+        match err {
+            AnalyzeError::KxdNotPositiveDefinite { min_eigenvalue } => {
+                assert!((min_eigenvalue + 1e3).abs() < 1e-6, "{min_eigenvalue}")
+            }
+            other => panic!("{other}"),
+        }
+        assert!(matches!(
+            parse_kxd("3e4,0"),
+            Err(AnalyzeError::KxdNotPositiveDefinite { .. })
+        ));
+        assert!(matches!(
+            parse_kxd("3e4,inf"),
+            Err(AnalyzeError::KxdNotFinite { row: 1, col: 1 })
+        ));
+        assert!(matches!(parse_kxd("1,2;3"), Err(AnalyzeError::BadNumbers { .. })));
+        // The task's dimension is checked where the robot is known.
+        let err = check_kxd(&dmatrix![1.0, 0.0; 0.0, 1.0], Some(3)).unwrap_err();
+        assert!(
+            matches!(
+                err,
+                AnalyzeError::BadKxd {
+                    expected: 3,
+                    found: 2
+                }
+            ),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn the_comparison_table_shows_the_left_out_error_and_joints_at_the_bound() {
+        let c = Comparison {
+            postures: vec![
+                ComparedPosture {
+                    fit: PostureFit {
+                        index: 4,
+                        ..PostureFit::default()
+                    },
+                    error_rel: 0.01,
+                    error_rel_cct: 0.02,
+                    error_rel_loo: Some(0.0456),
+                    ..ComparedPosture::default()
+                },
+                ComparedPosture {
+                    fit: PostureFit {
+                        index: 5,
+                        ..PostureFit::default()
+                    },
+                    ..ComparedPosture::default()
+                },
+            ],
+            joint_stiffness: JointStiffness {
+                values: vec![Some(1.0e4), None],
+                stderr: vec![Some(10.0), None],
+                at_bound: vec![1],
+                ..JointStiffness::default()
+            },
+            ..Comparison::default()
+        };
+        let mut out = Vec::new();
+        print_comparison(&c, &mut out).unwrap();
+        let text = String::from_utf8(out).unwrap();
+        assert!(text.contains("err left out"), "{text}");
+        let row4 = text.lines().find(|l| l.starts_with("4 ")).unwrap();
+        assert!(row4.contains("4.560 %"), "{row4}");
+        let row5 = text.lines().find(|l| l.starts_with("5 ")).unwrap();
+        assert_eq!(row5.matches(" -").count(), 3, "{row5}");
+        assert!(text.contains("joint 0: 10000.0 ± 10.0"), "{text}");
+        assert!(
+            text.contains("joint 1: at the bound c = 0: rigid in every prediction"),
+            "{text}"
+        );
+    }
 }

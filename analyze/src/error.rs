@@ -190,6 +190,41 @@ pub enum AnalyzeError {
         /// Rows given.
         found: usize,
     },
+    /// The identification's least-squares solver failed.
+    #[error("joint stiffness identification failed: {0}")]
+    Identification(String),
+    /// Kxd has a non-finite entry.
+    #[error("--kxd has a non-finite entry at row {row}, column {col}")]
+    KxdNotFinite {
+        /// Row (0-based).
+        row: usize,
+        /// Column (0-based).
+        col: usize,
+    },
+    /// Kxd is not symmetric.
+    #[error(
+        "--kxd is not symmetric: entry ({row}, {col}) is {upper} but ({col}, {row}) is {lower} (relative tolerance {tolerance:.0e}); a stiffness matrix is symmetric"
+    )]
+    KxdNotSymmetric {
+        /// Row of the upper entry (0-based).
+        row: usize,
+        /// Its column.
+        col: usize,
+        /// Kxd(row, col).
+        upper: f64,
+        /// Kxd(col, row).
+        lower: f64,
+        /// Relative tolerance of the check.
+        tolerance: f64,
+    },
+    /// Kxd is not positive definite.
+    #[error(
+        "--kxd is not positive definite: its smallest eigenvalue is {min_eigenvalue:.6e} N/m; a desired stiffness must resist every displacement"
+    )]
+    KxdNotPositiveDefinite {
+        /// The smallest eigenvalue (N/m).
+        min_eigenvalue: f64,
+    },
     /// Writing output failed.
     #[error("cannot write output")]
     Output(#[from] std::io::Error),

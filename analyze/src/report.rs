@@ -96,10 +96,7 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
     };
     let optimum = match c.postures.first() {
         Some(first) => {
-            let k = crate::compare::stiffness_for_cct(
-                &c.joint_stiffness,
-                analysis.robot.nominal_joint_stiffness.as_ref(),
-            );
+            let k = c.joint_stiffness.finite_stiffness();
             Some(crate::analysis::optimum(&analysis.robot, &first.fit.q, &kxd, &k)?)
         }
         None => None,
