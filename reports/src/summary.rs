@@ -36,6 +36,12 @@ pub(crate) struct Section {
     pub(crate) tables: Vec<Table>,
 }
 
+/// What the reports say about the left-out column: the only test of the model on data it was not fitted
+/// to (THEORY.md, Validation).
+pub(crate) const LEAVE_ONE_OUT: &str = "\"Left out\": each posture predicted (series compliance) from the \
+joint stiffness identified on all the other postures, a posture the identification did not see. With an \
+identified stiffness the plain prediction error is in-sample agreement, not validation.";
+
 /// What the reports say about the two stiffness-map conventions (THEORY.md).
 pub(crate) const CONVENTIONS: &str = "Predicted Kx uses series compliance, Cx = J K⁻¹ Jᵀ and Kx = Cx⁻¹ \
 (rigid links, elastic joints, no load); the loaded (CCT) column adds the conservative congruence correction \
@@ -250,6 +256,7 @@ fn postures(input: &ReportInput) -> Section {
                 num(p.fit.residual_rms_m * 1e3),
                 num(p.fit.load_condition),
                 num(p.error_rel),
+                opt(p.error_rel_loo),
                 opt(p.error_rel_true),
             ]
         })
@@ -268,12 +275,14 @@ fn postures(input: &ReportInput) -> Section {
                 "residual RMS (mm)",
                 "load condition",
                 "rel. error vs prediction",
+                "rel. error vs prediction, left out",
                 "rel. error vs truth",
             ]
             .map(String::from)
             .to_vec(),
             rows,
         }],
+        paragraphs: vec![LEAVE_ONE_OUT.into()],
         ..Section::default()
     }
 }
@@ -292,6 +301,7 @@ fn element_row(p: &ComparedPosture, i: usize, j: usize, name: &str) -> Vec<Strin
         measured,
         opt(get(&p.kx_predicted, i, j)),
         opt(get(&p.kx_predicted_cct, i, j)),
+        opt(p.kx_predicted_loo.as_ref().and_then(|k| get(k, i, j))),
         opt(p.kx_true.as_ref().and_then(|t| get(t, i, j))),
     ]
 }
@@ -317,6 +327,7 @@ fn stiffness(input: &ReportInput) -> Section {
                 "measured ± 1.96 σ",
                 "predicted (series)",
                 "predicted (CCT)",
+                "predicted (left out)",
                 "truth",
             ]
             .map(String::from)
@@ -326,6 +337,9 @@ fn stiffness(input: &ReportInput) -> Section {
         ..Section::default()
     }
 }
+
+/// How a joint at the bound c = 0 is shown: the one rule every prediction follows.
+pub(crate) const AT_BOUND: &str = "at the bound c = 0: rigid in every prediction";
 
 fn joints(input: &ReportInput) -> Section {
     let js = &input.comparison.joint_stiffness;
@@ -337,12 +351,12 @@ fn joints(input: &ReportInput) -> Section {
                 .get(i)
                 .cloned()
                 .unwrap_or_else(|| format!("joint {i}"));
-            let value = js.values.get(i).copied().flatten();
+            let value = js.values.get(i).copied().flatten().filter(|_| !js.is_at_bound(i));
             let err = js.stderr.get(i).copied().flatten();
             let shown = match (value, err) {
                 (Some(v), Some(e)) => format!("{} ± {}", num(v), num(Z95 * e)),
                 (Some(v), None) => num(v),
-                (None, _) => "not observed".into(),
+                (None, _) => AT_BOUND.into(),
             };
             vec![
                 name,
@@ -426,7 +440,73 @@ fn optimum(input: &ReportInput) -> Option<Section> {
 mod tests {
     use super::*;
     use crate::input::RecorderRow;
+    use nalgebra::dmatrix;
+    use nullstiff_schemas::results::{JointStiffness, PostureFit};
     use nullstiff_schemas::ros::TopicStats;
+
+    fn input_with_loo() -> ReportInput {
+        let mut input = ReportInput::default();
+        input.comparison.task = "xy".into();
+        input.comparison.postures = vec![
+            ComparedPosture {
+                fit: PostureFit {
+                    index: 0,
+                    kx: dmatrix![2.0, 0.5; 0.5, 3.0],
+                    ..PostureFit::default()
+                },
+                kx_predicted_loo: Some(dmatrix![2.5, 0.25; 0.25, 3.5]),
+                error_rel_loo: Some(0.125),
+                ..ComparedPosture::default()
+            },
+            ComparedPosture {
+                fit: PostureFit {
+                    index: 1,
+                    kx: dmatrix![2.0, 0.5; 0.5, 3.0],
+                    ..PostureFit::default()
+                },
+                ..ComparedPosture::default()
+            },
+        ];
+        input.comparison.joint_stiffness = JointStiffness {
+            values: vec![Some(1.0e4), None],
+            stderr: vec![None, None],
+            at_bound: vec![1],
+            ..JointStiffness::default()
+        };
+        input
+    }
+
+    fn column(table: &Table, header: &str) -> usize {
+        table.headers.iter().position(|h| h == header).unwrap()
+    }
+
+    #[test]
+    fn the_tables_show_the_left_out_prediction_and_its_error() {
+        let input = input_with_loo();
+        let p = postures(&input);
+        let t = &p.tables[0];
+        let c = column(t, "rel. error vs prediction, left out");
+        assert_eq!(t.rows[0][c], num(0.125));
+        assert_eq!(t.rows[1][c], opt(None));
+        assert!(p.paragraphs[0].contains("did not see"));
+        let s = stiffness(&input);
+        let t = &s.tables[0];
+        let c = column(t, "predicted (left out)");
+        // Rows: posture 0's k_xx, k_xy, k_yy, then posture 1's.
+        assert_eq!(t.rows[0][c], num(2.5));
+        assert_eq!(t.rows[1][c], num(0.25));
+        assert_eq!(t.rows[2][c], num(3.5));
+        assert_eq!(t.rows[3][c], opt(None));
+    }
+
+    #[test]
+    fn a_joint_at_the_bound_is_shown_as_rigid() {
+        let mut input = input_with_loo();
+        input.joint_names = vec!["s".into(), "u".into()];
+        let t = &joints(&input).tables[0];
+        assert_eq!(t.rows[0][1], num(1.0e4));
+        assert_eq!(t.rows[1][1], AT_BOUND);
+    }
 
     #[test]
     fn the_recorder_section_shows_and_warns_about_out_of_order_samples() {

@@ -123,7 +123,14 @@ pub fn build_sample(preset: &str) -> ReportInput {
                 load_condition: 1.0,
                 loads,
                 kx: kx.clone(),
+                ..PostureFit::default()
             },
+            // Left out of the identification, a posture is predicted a little worse than in-sample.
+            error_rel_loo: Some(rel(
+                &kx,
+                &(&predicted * (1.0 + 0.02 * (index as f64 + 1.0).cos())),
+            )),
+            kx_predicted_loo: Some(&predicted * (1.0 + 0.02 * (index as f64 + 1.0).cos())),
             kx_predicted_cct: &predicted * 1.01,
             error_rel: rel(&kx, &predicted),
             error_rel_cct: rel(&kx, &(&predicted * 1.01)),
@@ -213,6 +220,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     relative_stderr: vec![0.03 / 1.02; robot.dof()],
                     poorly_observed: Vec::new(),
                 }),
+                at_bound: Vec::new(),
             },
             optimum: Some(Optimum { kxd, optima }),
             robot: preset.into(),
