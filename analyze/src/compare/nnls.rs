@@ -208,6 +208,10 @@ mod tests {
     }
 
     #[test]
+    #[allow(
+        clippy::approx_constant,
+        reason = "0.7071 is the documented example's data, not 1/√2"
+    )]
     fn matlabs_lsqnonneg_example_holds_the_first_variable_at_the_bound() {
         // The example of MATLAB's lsqnonneg documentation: the unconstrained solution is
         // (−2.5627, 3.1108); the non-negative one (0, 0.6929).
