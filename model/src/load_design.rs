@@ -116,7 +116,12 @@ impl LoadDesign {
 
     /// Whether the stacked design of `forces` determines every unknown.
     pub fn has_full_rank(&self, forces: &[DVector<f64>]) -> bool {
-        if forces.iter().any(|f| f.len() != self.m) || forces.len() * self.m < self.unknowns() {
+        // nalgebra refuses the SVD of an empty matrix: no loads determine nothing.
+        if forces.is_empty()
+            || self.m == 0
+            || forces.iter().any(|f| f.len() != self.m)
+            || forces.len() * self.m < self.unknowns()
+        {
             return false;
         }
         let sv = self.matrix(forces).singular_values();
@@ -204,6 +209,13 @@ mod tests {
                 .fit(&forces, &[dvector![1.0, 0.0], dvector![-1.0, 0.0]])
                 .is_none()
         );
+    }
+
+    #[test]
+    fn no_loads_make_no_design_and_no_panic() {
+        let design = LoadDesign::new(&[]);
+        assert!(!design.has_full_rank(&[]));
+        assert!(design.fit(&[], &[]).is_none());
     }
 
     #[test]
