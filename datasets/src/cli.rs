@@ -7,7 +7,7 @@ use std::time::Duration;
 use clap::{Args, Parser, Subcommand};
 use nullstiff_model::RobotDescription;
 
-use crate::config::{TrialConfig, TrialOverrides};
+use crate::config::{ProtocolPreset, TrialConfig, TrialOverrides};
 use crate::error::Result;
 use crate::publish::{PublishOptions, publish};
 use crate::trial::Trial;
@@ -82,6 +82,11 @@ fn speed(text: &str) -> std::result::Result<f64, String> {
     Ok(speed)
 }
 
+/// A `--protocol` flag: one of the preset names.
+fn protocol_preset(text: &str) -> std::result::Result<ProtocolPreset, String> {
+    text.parse().map_err(|e: crate::DatasetsError| e.to_string())
+}
+
 /// What defines a trial.
 #[derive(Debug, Args)]
 pub struct TrialArgs {
@@ -97,9 +102,14 @@ pub struct TrialArgs {
     /// Seed of the noise.
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Load magnitude of the default protocol (N).
+    /// Load magnitude F of the protocol preset (N).
     #[arg(long)]
     pub force: Option<f64>,
+    /// Load-set preset: `paper` (+F along each task axis, one-sided as in the paper's Fig. 11),
+    /// `symmetric` (+F, −F along each) or `asymmetric` (+F, −F/2 along x and z, +F, −0.75 F along y);
+    /// overrides `protocol.preset` of the configuration, and loads listed there still win.
+    #[arg(long, value_parser = protocol_preset)]
+    pub protocol: Option<ProtocolPreset>,
     /// No sensor noise and perfect clocks.
     #[arg(long)]
     pub ideal: bool,
@@ -113,6 +123,7 @@ impl TrialArgs {
             postures: self.postures,
             seed: self.seed,
             force_n: self.force,
+            protocol: self.protocol,
             ideal: self.ideal,
         };
         let config = TrialConfig::from_config(self.config.as_deref(), &overrides)?;
@@ -215,6 +226,26 @@ mod tests {
             let e = publish_args(bad).unwrap_err();
             assert_eq!(e.exit_code(), 2, "{bad:?}: {e}");
         }
+    }
+
+    #[test]
+    fn the_protocol_flag_takes_a_preset_name() {
+        for command in ["generate", "publish"] {
+            let args = ["datasets", command, "--protocol", "paper", "--out", "x.mcap"];
+            let args = if command == "publish" {
+                &args[..4]
+            } else {
+                &args[..]
+            };
+            let trial = match Cli::try_parse_from(args).map(|c| c.command) {
+                Ok(Command::Generate { trial, .. } | Command::Publish { trial, .. }) => trial,
+                other => panic!("{command} did not parse: {other:?}"),
+            };
+            assert_eq!(trial.protocol, Some(ProtocolPreset::Paper));
+        }
+        let e = publish_args(&["--protocol", "sideways"]).unwrap_err();
+        assert_eq!(e.exit_code(), 2);
+        assert!(e.to_string().contains("sideways"), "{e}");
     }
 
     #[test]

@@ -19,8 +19,18 @@ pub struct TrialConfig {
     pub explicit_postures: Option<Vec<Vec<f64>>>,
     /// Largest accepted condition number σ_max/σ_min of J at a chosen posture.
     pub max_condition: f64,
+    /// Smallest joint-space distance ‖q_i − q_j‖ between two chosen postures (rad); planning fails
+    /// when the acceptable part of the self-motion cannot hold `postures` this far apart.
+    pub min_posture_separation_rad: f64,
     /// True diagonal joint stiffness (N·m/rad); the robot's nominal one when absent.
     pub joint_stiffness_nm_per_rad: Option<Vec<f64>>,
+    /// Coulomb friction torque τ_c per joint (N·m); empty for none. Each joint's deflection then
+    /// lags the frictionless one by up to τ_c/k (a play operator), so an unloaded plateau after a load
+    /// keeps a set.
+    pub joint_friction_nm: Vec<f64>,
+    /// Backlash per joint, the full width b of its dead band (rad); empty for none. A play of
+    /// radius b/2 on the link position, in series with the friction.
+    pub joint_backlash_rad: Vec<f64>,
     /// Load protocol.
     pub protocol: Protocol,
     /// Sensor noise models.
@@ -42,7 +52,10 @@ impl Default for TrialConfig {
             q0_rad: None,
             explicit_postures: None,
             max_condition: 25.0,
+            min_posture_separation_rad: 0.2,
             joint_stiffness_nm_per_rad: None,
+            joint_friction_nm: Vec::new(),
+            joint_backlash_rad: Vec::new(),
             protocol: Protocol::default(),
             sensors: Sensors::default(),
             clock: Clock::default(),
@@ -59,9 +72,11 @@ impl Default for TrialConfig {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Protocol {
-    /// Loads, in order; empty means ±`force_n` along each task position axis (the paper: ±40 N in X, Y).
+    /// Which load set to build when `loads` is empty.
+    pub preset: ProtocolPreset,
+    /// Loads, in order; when not empty they are used as given and `preset` is ignored.
     pub loads: Vec<Load>,
-    /// Magnitude of the default loads (N).
+    /// Magnitude F of the preset loads (N).
     pub force_n: f64,
     /// Ramp duration (s).
     pub ramp_s: f64,
@@ -76,6 +91,7 @@ pub struct Protocol {
 impl Default for Protocol {
     fn default() -> Self {
         Self {
+            preset: ProtocolPreset::Symmetric,
             loads: Vec::new(),
             force_n: 40.0,
             ramp_s: 0.5,
@@ -83,6 +99,56 @@ impl Default for Protocol {
             zero_s: 1.0,
             move_s: 2.0,
         }
+    }
+}
+
+/// The built-in load sets, along each task position axis in the order x, y, z.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ProtocolPreset {
+    /// One-sided, as in the paper's Fig. 11: +F along each axis (x+, y+, z+).
+    Paper,
+    /// Both ways: +F, then −F along each axis (x+, x−, y+, y−, z+, z−).
+    #[default]
+    Symmetric,
+    /// Both ways with unequal magnitudes: +F, −F/2 along x; +F, −0.75 F along y; +F, −F/2 along z.
+    Asymmetric,
+}
+
+impl ProtocolPreset {
+    /// Every preset, in the order the help lists them.
+    pub const ALL: [ProtocolPreset; 3] = [Self::Paper, Self::Symmetric, Self::Asymmetric];
+
+    /// The name used in TOML, on the command line and in the ground truth.
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Paper => "paper",
+            Self::Symmetric => "symmetric",
+            Self::Asymmetric => "asymmetric",
+        }
+    }
+
+    /// The signed magnitudes (as multiples of F) of the loads along task position axis `axis`
+    /// (0 x, 1 y, 2 z), in order.
+    pub fn multiples(self, axis: usize) -> &'static [f64] {
+        match (self, axis) {
+            (Self::Paper, _) => &[1.0],
+            (Self::Symmetric, _) => &[1.0, -1.0],
+            (Self::Asymmetric, 1) => &[1.0, -0.75],
+            (Self::Asymmetric, _) => &[1.0, -0.5],
+        }
+    }
+}
+
+impl std::str::FromStr for ProtocolPreset {
+    type Err = DatasetsError;
+
+    fn from_str(text: &str) -> Result<Self> {
+        Self::ALL.into_iter().find(|p| p.name() == text).ok_or_else(|| {
+            DatasetsError::Config(format!(
+                "unknown protocol preset `{text}`; expected one of paper, symmetric, asymmetric"
+            ))
+        })
     }
 }
 
@@ -100,14 +166,21 @@ pub struct Load {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct Sensors {
-    /// F/T force noise, standard deviation per axis (N).
+    /// F/T force noise, stationary standard deviation per axis (N).
     pub force_noise_n: f64,
+    /// AR(1) coefficient φ of the force noise per F/T sample (at `rates.wrench_hz`): x_k = φ x_{k−1} +
+    /// w_k with w_k of sd `force_noise_n`·√(1−φ²), so `force_noise_n` stays the stationary sd; 0 is
+    /// white noise.
+    pub force_noise_ar1: f64,
     /// F/T torque noise (N·m).
     pub torque_noise_nm: f64,
     /// F/T bias drift rate, per axis in a random direction (N/s).
     pub force_drift_n_per_s: f64,
-    /// Tracker position noise, per axis (m).
+    /// Tracker position noise, stationary standard deviation per axis (m).
     pub tracker_noise_m: f64,
+    /// AR(1) coefficient φ of the tracker noise per tracker sample (at `rates.tracker_hz`), as
+    /// `force_noise_ar1`.
+    pub tracker_noise_ar1: f64,
     /// Tracker drift rate in a random direction (m/s).
     pub tracker_drift_m_per_s: f64,
     /// Encoder noise (rad).
@@ -122,9 +195,11 @@ impl Default for Sensors {
     fn default() -> Self {
         Self {
             force_noise_n: 0.05,
+            force_noise_ar1: 0.0,
             torque_noise_nm: 0.005,
             force_drift_n_per_s: 0.002,
             tracker_noise_m: 5e-6,
+            tracker_noise_ar1: 0.0,
             tracker_drift_m_per_s: 2e-7,
             encoder_noise_rad: 2e-6,
             encoder_resolution_rad: 2.0 * std::f64::consts::PI / (1 << 20) as f64,
@@ -138,9 +213,11 @@ impl Sensors {
     pub fn ideal() -> Self {
         Self {
             force_noise_n: 0.0,
+            force_noise_ar1: 0.0,
             torque_noise_nm: 0.0,
             force_drift_n_per_s: 0.0,
             tracker_noise_m: 0.0,
+            tracker_noise_ar1: 0.0,
             tracker_drift_m_per_s: 0.0,
             encoder_noise_rad: 0.0,
             encoder_resolution_rad: 0.0,
@@ -233,8 +310,10 @@ pub struct TrialOverrides {
     pub postures: Option<usize>,
     /// Seed of the noise.
     pub seed: Option<u64>,
-    /// Load magnitude of the default protocol (N).
+    /// Load magnitude of the preset protocol (N).
     pub force_n: Option<f64>,
+    /// Load-set preset.
+    pub protocol: Option<ProtocolPreset>,
     /// No sensor noise and perfect clocks.
     pub ideal: bool,
 }
@@ -254,6 +333,9 @@ impl TrialConfig {
         }
         if let Some(f) = overrides.force_n {
             config.protocol.force_n = f;
+        }
+        if let Some(preset) = overrides.protocol {
+            config.protocol.preset = preset;
         }
         if overrides.ideal {
             config = config.ideal();
@@ -300,6 +382,30 @@ impl TrialConfig {
                 "clock.dropout_probability must be in [0, 1)".into(),
             ));
         }
+        for (name, phi) in [
+            ("sensors.force_noise_ar1", self.sensors.force_noise_ar1),
+            ("sensors.tracker_noise_ar1", self.sensors.tracker_noise_ar1),
+        ] {
+            if !(phi.is_finite() && phi.abs() < 1.0) {
+                return Err(DatasetsError::Config(format!(
+                    "{name} must be in (−1, 1) for a stationary AR(1), got {phi}"
+                )));
+            }
+        }
+        for (name, values) in [
+            ("joint_friction_nm", &self.joint_friction_nm),
+            ("joint_backlash_rad", &self.joint_backlash_rad),
+        ] {
+            if let Some(v) = values.iter().find(|v| !(v.is_finite() && **v >= 0.0)) {
+                return Err(DatasetsError::Config(format!("{name} must be ≥ 0, got {v}")));
+            }
+        }
+        let sep = self.min_posture_separation_rad;
+        if !(sep.is_finite() && sep >= 0.0) {
+            return Err(DatasetsError::Config(format!(
+                "min_posture_separation_rad must be ≥ 0, got {sep}"
+            )));
+        }
         if self.postures == 0 && self.explicit_postures.is_none() {
             return Err(DatasetsError::Config(
                 "postures must be ≥ 1 when explicit_postures is not given".into(),
@@ -341,6 +447,41 @@ mod tests {
     }
 
     #[test]
+    fn every_new_key_reads_from_toml() {
+        let c = TrialConfig::from_toml(
+            "min_posture_separation_rad = 0.3\njoint_friction_nm = [2.0, 1.0, 0.5]\n\
+             joint_backlash_rad = [1e-4, 0.0, 0.0]\n[protocol]\npreset = \"asymmetric\"\n\
+             hold_s = 20.0\nramp_s = 5.0\n[sensors]\ntracker_noise_ar1 = 0.95\nforce_noise_ar1 = 0.5\n",
+        )
+        .unwrap();
+        assert_eq!(c.min_posture_separation_rad, 0.3);
+        assert_eq!(c.joint_friction_nm, vec![2.0, 1.0, 0.5]);
+        assert_eq!(c.joint_backlash_rad, vec![1e-4, 0.0, 0.0]);
+        assert_eq!(c.protocol.preset, ProtocolPreset::Asymmetric);
+        assert_eq!((c.protocol.hold_s, c.protocol.ramp_s), (20.0, 5.0));
+        assert_eq!(
+            (c.sensors.tracker_noise_ar1, c.sensors.force_noise_ar1),
+            (0.95, 0.5)
+        );
+        assert!(c.validate().is_ok());
+        let e = toml_error("[protocol]\npreset = \"one-sided\"\n");
+        assert!(e.contains("preset") && e.contains("one-sided"), "{e}");
+        assert_eq!("paper".parse::<ProtocolPreset>().unwrap(), ProtocolPreset::Paper);
+        let e = "both".parse::<ProtocolPreset>().unwrap_err().to_string();
+        assert!(e.contains("both") && e.contains("asymmetric"), "{e}");
+    }
+
+    #[test]
+    fn the_example_configuration_reads_and_validates() {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/rig_effects.toml");
+        let c = TrialConfig::from_config(Some(&path), &TrialOverrides::default()).unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.protocol.preset, ProtocolPreset::Paper);
+        assert_eq!(c.sensors.tracker_noise_ar1, 0.95);
+        assert_eq!(c.joint_friction_nm.len(), 3);
+    }
+
+    #[test]
     fn validation_names_the_bad_field() {
         let bad = |edit: fn(&mut TrialConfig), field: &str| {
             let mut c = TrialConfig::default();
@@ -354,6 +495,20 @@ mod tests {
         bad(|c| c.protocol.move_s = -1.0, "protocol.move_s");
         bad(|c| c.clock.dropout_probability = 1.0, "clock.dropout_probability");
         bad(|c| c.postures = 0, "postures");
+        bad(|c| c.sensors.tracker_noise_ar1 = 1.0, "sensors.tracker_noise_ar1");
+        bad(
+            |c| c.sensors.force_noise_ar1 = f64::NAN,
+            "sensors.force_noise_ar1",
+        );
+        bad(|c| c.joint_friction_nm = vec![1.0, -0.5], "joint_friction_nm");
+        bad(
+            |c| c.joint_backlash_rad = vec![f64::INFINITY],
+            "joint_backlash_rad",
+        );
+        bad(
+            |c| c.min_posture_separation_rad = -0.1,
+            "min_posture_separation_rad",
+        );
         assert!(TrialConfig::default().validate().is_ok());
         // Moves may be instantaneous.
         let mut c = TrialConfig::default();
@@ -375,6 +530,7 @@ mod tests {
             postures: Some(3),
             seed: None,
             force_n: Some(20.0),
+            protocol: Some(ProtocolPreset::Paper),
             ideal: true,
         };
         let merged = TrialConfig::from_config(Some(&path), &overrides).unwrap();
@@ -383,6 +539,7 @@ mod tests {
             (merged.postures, merged.seed, merged.protocol.force_n),
             (3, 5, 20.0)
         );
+        assert_eq!(merged.protocol.preset, ProtocolPreset::Paper);
         assert_eq!(merged.sensors, Sensors::ideal());
         assert_eq!(merged.clock, Clock::ideal());
         assert_eq!(

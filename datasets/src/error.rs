@@ -33,6 +33,20 @@ pub enum DatasetsError {
         /// Condition limit used.
         limit: f64,
     },
+    /// The acceptable part of the self-motion cannot hold the postures asked for apart enough.
+    #[error(
+        "the {wanted} postures spread evenly over the {acceptable_arc_rad:.3} rad of well-conditioned self-motion are only {separation_rad:.3} rad apart in joint space, less than min_posture_separation_rad = {minimum_rad}; ask for fewer postures, lower the minimum, raise max_condition or choose another q0_rad"
+    )]
+    PosturesTooClose {
+        /// Postures asked for.
+        wanted: usize,
+        /// Smallest joint-space distance between two of them (rad).
+        separation_rad: f64,
+        /// The configured minimum (rad).
+        minimum_rad: f64,
+        /// Joint-space arc length of the acceptable self-motion (rad).
+        acceptable_arc_rad: f64,
+    },
     /// iceoryx2 failed.
     #[error("iceoryx2: {0}")]
     Ipc(String),

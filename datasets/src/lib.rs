@@ -6,7 +6,10 @@
 //! [`publish::publish`]; the robot comes as a [`RobotDescription`].
 //!
 //! Displacements come from the exact static equilibrium K(q − q_cmd) = J(q)ᵀF at every sample, not
-//! from C·F, so the loaded (CCT) effects are in the data.
+//! from C·F, so the loaded (CCT) effects are in the data. Optional rig effects: AR(1) noise on the
+//! tracker and the F/T, joint friction and backlash as play operators on the joints' deflections, and
+//! one-sided (`paper`) or asymmetric load sets; the ground truth records them, with the secant Kx a
+//! fit of each posture's noise-free plateaus returns.
 //!
 //! ```
 //! use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
@@ -26,11 +29,13 @@ pub mod publish;
 mod trial;
 pub mod write;
 
-pub use config::{Clock, EncoderSide, Load, Protocol, Rates, Sensors, TrialConfig, TrialOverrides};
+pub use config::{
+    Clock, EncoderSide, Load, Protocol, ProtocolPreset, Rates, Sensors, TrialConfig, TrialOverrides,
+};
 pub use error::{DatasetsError, Result};
 // What `write_trial` takes, so its callers need not depend on the model crate.
 pub use nullstiff_model::RobotDescription;
 pub use trial::{
     BASE_FRAME, PosturePlan, Sample, SampleStream, Trial, choose_postures, default_loads, default_q0,
-    task_force,
+    preset_loads, smallest_separation, task_force,
 };

@@ -4,8 +4,8 @@ use std::collections::BTreeMap;
 use std::io::Cursor;
 
 use nalgebra::{DMatrix, DVector, Vector3};
-use nullstiff_datasets::{RobotDescription, Trial, TrialConfig, write::write_trial};
-use nullstiff_model::{StiffnessMap, invert_spd, loaded_compliance, tcp_stiffness};
+use nullstiff_datasets::{ProtocolPreset, RobotDescription, Trial, TrialConfig, write::write_trial};
+use nullstiff_model::{LoadDesign, StiffnessMap, invert_spd, loaded_compliance, tcp_stiffness};
 use nullstiff_schemas::file::decode_message;
 use nullstiff_schemas::metadata::{GROUND_TRUTH_RECORD, GroundTruth};
 use nullstiff_schemas::ros::AnyMessage;
@@ -321,4 +321,30 @@ fn committed_samples_regenerate_bit_for_bit() {
         cursor.into_inner() == committed,
         "samples/{name} differs from its regeneration"
     );
+}
+
+#[test]
+fn a_fit_of_noise_free_plateaus_returns_the_secant_truth_of_each_protocol() {
+    for preset in [ProtocolPreset::Paper, ProtocolPreset::Asymmetric] {
+        let mut config = TrialConfig::default().ideal();
+        config.protocol.preset = preset;
+        let (_, bytes) = generate("sia10f-planar", config.clone());
+        let d = decode(&bytes);
+        assert_eq!(d.truth.protocol.as_ref().unwrap().preset, preset.name());
+        let holds = holds(&d, &config);
+        for (posture, truth) in d.truth.postures.iter().enumerate() {
+            let (forces, dx): (Vec<_>, Vec<_>) = holds
+                .iter()
+                .filter(|h| h.0 == posture)
+                .map(|(_, f, dx)| (task_part(&Vector3::from(*f), 2), task_part(dx, 2)))
+                .unzip();
+            let design = LoadDesign::new(&forces);
+            let theta = design.fit(&forces, &dx).unwrap();
+            let kx_fit = invert_spd(&design.compliance(&theta), "C").unwrap();
+            let rows = truth.kx_secant_n_per_m.as_ref().unwrap();
+            let kx_truth = DMatrix::from_fn(2, 2, |r, c| rows[r][c]);
+            let error = (&kx_fit - &kx_truth).norm() / kx_truth.norm();
+            assert!(error < 1e-6, "{}, posture {posture}: {error:e}", preset.name());
+        }
+    }
 }

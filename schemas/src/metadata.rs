@@ -9,9 +9,10 @@
 //! | | `notes` | free text |
 //! | | any other key | kept in [`TrialMetadata::extra`] |
 //! | `nullstiff.ground_truth` | `joint_stiffness_nm_per_rad` | JSON list of numbers |
-//! | | `postures` | JSON list of `{"index", "q_rad", "kx_n_per_m", "task"}`, `kx_n_per_m` an m×m row-major nested list, `task` e.g. `"xy"` |
-//! | | `protocol` | JSON object, defined by `datasets` (load steps, dwell times, ...) |
-//! | | `noise` | JSON object, defined by `datasets` (noise model and seed) |
+//! | | `postures` | JSON list of [`PostureTruth`] `{"index", "q_rad", "kx_n_per_m", "task", "kx_secant_n_per_m"?, "even_order"?}`, each Kx an m×m row-major nested list, `task` e.g. `"xy"` |
+//! | | `protocol` | JSON [`ProtocolTruth`] (optional): preset, load steps, dwell times |
+//! | | `noise` | JSON [`NoiseTruth`] (optional): sensor noise (sd, AR(1) coefficients), clocks, rates, seed |
+//! | | `joints` | JSON [`JointTruth`] (optional): Coulomb friction, backlash and the play radius per joint |
 //! | `nullstiff.recorder_summary` | `topics` | JSON list of [`TopicStats`] (final counters) |
 //! | | `stop_reason` | why recording stopped (`ctrl-c`, `sigterm`, `duration`, ...) |
 //!
@@ -60,6 +61,8 @@ pub mod ground_truth_keys {
     pub const PROTOCOL: &str = "protocol";
     /// JSON object: the noise model.
     pub const NOISE: &str = "noise";
+    /// JSON object: joint friction and backlash.
+    pub const JOINTS: &str = "joints";
 }
 
 /// Keys of [`RECORDER_SUMMARY_RECORD`].
@@ -127,10 +130,148 @@ pub struct PostureTruth {
     pub index: i32,
     /// Joint angles (rad).
     pub q_rad: Vec<f64>,
-    /// True TCP stiffness (N/m), m×m, row-major nested rows.
+    /// True TCP stiffness (N/m), m×m, row-major nested rows: the series compliance J K⁻¹ Jᵀ inverted
+    /// at the unloaded posture, without friction (the tangent at zero load).
     pub kx_n_per_m: Vec<Vec<f64>>,
     /// Task coordinates, e.g. `x`, `xy`, `xyz`.
     pub task: String,
+    /// What a fit of noise-free, frictionless data with this trial's load set returns (N/m, m×m,
+    /// row-major): C⁻¹ of [`nullstiff_model::LoadDesign`] fitted to the exact equilibrium displacements
+    /// at the applied loads. Absent in older files, or when the load set does not determine C.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kx_secant_n_per_m: Option<Vec<Vec<f64>>>,
+    /// The even-order displacements of that fit, one per task direction loaded both ways.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub even_order: Vec<EvenOrderTruth>,
+}
+
+/// The even-order displacement e_a of a direction loaded both ways (see [`nullstiff_model::LoadDesign`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct EvenOrderTruth {
+    /// Task coordinate index `a` of the direction.
+    pub axis: usize,
+    /// Mean load magnitude along it that e_a is scaled to (N).
+    pub load_n: f64,
+    /// e_a, one entry per task coordinate (m, rad for rotation axes).
+    pub displacement_m: Vec<f64>,
+}
+
+/// One load step of a synthetic protocol.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct LoadTruth {
+    /// Label in trial events, e.g. `x+`.
+    pub label: String,
+    /// Force at the TCP in the base frame (N).
+    pub force_n: [f64; 3],
+}
+
+/// The load protocol of a synthetic trial (the `protocol` key). Every field defaults, so older and
+/// foreign objects read.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ProtocolTruth {
+    /// Which preset built the loads: `paper`, `symmetric`, `asymmetric`, or `explicit` when listed in
+    /// the configuration; empty in older files.
+    pub preset: String,
+    /// Loads, in order, at every posture.
+    pub loads: Vec<LoadTruth>,
+    /// Ramp duration (s).
+    pub ramp_s: f64,
+    /// Hold duration (s).
+    pub hold_s: f64,
+    /// Zero-load plateau duration (s).
+    pub zero_s: f64,
+    /// Self-motion between postures (s).
+    pub move_s: f64,
+    /// How the displacements were made, in words.
+    pub physics: String,
+}
+
+/// Sensor models of a synthetic trial. Noise is Gaussian; an AR(1) coefficient φ makes it
+/// x_k = φ x_{k−1} + w_k per sample at the sensor's rate, with the `*_noise_*` value the stationary
+/// standard deviation (w_k has sd·√(1−φ²)); φ = 0 is white noise.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct SensorTruth {
+    /// F/T force noise, stationary standard deviation per axis (N).
+    pub force_noise_n: f64,
+    /// AR(1) coefficient of the force noise, per F/T sample.
+    pub force_noise_ar1: f64,
+    /// F/T torque noise, white (N·m).
+    pub torque_noise_nm: f64,
+    /// F/T bias drift rate, in a random direction (N/s).
+    pub force_drift_n_per_s: f64,
+    /// Tracker position noise, stationary standard deviation per axis (m).
+    pub tracker_noise_m: f64,
+    /// AR(1) coefficient of the tracker noise, per tracker sample.
+    pub tracker_noise_ar1: f64,
+    /// Tracker drift rate, in a random direction (m/s).
+    pub tracker_drift_m_per_s: f64,
+    /// Encoder noise, white (rad).
+    pub encoder_noise_rad: f64,
+    /// Encoder resolution (rad); 0 for none.
+    pub encoder_resolution_rad: f64,
+    /// `link` or `motor`.
+    pub encoder_side: String,
+}
+
+/// Clock effects of a synthetic trial.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct ClockTruth {
+    /// Clock offset of the robot controller (ns).
+    pub robot_offset_ns: i64,
+    /// Clock offset of the F/T sensor (ns).
+    pub wrench_offset_ns: i64,
+    /// Clock offset of the tracker (ns).
+    pub tracker_offset_ns: i64,
+    /// Stamp jitter, standard deviation (ns).
+    pub jitter_ns: f64,
+    /// Mean receive latency (ns).
+    pub latency_ns: f64,
+    /// Probability that a sample is lost in transport.
+    pub dropout_probability: f64,
+}
+
+/// Publishing rates of a synthetic trial (Hz).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct RatesTruth {
+    /// F/T sensor.
+    pub wrench_hz: f64,
+    /// Robot joint states.
+    pub joint_state_hz: f64,
+    /// Tracker poses.
+    pub tracker_hz: f64,
+}
+
+/// The noise model of a synthetic trial (the `noise` key).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct NoiseTruth {
+    /// Sensor models.
+    pub sensors: SensorTruth,
+    /// Clock effects.
+    pub clock: ClockTruth,
+    /// Rates.
+    pub rates: RatesTruth,
+    /// Seed of every random stream.
+    pub seed: u64,
+}
+
+/// Joint friction and backlash of a synthetic trial (the `joints` key). Each joint's link deflection
+/// from the commanded posture follows the frictionless one δ* through a play operator
+/// δ = clamp(δ⁻, δ* − ρ, δ* + ρ) of radius ρ = τ_c/k + b/2, reset to 0 at each new posture.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct JointTruth {
+    /// Coulomb friction torque per joint (N·m); empty for none.
+    pub friction_nm: Vec<f64>,
+    /// Backlash, the full width of the dead band per joint (rad); empty for none.
+    pub backlash_rad: Vec<f64>,
+    /// The play radius ρ per joint (rad); empty when there is no play.
+    pub play_radius_rad: Vec<f64>,
 }
 
 /// The `nullstiff.ground_truth` record of a synthetic trial.
@@ -140,10 +281,12 @@ pub struct GroundTruth {
     pub joint_stiffness_nm_per_rad: Vec<f64>,
     /// True Kx per posture.
     pub postures: Vec<PostureTruth>,
-    /// Load protocol (free-form JSON defined by `datasets`).
-    pub protocol: serde_json::Value,
-    /// Noise model (free-form JSON defined by `datasets`).
-    pub noise: serde_json::Value,
+    /// Load protocol; absent in foreign files.
+    pub protocol: Option<ProtocolTruth>,
+    /// Noise model; absent in foreign files.
+    pub noise: Option<NoiseTruth>,
+    /// Joint friction and backlash; absent (none) in older files.
+    pub joints: Option<JointTruth>,
 }
 
 fn json_value<T: Serialize>(record: &'static str, key: &'static str, value: &T) -> Result<String> {
@@ -161,39 +304,60 @@ fn json_field<T: for<'de> Deserialize<'de>>(
     serde_json::from_str(text).map_err(|source| SchemaError::MetadataValue { record, key, source })
 }
 
+/// The `(key, JSON)` entry of an optional value: none when the value is `None`.
+fn optional_json<T: Serialize>(
+    record: &'static str,
+    key: &'static str,
+    value: &Option<T>,
+) -> Result<Option<(String, String)>> {
+    value
+        .as_ref()
+        .map(|v| json_value(record, key, v).map(|text| (key.to_owned(), text)))
+        .transpose()
+}
+
+fn optional_field<T: for<'de> Deserialize<'de>>(
+    map: &BTreeMap<String, String>,
+    record: &'static str,
+    key: &'static str,
+) -> Result<Option<T>> {
+    if map.contains_key(key) {
+        json_field(map, record, key)
+    } else {
+        Ok(None)
+    }
+}
+
 impl GroundTruth {
     /// The record's key-value map (each value JSON).
     pub fn to_map(&self) -> Result<BTreeMap<String, String>> {
         use ground_truth_keys::*;
         let r = GROUND_TRUTH_RECORD;
-        Ok(BTreeMap::from([
+        Ok([
             (
                 JOINT_STIFFNESS.to_owned(),
                 json_value(r, JOINT_STIFFNESS, &self.joint_stiffness_nm_per_rad)?,
             ),
             (POSTURES.to_owned(), json_value(r, POSTURES, &self.postures)?),
-            (PROTOCOL.to_owned(), json_value(r, PROTOCOL, &self.protocol)?),
-            (NOISE.to_owned(), json_value(r, NOISE, &self.noise)?),
-        ]))
+        ]
+        .into_iter()
+        .chain(optional_json(r, PROTOCOL, &self.protocol)?)
+        .chain(optional_json(r, NOISE, &self.noise)?)
+        .chain(optional_json(r, JOINTS, &self.joints)?)
+        .collect())
     }
 
-    /// Reads a record's map; `joint_stiffness_nm_per_rad` and `postures` are required, `protocol` and
-    /// `noise` default to JSON `null`.
+    /// Reads a record's map; `joint_stiffness_nm_per_rad` and `postures` are required; `protocol`,
+    /// `noise` and `joints` are `None` when absent or JSON `null`, and their absent fields default.
     pub fn from_map(map: &BTreeMap<String, String>) -> Result<Self> {
         use ground_truth_keys::*;
         let r = GROUND_TRUTH_RECORD;
-        let optional = |key| {
-            if map.contains_key(key) {
-                json_field(map, r, key)
-            } else {
-                Ok(serde_json::Value::Null)
-            }
-        };
         Ok(Self {
             joint_stiffness_nm_per_rad: json_field(map, r, JOINT_STIFFNESS)?,
             postures: json_field(map, r, POSTURES)?,
-            protocol: optional(PROTOCOL)?,
-            noise: optional(NOISE)?,
+            protocol: optional_field(map, r, PROTOCOL)?,
+            noise: optional_field(map, r, NOISE)?,
+            joints: optional_field(map, r, JOINTS)?,
         })
     }
 }
@@ -277,9 +441,35 @@ mod tests {
                 q_rad: vec![0.3, 1.2],
                 kx_n_per_m: vec![vec![5000.0]],
                 task: "x".into(),
+                kx_secant_n_per_m: Some(vec![vec![4990.0]]),
+                even_order: vec![EvenOrderTruth {
+                    axis: 0,
+                    load_n: 40.0,
+                    displacement_m: vec![1e-6],
+                }],
             }],
-            protocol: serde_json::json!({"load_steps_n": [5, 10]}),
-            noise: serde_json::json!({"force_n_std": 0.1}),
+            protocol: Some(ProtocolTruth {
+                preset: "paper".into(),
+                loads: vec![LoadTruth {
+                    label: "x+".into(),
+                    force_n: [40.0, 0.0, 0.0],
+                }],
+                hold_s: 20.0,
+                ..ProtocolTruth::default()
+            }),
+            noise: Some(NoiseTruth {
+                sensors: SensorTruth {
+                    tracker_noise_ar1: 0.95,
+                    ..SensorTruth::default()
+                },
+                seed: 3,
+                ..NoiseTruth::default()
+            }),
+            joints: Some(JointTruth {
+                friction_nm: vec![2.0, 1.0],
+                backlash_rad: vec![],
+                play_radius_rad: vec![0.002, 0.00125],
+            }),
         };
         let map = truth.to_map().unwrap();
         assert_eq!(map["joint_stiffness_nm_per_rad"], "[1000.0,800.0]");
@@ -296,6 +486,48 @@ mod tests {
             GroundTruth::from_map(&broken),
             Err(SchemaError::MissingMetadataKey { key: "postures", .. })
         ));
+    }
+
+    #[test]
+    fn older_ground_truth_records_still_read() {
+        // As datasets wrote them before the typed protocol, noise and joints: no `joints`, no
+        // secant Kx, no preset or AR(1) coefficients; a foreign `protocol` object reads as defaults.
+        let map = BTreeMap::from([
+            ("joint_stiffness_nm_per_rad".to_string(), "[1000.0]".to_string()),
+            (
+                "postures".to_string(),
+                r#"[{"index":0,"q_rad":[0.1],"kx_n_per_m":[[5.0]],"task":"x"}]"#.to_string(),
+            ),
+            (
+                "protocol".to_string(),
+                r#"{"loads":[{"label":"x+","force_n":[40.0,0.0,0.0]}],"ramp_s":0.5,"hold_s":2.0,"zero_s":1.0,"move_s":2.0,"physics":"exact"}"#
+                    .to_string(),
+            ),
+            (
+                "noise".to_string(),
+                r#"{"sensors":{"force_noise_n":0.05,"encoder_side":"motor"},"clock":{"jitter_ns":20000.0},"rates":{"wrench_hz":1000.0},"seed":1}"#
+                    .to_string(),
+            ),
+        ]);
+        let truth = GroundTruth::from_map(&map).unwrap();
+        assert_eq!(truth.postures[0].kx_secant_n_per_m, None);
+        let protocol = truth.protocol.unwrap();
+        assert_eq!((protocol.preset.as_str(), protocol.hold_s), ("", 2.0));
+        assert_eq!(protocol.loads[0].force_n, [40.0, 0.0, 0.0]);
+        let noise = truth.noise.unwrap();
+        assert_eq!(noise.sensors.force_noise_n, 0.05);
+        assert_eq!(noise.sensors.tracker_noise_ar1, 0.0);
+        assert_eq!(
+            (noise.clock.jitter_ns, noise.rates.wrench_hz, noise.seed),
+            (20000.0, 1000.0, 1)
+        );
+        assert_eq!(truth.joints, None);
+        let mut foreign = map.clone();
+        foreign.insert("protocol".into(), r#"{"load_steps_n":[5,10]}"#.into());
+        foreign.insert("noise".into(), "null".into());
+        let truth = GroundTruth::from_map(&foreign).unwrap();
+        assert_eq!(truth.protocol, Some(ProtocolTruth::default()));
+        assert_eq!(truth.noise, None);
     }
 
     #[test]

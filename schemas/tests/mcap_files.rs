@@ -40,9 +40,18 @@ fn a_written_trial_reads_back_through_the_generic_reader_and_our_decoders() {
             q_rad: vec![0.1, -0.2, 1.5],
             kx_n_per_m: vec![vec![5000.0, 120.0], vec![120.0, 3000.0]],
             task: "xy".into(),
+            ..PostureTruth::default()
         }],
-        protocol: serde_json::json!({"load_steps_n": [0, 5, 10]}),
-        noise: serde_json::json!({"seed": 7}),
+        protocol: Some(metadata::ProtocolTruth {
+            preset: "paper".into(),
+            hold_s: 2.0,
+            ..metadata::ProtocolTruth::default()
+        }),
+        noise: Some(metadata::NoiseTruth {
+            seed: 7,
+            ..metadata::NoiseTruth::default()
+        }),
+        joints: None,
     };
     writer.write_ground_truth(&truth).unwrap();
     writer
