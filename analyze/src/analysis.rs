@@ -509,6 +509,7 @@ mod tests {
             q_rad: q.to_vec(),
             kx_n_per_m: vec![vec![kxx, 0.0], vec![0.0, 1.0]],
             task: "xy".into(),
+            ..PostureTruth::default()
         }
     }
 
