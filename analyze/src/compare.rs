@@ -761,4 +761,67 @@ mod tests {
         assert_eq!(predict_cct(&robot, &q, &k, &loads).unwrap(), None);
         assert_eq!(predict_cct(&robot, &q, &k, &[]).unwrap(), None);
     }
+
+    /// The identified joint stiffness keeps its 95 % promise under the noise a rig has: 60 simulated
+    /// trials of the 4 postures (240 postures per noise model), each posture fitted from in-memory
+    /// samples with AR(1) tracker and F/T noise, then identified together.
+    #[test]
+    fn identified_joint_stiffness_intervals_hold_their_coverage_under_correlated_noise() {
+        use nalgebra::Vector3;
+
+        use crate::fit::simulate::{self, Noise, Schedule};
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        let k_true = robot.nominal_joint_stiffness.clone().unwrap();
+        let loads = [Vector3::new(40.0, 0.0, 0.0), Vector3::new(0.0, 40.0, 0.0)];
+        for phi in [0.0, 0.98] {
+            let noise = Noise {
+                tracker_sd_m: 5e-6,
+                force_sd_n: 0.05,
+                phi,
+                play_m: 0.0,
+            };
+            let (mut hits, mut total, mut sq, mut half) = (0usize, 0usize, 0.0, 0.0);
+            for trial in 0..60u64 {
+                let fits: Vec<PostureFit> = POSTURES
+                    .iter()
+                    .enumerate()
+                    .map(|(k, q)| {
+                        let q = DVector::from_column_slice(q);
+                        let j = robot.kinematics(&q).unwrap().jacobian();
+                        let c = series_compliance(&j, &k_true).unwrap();
+                        let seed = trial * 10 + k as u64;
+                        let (a, segment) =
+                            simulate::posture(&c, &[0, 1], &loads, Schedule::default(), noise, seed);
+                        let mut fit = crate::fit::fit_posture(&a, &segment, &[0, 1]).unwrap();
+                        fit.q = q;
+                        fit.index = k;
+                        fit
+                    })
+                    .collect();
+                let (js, _) = identify(&robot, &fits).unwrap();
+                for (i, (v, se)) in js.values.iter().zip(&js.stderr).enumerate() {
+                    let (v, se) = (v.unwrap(), se.unwrap());
+                    hits += usize::from((v - k_true[i]).abs() <= 1.959_963_984_540_054 * se);
+                    total += 1;
+                    sq += ((v - k_true[i]) / k_true[i]).powi(2);
+                    half += 1.96 * se / k_true[i];
+                }
+            }
+            let coverage = hits as f64 / total as f64;
+            let ratio = (half / total as f64) / (sq / total as f64).sqrt();
+            eprintln!(
+                "φ = {phi}: joint stiffness coverage {:.1} %, half-width {ratio:.2}× the RMS error",
+                100.0 * coverage
+            );
+            assert!(
+                coverage >= 0.90,
+                "φ = {phi}: intervals cover {:.1} %",
+                100.0 * coverage
+            );
+            assert!(
+                (1.0..=3.0).contains(&ratio),
+                "φ = {phi}: half-width {ratio:.2}× the RMS error"
+            );
+        }
+    }
 }
