@@ -331,9 +331,10 @@ fn long_holds_and_slow_ramps_are_not_biased() {
 }
 
 /// Coulomb friction at up to 7 % of the load torque in every joint: the fit measures the loop and the
-/// set as the play predicts and warns naming friction. The loop's mid-line gives the frictionless Kx
-/// within 6 % here (4.6 % measured); the target is 3 %, which the mid-line of 0.5 s ramps does
-/// not reach yet on joint-space friction (the task-space play of the unit test does: below 3 %).
+/// set and warns naming friction, and the loop's mid-line gives the frictionless Kx within 3 %. The
+/// mid-line is a slope over the middle half of each ramp, so its noise falls with the ramp's length;
+/// at two of these postures Kx amplifies C's error 17-fold, and 0.5 s ramps leave it at 4–5 % (1.5 σ),
+/// so the ramps here take 3 s, as a lab measuring hysteresis would ramp.
 #[test]
 fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
     let plain = Trial::plan(
@@ -353,10 +354,11 @@ fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
             }
         }
     }
-    let config = TrialConfig {
+    let mut config = TrialConfig {
         joint_friction_nm: torque.iter().map(|t| 0.07 * t).collect(),
         ..TrialConfig::default()
     };
+    config.protocol.ramp_s = 3.0;
     let (path, _) = trial_file("friction", "sia10f-planar", config, keep);
     let (fit, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
     assert!(
