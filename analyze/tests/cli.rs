@@ -99,7 +99,28 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert_eq!(p["kx"].as_array().unwrap().len(), 2);
         assert_eq!(p["kx_stderr"][1].as_array().unwrap().len(), 2);
         assert!(p["samples"].as_u64().unwrap() > 100);
+        // The keys of issue 14: the loads used, what Kx is, the intervals' method, the effective
+        // samples, the hysteresis per load, the elastic Kx where the ramps allow it.
+        assert_eq!(
+            p["protocol"]["loads"],
+            serde_json::json!(["x+", "x-", "y+", "y-"])
+        );
+        assert_eq!(p["protocol"]["sides"], "two-sided");
+        assert!(p["protocol"]["kx_is"].as_str().unwrap().contains("tangent"));
+        assert!(p["interval_method"].as_str().unwrap().contains("AR(1)"));
+        let effective = p["effective_samples"].as_f64().unwrap();
+        assert!(effective > 10.0 && effective <= p["samples"].as_f64().unwrap());
+        let hysteresis = p["hysteresis"].as_array().unwrap();
+        assert_eq!(hysteresis.len(), 4);
+        for key in ["set_m", "loop_width_m", "loop_fraction"] {
+            assert!(hysteresis[0][key].is_f64(), "{key}");
+        }
+        assert_eq!(p["kx_elastic"].as_array().unwrap().len(), 2);
+        assert_eq!(p["kx_elastic_stderr"].as_array().unwrap().len(), 2);
+        assert_eq!(p["even_order"].as_array().unwrap().len(), 2);
+        assert_eq!(p["file"], file.as_str());
     }
+    assert!(v["warnings"].is_array());
     let (ok, json, err) = analyze(&["compare", &file, "--identify", "--kxd", "30000,20000", "--json"]);
     assert!(ok, "{err}");
     let v: serde_json::Value = serde_json::from_str(&json).unwrap();
