@@ -6,6 +6,9 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::{DatasetsError, Result, io_error};
+// The sensor, clock and rate models are written into the ground truth as they are configured: one
+// type for both, kept beside the ground truth in schemas.
+pub use nullstiff_schemas::metadata::{Clock, EncoderSide, Rates, Sensors};
 
 /// Everything that defines a synthetic trial besides the robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -160,147 +163,6 @@ pub struct Load {
     pub label: String,
     /// Force at the TCP in the base frame (N).
     pub force_n: [f64; 3],
-}
-
-/// Sensor models.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Sensors {
-    /// F/T force noise, stationary standard deviation per axis (N).
-    pub force_noise_n: f64,
-    /// AR(1) coefficient φ of the force noise per F/T sample (at `rates.wrench_hz`): x_k = φ x_{k−1} +
-    /// w_k with w_k of sd `force_noise_n`·√(1−φ²), so `force_noise_n` stays the stationary sd; 0 is
-    /// white noise.
-    pub force_noise_ar1: f64,
-    /// F/T torque noise (N·m).
-    pub torque_noise_nm: f64,
-    /// F/T bias drift rate, per axis in a random direction (N/s).
-    pub force_drift_n_per_s: f64,
-    /// Tracker position noise, stationary standard deviation per axis (m).
-    pub tracker_noise_m: f64,
-    /// AR(1) coefficient φ of the tracker noise per tracker sample (at `rates.tracker_hz`), as
-    /// `force_noise_ar1`.
-    pub tracker_noise_ar1: f64,
-    /// Tracker drift rate in a random direction (m/s).
-    pub tracker_drift_m_per_s: f64,
-    /// Encoder noise (rad).
-    pub encoder_noise_rad: f64,
-    /// Encoder resolution (rad); 0 for none.
-    pub encoder_resolution_rad: f64,
-    /// Where the encoders sit: `link` sees the joint deflection, `motor` does not.
-    pub encoder_side: EncoderSide,
-}
-
-impl Default for Sensors {
-    fn default() -> Self {
-        Self {
-            force_noise_n: 0.05,
-            force_noise_ar1: 0.0,
-            torque_noise_nm: 0.005,
-            force_drift_n_per_s: 0.002,
-            tracker_noise_m: 5e-6,
-            tracker_noise_ar1: 0.0,
-            tracker_drift_m_per_s: 2e-7,
-            encoder_noise_rad: 2e-6,
-            encoder_resolution_rad: 2.0 * std::f64::consts::PI / (1 << 20) as f64,
-            encoder_side: EncoderSide::Motor,
-        }
-    }
-}
-
-impl Sensors {
-    /// No noise, no drift, no quantisation.
-    pub fn ideal() -> Self {
-        Self {
-            force_noise_n: 0.0,
-            force_noise_ar1: 0.0,
-            torque_noise_nm: 0.0,
-            force_drift_n_per_s: 0.0,
-            tracker_noise_m: 0.0,
-            tracker_noise_ar1: 0.0,
-            tracker_drift_m_per_s: 0.0,
-            encoder_noise_rad: 0.0,
-            encoder_resolution_rad: 0.0,
-            encoder_side: EncoderSide::Link,
-        }
-    }
-}
-
-/// Encoder placement.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum EncoderSide {
-    /// After the joint elasticity: reads the loaded posture.
-    Link,
-    /// Before it: reads the commanded posture.
-    Motor,
-}
-
-/// Clock effects of each source relative to true time.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Clock {
-    /// Clock offset of the robot controller (ns).
-    pub robot_offset_ns: i64,
-    /// Clock offset of the F/T sensor (ns).
-    pub wrench_offset_ns: i64,
-    /// Clock offset of the tracker (ns).
-    pub tracker_offset_ns: i64,
-    /// Stamp jitter, standard deviation (ns).
-    pub jitter_ns: f64,
-    /// Mean receive latency, log_time after the true time (ns).
-    pub latency_ns: f64,
-    /// Probability that a sample is lost in transport (its sequence number is skipped).
-    pub dropout_probability: f64,
-}
-
-impl Default for Clock {
-    fn default() -> Self {
-        Self {
-            robot_offset_ns: 0,
-            wrench_offset_ns: 150_000,
-            tracker_offset_ns: -300_000,
-            jitter_ns: 20_000.0,
-            latency_ns: 200_000.0,
-            dropout_probability: 0.0,
-        }
-    }
-}
-
-impl Clock {
-    /// Perfect clocks, no latency, no dropouts.
-    pub fn ideal() -> Self {
-        Self {
-            robot_offset_ns: 0,
-            wrench_offset_ns: 0,
-            tracker_offset_ns: 0,
-            jitter_ns: 0.0,
-            latency_ns: 0.0,
-            dropout_probability: 0.0,
-        }
-    }
-}
-
-/// Publishing rates (Hz).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct Rates {
-    /// F/T sensor.
-    pub wrench_hz: f64,
-    /// Robot joint states.
-    pub joint_state_hz: f64,
-    /// Tracker poses.
-    pub tracker_hz: f64,
-}
-
-impl Default for Rates {
-    fn default() -> Self {
-        Self {
-            wrench_hz: 1000.0,
-            joint_state_hz: 250.0,
-            tracker_hz: 250.0,
-        }
-    }
 }
 
 /// Values given beside a configuration file (on the command line) that take precedence over it.

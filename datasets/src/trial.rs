@@ -10,8 +10,7 @@ use nullstiff_schemas::live::{
     JointStateSample, PositionSide, TcpPoseSample, TrialEventSample, WrenchSample,
 };
 use nullstiff_schemas::metadata::{
-    ClockTruth, EvenOrderTruth, GroundTruth, JointTruth, LoadTruth, NoiseTruth, PostureTruth, ProtocolTruth,
-    RatesTruth, SensorTruth,
+    EvenOrderTruth, GroundTruth, JointTruth, LoadTruth, NoiseTruth, PostureTruth, ProtocolTruth,
 };
 use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -315,37 +314,10 @@ impl Trial {
                       operator"
                 .to_string(),
         };
-        let s = &c.sensors;
         let noise = NoiseTruth {
-            sensors: SensorTruth {
-                force_noise_n: s.force_noise_n,
-                force_noise_ar1: s.force_noise_ar1,
-                torque_noise_nm: s.torque_noise_nm,
-                force_drift_n_per_s: s.force_drift_n_per_s,
-                tracker_noise_m: s.tracker_noise_m,
-                tracker_noise_ar1: s.tracker_noise_ar1,
-                tracker_drift_m_per_s: s.tracker_drift_m_per_s,
-                encoder_noise_rad: s.encoder_noise_rad,
-                encoder_resolution_rad: s.encoder_resolution_rad,
-                encoder_side: match s.encoder_side {
-                    EncoderSide::Link => "link",
-                    EncoderSide::Motor => "motor",
-                }
-                .to_string(),
-            },
-            clock: ClockTruth {
-                robot_offset_ns: c.clock.robot_offset_ns,
-                wrench_offset_ns: c.clock.wrench_offset_ns,
-                tracker_offset_ns: c.clock.tracker_offset_ns,
-                jitter_ns: c.clock.jitter_ns,
-                latency_ns: c.clock.latency_ns,
-                dropout_probability: c.clock.dropout_probability,
-            },
-            rates: RatesTruth {
-                wrench_hz: c.rates.wrench_hz,
-                joint_state_hz: c.rates.joint_state_hz,
-                tracker_hz: c.rates.tracker_hz,
-            },
+            sensors: c.sensors.clone(),
+            clock: c.clock.clone(),
+            rates: c.rates.clone(),
             seed: c.seed,
         };
         let joints = JointTruth {

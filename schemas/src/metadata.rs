@@ -188,38 +188,87 @@ pub struct ProtocolTruth {
     pub physics: String,
 }
 
-/// Sensor models of a synthetic trial. Noise is Gaussian; an AR(1) coefficient φ makes it
-/// x_k = φ x_{k−1} + w_k per sample at the sensor's rate, with the `*_noise_*` value the stationary
-/// standard deviation (w_k has sd·√(1−φ²)); φ = 0 is white noise.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
-pub struct SensorTruth {
+/// Sensor models of a synthetic trial, as `datasets` is configured with them and as its ground truth
+/// records them. Noise is Gaussian; an AR(1) coefficient φ makes it x_k = φ x_{k−1} + w_k per sample at
+/// the sensor's rate, with the `*_noise_*` value the stationary standard deviation (w_k has
+/// sd·√(1−φ²)); φ = 0 is white noise.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Sensors {
     /// F/T force noise, stationary standard deviation per axis (N).
     pub force_noise_n: f64,
-    /// AR(1) coefficient of the force noise, per F/T sample.
+    /// AR(1) coefficient φ of the force noise per F/T sample (at `rates.wrench_hz`): x_k = φ x_{k−1} +
+    /// w_k with w_k of sd `force_noise_n`·√(1−φ²), so `force_noise_n` stays the stationary sd; 0 is
+    /// white noise.
     pub force_noise_ar1: f64,
-    /// F/T torque noise, white (N·m).
+    /// F/T torque noise (N·m).
     pub torque_noise_nm: f64,
-    /// F/T bias drift rate, in a random direction (N/s).
+    /// F/T bias drift rate, per axis in a random direction (N/s).
     pub force_drift_n_per_s: f64,
     /// Tracker position noise, stationary standard deviation per axis (m).
     pub tracker_noise_m: f64,
-    /// AR(1) coefficient of the tracker noise, per tracker sample.
+    /// AR(1) coefficient φ of the tracker noise per tracker sample (at `rates.tracker_hz`), as
+    /// `force_noise_ar1`.
     pub tracker_noise_ar1: f64,
-    /// Tracker drift rate, in a random direction (m/s).
+    /// Tracker drift rate in a random direction (m/s).
     pub tracker_drift_m_per_s: f64,
-    /// Encoder noise, white (rad).
+    /// Encoder noise (rad).
     pub encoder_noise_rad: f64,
     /// Encoder resolution (rad); 0 for none.
     pub encoder_resolution_rad: f64,
-    /// `link` or `motor`.
-    pub encoder_side: String,
+    /// Where the encoders sit: `link` sees the joint deflection, `motor` does not.
+    pub encoder_side: EncoderSide,
 }
 
-/// Clock effects of a synthetic trial.
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
-pub struct ClockTruth {
+impl Default for Sensors {
+    fn default() -> Self {
+        Self {
+            force_noise_n: 0.05,
+            force_noise_ar1: 0.0,
+            torque_noise_nm: 0.005,
+            force_drift_n_per_s: 0.002,
+            tracker_noise_m: 5e-6,
+            tracker_noise_ar1: 0.0,
+            tracker_drift_m_per_s: 2e-7,
+            encoder_noise_rad: 2e-6,
+            encoder_resolution_rad: 2.0 * std::f64::consts::PI / (1 << 20) as f64,
+            encoder_side: EncoderSide::Motor,
+        }
+    }
+}
+
+impl Sensors {
+    /// No noise, no drift, no quantisation.
+    pub fn ideal() -> Self {
+        Self {
+            force_noise_n: 0.0,
+            force_noise_ar1: 0.0,
+            torque_noise_nm: 0.0,
+            force_drift_n_per_s: 0.0,
+            tracker_noise_m: 0.0,
+            tracker_noise_ar1: 0.0,
+            tracker_drift_m_per_s: 0.0,
+            encoder_noise_rad: 0.0,
+            encoder_resolution_rad: 0.0,
+            encoder_side: EncoderSide::Link,
+        }
+    }
+}
+
+/// Encoder placement.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum EncoderSide {
+    /// After the joint elasticity: reads the loaded posture.
+    Link,
+    /// Before it: reads the commanded posture.
+    Motor,
+}
+
+/// Clock effects of each source relative to true time.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Clock {
     /// Clock offset of the robot controller (ns).
     pub robot_offset_ns: i64,
     /// Clock offset of the F/T sensor (ns).
@@ -228,16 +277,43 @@ pub struct ClockTruth {
     pub tracker_offset_ns: i64,
     /// Stamp jitter, standard deviation (ns).
     pub jitter_ns: f64,
-    /// Mean receive latency (ns).
+    /// Mean receive latency, log_time after the true time (ns).
     pub latency_ns: f64,
-    /// Probability that a sample is lost in transport.
+    /// Probability that a sample is lost in transport (its sequence number is skipped).
     pub dropout_probability: f64,
 }
 
-/// Publishing rates of a synthetic trial (Hz).
-#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
-#[serde(default)]
-pub struct RatesTruth {
+impl Default for Clock {
+    fn default() -> Self {
+        Self {
+            robot_offset_ns: 0,
+            wrench_offset_ns: 150_000,
+            tracker_offset_ns: -300_000,
+            jitter_ns: 20_000.0,
+            latency_ns: 200_000.0,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+impl Clock {
+    /// Perfect clocks, no latency, no dropouts.
+    pub fn ideal() -> Self {
+        Self {
+            robot_offset_ns: 0,
+            wrench_offset_ns: 0,
+            tracker_offset_ns: 0,
+            jitter_ns: 0.0,
+            latency_ns: 0.0,
+            dropout_probability: 0.0,
+        }
+    }
+}
+
+/// Publishing rates (Hz).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Rates {
     /// F/T sensor.
     pub wrench_hz: f64,
     /// Robot joint states.
@@ -246,16 +322,26 @@ pub struct RatesTruth {
     pub tracker_hz: f64,
 }
 
+impl Default for Rates {
+    fn default() -> Self {
+        Self {
+            wrench_hz: 1000.0,
+            joint_state_hz: 250.0,
+            tracker_hz: 250.0,
+        }
+    }
+}
+
 /// The noise model of a synthetic trial (the `noise` key).
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 #[serde(default)]
 pub struct NoiseTruth {
     /// Sensor models.
-    pub sensors: SensorTruth,
+    pub sensors: Sensors,
     /// Clock effects.
-    pub clock: ClockTruth,
+    pub clock: Clock,
     /// Rates.
-    pub rates: RatesTruth,
+    pub rates: Rates,
     /// Seed of every random stream.
     pub seed: u64,
 }
@@ -458,9 +544,9 @@ mod tests {
                 ..ProtocolTruth::default()
             }),
             noise: Some(NoiseTruth {
-                sensors: SensorTruth {
+                sensors: Sensors {
                     tracker_noise_ar1: 0.95,
-                    ..SensorTruth::default()
+                    ..Sensors::default()
                 },
                 seed: 3,
                 ..NoiseTruth::default()
