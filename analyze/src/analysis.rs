@@ -95,24 +95,32 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
         if p.r2 < 0.99 {
             all_warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
         }
-        for h in p
+        let wide: Vec<String> = p
             .hysteresis
             .iter()
             .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
-        {
+            .map(|h| {
+                format!(
+                    "{} {:.1} % (loop {:.1} µm, set {:.1} µm)",
+                    h.label,
+                    100.0 * h.loop_fraction,
+                    1e6 * h.loop_width_m,
+                    1e6 * h.set_m
+                )
+            })
+            .collect();
+        if !wide.is_empty() {
             all_warnings.push(format!(
-                "posture {}, load {}: the loading and unloading ramps are {:.1} % of the displacement apart \
-                 (loop {:.1} µm, set {:.1} µm after unloading): joint friction or backlash. The secant Kx \
-                 from the holds is stiffer than the elastic Kx from the loop's mid-line{}",
+                "posture {}: the loading and unloading ramps are apart by more than {:.0} % of the \
+                 displacement: {}. Cause: joint friction or backlash; the secant Kx from the holds is \
+                 stiffer than the elastic Kx from the loop's mid-line{}",
                 p.index,
-                h.label,
-                100.0 * h.loop_fraction,
-                1e6 * h.loop_width_m,
-                1e6 * h.set_m,
+                100.0 * LOOP_WARNING_FRACTION,
+                wide.join(", "),
                 if p.kx_elastic.is_some() {
                     " (kx_elastic)"
                 } else {
-                    "; the ramps were too short for it"
+                    ", which these ramps are too short to give"
                 }
             ));
         }
