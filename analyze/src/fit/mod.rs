@@ -828,6 +828,40 @@ mod tests {
         );
     }
 
+    /// The paper's protocol in 3-D (+x, +y, +z, as datasets' `paper` preset gives sia10f) fits as a
+    /// secant within its intervals under AR(1) noise.
+    #[test]
+    fn a_one_sided_3d_set_fits_within_its_intervals() {
+        let kx = DMatrix::from_row_slice(3, 3, &[3e4, 4e3, -2e3, 4e3, 1.5e4, 1e3, -2e3, 1e3, 2e4]);
+        let c = kx.clone().try_inverse().unwrap();
+        let loads = [
+            Vector3::new(40.0, 0.0, 0.0),
+            Vector3::new(0.0, 40.0, 0.0),
+            Vector3::new(0.0, 0.0, 40.0),
+        ];
+        let noise = Noise {
+            tracker_sd_m: 5e-6,
+            force_sd_n: 0.05,
+            phi: 0.95,
+            play_m: 0.0,
+        };
+        let (a, segment) = simulate::posture(&c, &[0, 1, 2], &loads, Schedule::default(), noise, 9);
+        let fit = fit_posture(&a, &segment, &[0, 1, 2]).unwrap();
+        assert_eq!(fit.protocol.sides, LoadSides::OneSided);
+        assert_eq!(fit.compliance_covariance.shape(), (6, 6));
+        for i in 0..3 {
+            for j in 0..3 {
+                let z = (fit.kx[(i, j)] - kx[(i, j)]).abs() / fit.kx_stderr[(i, j)];
+                assert!(
+                    z < 4.0,
+                    "Kx[{i}][{j}] {} vs {}: {z:.1} σ",
+                    fit.kx[(i, j)],
+                    kx[(i, j)]
+                );
+            }
+        }
+    }
+
     /// Friction as a play on the displacement: the holds lag, the loop opens by twice the play, the
     /// unloaded plateau keeps a set, and the loop's mid-line gives back the elastic Kx.
     #[test]
