@@ -20,6 +20,11 @@ const DOMINANT_SHARE: f64 = 0.7;
 /// Singular values below this fraction of the largest make a design rank-deficient.
 const RANK_TOLERANCE: f64 = 1e-9;
 
+/// Whether `force` (of dimension `m`) is a load along task coordinate `a`.
+fn is_along(force: &DVector<f64>, a: usize, m: usize) -> bool {
+    force.len() == m && force.norm() > 0.0 && force[a].abs() >= DOMINANT_SHARE * force.norm()
+}
+
 /// The unknowns of a load set's fit and how each load's rows are built.
 #[derive(Debug, Clone, PartialEq)]
 pub struct LoadDesign {
@@ -29,6 +34,14 @@ pub struct LoadDesign {
 }
 
 impl LoadDesign {
+    /// Task coordinates that some load of `forces` is along (carries at least 70 % of its magnitude).
+    pub fn loaded_directions(forces: &[DVector<f64>]) -> Vec<usize> {
+        let m = forces.first().map_or(0, |f| f.len());
+        (0..m)
+            .filter(|&a| forces.iter().any(|f| is_along(f, a, m)))
+            .collect()
+    }
+
     /// The design of `forces` (task coordinates, N); directions loaded both ways get an even-order term.
     pub fn new(forces: &[DVector<f64>]) -> Self {
         let m = forces.first().map_or(0, |f| f.len());
@@ -36,7 +49,7 @@ impl LoadDesign {
         for a in 0..m {
             let along: Vec<f64> = forces
                 .iter()
-                .filter(|f| f.len() == m && f[a].abs() >= DOMINANT_SHARE * f.norm() && f.norm() > 0.0)
+                .filter(|f| is_along(f, a, m))
                 .map(|f| f[a])
                 .collect();
             if along.iter().any(|&v| v > 0.0) && along.iter().any(|&v| v < 0.0) {

@@ -1,4 +1,8 @@
-//! The per-posture fit of the TCP compliance C (and Kx = C⁻¹) from load plateaus: Δx = C F + offset.
+//! The per-posture fit of the TCP compliance C (and Kx = C⁻¹) from load plateaus: each load's hold is
+//! referenced to its own zero plateaus, and the referenced means are fitted with the one load design
+//! ([`LoadDesign`]: Δx = C F, plus an even-order term per direction loaded both ways) by generalised
+//! least squares under the posture's correlated noise ([`noise`]). The ramps give the hysteresis and the
+//! elastic Kx (`hysteresis.rs`).
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use nullstiff_model::{LoadDesign, Robot, TaskAxis, invert_spd};
@@ -407,13 +411,7 @@ fn protocol_of(
         .iter()
         .map(|&(a, _)| names[components[a]].to_string())
         .collect();
-    let loaded: Vec<usize> = (0..design.dim())
-        .filter(|&a| {
-            forces
-                .iter()
-                .any(|f| f[a].abs() >= 0.7 * f.norm() && f.norm() > 0.0)
-        })
-        .collect();
+    let loaded = LoadDesign::loaded_directions(forces);
     let sides = match (two_sided.len(), loaded.len()) {
         (0, _) => LoadSides::OneSided,
         (t, l) if t >= l => LoadSides::TwoSided,
