@@ -774,12 +774,7 @@ mod tests {
         let k_true = robot.nominal_joint_stiffness.clone().unwrap();
         let loads = [Vector3::new(40.0, 0.0, 0.0), Vector3::new(0.0, 40.0, 0.0)];
         for phi in [0.0, 0.98] {
-            let noise = Noise {
-                tracker_sd_m: 5e-6,
-                force_sd_n: 0.05,
-                phi,
-                play_m: 0.0,
-            };
+            let noise = Noise::rig(phi, 0.0);
             let (mut hits, mut total, mut sq, mut half) = (0usize, 0usize, 0.0, 0.0);
             for trial in 0..60u64 {
                 let fits: Vec<PostureFit> = POSTURES

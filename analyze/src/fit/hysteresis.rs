@@ -21,12 +21,13 @@ pub(super) fn tracker_samples(
     span: Span,
     take: &dyn Fn(&Vector3<f64>) -> DVector<f64>,
 ) -> Vec<(DVector<f64>, DVector<f64>)> {
+    let m = take(&Vector3::zeros()).len();
     let mut out: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
     let mut i = span.start;
     while i < span.end.min(a.t_ns.len()) {
         let stamp = a.tracker_t_ns[i];
         let mut j = i;
-        let mut f = take(&a.force_n[i]) * 0.0;
+        let mut f = DVector::zeros(m);
         while j < span.end && j < a.t_ns.len() && a.tracker_t_ns[j] == stamp {
             f += take(&a.force_n[j]);
             j += 1;
@@ -35,15 +36,6 @@ pub(super) fn tracker_samples(
         i = j;
     }
     out
-}
-
-/// One ramp's samples: (position m, force N).
-pub(super) struct Ramp(Vec<(DVector<f64>, DVector<f64>)>);
-
-impl Ramp {
-    pub(super) fn new(a: &Aligned, span: Span, take: &dyn Fn(&Vector3<f64>) -> DVector<f64>) -> Self {
-        Self(tracker_samples(a, span, take))
-    }
 }
 
 /// The loop of one load as measured on its ramps.
@@ -67,8 +59,8 @@ impl RampLoop {
     /// Both ramps are referred to the plateau before the load, so the set left after it shows in the
     /// loop and not in the slope. `None` when the ramps are too short or too fast to say.
     pub(super) fn measure(
-        up: &Ramp,
-        down: &Ramp,
+        up: &[(DVector<f64>, DVector<f64>)],
+        down: &[(DVector<f64>, DVector<f64>)],
         x_before_m: &DVector<f64>,
         f_before_n: &DVector<f64>,
         load: &nullstiff_schemas::results::LoadPoint,
@@ -85,7 +77,7 @@ impl RampLoop {
         let mut rows: Vec<(f64, f64, DVector<f64>)> = Vec::new();
         let mut counts = [0usize; 2];
         for (branch, ramp, h) in [(0, up, -0.5), (1, down, 0.5)] {
-            for (x, f) in &ramp.0 {
+            for (x, f) in ramp {
                 let s = (f - f_before_n).dot(&unit);
                 if (lo..=hi).contains(&s) {
                     rows.push((s, h, x - x_before_m));

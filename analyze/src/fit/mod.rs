@@ -39,7 +39,7 @@ pub mod noise;
 #[cfg(test)]
 pub(crate) mod simulate;
 
-use hysteresis::{Ramp, RampLoop, tracker_samples};
+use hysteresis::{RampLoop, tracker_samples};
 use noise::NoiseModel;
 
 /// How the intervals are computed, as the output says it.
@@ -88,14 +88,20 @@ struct Referenced {
     terms: Vec<(usize, f64)>,
 }
 
+/// The weight of the zero plateau after a load in its reference at time `t_s`: the reference runs
+/// linearly from the plateau before (0) to the one after (1); 0 throughout without a plateau after.
+fn weight_after(stats: &[SpanStats], before: usize, after: Option<usize>, t_s: f64) -> f64 {
+    match after {
+        Some(k) if stats[k].t_s > stats[before].t_s => {
+            ((t_s - stats[before].t_s) / (stats[k].t_s - stats[before].t_s)).clamp(0.0, 1.0)
+        }
+        _ => 0.0,
+    }
+}
+
 impl Referenced {
     fn new(stats: &[SpanStats], hold: usize, before: usize, after: Option<usize>) -> Self {
-        let w_after = match after {
-            Some(k) if stats[k].t_s > stats[before].t_s => {
-                ((stats[hold].t_s - stats[before].t_s) / (stats[k].t_s - stats[before].t_s)).clamp(0.0, 1.0)
-            }
-            _ => 0.0,
-        };
+        let w_after = weight_after(stats, before, after, stats[hold].t_s);
         let mut terms = vec![(hold, 1.0), (before, -(1.0 - w_after))];
         if let Some(k) = after.filter(|_| w_after > 0.0) {
             terms.push((k, -w_after));
@@ -167,13 +173,6 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         .collect();
     let load_condition = check_span(&forces, m, components, segment.index)?;
     let design = LoadDesign::new(&forces);
-    if !design.has_full_rank(&forces) {
-        return Err(AnalyzeError::LoadsDoNotSpan {
-            posture: segment.index,
-            missing: vec!["(the load set's design is rank-deficient)".into()],
-            condition: load_condition,
-        });
-    }
     let a_mat = design.matrix(&forces);
     let y = DVector::from_iterator(
         m * loads.len(),
@@ -184,7 +183,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     let Some(mut theta) = design.fit(&forces, &displacements) else {
         return Err(AnalyzeError::LoadsDoNotSpan {
             posture: segment.index,
-            missing: vec!["(singular design)".into()],
+            missing: vec!["(the load set's design is rank-deficient)".into()],
             condition: load_condition,
         });
     };
@@ -243,7 +242,8 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         let k = design.compliance_index(i, j);
         cov[(k, k)].max(0.0).sqrt()
     });
-    let (r2, residual_rms_m, samples) = goodness(a, segment, &stats, &layout, &design, &theta, &take);
+    let (r2, residual_rms_m, samples) =
+        goodness(a, origin_ns, segment, &stats, &layout, &design, &theta, &take);
     let names = ["x", "y", "z"];
     let even_order = design
         .even_order(&theta)
@@ -358,8 +358,10 @@ fn kx_stderr_of(kx: &DMatrix<f64>, c_cov: &DMatrix<f64>, design: &LoadDesign) ->
 }
 
 /// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample.
+#[allow(clippy::too_many_arguments)]
 fn goodness(
     a: &Aligned,
+    origin_ns: i64,
     segment: &PostureSegment,
     stats: &[SpanStats],
     layout: &[(usize, usize, Option<usize>)],
@@ -369,19 +371,15 @@ fn goodness(
 ) -> (f64, f64, usize) {
     let m = design.dim();
     let mut rows: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
-    let origin_ns = segment
-        .plateaus
-        .first()
-        .map_or(0, |p| a.t_ns.get(p.zero_before.start).copied().unwrap_or(0));
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
         // The reference of each sample: the zero plateaus interpolated to its time.
-        let (b, af) = (&stats[before], after.map(|k| &stats[k]));
-        let reference = |t_s: f64| match af {
-            Some(af) if af.t_s > b.t_s => {
-                let w = ((t_s - b.t_s) / (af.t_s - b.t_s)).clamp(0.0, 1.0);
-                (&b.x_m * (1.0 - w) + &af.x_m * w, &b.f_n * (1.0 - w) + &af.f_n * w)
-            }
-            _ => (b.x_m.clone(), b.f_n.clone()),
+        let reference = |t_s: f64| {
+            let w = weight_after(stats, before, after, t_s);
+            let at = |value: &dyn Fn(&SpanStats) -> &DVector<f64>| match after {
+                Some(k) => value(&stats[before]) * (1.0 - w) + value(&stats[k]) * w,
+                None => value(&stats[before]).clone(),
+            };
+            (at(&|s| &s.x_m), at(&|s| &s.f_n))
         };
         for i in p.span.start..p.span.end {
             let (x_ref, f_ref) = reference(a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9);
@@ -460,7 +458,7 @@ fn elastic(
     let mut hysteresis = Vec::new();
     let mut slopes: Vec<RampLoop> = Vec::new();
     for ((p, load), &(_, before, after)) in segment.plateaus.iter().zip(loads).zip(layout) {
-        let up = Ramp::new(
+        let up = tracker_samples(
             a,
             Span {
                 start: p.window.start,
@@ -468,7 +466,7 @@ fn elastic(
             },
             take,
         );
-        let down = Ramp::new(
+        let down = tracker_samples(
             a,
             Span {
                 start: p.span.end,
@@ -741,12 +739,7 @@ mod tests {
     fn intervals_hold_their_coverage_under_white_and_correlated_noise() {
         for (name, loads) in [("paper", paper_loads()), ("±", pm_loads())] {
             for phi in [0.0, 0.95, 0.98] {
-                let noise = Noise {
-                    tracker_sd_m: 5e-6,
-                    force_sd_n: 0.05,
-                    phi,
-                    play_m: 0.0,
-                };
+                let noise = Noise::rig(phi, 0.0);
                 let c = calibrate(&loads, noise, 200);
                 eprintln!(
                     "{name} protocol, φ = {phi}: coverage {:.1} %, half-width {:.2}× the RMS error",
@@ -799,12 +792,7 @@ mod tests {
             Vector3::new(-20.0, 0.0, 0.0),
             Vector3::new(0.0, 30.0, 0.0),
         ];
-        let noise = Noise {
-            tracker_sd_m: 5e-6,
-            force_sd_n: 0.05,
-            phi: 0.95,
-            play_m: 0.0,
-        };
+        let noise = Noise::rig(0.95, 0.0);
         let (a, segment) = simulate::posture(&c, &[0, 1], &loads, Schedule::default(), noise, 3);
         let fit = fit_posture(&a, &segment, &[0, 1]).unwrap();
         assert_eq!(fit.protocol.sides, LoadSides::Mixed);
@@ -837,12 +825,7 @@ mod tests {
             Vector3::new(0.0, 40.0, 0.0),
             Vector3::new(0.0, 0.0, 40.0),
         ];
-        let noise = Noise {
-            tracker_sd_m: 5e-6,
-            force_sd_n: 0.05,
-            phi: 0.95,
-            play_m: 0.0,
-        };
+        let noise = Noise::rig(0.95, 0.0);
         let (a, segment) = simulate::posture(&c, &[0, 1, 2], &loads, Schedule::default(), noise, 9);
         let fit = fit_posture(&a, &segment, &[0, 1, 2]).unwrap();
         assert_eq!(fit.protocol.sides, LoadSides::OneSided);
@@ -868,12 +851,7 @@ mod tests {
         let c = kx.clone().try_inverse().unwrap();
         // 40 N on 30 kN/m is 1.3 mm; a play of 80 µm is friction of about 6 % of the load.
         let play_m = 80e-6;
-        let noise = Noise {
-            tracker_sd_m: 5e-6,
-            force_sd_n: 0.05,
-            phi: 0.95,
-            play_m,
-        };
+        let noise = Noise::rig(0.95, play_m);
         let (a, segment) = simulate::posture(&c, &[0, 1], &paper_loads(), Schedule::default(), noise, 5);
         let fit = fit_posture(&a, &segment, &[0, 1]).unwrap();
         assert_eq!(fit.hysteresis.len(), 2);

@@ -26,6 +26,18 @@ pub(crate) struct Noise {
     pub(crate) play_m: f64,
 }
 
+impl Noise {
+    /// The default rig's noise (5 µm tracker, 0.05 N F/T) with AR(1) coefficient `phi` and a play.
+    pub(crate) fn rig(phi: f64, play_m: f64) -> Self {
+        Self {
+            tracker_sd_m: 5e-6,
+            force_sd_n: 0.05,
+            phi,
+            play_m,
+        }
+    }
+}
+
 /// The schedule of one posture, in tracker samples.
 #[derive(Debug, Clone, Copy)]
 pub(crate) struct Schedule {
