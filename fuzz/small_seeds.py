@@ -27,3 +27,77 @@ joint[56:62] = b"joint2"
     "<?xml version=\"1.0\"?><netft><cfgcpf>1000000</cfgcpf><cfgcpt>1000000</cfgcpt>"
     "<cfgfu>2</cfgfu><cfgtu>3</cfgtu></netft>"
 )
+
+
+class Cdr:
+    """Plain CDR little endian after the encapsulation header, aligned from the body's start."""
+
+    def __init__(self):
+        self.body = bytearray()
+
+    def align(self, n):
+        self.body += bytes(-len(self.body) % n)
+
+    def u32(self, v):
+        self.align(4)
+        self.body += struct.pack("<I", v)
+
+    def i32(self, v):
+        self.align(4)
+        self.body += struct.pack("<i", v)
+
+    def f64s(self, *vs):
+        self.align(8)
+        self.body += struct.pack(f"<{len(vs)}d", *vs)
+
+    def string(self, s):
+        data = s.encode() + b"\0"
+        self.u32(len(data))
+        self.body += data
+
+    def header(self, sec, frame):
+        self.i32(sec)
+        self.u32(0)
+        self.string(frame)
+
+    def bytes(self):
+        return b"\x00\x01\x00\x00" + bytes(self.body)
+
+
+# kind byte (decoder: 0 joints onto a robot, 1 joints as named, 2 wrench, 3 pose, 4 /tf, 5 displacement,
+# 6 event), then the CDR payload.
+ros2 = corpus / "ros2_bridge"
+ros2.mkdir(exist_ok=True)
+joints = Cdr()
+joints.header(1_700_000_000, "")
+joints.u32(3)
+for name in ("joint_3", "joint_1", "joint_2"):
+    joints.string(name)
+for values in ([0.3, 0.1, 0.2], [], [3.0, 1.0, 2.0]):
+    joints.u32(len(values))
+    if values:
+        joints.f64s(*values)
+for kind in (0, 1):
+    (ros2 / f"kind-{kind}-joint-state").write_bytes(bytes([kind]) + joints.bytes())
+wrench = Cdr()
+wrench.header(1_700_000_000, "ft_sensor")
+wrench.f64s(40.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+(ros2 / "kind-2-wrench").write_bytes(bytes([2]) + wrench.bytes())
+pose = Cdr()
+pose.header(1_700_000_000, "world")
+pose.f64s(0.5, 0.0, 0.4, 0.0, 0.0, 0.0, 1.0)
+(ros2 / "kind-3-pose").write_bytes(bytes([3]) + pose.bytes())
+tf = Cdr()
+tf.u32(2)
+for child in ("elbow", "tcp"):
+    tf.header(1_700_000_000, "world")
+    tf.string(child)
+    tf.f64s(0.5, 0.0, 0.4, 0.0, 0.0, 0.0, 1.0)
+(ros2 / "kind-4-tf").write_bytes(bytes([4]) + tf.bytes())
+event = Cdr()
+event.header(1_700_000_000, "base_link")
+event.i32(2)
+event.string("x+")
+event.f64s(40.0, 0.0, 0.0)
+event.string("note")
+(ros2 / "kind-6-event").write_bytes(bytes([6]) + event.bytes())

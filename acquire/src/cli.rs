@@ -12,6 +12,7 @@ use nullstiff_acquire::netft::{
 use nullstiff_acquire::record::options::{parse_key_value, parse_rate, parse_size};
 use nullstiff_acquire::record::{RecordFlags, RecordOptions, StatusMode, record};
 use nullstiff_acquire::recover::recover;
+use nullstiff_acquire::ros2::{QosChoice, Ros2Flags, Ros2Options, parse_qos, run_bridge};
 use nullstiff_acquire::stop::StopFlag;
 use nullstiff_acquire::{AcquireError, Result, seconds};
 use nullstiff_schemas::Role;
@@ -82,6 +83,14 @@ pub(crate) enum Command {
     Mark(MarkArgs),
     /// Stream an ATI Net F/T (or Axia) sensor's RDT data onto the rig's wrench service.
     Netft(Box<NetFtArgs>),
+    /// Bridge a ROS 2 rig's topics (DDS/RTPS, no ROS installation) onto the rig's services.
+    ///
+    /// Joint states (sensor_msgs/JointState), the wrench (geometry_msgs/WrenchStamped), the TCP pose
+    /// (geometry_msgs/PoseStamped, or one transform of /tf with --tf) and trial events
+    /// (nullstiff_msgs/TrialEvent) go to nullstiff/<rig>/<role>, where `acquire record` records them.
+    /// ROS_DOMAIN_ID, ROS_LOCALHOST_ONLY, ROS_AUTOMATIC_DISCOVERY_RANGE and ROS_STATIC_PEERS are
+    /// honoured as ROS 2 does.
+    Ros2(Box<Ros2Args>),
     /// Ask a running `acquire netft` to tare from its next samples; prints the bias.
     ///
     /// The gateway's tare service has no authentication: any local process that can open the rig's
@@ -272,6 +281,75 @@ pub(crate) struct NetFtArgs {
     pub(crate) json: bool,
 }
 
+/// `acquire ros2`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct Ros2Args {
+    /// Rig namespace of the services (default: the config file's, else `sim`).
+    #[arg(long)]
+    pub(crate) rig: Option<String>,
+    /// ROLE=NAME: bridge a role from a ROS 2 topic, e.g. `wrench=/ft/wrench` (repeatable; default:
+    /// joint_state, wrench, tcp_pose and events on /joint_states, /wrench, /tcp_pose, /trial/events).
+    #[arg(long = "topic", value_name = "ROLE=NAME")]
+    pub(crate) topics: Vec<String>,
+    /// PARENT:CHILD: the TCP pose is this transform of a tf2_msgs/TFMessage topic (tcp_pose=/tf by
+    /// default).
+    #[arg(long, value_name = "PARENT:CHILD")]
+    pub(crate) tf: Option<String>,
+    /// Robot preset or robot file whose joint names the joint states are mapped onto.
+    #[arg(long)]
+    pub(crate) robot: Option<String>,
+    /// DRIVER_NAME=ROBOT_NAME, comma-separated or repeated, e.g. `group_1/joint_1=joint_1`;
+    /// `NAME=-` drops a joint the robot does not have.
+    #[arg(long = "joint-map", value_name = "FROM=TO")]
+    pub(crate) joint_map: Vec<String>,
+    /// Reader reliability: what the publishers offer (auto), best-effort or reliable.
+    #[arg(long, value_parser = parse_qos)]
+    pub(crate) qos: Option<QosChoice>,
+    /// Static unicast peer for networks without multicast (repeatable; this host's addresses).
+    #[arg(long = "peer", value_name = "ADDR")]
+    pub(crate) peers: Vec<String>,
+    /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    pub(crate) domain_id: Option<u16>,
+    /// TOML file with rig, robot, qos, peers, domain_id, tf, [topics] and [joint_map].
+    #[arg(long)]
+    pub(crate) config: Option<PathBuf>,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub(crate) duration: Option<f64>,
+    /// Status display on stderr.
+    #[arg(long, value_enum, default_value_t = StatusArg::Text)]
+    pub(crate) status: StatusArg,
+    /// Seconds between status lines.
+    #[arg(long, default_value_t = 1.0)]
+    pub(crate) status_interval: f64,
+    /// Print the final counters as JSON on stdout.
+    #[arg(long)]
+    pub(crate) json: bool,
+}
+
+impl Ros2Args {
+    /// The bridge these arguments (and their config file) describe.
+    fn options(&self) -> Result<Ros2Options> {
+        Ros2Options::from_config(
+            self.config.as_deref(),
+            Ros2Flags {
+                rig: self.rig.clone(),
+                topics: self.topics.clone(),
+                tf: self.tf.clone(),
+                robot: self.robot.clone(),
+                joint_map: self.joint_map.clone(),
+                qos: self.qos,
+                peers: self.peers.clone(),
+                domain_id: self.domain_id,
+                duration_s: self.duration,
+                status: self.status.into(),
+                status_interval_s: self.status_interval,
+            },
+        )
+    }
+}
+
 /// `acquire tare`.
 #[derive(Debug, clap::Args)]
 pub(crate) struct TareArgs {
@@ -384,6 +462,12 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let stop = StopFlag::new();
             stop.stop_on_signals()?;
             run_gateway(&opts, &stop)?.print(out, args.json)
+        }
+        Command::Ros2(args) => {
+            let opts = args.options()?;
+            let stop = StopFlag::new();
+            stop.stop_on_signals()?;
+            run_bridge(&opts, &stop)?.print(out, args.json)
         }
         Command::Tare(args) => tare(&TareOptions {
             rig: args.rig,

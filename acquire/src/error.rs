@@ -130,6 +130,29 @@ pub enum AcquireError {
         /// The file.
         path: PathBuf,
     },
+    /// A ROS 2 joint state whose names do not map onto the robot description's joints.
+    #[error(
+        "joint names do not match the robot: received [{received}], robot [{robot}]; unknown: [{unknown}], \
+         missing: [{missing}]. Map them with --joint-map DRIVER_NAME=ROBOT_NAME (or DRIVER_NAME=- to drop one)"
+    )]
+    JointNames {
+        /// The names the message has.
+        received: String,
+        /// The robot's joints.
+        robot: String,
+        /// Received names that map to no joint.
+        unknown: String,
+        /// Robot joints no name maps to.
+        missing: String,
+    },
+    /// The ROS 2 bridge could not set up or use DDS.
+    #[error("ROS 2 {operation}: {message}")]
+    Dds {
+        /// What was attempted.
+        operation: String,
+        /// The library's error.
+        message: String,
+    },
     /// A worker thread stopped by panicking (a bug, never outside data).
     #[error("the {thread} thread panicked")]
     ThreadPanicked {

@@ -9,6 +9,7 @@
 //! * [`mark::mark`]: `acquire mark`, one trial event into a running recording.
 //! * [`netft::run_gateway`]: `acquire netft`, an ATI Net F/T sensor's RDT stream onto the wrench service.
 //! * [`netft::tare()`]: `acquire tare`, asks a running `acquire netft` to tare from its next N samples.
+//! * [`ros2::run_bridge`]: `acquire ros2`, ROS 2 topics (DDS, no ROS install) onto the rig's services.
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
 //! * [`record::stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
@@ -43,6 +44,7 @@ pub mod mark;
 pub mod netft;
 pub mod record;
 pub mod recover;
+pub mod ros2;
 pub mod stop;
 
 pub use error::{AcquireError, Result};

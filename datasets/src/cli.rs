@@ -9,9 +9,11 @@ use nullstiff_model::RobotDescription;
 
 use crate::config::{ProtocolPreset, TrialConfig, TrialOverrides};
 use crate::error::Result;
+use crate::publish::ros2::{Ros2PublishOptions, publish_ros2};
 use crate::publish::{PublishOptions, publish};
 use crate::trial::Trial;
 use crate::write::{generate_file, write_samples};
+use nullstiff_schemas::dds::{Discovery, Reliability};
 
 /// Synthetic stiffness trials from the model, with ground truth.
 #[derive(Debug, Parser)]
@@ -60,6 +62,9 @@ pub enum Command {
         /// Seconds of trial time a restart skips.
         #[arg(long, default_value = "1", value_parser = seconds)]
         restart_pause: Duration,
+        /// Publish as ROS 2 topics over DDS instead of on iceoryx2.
+        #[command(flatten)]
+        ros2: Ros2Args,
     },
     /// Regenerate the committed sample trials into a folder.
     Samples {
@@ -67,6 +72,84 @@ pub enum Command {
         #[arg(long, default_value = "datasets/samples")]
         out_dir: PathBuf,
     },
+}
+
+/// The simulated rig as a ROS 2 rig (`datasets publish --ros2`).
+#[derive(Debug, Clone, Args)]
+pub struct Ros2Args {
+    /// Publish the trial as ROS 2 topics (DDS/RTPS) with ROS 2 names and types, not on iceoryx2.
+    #[arg(long)]
+    pub ros2: bool,
+    /// ROLE=NAME: the ROS 2 topic of a role (default: the nullstiff topic; /tf for the pose with --tf).
+    #[arg(long = "topic", value_name = "ROLE=NAME", requires = "ros2")]
+    pub topics: Vec<String>,
+    /// Writer reliability: reliable, or best-effort as sensor drivers publish.
+    #[arg(long, default_value = "reliable", value_parser = reliability, requires = "ros2")]
+    pub qos: Reliability,
+    /// PARENT:CHILD: publish the TCP pose as this transform in a tf2_msgs/TFMessage (as mocap does).
+    #[arg(long, value_name = "PARENT:CHILD", requires = "ros2")]
+    pub tf: Option<String>,
+    /// Put this in front of each joint name, e.g. `group_1/` as MotoROS2 names them.
+    #[arg(long, default_value = "", requires = "ros2")]
+    pub joint_prefix: String,
+    /// Send the joints in reverse order.
+    #[arg(long, requires = "ros2")]
+    pub reverse_joints: bool,
+    /// Lose every N-th sample of each topic on purpose (addressed to no reader; best effort only).
+    #[arg(long, value_name = "N", requires = "ros2")]
+    pub drop_every: Option<u64>,
+    /// Truncate every N-th wrench payload, as a sample of another layout would arrive.
+    #[arg(long, value_name = "N", requires = "ros2")]
+    pub corrupt_every: Option<u64>,
+    /// Static unicast peer (this host's addresses), for networks without multicast.
+    #[arg(long = "peer", value_name = "ADDR", requires = "ros2")]
+    pub peers: Vec<String>,
+    /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long, requires = "ros2")]
+    pub domain_id: Option<u16>,
+}
+
+impl Ros2Args {
+    /// The ROS 2 publishing options these flags describe (with the ROS 2 environment).
+    pub fn options(&self) -> Result<Ros2PublishOptions> {
+        let config = |e: String| crate::DatasetsError::Config(e);
+        let peers = self
+            .peers
+            .iter()
+            .map(|p| nullstiff_schemas::dds::parse_peer(p).map_err(|e| config(format!("--peer {e}"))))
+            .collect::<Result<Vec<_>>>()?;
+        let discovery = Discovery::from_env(|v| std::env::var(v).ok(), self.domain_id, peers)?;
+        let mut options = Ros2PublishOptions::new(discovery);
+        options.reliability = self.qos;
+        for entry in &self.topics {
+            let (role, topic) =
+                nullstiff_schemas::parse_role_topic(entry).map_err(|e| config(format!("--topic {e}")))?;
+            options.topics.insert(role, topic);
+        }
+        options.tf = match &self.tf {
+            Some(spec) => match spec.split_once(':') {
+                Some((parent, child)) if !parent.is_empty() && !child.is_empty() => {
+                    Some((parent.to_owned(), child.to_owned()))
+                }
+                _ => return Err(config(format!("--tf {spec}: expected PARENT:CHILD"))),
+            },
+            None => None,
+        };
+        options.joint_prefix.clone_from(&self.joint_prefix);
+        options.reverse_joints = self.reverse_joints;
+        options.drop_every = self.drop_every;
+        options.corrupt_every = self.corrupt_every;
+        Ok(options)
+    }
+}
+
+/// A `--qos` flag.
+fn reliability(text: &str) -> std::result::Result<Reliability, String> {
+    match text {
+        "reliable" => Ok(Reliability::Reliable),
+        "best-effort" | "best_effort" => Ok(Reliability::BestEffort),
+        other => Err(format!("{other:?}: expected reliable or best-effort")),
+    }
 }
 
 /// A duration flag in seconds; negative values (and NaN) mean none.
@@ -151,6 +234,7 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
             wait_for_subscribers,
             restart_after,
             restart_pause,
+            ros2,
         } => {
             let (trial, _) = trial.plan()?;
             let opts = PublishOptions {
@@ -160,12 +244,21 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
                 restart_after,
                 restart_pause,
             };
-            eprintln!(
-                "publishing {:.1} s of trial on nullstiff/{}/* at speed {speed}",
-                trial.duration_ns() as f64 * 1e-9,
-                opts.rig
-            );
-            let written = publish(&trial, &opts, stop)?;
+            let written = if ros2.ros2 {
+                let ros = ros2.options()?;
+                eprintln!(
+                    "publishing {:.1} s of trial as ROS 2 topics at speed {speed}",
+                    trial.duration_ns() as f64 * 1e-9
+                );
+                publish_ros2(&trial, &opts, &ros, stop)?
+            } else {
+                eprintln!(
+                    "publishing {:.1} s of trial on nullstiff/{}/* at speed {speed}",
+                    trial.duration_ns() as f64 * 1e-9,
+                    opts.rig
+                );
+                publish(&trial, &opts, stop)?
+            };
             println!("published: {written}");
         }
         Command::Samples { out_dir } => {

@@ -50,6 +50,9 @@ pub enum DatasetsError {
     /// iceoryx2 failed.
     #[error("iceoryx2: {0}")]
     Ipc(String),
+    /// DDS (the simulated ROS 2 rig) failed.
+    #[error("DDS: {0}")]
+    Dds(String),
 }
 
 /// Result alias for the datasets crate.

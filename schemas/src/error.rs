@@ -168,6 +168,42 @@ pub enum SchemaError {
     /// A write after [`crate::file::TrialWriter::finish`].
     #[error("the trial writer is already finished")]
     WriterFinished,
+    /// A ROS 2 topic or type name that no `rmw` would accept.
+    #[error("ROS 2 name {name:?}: {why}")]
+    BadRosName {
+        /// The name.
+        name: String,
+        /// What is wrong with it.
+        why: String,
+    },
+    /// A ROS 2 environment variable with a value ROS 2 would not accept.
+    #[error("{variable}={value:?}: expected {expected}")]
+    BadRosEnvironment {
+        /// The variable.
+        variable: String,
+        /// Its value.
+        value: String,
+        /// What it may be.
+        expected: String,
+    },
+    /// A static DDS peer on another host: RustDDS announces itself by unicast only to this host.
+    #[error(
+        "static peer {peer}: only peers on this host are supported (RustDDS sends discovery by unicast \
+         only to 127.0.0.1); reach another host by multicast (ROS_AUTOMATIC_DISCOVERY_RANGE=SUBNET), \
+         or run the bridge on the robot's host"
+    )]
+    UnsupportedPeer {
+        /// The peer.
+        peer: std::net::IpAddr,
+    },
+    /// The DDS library refused an operation.
+    #[error("DDS: {operation} failed: {message}")]
+    Dds {
+        /// What was attempted.
+        operation: String,
+        /// The library's error.
+        message: String,
+    },
     /// CDR (de)serialisation failed.
     #[error("CDR: {0}")]
     Cdr(#[from] cdr_encoding::Error),

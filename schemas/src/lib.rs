@@ -72,6 +72,8 @@
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 pub mod control;
+#[cfg(feature = "dds")]
+pub mod dds;
 mod error;
 pub mod file;
 pub mod live;
@@ -84,5 +86,5 @@ pub mod schema;
 pub mod service;
 
 pub use error::{Result, SchemaError};
-pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX, netft_control_service_name};
+pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX, netft_control_service_name, parse_role_topic};
 pub use schema::{schema_name, schema_text};

@@ -118,6 +118,20 @@ impl Role {
     }
 }
 
+/// Parses one `ROLE=NAME` entry of `--topic` (`wrench=/ft/wrench`), as `analyze` and `acquire ros2`
+/// read it; the error says what is wrong with the entry.
+pub fn parse_role_topic(entry: &str) -> std::result::Result<(Role, String), String> {
+    let (role, topic) = entry
+        .split_once('=')
+        .ok_or_else(|| format!("{entry}: expected ROLE=NAME, e.g. wrench=/ft/wrench"))?;
+    let role = Role::from_str(role.trim()).map_err(|e| format!("{entry}: {e}"))?;
+    let topic = topic.trim();
+    if topic.is_empty() {
+        return Err(format!("{entry}: the topic name is empty"));
+    }
+    Ok((role, topic.to_owned()))
+}
+
 /// The request-response service that controls a rig's Net F/T gateway (`acquire netft`):
 /// `nullstiff/<rig>/netft/control`, with [`crate::control::NetFtRequest`] and
 /// [`crate::control::NetFtResponse`]. The rig name is checked as in [`Role::service_name`].
@@ -202,5 +216,12 @@ mod tests {
             Some(Role::Wrench)
         );
         assert_eq!(Role::from_schema_name("geometry_msgs/msg/Wrench"), None);
+        assert_eq!(
+            parse_role_topic(" wrench = /ft/wrench").unwrap(),
+            (Role::Wrench, "/ft/wrench".to_owned())
+        );
+        for bad in ["wrench", "force=/x", "wrench="] {
+            assert!(parse_role_topic(bad).unwrap_err().contains(bad));
+        }
     }
 }

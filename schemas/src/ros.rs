@@ -209,6 +209,57 @@ pub struct Vector3Stamped {
     pub vector: Vector3,
 }
 
+/// `geometry_msgs/msg/Transform`: translation (m) and rotation of a child frame in its parent.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct Transform {
+    /// Translation (m).
+    pub translation: Vector3,
+    /// Rotation, unit quaternion.
+    pub rotation: Quaternion,
+}
+
+/// `geometry_msgs/msg/TransformStamped`: where `child_frame_id` is in `header.frame_id`.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TransformStamped {
+    /// Stamp and the parent frame.
+    pub header: Header,
+    /// The child frame.
+    pub child_frame_id: String,
+    /// The child in the parent.
+    pub transform: Transform,
+}
+
+/// `tf2_msgs/msg/TFMessage`, what `/tf` carries: motion-capture drivers publish the tracked body
+/// there. It feeds the `tcp_pose` role through one parent→child transform
+/// ([`TfMessage::pose_of`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TfMessage {
+    /// The transforms, any number of frames.
+    pub transforms: Vec<TransformStamped>,
+}
+
+impl TfMessage {
+    /// The MCAP schema and ROS 2 type name.
+    pub const TYPE_NAME: &'static str = "tf2_msgs/msg/TFMessage";
+
+    /// The transform of `child` in `parent` as a TCP pose, if this message has it. Frame ids are
+    /// compared without a leading `/` (tf2 strips it too).
+    pub fn pose_of(&self, parent: &str, child: &str) -> Option<PoseStamped> {
+        let bare = |f: &str| f.strip_prefix('/').unwrap_or(f).to_owned();
+        let (parent, child) = (bare(parent), bare(child));
+        self.transforms
+            .iter()
+            .find(|t| bare(&t.header.frame_id) == parent && bare(&t.child_frame_id) == child)
+            .map(|t| PoseStamped {
+                header: t.header.clone(),
+                pose: Pose {
+                    position: t.transform.translation,
+                    orientation: t.transform.rotation,
+                },
+            })
+    }
+}
+
 /// `nullstiff_msgs/msg/TrialEvent`.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct TrialEvent {
@@ -355,6 +406,11 @@ impl RosMessage for Vector3Stamped {
 }
 impl RosMessage for TrialEvent {
     const ROLE: Role = Role::Events;
+}
+/// `/tf` carries the TCP pose as one of its transforms (see [`TfMessage::pose_of`]).
+impl RosMessage for TfMessage {
+    const ROLE: Role = Role::TcpPose;
+    const SCHEMA_NAME: &'static str = TfMessage::TYPE_NAME;
 }
 impl RosMessage for RecorderStats {
     const ROLE: Role = Role::RecorderStats;
@@ -800,5 +856,29 @@ mod tests {
         let mut be = vec![0x00, 0x00, 0x00, 0x00];
         be.extend(cdr_encoding::to_vec::<_, BigEndian>(&msg).unwrap());
         assert_eq!(decode::<Vector3Stamped>(&be).unwrap(), msg);
+    }
+
+    #[test]
+    fn a_tf_message_yields_the_transform_asked_for() {
+        let transform = |parent: &str, child: &str, x: f64| TransformStamped {
+            header: Header::new(5_000_000_123, parent).unwrap(),
+            child_frame_id: child.into(),
+            transform: Transform {
+                translation: Vector3 { x, y: 0.0, z: 0.0 },
+                rotation: Quaternion::default(),
+            },
+        };
+        let tf = TfMessage {
+            transforms: vec![transform("world", "elbow", 1.0), transform("/world", "/tcp", 2.0)],
+        };
+        let back: TfMessage = decode(&encode(&tf).unwrap()).unwrap();
+        assert_eq!(back, tf);
+        let pose = back.pose_of("world", "tcp").unwrap();
+        assert_eq!(pose.pose.position.x, 2.0);
+        assert_eq!(pose.to_live(3).unwrap().stamp_ns, 5_000_000_123);
+        assert!(back.pose_of("tcp", "world").is_none());
+        // A cut message is an error, not a panic.
+        let bytes = encode(&tf).unwrap();
+        assert!(decode::<TfMessage>(&bytes[..bytes.len() - 9]).is_err());
     }
 }

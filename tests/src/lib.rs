@@ -60,8 +60,14 @@ pub struct Proc {
 impl Proc {
     /// Starts `program args...` with stdout and stderr piped.
     pub fn spawn(program: &Path, args: &[&str]) -> Result<Self> {
+        Self::spawn_with_env(program, args, &[])
+    }
+
+    /// [`Proc::spawn`] with further environment variables.
+    pub fn spawn_with_env(program: &Path, args: &[&str], env: &[(&str, &str)]) -> Result<Self> {
         let mut child = Command::new(program)
             .args(args)
+            .envs(env.iter().copied())
             .stdin(Stdio::null())
             .stdout(Stdio::piped())
             .stderr(Stdio::piped())

@@ -20,11 +20,9 @@ impl TopicMap {
     pub fn parse(entries: &[String]) -> Result<Self> {
         let mut overrides = BTreeMap::new();
         for e in entries {
-            let (role, topic) = e
-                .split_once('=')
-                .ok_or_else(|| AnalyzeError::BadTopicMap(e.clone()))?;
-            let role = Role::from_str(role.trim()).map_err(|_| AnalyzeError::BadTopicMap(e.clone()))?;
-            overrides.insert(role, topic.trim().to_string());
+            let (role, topic) =
+                nullstiff_schemas::parse_role_topic(e).map_err(|_| AnalyzeError::BadTopicMap(e.clone()))?;
+            overrides.insert(role, topic);
         }
         Ok(Self { overrides })
     }

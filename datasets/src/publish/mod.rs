@@ -1,4 +1,8 @@
-//! Publishing a planned trial live on iceoryx2: a simulated rig.
+//! Publishing a planned trial live: a simulated rig, on iceoryx2 (here) or as ROS 2 topics
+//! ([`ros2`]). Both go through one pacing loop ([`publish_through`]): speed, the wait for
+//! subscribers and a simulated driver restart behave the same on either.
+
+pub mod ros2;
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -31,6 +35,16 @@ pub struct PublishOptions {
     pub restart_pause: Duration,
 }
 
+/// Where a simulated rig's samples go: the rig's iceoryx2 services, or ROS 2 topics.
+pub(crate) trait Outlet {
+    /// Whether every topic has a subscriber.
+    fn all_subscribed(&self) -> bool;
+    /// Sends one sample; returns whether any subscriber got it.
+    fn send(&mut self, sample: Sample) -> Result<bool>;
+    /// Flushes what is still in flight before the outlet is dropped (a restart or the end).
+    fn finish(&mut self) {}
+}
+
 struct Ports {
     // Field order: the ports must go before the node that owns them.
     joints: Port<nullstiff_schemas::live::JointStateSample>,
@@ -53,8 +67,9 @@ impl Ports {
             _node: node,
         })
     }
+}
 
-    /// Whether every service has a subscriber.
+impl Outlet for Ports {
     fn all_subscribed(&self) -> bool {
         [
             self.joints.subscribers(),
@@ -66,8 +81,7 @@ impl Ports {
         .all(|&n| n > 0)
     }
 
-    /// Sends one sample on its service; returns whether any subscriber got it.
-    fn send(&self, sample: Sample) -> Result<bool> {
+    fn send(&mut self, sample: Sample) -> Result<bool> {
         match sample {
             Sample::JointState(s) => self.joints.send(s),
             Sample::Wrench(s) => self.wrench.send(s),
@@ -138,16 +152,30 @@ pub fn check_speed(speed: f64) -> Result<()> {
     }
 }
 
-/// Publishes the trial's samples, paced by their receive times; stops early when `stop` is set.
+/// Publishes the trial's samples on the rig's iceoryx2 services, paced by their receive times;
+/// stops early when `stop` is set.
 pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Result<Written> {
-    check_speed(opts.speed)?;
     // iceoryx2 warns about its missing optional config file on every start; errors still show.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
-    let mut ports = Ports::open(&opts.rig)?;
-    let deadline = Instant::now() + opts.wait_for_subscribers;
-    while !ports.all_subscribed() && Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
-        std::thread::sleep(Duration::from_millis(20));
-    }
+    publish_through(trial, opts, stop, || Ports::open(&opts.rig))
+}
+
+/// The pacing loop of every outlet: `open` makes the outlet, at the start and after a restart.
+pub(crate) fn publish_through<O: Outlet>(
+    trial: &Trial,
+    opts: &PublishOptions,
+    stop: &AtomicBool,
+    open: impl Fn() -> Result<O>,
+) -> Result<Written> {
+    check_speed(opts.speed)?;
+    let wait_for_subscribers = |ports: &O| {
+        let deadline = Instant::now() + opts.wait_for_subscribers;
+        while !ports.all_subscribed() && Instant::now() < deadline && !stop.load(Ordering::Relaxed) {
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    };
+    let mut ports = open()?;
+    wait_for_subscribers(&ports);
     let mut written = Written {
         duration_s: trial.duration_ns() as f64 * 1e-9,
         ..Written::default()
@@ -174,6 +202,7 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                     continue;
                 }
                 // Down for the pause (in wall time at this speed), then back with new publishers.
+                ports.finish();
                 drop(ports);
                 let pause_s = opts.restart_pause.as_secs_f64();
                 sleep_unless_stopped(
@@ -184,7 +213,9 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
                     },
                     stop,
                 );
-                ports = Ports::open(&opts.rig)?;
+                ports = open()?;
+                // New publishers (a new DDS participant above all) are found by discovery anew.
+                wait_for_subscribers(&ports);
                 eprintln!("restarted the publishers; skipped while down: {skipped:?}");
                 restart = None;
             }
@@ -203,5 +234,6 @@ pub fn publish(trial: &Trial, opts: &PublishOptions, stop: &AtomicBool) -> Resul
         }
         *written.messages.entry(topic).or_default() += 1;
     }
+    ports.finish();
     Ok(written)
 }

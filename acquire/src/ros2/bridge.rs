@@ -1,0 +1,666 @@
+//! `acquire ros2`: ROS 2 topics (DDS/RTPS, no ROS installation) onto the rig's iceoryx2 services.
+//!
+//! * One DDS reader per bridged role, on the ROS 2 names of its topic and type
+//!   ([`nullstiff_schemas::dds`]). With `--qos auto` a reader is created once discovery has seen a
+//!   publisher of the topic, with the reliability it offers (reliable only if every publisher is);
+//!   a best-effort publisher that appears beside a reliable reader makes the reader best effort.
+//!   Publishers, their QoS and their type are printed when they appear and when they go; a
+//!   publisher of another type under the topic's name is named, never bridged.
+//! * Sequence numbers come from the DDS writers' own ([`super::sequence`]): lost best-effort samples
+//!   are gaps in the recording; a new writer is a counted restart, also published as a trial event.
+//! * A payload that does not decode is counted, named in the status line, skipped, and leaves a
+//!   hole in the sequence, so the recorder counts it as missing too. A joint list that does not
+//!   match the robot stops the bridge with an error, since no later message would map either.
+//! * `header.stamp` is the published stamp; the recorder's receive time, within a millisecond of
+//!   the DDS receive, is the file's `log_time`.
+//! * The iceoryx2 publishers never block (a real-time driver upstream must not wait for a
+//!   recorder): a sample no subscriber had room for is counted as `publish_failed`.
+
+use std::io::{IsTerminal as _, Write};
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::{NodeBuilder, ipc};
+use nullstiff_schemas::Role;
+use nullstiff_schemas::dds::{self, CdrBytes, CdrBytesAdapter, Reliability};
+use nullstiff_schemas::live::{FixedString, LivePayload, TrialEventSample};
+use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
+use rustdds::mio1::{Events, Interest, Poll, Token};
+use rustdds::no_key::DataReader;
+use rustdds::{DomainParticipant, GUID, Subscriber, TopicKind};
+use serde::Serialize;
+
+use crate::error::{AcquireError, Result, ipc_error};
+use crate::now_ns;
+use crate::record::StatusMode;
+use crate::ros2::decode::{Decoded, Decoder, LiveSample, is_fatal};
+use crate::ros2::options::{QosChoice, Ros2Options};
+use crate::ros2::sequence::{Sequencer, Step, WriterId};
+use crate::stop::{StopFlag, StopReason};
+
+/// Samples a reader's history holds: far more than arrive between two drains.
+const READER_DEPTH: i32 = 10_000;
+/// How often discovery is looked at for new and lost publishers.
+const DISCOVERY_INTERVAL: Duration = Duration::from_millis(200);
+/// Latencies kept per topic for the median (the last this many).
+const LATENCY_WINDOW: usize = 8192;
+
+/// How a bridge ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Ros2Report {
+    /// Why it stopped (`ctrl-c`, `sigterm`, `duration`).
+    #[serde(serialize_with = "reason_str")]
+    pub stop_reason: StopReason,
+    /// Its final counters.
+    pub stats: Ros2Stats,
+}
+
+fn reason_str<S: serde::Serializer>(reason: &StopReason, s: S) -> std::result::Result<S::Ok, S::Error> {
+    s.serialize_str(reason.as_str())
+}
+
+impl Ros2Report {
+    /// The final lines as `acquire ros2` prints them, or with `json` one object.
+    pub fn print(&self, out: &mut dyn Write, json: bool) -> std::io::Result<()> {
+        if json {
+            let text = serde_json::to_string_pretty(self).map_err(std::io::Error::other)?;
+            writeln!(out, "{text}")
+        } else {
+            writeln!(
+                out,
+                "ros2 stopped ({}): {}",
+                self.stop_reason,
+                self.stats.status_line()
+            )
+        }
+    }
+}
+
+/// The bridge's counters, per topic.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct Ros2Stats {
+    /// Seconds run.
+    pub elapsed_s: f64,
+    /// One entry per bridged role.
+    pub topics: Vec<TopicStats>,
+}
+
+/// One bridged topic's counters.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+pub struct TopicStats {
+    /// The role (`joint_state`, …).
+    pub role: String,
+    /// The ROS 2 topic.
+    pub topic: String,
+    /// Its ROS 2 type.
+    pub ros_type: String,
+    /// The reliability of the reader, once there is one.
+    pub qos: Option<String>,
+    /// Publishers of the topic discovery knows now.
+    pub publishers: usize,
+    /// DDS samples taken.
+    pub received: u64,
+    /// Samples published on the rig's service.
+    pub published: u64,
+    /// Samples missing by the writers' sequence numbers.
+    pub sequence_gaps: u64,
+    /// Samples that did not decode (skipped; each leaves a hole in the published numbers).
+    pub bad_samples: u64,
+    /// Samples repeated or older than one already taken (skipped).
+    pub out_of_order: u64,
+    /// New writers after another one had delivered (driver restarts).
+    pub restarts: u64,
+    /// Valid messages without this role's data (`/tf` without the transform).
+    pub not_for_us: u64,
+    /// Samples no subscriber had room for.
+    pub publish_failed: u64,
+    /// Why the last bad sample was bad.
+    pub last_bad: Option<String>,
+    /// Median time from taking a sample from DDS to its iceoryx2 publish (µs), over the last 8192.
+    pub latency_median_us: Option<f64>,
+    /// Samples published per second over the last status interval.
+    pub rate_hz: f64,
+}
+
+impl Ros2Stats {
+    /// One status line: per role its rate and, where not zero, its losses.
+    pub fn status_line(&self) -> String {
+        let mut line = format!("ros2 {:7.1} s", self.elapsed_s);
+        for t in &self.topics {
+            line.push_str(&format!(
+                " | {} {:.0} Hz {} samples gaps {}",
+                t.role, t.rate_hz, t.published, t.sequence_gaps
+            ));
+            if t.publishers == 0 {
+                line.push_str(" (no publisher)");
+            }
+            for (what, n) in [
+                ("bad", t.bad_samples),
+                ("out of order", t.out_of_order),
+                ("restarts", t.restarts),
+                ("publish failed", t.publish_failed),
+            ] {
+                if n > 0 {
+                    line.push_str(&format!(" {what} {n}"));
+                }
+            }
+        }
+        line
+    }
+}
+
+/// The rig's iceoryx2 publishers, one per bridged role.
+struct Publishers {
+    joint_state: Option<Publisher<ipc::Service, nullstiff_schemas::live::JointStateSample, ()>>,
+    wrench: Option<Publisher<ipc::Service, nullstiff_schemas::live::WrenchSample, ()>>,
+    tcp_pose: Option<Publisher<ipc::Service, nullstiff_schemas::live::TcpPoseSample, ()>>,
+    tcp_displacement: Option<Publisher<ipc::Service, nullstiff_schemas::live::TcpDisplacementSample, ()>>,
+    events: Option<Publisher<ipc::Service, TrialEventSample, ()>>,
+    /// The bridge's own notes (restarts, lost publishers), numbered apart from bridged events.
+    notes: Publisher<ipc::Service, TrialEventSample, ()>,
+    note_sequence: u64,
+}
+
+fn publisher<T: LivePayload>(
+    node: &iceoryx2::node::Node<ipc::Service>,
+    rig: &str,
+    wanted: bool,
+) -> Result<Option<Publisher<ipc::Service, T, ()>>> {
+    if !wanted {
+        return Ok(None);
+    }
+    let settings = ServiceSettings::for_role(T::ROLE);
+    let service = open_service::<_, T>(node, rig, &settings)?;
+    Ok(Some(create_publisher(&service, &settings)?))
+}
+
+impl Publishers {
+    fn open(node: &iceoryx2::node::Node<ipc::Service>, opts: &Ros2Options) -> Result<Self> {
+        let has = |role: Role| opts.topics.iter().any(|b| b.role == role);
+        let mut note_settings = ServiceSettings::for_role(Role::Events);
+        note_settings.publisher_max_block = Some(Duration::from_millis(100));
+        let note_service = open_service::<_, TrialEventSample>(node, &opts.rig, &note_settings)?;
+        Ok(Self {
+            joint_state: publisher(node, &opts.rig, has(Role::JointState))?,
+            wrench: publisher(node, &opts.rig, has(Role::Wrench))?,
+            tcp_pose: publisher(node, &opts.rig, has(Role::TcpPose))?,
+            tcp_displacement: publisher(node, &opts.rig, has(Role::TcpDisplacement))?,
+            events: publisher(node, &opts.rig, has(Role::Events))?,
+            notes: create_publisher(&note_service, &note_settings)?,
+            note_sequence: 0,
+        })
+    }
+
+    /// Publishes a sample on its role's service; `Ok(false)` if a subscriber had no room for it.
+    fn send(&self, sample: LiveSample) -> Result<bool> {
+        fn on<T: LivePayload>(p: &Option<Publisher<ipc::Service, T, ()>>, s: T) -> Result<bool> {
+            match p {
+                Some(p) => Ok(p.send_copy(s).is_ok()),
+                None => Err(ipc_error(format!("publish on {}", T::ROLE), "no publisher")),
+            }
+        }
+        match sample {
+            LiveSample::JointState(s) => on(&self.joint_state, s),
+            LiveSample::Wrench(s) => on(&self.wrench, s),
+            LiveSample::TcpPose(s) => on(&self.tcp_pose, s),
+            LiveSample::TcpDisplacement(s) => on(&self.tcp_displacement, s),
+            LiveSample::Event(s) => on(&self.events, s),
+        }
+    }
+
+    /// A trial event with a note from the bridge itself, and the same on stderr.
+    fn note(&mut self, text: String) {
+        eprintln!("ros2: {text}");
+        let event = TrialEventSample {
+            stamp_ns: now_ns(),
+            sequence: self.note_sequence,
+            posture_index: -1,
+            note: FixedString::truncated(&format!("ros2: {text}")),
+            ..TrialEventSample::default()
+        };
+        self.note_sequence += 1;
+        if let Err(e) = self.notes.send_copy(event) {
+            eprintln!("ros2: could not publish the note as a trial event: {e:?}");
+        }
+    }
+}
+
+impl LiveSample {
+    fn set_sequence(&mut self, sequence: u64) {
+        match self {
+            LiveSample::JointState(s) => s.sequence = sequence,
+            LiveSample::Wrench(s) => s.sequence = sequence,
+            LiveSample::TcpPose(s) => s.sequence = sequence,
+            LiveSample::TcpDisplacement(s) => s.sequence = sequence,
+            LiveSample::Event(s) => s.sequence = sequence,
+        }
+    }
+}
+
+/// A publisher of a bridged topic, as discovery describes it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+struct Writer {
+    guid: GUID,
+    type_name: String,
+    reliability: Reliability,
+}
+
+/// One bridged role: its reader, decoder, numbering and counters.
+struct Channel {
+    role: Role,
+    dds_topic: String,
+    dds_type: String,
+    topic: rustdds::Topic,
+    decoder: Decoder,
+    sequencer: Sequencer,
+    reader: Option<DataReader<CdrBytes, CdrBytesAdapter>>,
+    reliability: Option<Reliability>,
+    writers: Vec<Writer>,
+    warned_types: Vec<GUID>,
+    stats: TopicStats,
+    published_at_status: u64,
+    latencies: Latencies,
+}
+
+/// The last [`LATENCY_WINDOW`] latencies of a topic, for their median.
+#[derive(Debug, Default)]
+struct Latencies {
+    ns: Vec<u32>,
+    next: usize,
+}
+
+impl Latencies {
+    fn record(&mut self, elapsed: Duration) {
+        let ns = u32::try_from(elapsed.as_nanos()).unwrap_or(u32::MAX);
+        if self.ns.len() < LATENCY_WINDOW {
+            self.ns.push(ns);
+        } else {
+            self.ns[self.next] = ns;
+        }
+        self.next = (self.next + 1) % LATENCY_WINDOW;
+    }
+
+    fn median_us(&self) -> Option<f64> {
+        if self.ns.is_empty() {
+            return None;
+        }
+        let mut sorted = self.ns.clone();
+        let mid = sorted.len() / 2;
+        let (_, median, _) = sorted.select_nth_unstable(mid);
+        Some(f64::from(*median) * 1e-3)
+    }
+}
+
+impl Channel {
+    fn token(index: usize) -> Token {
+        Token(index + 1)
+    }
+
+    /// Creates (or replaces) the reader with `reliability`.
+    fn open_reader(
+        &mut self,
+        subscriber: &Subscriber,
+        poll: &Poll,
+        token: Token,
+        reliability: Reliability,
+    ) -> Result<()> {
+        if let Some(mut old) = self.reader.take() {
+            // A reader that cannot be deregistered is dropped all the same.
+            let _ = poll.registry().deregister(&mut old);
+        }
+        let mut reader = subscriber
+            .create_datareader_no_key::<CdrBytes, CdrBytesAdapter>(
+                &self.topic,
+                Some(dds::qos(reliability, READER_DEPTH)),
+            )
+            .map_err(|e| dds_error(format!("create a reader on {}", self.stats.topic), e))?;
+        poll.registry()
+            .register(&mut reader, token, Interest::READABLE)
+            .map_err(|e| dds_error(format!("poll the reader on {}", self.stats.topic), e))?;
+        self.reader = Some(reader);
+        self.reliability = Some(reliability);
+        self.stats.qos = Some(reliability.as_str().to_owned());
+        Ok(())
+    }
+
+    /// Takes every sample the reader holds, publishing what decodes.
+    fn drain(&mut self, publishers: &mut Publishers) -> Result<()> {
+        let Some(reader) = self.reader.as_mut() else {
+            return Ok(());
+        };
+        loop {
+            let sample = match reader.take_next_sample() {
+                Ok(Some(sample)) => sample,
+                Ok(None) => return Ok(()),
+                Err(e) => {
+                    self.stats.received += 1;
+                    self.stats.bad_samples += 1;
+                    self.stats.last_bad = Some(e.to_string());
+                    self.sequencer.skip_one();
+                    continue;
+                }
+            };
+            let taken = Instant::now();
+            self.stats.received += 1;
+            let identity = sample.sample_info().sample_identity();
+            let writer: WriterId = identity.writer_guid.to_bytes();
+            let dds_sequence = i64::from(identity.sequence_number);
+            let payload = sample.into_value();
+            match self.decoder.decode(&payload.0, 0) {
+                Ok(Decoded::Sample(mut live)) => match self.sequencer.accept(writer, dds_sequence, true) {
+                    Step::Stale => self.stats.out_of_order += 1,
+                    Step::Publish {
+                        sequence,
+                        lost,
+                        restart,
+                    } => {
+                        self.stats.sequence_gaps += lost;
+                        if restart {
+                            self.stats.restarts += 1;
+                            publishers.note(format!(
+                                "a new publisher took over {} (driver restart); numbering goes on",
+                                self.stats.topic
+                            ));
+                        }
+                        live.set_sequence(sequence);
+                        if publishers.send(live)? {
+                            self.stats.published += 1;
+                        } else {
+                            self.stats.publish_failed += 1;
+                        }
+                        self.latencies.record(taken.elapsed());
+                    }
+                },
+                Ok(Decoded::NotForUs) => {
+                    self.stats.not_for_us += 1;
+                    match self.sequencer.accept(writer, dds_sequence, false) {
+                        Step::Publish { lost, .. } => self.stats.sequence_gaps += lost,
+                        Step::Stale => self.stats.out_of_order += 1,
+                    }
+                }
+                Err(e) if is_fatal(&e) => return Err(e),
+                Err(e) => {
+                    if self.stats.bad_samples == 0 {
+                        eprintln!(
+                            "ros2: a sample on {} does not decode as {}: {e} (counted and skipped)",
+                            self.stats.topic, self.stats.ros_type
+                        );
+                    }
+                    self.stats.bad_samples += 1;
+                    self.stats.last_bad = Some(e.to_string());
+                    if let Step::Publish { lost, .. } = self.sequencer.accept(writer, dds_sequence, false) {
+                        self.stats.sequence_gaps += lost;
+                        self.sequencer.skip_one();
+                    }
+                }
+            }
+        }
+    }
+
+    /// Compares discovery's publishers of this topic with the last look; prints what changed and
+    /// creates or adapts the reader.
+    fn rediscover(
+        &mut self,
+        found: Vec<Writer>,
+        qos: QosChoice,
+        subscriber: &Subscriber,
+        poll: &Poll,
+        token: Token,
+        publishers: &mut Publishers,
+    ) -> Result<()> {
+        for w in found
+            .iter()
+            .filter(|w| !self.writers.iter().any(|o| o.guid == w.guid))
+        {
+            if w.type_name != self.dds_type {
+                if !self.warned_types.contains(&w.guid) {
+                    self.warned_types.push(w.guid);
+                    eprintln!(
+                        "ros2: a publisher on {} offers type {} but {} needs {}: it is not bridged",
+                        self.stats.topic,
+                        dds::ros_type_of(&w.type_name).unwrap_or_else(|| w.type_name.clone()),
+                        self.role,
+                        self.stats.ros_type
+                    );
+                }
+                continue;
+            }
+            eprintln!(
+                "ros2: publisher {} on {} ({}, {})",
+                guid_text(&w.guid),
+                self.stats.topic,
+                self.stats.ros_type,
+                w.reliability
+            );
+        }
+        for w in self
+            .writers
+            .iter()
+            .filter(|o| !found.iter().any(|w| w.guid == o.guid))
+        {
+            self.sequencer.forget(&w.guid.to_bytes());
+            if w.type_name == self.dds_type {
+                eprintln!(
+                    "ros2: publisher {} on {} is gone",
+                    guid_text(&w.guid),
+                    self.stats.topic
+                );
+            }
+        }
+        let ours: Vec<Reliability> = found
+            .iter()
+            .filter(|w| w.type_name == self.dds_type)
+            .map(|w| w.reliability)
+            .collect();
+        let had = self
+            .writers
+            .iter()
+            .filter(|w| w.type_name == self.dds_type)
+            .count();
+        if had > 0 && ours.is_empty() {
+            publishers.note(format!(
+                "no publisher on {} any more; waiting for it to come back",
+                self.stats.topic
+            ));
+        }
+        self.stats.publishers = ours.len();
+        self.writers = found;
+
+        let wanted = match qos {
+            QosChoice::Fixed(r) => Some(r),
+            QosChoice::Auto if ours.is_empty() => None,
+            QosChoice::Auto if ours.iter().all(|r| *r == Reliability::Reliable) => {
+                // Once best effort, stay so: switching back would lose what the new reader misses.
+                match self.reliability {
+                    Some(Reliability::BestEffort) => Some(Reliability::BestEffort),
+                    _ => Some(Reliability::Reliable),
+                }
+            }
+            QosChoice::Auto => Some(Reliability::BestEffort),
+        };
+        if let Some(wanted) = wanted.filter(|w| self.reliability != Some(*w)) {
+            if self.reliability.is_some() {
+                eprintln!(
+                    "ros2: a best-effort publisher joined {}: its reader is now best effort",
+                    self.stats.topic
+                );
+            }
+            self.open_reader(subscriber, poll, token, wanted)?;
+        }
+        Ok(())
+    }
+}
+
+fn guid_text(guid: &GUID) -> String {
+    guid.to_bytes().iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn dds_error(operation: impl Into<String>, e: impl std::fmt::Display) -> AcquireError {
+    AcquireError::Dds {
+        operation: operation.into(),
+        message: e.to_string(),
+    }
+}
+
+/// The publishers of every user topic discovery knows, by DDS topic name.
+fn discovered(participant: &DomainParticipant) -> Vec<(String, Writer)> {
+    participant
+        .discovered_writers()
+        .into_iter()
+        .map(|d| {
+            let t = d.publication_topic_data;
+            (
+                t.topic_name,
+                Writer {
+                    guid: t.key,
+                    type_name: t.type_name,
+                    reliability: Reliability::of(t.reliability),
+                },
+            )
+        })
+        .collect()
+}
+
+/// Runs the bridge until `stop` is set (or `--duration` elapses).
+pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
+    let node = NodeBuilder::new()
+        .create::<ipc::Service>()
+        .map_err(|e| ipc_error("create node", e))?;
+    let mut publishers = Publishers::open(&node, opts)?;
+
+    let participant = opts.discovery.participant()?;
+    let subscriber = participant
+        .create_subscriber(&dds::qos(Reliability::BestEffort, READER_DEPTH))
+        .map_err(|e| dds_error("create a subscriber", e))?;
+    let poll = Poll::new().map_err(|e| dds_error("create a poll", e))?;
+    let mut channels = Vec::new();
+    for (i, bridged) in opts.topics.iter().enumerate() {
+        let tf = (bridged.role == Role::TcpPose).then(|| opts.tf.clone()).flatten();
+        let decoder = Decoder::new(bridged.role, tf, opts.joints.clone())?;
+        let ros_type = decoder.ros_type();
+        let dds_topic = dds::topic_name(&bridged.topic)?;
+        let dds_type = dds::type_name(ros_type)?;
+        let topic = participant
+            .create_topic(
+                dds_topic.clone(),
+                dds_type.clone(),
+                &dds::qos(Reliability::BestEffort, READER_DEPTH),
+                TopicKind::NoKey,
+            )
+            .map_err(|e| dds_error(format!("create topic {}", bridged.topic), e))?;
+        let mut channel = Channel {
+            role: bridged.role,
+            dds_topic,
+            dds_type,
+            topic,
+            decoder,
+            sequencer: Sequencer::default(),
+            reader: None,
+            reliability: None,
+            writers: Vec::new(),
+            warned_types: Vec::new(),
+            stats: TopicStats {
+                role: bridged.role.name().to_owned(),
+                topic: bridged.topic.clone(),
+                ros_type: ros_type.to_owned(),
+                ..TopicStats::default()
+            },
+            published_at_status: 0,
+            latencies: Latencies::default(),
+        };
+        if let QosChoice::Fixed(r) = opts.qos {
+            channel.open_reader(&subscriber, &poll, Channel::token(i), r)?;
+        }
+        eprintln!(
+            "ros2: {} ({}) → {}",
+            bridged.topic,
+            ros_type,
+            bridged.role.service_name(&opts.rig)?
+        );
+        channels.push(channel);
+    }
+    eprintln!("ros2: {}", opts.discovery.describe());
+
+    let began = Instant::now();
+    let mut events = Events::with_capacity(64);
+    let mut next_discovery = Instant::now();
+    let mut next_status = Instant::now() + opts.status_interval;
+    let mut last_status = Instant::now();
+    let redraw = opts.status == StatusMode::Text && std::io::stderr().is_terminal();
+    let mut poll = poll;
+    let stats = |channels: &[Channel], elapsed: Duration| Ros2Stats {
+        elapsed_s: elapsed.as_secs_f64(),
+        topics: channels
+            .iter()
+            .map(|c| TopicStats {
+                latency_median_us: c.latencies.median_us(),
+                ..c.stats.clone()
+            })
+            .collect(),
+    };
+    while stop.is_running() {
+        if opts.duration.is_some_and(|d| began.elapsed() >= d) {
+            stop.stop(StopReason::Duration);
+            break;
+        }
+        match poll.poll(&mut events, Some(Duration::from_millis(20))) {
+            Ok(()) => {}
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(dds_error("poll the readers", e)),
+        }
+        for channel in &mut channels {
+            channel.drain(&mut publishers)?;
+        }
+        let now = Instant::now();
+        if now >= next_discovery {
+            let all = discovered(&participant);
+            for (i, channel) in channels.iter_mut().enumerate() {
+                let found = all
+                    .iter()
+                    .filter(|(topic, _)| *topic == channel.dds_topic)
+                    .map(|(_, w)| w.clone())
+                    .collect();
+                channel.rediscover(
+                    found,
+                    opts.qos,
+                    &subscriber,
+                    &poll,
+                    Channel::token(i),
+                    &mut publishers,
+                )?;
+            }
+            next_discovery = now + DISCOVERY_INTERVAL;
+        }
+        if now >= next_status {
+            let interval = now.duration_since(last_status).as_secs_f64().max(1e-9);
+            for channel in &mut channels {
+                channel.stats.rate_hz =
+                    (channel.stats.published - channel.published_at_status) as f64 / interval;
+                channel.published_at_status = channel.stats.published;
+            }
+            let snapshot = stats(&channels, began.elapsed());
+            match opts.status {
+                StatusMode::Text if redraw => eprint!("\r\x1b[2K{}", snapshot.status_line()),
+                StatusMode::Text => eprintln!("{}", snapshot.status_line()),
+                StatusMode::Json => match serde_json::to_string(&snapshot) {
+                    Ok(line) => eprintln!("{line}"),
+                    Err(e) => eprintln!("ros2: status: {e}"),
+                },
+                StatusMode::Off => {}
+            }
+            last_status = now;
+            next_status = now + opts.status_interval;
+        }
+    }
+    // What arrived before the stop is still published.
+    for channel in &mut channels {
+        channel.drain(&mut publishers)?;
+    }
+    if redraw {
+        eprintln!();
+    }
+    Ok(Ros2Report {
+        stop_reason: stop.reason(),
+        stats: stats(&channels, began.elapsed()),
+    })
+}

@@ -1,0 +1,432 @@
+//! ROS 2 over DDS, without a ROS installation: the names ROS 2 gives topics and types on the wire,
+//! the QoS of its sensor and default profiles, a participant that honours ROS 2's discovery
+//! environment, and CDR payloads carried as bytes (feature `dds`).
+//!
+//! # Names
+//!
+//! Every `rmw` implementation (Fast DDS, Cyclone DDS, Connext) maps a ROS 2 topic `/a/b` to the
+//! DDS topic `rt/a/b` and a type `pkg/msg/Name` to `pkg::msg::dds_::Name_` ([`topic_name`],
+//! [`type_name`]); a reader with other names never matches a ROS 2 writer.
+//!
+//! # Payloads
+//!
+//! Samples travel as [`CdrBytes`]: the serialized payload with its 4-byte encapsulation header, as
+//! [`crate::ros::decode`] reads it. Decoding is therefore ours, not the DDS library's, so a payload that
+//! does not decode is an error value to count and skip, never a failure inside the DDS stack.
+//!
+//! # Discovery
+//!
+//! [`Discovery::from_env`] reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` (Humble) and
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE` (Jazzy and later: `LOCALHOST`, `SUBNET`, `OFF`). RustDDS always
+//! also announces itself by unicast to the well-known discovery ports on 127.0.0.1, so two
+//! participants on one host find each other without multicast: that is what a static peer
+//! `127.0.0.1` ([`Discovery::peers`]) means. RustDDS has no list of static peers on other hosts, so
+//! such a peer is refused with a message, rather than accepted and ignored.
+
+use std::net::{IpAddr, Ipv4Addr};
+
+use rustdds::no_key::{Decode, DefaultDecoder, DeserializerAdapter, SerializerAdapter};
+use rustdds::policy::{Durability, History, Reliability as DdsReliability};
+use rustdds::{
+    DomainParticipant, DomainParticipantBuilder, QosPolicies, QosPolicyBuilder, RepresentationIdentifier,
+};
+
+use crate::{Result, SchemaError};
+
+/// The DDS topic of a ROS 2 topic: `/joint_states` → `rt/joint_states`.
+///
+/// The ROS 2 name must be absolute or relative to the root (a leading `/` is optional), made of
+/// `[A-Za-z0-9_/~{}]`-free of empty segments, as `rcl` would accept it after expansion.
+pub fn topic_name(ros_topic: &str) -> Result<String> {
+    let bad = |why: &str| SchemaError::BadRosName {
+        name: ros_topic.to_owned(),
+        why: why.to_owned(),
+    };
+    let relative = ros_topic.strip_prefix('/').unwrap_or(ros_topic);
+    if relative.is_empty() {
+        return Err(bad("empty"));
+    }
+    for segment in relative.split('/') {
+        if segment.is_empty() {
+            return Err(bad("empty segment (`//` or a trailing `/`)"));
+        }
+        if segment.starts_with(|c: char| c.is_ascii_digit()) {
+            return Err(bad("a segment starts with a digit"));
+        }
+        if !segment.chars().all(|c| c.is_ascii_alphanumeric() || c == '_') {
+            return Err(bad("only letters, digits, `_` and `/` are allowed"));
+        }
+    }
+    Ok(format!("rt/{relative}"))
+}
+
+/// The DDS type of a ROS 2 type: `sensor_msgs/msg/JointState` → `sensor_msgs::msg::dds_::JointState_`.
+pub fn type_name(ros_type: &str) -> Result<String> {
+    match ros_type.split('/').collect::<Vec<_>>()[..] {
+        [package, "msg", name] if !package.is_empty() && !name.is_empty() => {
+            Ok(format!("{package}::msg::dds_::{name}_"))
+        }
+        _ => Err(SchemaError::BadRosName {
+            name: ros_type.to_owned(),
+            why: "not a message type `package/msg/Name`".to_owned(),
+        }),
+    }
+}
+
+/// The ROS 2 type of a DDS type name, for messages: the inverse of [`type_name`].
+pub fn ros_type_of(dds_type: &str) -> Option<String> {
+    let (package, rest) = dds_type.split_once("::msg::dds_::")?;
+    Some(format!("{package}/msg/{}", rest.strip_suffix('_')?))
+}
+
+/// Delivery of a topic's samples.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Reliability {
+    /// Sent once; a lost sample stays lost (ROS 2's `SensorDataQoS`). A best-effort reader matches
+    /// writers of either kind.
+    BestEffort,
+    /// Retransmitted until acknowledged (ROS 2's default). A reliable reader never matches a
+    /// best-effort writer.
+    Reliable,
+}
+
+impl Reliability {
+    /// `best-effort` or `reliable`.
+    pub const fn as_str(self) -> &'static str {
+        match self {
+            Reliability::BestEffort => "best-effort",
+            Reliability::Reliable => "reliable",
+        }
+    }
+
+    /// What a discovered writer offers; a writer that announces no reliability is best effort (the
+    /// DDS default for writers is reliable, but `rmw` always announces it, so absence means a
+    /// non-ROS writer whose default this does not guess).
+    pub fn of(qos: Option<DdsReliability>) -> Self {
+        match qos {
+            Some(DdsReliability::Reliable { .. }) => Reliability::Reliable,
+            _ => Reliability::BestEffort,
+        }
+    }
+}
+
+impl std::fmt::Display for Reliability {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The QoS of a ROS 2 endpoint: volatile, keep-last `depth`, with `reliability`.
+///
+/// Readers use a deep history (they are drained continuously, and a short one would drop samples a
+/// reliable writer already counts as delivered); writers the depth of their profile.
+pub fn qos(reliability: Reliability, depth: i32) -> QosPolicies {
+    let builder = QosPolicyBuilder::new()
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: depth.max(1) });
+    match reliability {
+        Reliability::BestEffort => builder.best_effort(),
+        Reliability::Reliable => builder.reliable(rustdds::Duration::from_millis(100)),
+    }
+    .build()
+}
+
+/// How far discovery reaches (`ROS_AUTOMATIC_DISCOVERY_RANGE`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum DiscoveryRange {
+    /// Only this host (`LOCALHOST`, or `ROS_LOCALHOST_ONLY=1`).
+    Localhost,
+    /// Multicast on the local networks (`SUBNET`, the default).
+    Subnet,
+    /// No automatic discovery (`OFF`): only static peers.
+    Off,
+}
+
+/// Where a participant looks for others: the ROS 2 domain, the range and static peers.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Discovery {
+    /// `ROS_DOMAIN_ID`, 0 to 232.
+    pub domain_id: u16,
+    /// How far automatic discovery reaches.
+    pub range: DiscoveryRange,
+    /// Static unicast peers (`--peer`, `ROS_STATIC_PEERS`); only addresses of this host are served.
+    pub peers: Vec<IpAddr>,
+}
+
+/// Largest ROS 2 domain id whose ports fit the RTPS port mapping.
+pub const MAX_DOMAIN_ID: u16 = 232;
+
+impl Discovery {
+    /// The settings ROS 2's environment gives, with `peers` added and `domain_id` overriding
+    /// `ROS_DOMAIN_ID` when set. `env` looks a variable up (`std::env::var` in a program).
+    pub fn from_env(
+        env: impl Fn(&str) -> Option<String>,
+        domain_id: Option<u16>,
+        mut peers: Vec<IpAddr>,
+    ) -> Result<Self> {
+        let bad = |variable: &str, value: &str, expected: &str| SchemaError::BadRosEnvironment {
+            variable: variable.to_owned(),
+            value: value.to_owned(),
+            expected: expected.to_owned(),
+        };
+        let domain_id = match (domain_id, env("ROS_DOMAIN_ID").filter(|v| !v.trim().is_empty())) {
+            (Some(id), _) => id,
+            (None, Some(v)) => v
+                .trim()
+                .parse::<u16>()
+                .map_err(|_| bad("ROS_DOMAIN_ID", &v, "an integer from 0 to 232"))?,
+            (None, None) => 0,
+        };
+        if domain_id > MAX_DOMAIN_ID {
+            return Err(bad(
+                "ROS_DOMAIN_ID",
+                &domain_id.to_string(),
+                "an integer from 0 to 232",
+            ));
+        }
+        let localhost_only = match env("ROS_LOCALHOST_ONLY").as_deref().map(str::trim) {
+            None | Some("" | "0") => false,
+            Some("1") => true,
+            Some(v) => return Err(bad("ROS_LOCALHOST_ONLY", v, "0 or 1")),
+        };
+        let range = match env("ROS_AUTOMATIC_DISCOVERY_RANGE").as_deref().map(str::trim) {
+            _ if localhost_only => DiscoveryRange::Localhost,
+            None | Some("" | "SUBNET" | "SYSTEM_DEFAULT") => DiscoveryRange::Subnet,
+            Some("LOCALHOST") => DiscoveryRange::Localhost,
+            Some("OFF") => DiscoveryRange::Off,
+            Some(v) => {
+                return Err(bad(
+                    "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                    v,
+                    "LOCALHOST, SUBNET, OFF or SYSTEM_DEFAULT",
+                ));
+            }
+        };
+        if let Some(list) = env("ROS_STATIC_PEERS") {
+            for peer in list.split(';').map(str::trim).filter(|p| !p.is_empty()) {
+                peers.push(
+                    parse_peer(peer)
+                        .map_err(|_| bad("ROS_STATIC_PEERS", &list, "IP addresses separated by `;`"))?,
+                );
+            }
+        }
+        let discovery = Self {
+            domain_id,
+            range,
+            peers,
+        };
+        discovery.check()?;
+        Ok(discovery)
+    }
+
+    /// Fails for a peer on another host (see the module docs) and for discovery that is off with no
+    /// peer to find.
+    fn check(&self) -> Result<()> {
+        if let Some(peer) = self.peers.iter().find(|p| !is_this_host(p)) {
+            return Err(SchemaError::UnsupportedPeer { peer: *peer });
+        }
+        if self.range == DiscoveryRange::Off && self.peers.is_empty() {
+            return Err(SchemaError::BadRosEnvironment {
+                variable: "ROS_AUTOMATIC_DISCOVERY_RANGE".into(),
+                value: "OFF".into(),
+                expected: "a static peer (--peer 127.0.0.1) when automatic discovery is off".into(),
+            });
+        }
+        Ok(())
+    }
+
+    /// One line for a start-up message.
+    pub fn describe(&self) -> String {
+        let range = match self.range {
+            DiscoveryRange::Localhost => "this host only",
+            DiscoveryRange::Subnet => "multicast on the local networks and this host",
+            DiscoveryRange::Off => "static peers only",
+        };
+        let mut line = format!("ROS 2 domain {}, discovery: {range}", self.domain_id);
+        if !self.peers.is_empty() {
+            let peers: Vec<String> = self.peers.iter().map(IpAddr::to_string).collect();
+            line.push_str(&format!(", peers {}", peers.join(", ")));
+        }
+        line
+    }
+
+    /// A participant with these settings.
+    pub fn participant(&self) -> Result<DomainParticipant> {
+        let mut builder = DomainParticipantBuilder::new(self.domain_id).same_host_loopback(true);
+        if self.range != DiscoveryRange::Subnet {
+            // Multicast and advertised locators stay on loopback; the unicast announcements to this
+            // host's discovery ports (RustDDS's same-host loopback) do the finding.
+            builder = builder.with_only_networks([IpAddr::V4(Ipv4Addr::LOCALHOST)]);
+        }
+        builder.build().map_err(|e| SchemaError::Dds {
+            operation: format!("create a participant in domain {}", self.domain_id),
+            message: e.to_string(),
+        })
+    }
+}
+
+/// A `--peer` value: an IP address, or `localhost`.
+pub fn parse_peer(text: &str) -> std::result::Result<IpAddr, String> {
+    let text = text.trim();
+    if text.eq_ignore_ascii_case("localhost") {
+        return Ok(IpAddr::V4(Ipv4Addr::LOCALHOST));
+    }
+    text.parse::<IpAddr>()
+        .map_err(|_| format!("{text:?} is not an IP address"))
+}
+
+/// Whether `ip` is this host: loopback, or an address of one of its interfaces.
+fn is_this_host(ip: &IpAddr) -> bool {
+    ip.is_loopback() || std::net::UdpSocket::bind((*ip, 0)).is_ok()
+}
+
+/// A CDR payload with its encapsulation header, as [`crate::ros::decode`] reads and
+/// [`crate::ros::encode`] writes it.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct CdrBytes(pub Vec<u8>);
+
+/// The adapter that hands [`CdrBytes`] to and from RustDDS without interpreting them.
+#[derive(Debug, Clone, Copy)]
+pub struct CdrBytesAdapter;
+
+/// The adapter's error; taking bytes as they are cannot fail.
+#[derive(Debug, thiserror::Error)]
+#[error("unreachable")]
+pub enum NoError {}
+
+impl DeserializerAdapter<CdrBytes> for CdrBytesAdapter {
+    type Error = NoError;
+    type Decoded = CdrBytes;
+
+    fn supported_encodings() -> &'static [RepresentationIdentifier] {
+        &[RepresentationIdentifier::CDR_LE, RepresentationIdentifier::CDR_BE]
+    }
+
+    fn transform_decoded(decoded: CdrBytes) -> CdrBytes {
+        decoded
+    }
+}
+
+impl DefaultDecoder<CdrBytes> for CdrBytesAdapter {
+    type Decoder = CdrBytesDecoder;
+    const DECODER: CdrBytesDecoder = CdrBytesDecoder;
+}
+
+/// The decoder of [`CdrBytesAdapter`]: puts the encapsulation header back in front of the body.
+#[derive(Debug, Clone, Copy)]
+pub struct CdrBytesDecoder;
+
+impl<'de> Decode<'de, CdrBytes> for CdrBytesDecoder {
+    type Error = NoError;
+
+    fn decode_bytes(
+        self,
+        input_bytes: &'de [u8],
+        encoding: RepresentationIdentifier,
+    ) -> std::result::Result<CdrBytes, NoError> {
+        let mut bytes = Vec::with_capacity(4 + input_bytes.len());
+        bytes.extend_from_slice(&encoding.to_bytes());
+        bytes.extend_from_slice(&[0, 0]);
+        bytes.extend_from_slice(input_bytes);
+        Ok(CdrBytes(bytes))
+    }
+}
+
+impl SerializerAdapter<CdrBytes> for CdrBytesAdapter {
+    type Error = NoError;
+
+    fn output_encoding() -> RepresentationIdentifier {
+        RepresentationIdentifier::CDR_LE
+    }
+
+    /// The body after the header; [`crate::ros::encode`] always writes CDR little endian.
+    fn to_bytes(value: &CdrBytes) -> std::result::Result<rustdds::bytes::Bytes, NoError> {
+        Ok(rustdds::bytes::Bytes::copy_from_slice(
+            value.0.get(4..).unwrap_or_default(),
+        ))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn ros_names_map_to_the_names_every_rmw_uses() {
+        assert_eq!(topic_name("/joint_states").unwrap(), "rt/joint_states");
+        assert_eq!(topic_name("ft/wrench").unwrap(), "rt/ft/wrench");
+        assert_eq!(
+            type_name("sensor_msgs/msg/JointState").unwrap(),
+            "sensor_msgs::msg::dds_::JointState_"
+        );
+        assert_eq!(
+            ros_type_of("tf2_msgs::msg::dds_::TFMessage_").as_deref(),
+            Some("tf2_msgs/msg/TFMessage")
+        );
+        for bad in ["", "/", "//a", "a/", "/1a", "/a b", "/a-b"] {
+            assert!(topic_name(bad).is_err(), "{bad:?}");
+        }
+        assert!(type_name("sensor_msgs/JointState").is_err());
+    }
+
+    fn env(vars: &'static [(&'static str, &'static str)]) -> impl Fn(&str) -> Option<String> {
+        move |name| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+    }
+
+    #[test]
+    fn discovery_follows_the_ros_environment() {
+        let d = Discovery::from_env(env(&[]), None, vec![]).unwrap();
+        assert_eq!((d.domain_id, d.range), (0, DiscoveryRange::Subnet));
+        let d = Discovery::from_env(
+            env(&[("ROS_DOMAIN_ID", "42"), ("ROS_LOCALHOST_ONLY", "1")]),
+            None,
+            vec![],
+        )
+        .unwrap();
+        assert_eq!((d.domain_id, d.range), (42, DiscoveryRange::Localhost));
+        let d = Discovery::from_env(env(&[("ROS_DOMAIN_ID", "42")]), Some(7), vec![]).unwrap();
+        assert_eq!(d.domain_id, 7);
+        let d = Discovery::from_env(
+            env(&[
+                ("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF"),
+                ("ROS_STATIC_PEERS", "127.0.0.1"),
+            ]),
+            None,
+            vec![],
+        )
+        .unwrap();
+        assert_eq!((d.range, d.peers.len()), (DiscoveryRange::Off, 1));
+
+        for vars in [
+            &[("ROS_DOMAIN_ID", "233")][..],
+            &[("ROS_DOMAIN_ID", "x")],
+            &[("ROS_LOCALHOST_ONLY", "yes")],
+            &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "LAN")],
+            &[("ROS_AUTOMATIC_DISCOVERY_RANGE", "OFF")],
+        ] {
+            let owned: &'static [(&str, &str)] = Box::leak(vars.to_vec().into_boxed_slice());
+            let e = Discovery::from_env(env(owned), None, vec![]).unwrap_err();
+            assert!(e.to_string().contains(vars[0].0), "{e}");
+        }
+        // 198.51.100.0/24 is TEST-NET-2: never an address of this host.
+        let e = Discovery::from_env(env(&[]), None, vec!["198.51.100.77".parse().unwrap()]).unwrap_err();
+        assert!(e.to_string().contains("198.51.100.77"), "{e}");
+        assert_eq!(parse_peer("localhost").unwrap(), IpAddr::V4(Ipv4Addr::LOCALHOST));
+        assert!(parse_peer("robot.local").is_err());
+    }
+
+    #[test]
+    fn payload_bytes_round_trip_through_the_adapter() {
+        let message = crate::ros::WrenchStamped::default();
+        let bytes = crate::ros::encode(&message).unwrap();
+        let body = CdrBytesAdapter::to_bytes(&CdrBytes(bytes.clone())).unwrap();
+        let back = CdrBytesDecoder
+            .decode_bytes(&body, CdrBytesAdapter::output_encoding())
+            .unwrap();
+        assert_eq!(back.0, bytes);
+        assert_eq!(
+            crate::ros::decode::<crate::ros::WrenchStamped>(&back.0).unwrap(),
+            message
+        );
+    }
+}
