@@ -26,7 +26,7 @@ use nullstiff_schemas::dds::{self, CdrBytes, CdrBytesAdapter, Reliability};
 use nullstiff_schemas::live::{FixedString, LivePayload, TrialEventSample};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
 use rustdds::mio1::{Events, Interest, Poll, Token};
-use rustdds::no_key::DataReader;
+use rustdds::no_key::SimpleDataReader;
 use rustdds::{DomainParticipant, GUID, Subscriber, TopicKind};
 use serde::Serialize;
 
@@ -42,6 +42,8 @@ use crate::stop::{StopFlag, StopReason};
 const READER_DEPTH: i32 = 10_000;
 /// How often discovery is looked at for new and lost publishers.
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(200);
+/// Pause after a drain that took samples, so that the next one takes a batch.
+const BATCH: Duration = Duration::from_micros(500);
 /// Latencies kept per topic for the median (the last this many).
 const LATENCY_WINDOW: usize = 8192;
 
@@ -116,7 +118,8 @@ pub struct TopicStats {
     pub publish_failed: u64,
     /// Why the last bad sample was bad.
     pub last_bad: Option<String>,
-    /// Median time from taking a sample from DDS to its iceoryx2 publish (µs), over the last 8192.
+    /// Median time from the DDS receive of a sample (RustDDS's receive stamp) to the end of its
+    /// iceoryx2 publish (µs), over the last 8192.
     pub latency_median_us: Option<f64>,
     /// Samples published per second over the last status interval.
     pub rate_hz: f64,
@@ -253,7 +256,7 @@ struct Channel {
     topic: rustdds::Topic,
     decoder: Decoder,
     sequencer: Sequencer,
-    reader: Option<DataReader<CdrBytes, CdrBytesAdapter>>,
+    reader: Option<SimpleDataReader<CdrBytes, CdrBytesAdapter>>,
     reliability: Option<Reliability>,
     writers: Vec<Writer>,
     warned_types: Vec<GUID>,
@@ -309,7 +312,7 @@ impl Channel {
             let _ = poll.registry().deregister(&mut old);
         }
         let mut reader = subscriber
-            .create_datareader_no_key::<CdrBytes, CdrBytesAdapter>(
+            .create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(
                 &self.topic,
                 Some(dds::qos(reliability, READER_DEPTH)),
             )
@@ -323,15 +326,18 @@ impl Channel {
         Ok(())
     }
 
-    /// Takes every sample the reader holds, publishing what decodes.
-    fn drain(&mut self, publishers: &mut Publishers) -> Result<()> {
-        let Some(reader) = self.reader.as_mut() else {
-            return Ok(());
+    /// Takes every sample the reader holds, publishing what decodes; says whether there was any.
+    fn drain(&mut self, publishers: &mut Publishers) -> Result<bool> {
+        let Some(reader) = self.reader.as_ref() else {
+            return Ok(false);
         };
+        // Notifications first: a sample that arrives after the takes below notifies anew.
+        reader.drain_read_notifications();
+        let mut took = false;
         loop {
-            let sample = match reader.take_next_sample() {
-                Ok(Some(sample)) => sample,
-                Ok(None) => return Ok(()),
+            let change = match reader.try_take_one() {
+                Ok(Some(change)) => change,
+                Ok(None) => return Ok(took),
                 Err(e) => {
                     self.stats.received += 1;
                     self.stats.bad_samples += 1;
@@ -340,12 +346,12 @@ impl Channel {
                     continue;
                 }
             };
-            let taken = Instant::now();
+            took = true;
             self.stats.received += 1;
-            let identity = sample.sample_info().sample_identity();
-            let writer: WriterId = identity.writer_guid.to_bytes();
-            let dds_sequence = i64::from(identity.sequence_number);
-            let payload = sample.into_value();
+            let received_ns = rtps_ns(change.receive_instant);
+            let writer: WriterId = change.writer_guid.to_bytes();
+            let dds_sequence = i64::from(change.sequence_number);
+            let payload = change.into_value();
             match self.decoder.decode(&payload.0, 0) {
                 Ok(Decoded::Sample(mut live)) => match self.sequencer.accept(writer, dds_sequence, true) {
                     Step::Stale => self.stats.out_of_order += 1,
@@ -368,7 +374,8 @@ impl Channel {
                         } else {
                             self.stats.publish_failed += 1;
                         }
-                        self.latencies.record(taken.elapsed());
+                        self.latencies
+                            .record(Duration::from_nanos(now_ns().saturating_sub(received_ns)));
                     }
                 },
                 Ok(Decoded::NotForUs) => {
@@ -491,6 +498,12 @@ impl Channel {
     }
 }
 
+/// An RTPS timestamp (seconds and 2⁻³² fractions since the Unix epoch) in ns since the epoch.
+fn rtps_ns(t: rustdds::Timestamp) -> u64 {
+    let ticks = t.to_ticks();
+    (ticks >> 32) * 1_000_000_000 + (((ticks & 0xffff_ffff) * 1_000_000_000) >> 32)
+}
+
 fn guid_text(guid: &GUID) -> String {
     guid.to_bytes().iter().map(|b| format!("{b:02x}")).collect()
 }
@@ -608,8 +621,14 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
             Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
             Err(e) => return Err(dds_error("poll the readers", e)),
         }
+        let mut took = false;
         for channel in &mut channels {
-            channel.drain(&mut publishers)?;
+            took |= channel.drain(&mut publishers)?;
+        }
+        if took {
+            // Let samples gather: one wake per batch instead of one per sample is most of the
+            // bridge's CPU at lab rates, for at most this much added latency.
+            std::thread::sleep(BATCH);
         }
         let now = Instant::now();
         if now >= next_discovery {
@@ -663,4 +682,57 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
         stop_reason: stop.reason(),
         stats: stats(&channels, began.elapsed()),
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rtps_stamps_convert_to_ns_and_latencies_give_their_median() {
+        let t = rustdds::Timestamp::from_ticks((5 << 32) + (1 << 31));
+        assert_eq!(rtps_ns(t), 5_500_000_000);
+        let mut l = Latencies::default();
+        assert_eq!(l.median_us(), None);
+        for us in [9, 1, 5] {
+            l.record(Duration::from_micros(us));
+        }
+        assert_eq!(l.median_us(), Some(5.0));
+        // The window keeps the last LATENCY_WINDOW only.
+        for _ in 0..LATENCY_WINDOW {
+            l.record(Duration::from_micros(2));
+        }
+        assert_eq!(l.median_us(), Some(2.0));
+    }
+
+    #[test]
+    fn the_status_line_names_what_is_missing_and_lost() {
+        let stats = Ros2Stats {
+            elapsed_s: 3.0,
+            topics: vec![
+                TopicStats {
+                    role: "wrench".into(),
+                    published: 7000,
+                    rate_hz: 7000.0,
+                    publishers: 1,
+                    sequence_gaps: 4,
+                    bad_samples: 2,
+                    ..TopicStats::default()
+                },
+                TopicStats {
+                    role: "tcp_pose".into(),
+                    ..TopicStats::default()
+                },
+            ],
+        };
+        let line = stats.status_line();
+        assert!(
+            line.contains("wrench 7000 Hz 7000 samples gaps 4 bad 2"),
+            "{line}"
+        );
+        assert!(
+            line.contains("tcp_pose 0 Hz 0 samples gaps 0 (no publisher)"),
+            "{line}"
+        );
+    }
 }

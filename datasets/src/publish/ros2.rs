@@ -95,7 +95,7 @@ const NOBODY: [u8; 16] = [0xee; 16];
 const WRITER_DEPTH: i32 = 100_000;
 /// How long a new match settles before samples are sent (a best-effort reader that has not yet
 /// matched the writer back would miss the first ones).
-const SETTLE: Duration = Duration::from_millis(500);
+const SETTLE: Duration = Duration::from_millis(1000);
 
 struct Writer {
     writer: DataWriter<CdrBytes, CdrBytesAdapter>,
