@@ -1,5 +1,7 @@
 //! A simulated ROS 2 rig (`datasets publish --ros2`) → `acquire ros2` → `acquire record` →
-//! `analyze fit`, as separate processes talking real DDS/RTPS on loopback and real iceoryx2.
+//! `analyze fit`, as separate processes talking real DDS/RTPS on loopback and real iceoryx2; and a
+//! Cyclone DDS node (the Python binding of the C library, from PyPI) publishing as a ROS 2 node on
+//! rmw_cyclonedds would, so that the bridge is checked against another DDS implementation too.
 //!
 //! Each test has its own ROS 2 domain, runs with `ROS_LOCALHOST_ONLY=1` and names 127.0.0.1 as a
 //! static peer, so discovery needs no multicast (this sandbox's loopback has none).
@@ -365,6 +367,79 @@ fn a_restarted_ros2_driver_is_a_counted_restart_and_not_a_gap() -> Result<()> {
             rec.received < sent && rec.received > sent * 3 / 4,
             "{name}: {} of {sent}",
             rec.received
+        );
+    }
+    Ok(())
+}
+
+/// A venv under the target folder with Cyclone DDS's Python binding (its wheel carries the C library).
+fn cyclone_python() -> Result<std::path::PathBuf> {
+    let venv = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cyclonedds-venv");
+    let python = venv.join("bin/python");
+    let ready = std::process::Command::new(&python)
+        .args(["-c", "import cyclonedds.domain"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !ready {
+        let run = |program: &std::path::Path, args: &[&str]| -> Result<()> {
+            let out = std::process::Command::new(program).args(args).output()?;
+            ensure!(
+                out.status.success(),
+                "{} {}: {}\n(this test needs PyPI for cyclonedds==11.0.1)",
+                program.display(),
+                args.join(" "),
+                String::from_utf8_lossy(&out.stderr)
+            );
+            Ok(())
+        };
+        run(
+            std::path::Path::new("python3"),
+            &["-m", "venv", &venv.to_string_lossy()],
+        )?;
+        run(&python, &["-m", "pip", "install", "-q", "cyclonedds==11.0.1"])?;
+    }
+    Ok(python)
+}
+
+#[test]
+fn a_cyclone_dds_node_is_bridged_like_a_ros_2_node_on_rmw_cyclonedds() -> Result<()> {
+    let (rig, domain, count) = (rig("ros2-cyclone"), 64, 500u64);
+    let python = cyclone_python()?;
+    let dir = tempfile::tempdir()?;
+    let out = dir.path().join("trial.mcap");
+    let recorder = start_recorder(&out, &rig, &["--status-interval", "0.2", "--topics", "wrench"])?;
+    let bridge = start_bridge(&rig, domain, &["--topic", "wrench=/ft/wrench"])?;
+    let here = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("cyclone");
+    let uri = format!("file://{}", here.join("loopback.xml").display());
+    let script = here.join("wrench_publisher.py");
+    let publisher = Proc::spawn_with_env(
+        &python,
+        &[&script.to_string_lossy(), &domain.to_string(), &count.to_string()],
+        &[("CYCLONEDDS_URI", &uri)],
+    )?;
+    let (report, bytes) = finish(publisher, bridge, recorder, &out, count)?;
+    let t = topic(&report, "wrench")?;
+    ensure!(
+        t["qos"] == "reliable" && t["published"] == count && t["bad_samples"] == 0,
+        "{t}"
+    );
+    let got = messages_by_topic(&bytes)?;
+    let wrenches = got.get("/wrench").map(Vec::as_slice).unwrap_or_default();
+    ensure!(
+        wrenches.len() as u64 == count,
+        "{} of {count} recorded",
+        wrenches.len()
+    );
+    for (i, m) in wrenches.iter().enumerate() {
+        let w: nullstiff_schemas::ros::WrenchStamped = nullstiff_schemas::ros::decode(&m.data)?;
+        let stamp_ns = 1_700_000_000_000_000_000 + i as u64 * 1_000_000;
+        ensure!(
+            w.wrench.force.x == i as f64 && w.wrench.force.z == -40.0 && w.wrench.torque.z == 0.1,
+            "#{i}: {w:?}"
+        );
+        ensure!(
+            m.publish_ns == stamp_ns && w.header.frame_id == "ft_sensor",
+            "#{i}: {w:?}"
         );
     }
     Ok(())
