@@ -9,6 +9,9 @@
 //! * [`live`]: the `#[repr(C)]` iceoryx2 payloads ([`live::JointStateSample`], [`live::WrenchSample`],
 //!   [`live::TcpPoseSample`], [`live::TcpDisplacementSample`], [`live::TrialEventSample`]); every one
 //!   carries `stamp_ns` and a per-publisher `sequence`.
+//! * [`layout`]: every live payload's layout as data (field, type, unit, offset, layout version),
+//!   exported as `include/nullstiff/layout.json` and the C header `include/nullstiff/payloads.h` for
+//!   rig programs in Python, C and C++.
 //! * [`service`]: opening a role's service with [`service::ServiceSettings`] under which a subscriber
 //!   never loses samples silently (the settings and their trade-off are documented there).
 //! * [`ros`]: the ROS 2 messages (`sensor_msgs/msg/JointState`, `geometry_msgs/msg/WrenchStamped`,
@@ -28,6 +31,16 @@
 //! * [`control`]: the request-response payloads that control a running rig gateway (the Net F/T
 //!   tare on [`netft_control_service_name`] `nullstiff/<rig>/netft/control`).
 //! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
+//!
+//! # Sequence numbers and stamps
+//!
+//! The same two rules hold for every publisher, in any language:
+//!
+//! * `stamp_ns` is when the measurement was taken, in ns since the Unix epoch, on the rig's clock. It
+//!   becomes the MCAP `publish_time`.
+//! * `sequence` is numbered by the publisher, per service, +1 per sample. A jump is a lost sample, which
+//!   the recorder counts as a sequence gap; a sample that could not be delivered keeps its number, so
+//!   the loss stays visible.
 //!
 //! # File conventions
 //!
@@ -76,6 +89,7 @@ pub mod control;
 pub mod dds;
 mod error;
 pub mod file;
+pub mod layout;
 pub mod live;
 pub mod metadata;
 pub mod records;

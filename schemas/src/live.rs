@@ -3,13 +3,16 @@
 //! Every sample starts with `stamp_ns: u64` (source stamp, ns since the Unix epoch) and
 //! `sequence: u64` (per publisher, +1 per sample, so a subscriber can count gaps).
 //!
-//! The layouts are part of the interface (C/C++ rig drivers publish them too), so their sizes are
-//! pinned at compile time and fields are ordered so that no implicit padding exists. Fields that could
+//! The layouts are part of the interface (Python, C and C++ rig programs publish them too), so their
+//! sizes, alignments and offsets are pinned at compile time, fields are ordered so that no implicit
+//! padding exists, and the type names end in a layout version (`nullstiff::WrenchSample/1`) that a
+//! layout change must bump. [`crate::layout`] exports the same numbers for other languages. Fields that could
 //! hold invalid values when written by a foreign process (enums, booleans, counts, strings) are stored
 //! as plain integers and bytes and checked by the accessors, which return [`SchemaError`] rather than
 //! trusting shared memory.
 
 use std::fmt;
+use std::mem::offset_of;
 
 use iceoryx2::prelude::ZeroCopySend;
 
@@ -205,7 +208,22 @@ pub struct JointStateSample {
     pub effort_nm: [f64; MAX_JOINTS],
 }
 
-const _: () = assert!(size_of::<JointStateSample>() == 920);
+// Layout version 1 of the type name: changing any of these numbers needs a new version.
+const _: () = {
+    assert!(size_of::<JointStateSample>() == 920);
+    assert!(align_of::<JointStateSample>() == 8);
+    assert!(offset_of!(JointStateSample, stamp_ns) == 0);
+    assert!(offset_of!(JointStateSample, sequence) == 8);
+    assert!(offset_of!(JointStateSample, count) == 16);
+    assert!(offset_of!(JointStateSample, position_side) == 20);
+    assert!(offset_of!(JointStateSample, has_velocity) == 21);
+    assert!(offset_of!(JointStateSample, has_effort) == 22);
+    assert!(offset_of!(JointStateSample, reserved) == 23);
+    assert!(offset_of!(JointStateSample, names) == 24);
+    assert!(offset_of!(JointStateSample, position_rad) == 536);
+    assert!(offset_of!(JointStateSample, velocity_rad_per_s) == 664);
+    assert!(offset_of!(JointStateSample, effort_nm) == 792);
+};
 
 impl JointStateSample {
     /// A sample with no joints.
@@ -360,7 +378,18 @@ pub struct WrenchSample {
     pub frame_id: FixedString<FRAME_ID_BYTES>,
 }
 
-const _: () = assert!(size_of::<WrenchSample>() == 136);
+// Layout version 1 of the type name: changing any of these numbers needs a new version.
+const _: () = {
+    assert!(size_of::<WrenchSample>() == 136);
+    assert!(align_of::<WrenchSample>() == 8);
+    assert!(offset_of!(WrenchSample, stamp_ns) == 0);
+    assert!(offset_of!(WrenchSample, sequence) == 8);
+    assert!(offset_of!(WrenchSample, force_n) == 16);
+    assert!(offset_of!(WrenchSample, torque_nm) == 40);
+    assert!(offset_of!(WrenchSample, status) == 64);
+    assert!(offset_of!(WrenchSample, reserved) == 68);
+    assert!(offset_of!(WrenchSample, frame_id) == 72);
+};
 
 impl WrenchSample {
     /// A sample; fails if `frame_id` is longer than 63 bytes.
@@ -405,7 +434,16 @@ pub struct TcpPoseSample {
     pub frame_id: FixedString<FRAME_ID_BYTES>,
 }
 
-const _: () = assert!(size_of::<TcpPoseSample>() == 136);
+// Layout version 1 of the type name: changing any of these numbers needs a new version.
+const _: () = {
+    assert!(size_of::<TcpPoseSample>() == 136);
+    assert!(align_of::<TcpPoseSample>() == 8);
+    assert!(offset_of!(TcpPoseSample, stamp_ns) == 0);
+    assert!(offset_of!(TcpPoseSample, sequence) == 8);
+    assert!(offset_of!(TcpPoseSample, position_m) == 16);
+    assert!(offset_of!(TcpPoseSample, orientation_xyzw) == 40);
+    assert!(offset_of!(TcpPoseSample, frame_id) == 72);
+};
 
 impl TcpPoseSample {
     /// A sample; fails if `frame_id` is longer than 63 bytes.
@@ -454,7 +492,15 @@ pub struct TcpDisplacementSample {
     pub frame_id: FixedString<FRAME_ID_BYTES>,
 }
 
-const _: () = assert!(size_of::<TcpDisplacementSample>() == 104);
+// Layout version 1 of the type name: changing any of these numbers needs a new version.
+const _: () = {
+    assert!(size_of::<TcpDisplacementSample>() == 104);
+    assert!(align_of::<TcpDisplacementSample>() == 8);
+    assert!(offset_of!(TcpDisplacementSample, stamp_ns) == 0);
+    assert!(offset_of!(TcpDisplacementSample, sequence) == 8);
+    assert!(offset_of!(TcpDisplacementSample, displacement_m) == 16);
+    assert!(offset_of!(TcpDisplacementSample, frame_id) == 40);
+};
 
 impl TcpDisplacementSample {
     /// A sample; fails if `frame_id` is longer than 63 bytes.
@@ -491,7 +537,19 @@ pub struct TrialEventSample {
     pub note: FixedString<NOTE_BYTES>,
 }
 
-const _: () = assert!(size_of::<TrialEventSample>() == 272);
+// Layout version 1 of the type name: changing any of these numbers needs a new version.
+const _: () = {
+    assert!(size_of::<TrialEventSample>() == 272);
+    assert!(align_of::<TrialEventSample>() == 8);
+    assert!(offset_of!(TrialEventSample, stamp_ns) == 0);
+    assert!(offset_of!(TrialEventSample, sequence) == 8);
+    assert!(offset_of!(TrialEventSample, posture_index) == 16);
+    assert!(offset_of!(TrialEventSample, reserved) == 20);
+    assert!(offset_of!(TrialEventSample, commanded_force_n) == 24);
+    assert!(offset_of!(TrialEventSample, frame_id) == 48);
+    assert!(offset_of!(TrialEventSample, load_step) == 112);
+    assert!(offset_of!(TrialEventSample, note) == 144);
+};
 
 impl TrialEventSample {
     /// An event; fails if a string does not fit its field. Use [`FixedString::truncated`] on the fields

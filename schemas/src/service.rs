@@ -174,6 +174,12 @@ pub fn open_service<S: Service, T: LivePayload>(
                      another process on this rig created it, maybe a nullstiff of another version; \
                      stop this rig's processes and start them again)"
                 }
+                OpenOrCreate::PublishSubscribeOpenError(Open::IncompatibleTypes) => {
+                    return SchemaError::Ipc {
+                        operation: format!("open service {name}"),
+                        message: incompatible_types::<S, T>(node, &service_name),
+                    };
+                }
                 _ => "",
             };
             SchemaError::Ipc {
@@ -181,6 +187,39 @@ pub fn open_service<S: Service, T: LivePayload>(
                 message: format!("{e:?}{hint}"),
             }
         })
+}
+
+/// Why a service's payload type does not match `T`: both sides' type name, size and alignment.
+///
+/// iceoryx2 says only `IncompatibleTypes`; the service's own static config says what it carries.
+fn incompatible_types<S: Service, T: LivePayload>(node: &Node<S>, service_name: &ServiceName) -> String {
+    use iceoryx2::service::messaging_pattern::MessagingPattern;
+    use iceoryx2::service::static_config::messaging_pattern::MessagingPattern as Static;
+    let expected = crate::layout::describe::<T>();
+    let found = match S::details(service_name, node.config(), MessagingPattern::PublishSubscribe) {
+        Ok(Some(details)) => match details.static_details.messaging_pattern() {
+            Static::PublishSubscribe(config) => {
+                let types = config.message_type_details();
+                let (payload, header) = (&types.payload, &types.user_header);
+                format!(
+                    "{} ({} bytes, alignment {}; user header {} of {} bytes)",
+                    payload.type_name(),
+                    payload.size(),
+                    payload.alignment(),
+                    header.type_name(),
+                    header.size()
+                )
+            }
+            other => format!("a service of another pattern ({other:?})"),
+        },
+        Ok(None) => "nothing readable (the service vanished)".to_owned(),
+        Err(e) => format!("a service whose details cannot be read ({e:?})"),
+    };
+    format!(
+        "IncompatibleTypes: this process expects payload {expected} with no user header, the \
+         service carries {found}; the publisher and the subscriber disagree on the payload \
+         layout (compare both with include/nullstiff/layout.json)"
+    )
 }
 
 /// Opens the existing service of payload `T` under `rig` whatever its buffer and port limits (the
@@ -286,5 +325,29 @@ mod tests {
             ..settings
         };
         assert!(open_service::<_, TcpDisplacementSample>(&node, "schemas-test", &wrong).is_err());
+    }
+
+    #[test]
+    fn a_service_of_another_payload_type_is_an_error_naming_both_sides() {
+        let node = NodeBuilder::new().create::<local::Service>().unwrap();
+        let settings = ServiceSettings::for_rate(0.0, Duration::ZERO);
+        let name = Role::Wrench.service_name("schemas-types").unwrap();
+        // A foreign program created the wrench service with a payload of another layout.
+        let _foreign = node
+            .service_builder(&ServiceName::new(&name).unwrap())
+            .publish_subscribe::<[u64; 3]>()
+            .create()
+            .unwrap();
+        let error = open_service::<_, crate::live::WrenchSample>(&node, "schemas-types", &settings)
+            .unwrap_err()
+            .to_string();
+        assert!(
+            error.contains("expects payload nullstiff::WrenchSample/1 (136 bytes, alignment 8)"),
+            "{error}"
+        );
+        assert!(
+            error.contains("the service carries [u64; 3] (24 bytes, alignment 8"),
+            "{error}"
+        );
     }
 }
