@@ -1,5 +1,6 @@
 """A rig program's publishers on the services ``nullstiff/<rig>/<role>``."""
 
+import ctypes
 import math
 import numbers
 import re
@@ -182,18 +183,28 @@ class Rig:
         role = payload.ROLE
         if role not in self._ports:
             s = service_settings(role, self._rates_hz.get(role))
-            service = (
-                self._node.service_builder(iox2.ServiceName.new(self.service_name(role)))
-                .publish_subscribe(payload)
-                .enable_safe_overflow(False)
-                .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
-                .subscriber_max_borrowed_samples(s.subscriber_max_borrowed_samples)
-                .history_size(s.history_size)
-                .max_publishers(s.max_publishers)
-                .max_subscribers(s.max_subscribers)
-                .max_nodes(s.max_nodes)
-                .open_or_create()
-            )
+            name = self.service_name(role)
+            try:
+                service = (
+                    self._node.service_builder(iox2.ServiceName.new(name))
+                    .publish_subscribe(payload)
+                    .enable_safe_overflow(False)
+                    .subscriber_max_buffer_size(s.subscriber_max_buffer_size)
+                    .subscriber_max_borrowed_samples(s.subscriber_max_borrowed_samples)
+                    .history_size(s.history_size)
+                    .max_publishers(s.max_publishers)
+                    .max_subscribers(s.max_subscribers)
+                    .max_nodes(s.max_nodes)
+                    .open_or_create()
+                )
+            except iox2.PublishSubscribeOpenOrCreateError as e:
+                raise RuntimeError(
+                    f"open service {name} for payload {payload.type_name()} "
+                    f"({ctypes.sizeof(payload)} bytes, alignment {ctypes.alignment(payload)}) "
+                    f"with {s}: {e}. Another process on this rig created it with other "
+                    f"settings or another payload (a nullstiff of another version?); compare "
+                    f"with include/nullstiff/layout.json and the Rust side's ServiceSettings"
+                ) from e
             # A full subscriber loses the sample at once (the Rust rig drivers' default: a rig
             # must not wait for its recorder); `send` then reports fewer recipients.
             publisher = (

@@ -65,6 +65,32 @@ def main(name):
         if rig._next_sequence.get("joint_state") != 1 or rig._next_sequence.get("tcp_pose") != 1:
             failures.append(f"numpy samples not numbered: {rig._next_sequence}")
 
+    # A service another program created with another payload: the error names ours.
+    import ctypes
+
+    import iceoryx2 as iox2
+
+    class Foreign(ctypes.Structure):
+        _fields_ = [("a", ctypes.c_uint64)]
+
+        @staticmethod
+        def type_name():
+            return "other::Foreign/1"
+
+    node = iox2.NodeBuilder.new().create(iox2.ServiceType.Ipc)
+    _foreign = (
+        node.service_builder(iox2.ServiceName.new(f"nullstiff/{name}-foreign/wrench"))
+        .publish_subscribe(Foreign)
+        .create()
+    )
+    try:
+        Rig(f"{name}-foreign").wrench((0, 0, 0), (0, 0, 0), 1)
+    except RuntimeError as e:
+        if "nullstiff::WrenchSample/1 (136 bytes, alignment 8)" not in str(e):
+            failures.append(f"a foreign payload's error does not name ours: {e}")
+    else:
+        failures.append("a service with a foreign payload was opened")
+
     if service_settings("wrench").subscriber_max_buffer_size != 14016:
         failures.append("wrench buffer is not the Rust side's 14016")
     for f in failures:
