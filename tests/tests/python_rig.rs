@@ -1,5 +1,6 @@
 //! The Python package `python/` (`nullstiff-rig`) against the Rust side: a Python rig program into a
-//! real `acquire record`, its layouts against the ones Rust exports, and its input checks.
+//! real `acquire record` (beside an `acquire mark`), its layouts against the ones Rust exports, and its
+//! input checks.
 //!
 //! The package is installed with pip into a venv under the target folder (made on first use; pip
 //! needs PyPI for `iceoryx2` and `numpy`). Without Python or PyPI these tests fail, saying so.
@@ -234,12 +235,32 @@ fn a_python_rig_program_is_recorded_once_with_its_values() -> Result<()> {
         .context("publish_trial.py's output")?;
     ensure!(sent.len() > 400, "{} samples sent", sent.len());
 
+    // An operator's mark, a second publisher on the events service, lands beside the program's
+    // events, numbered on its own.
+    let mark = Command::new(nullstiff_e2e::bin("acquire")?)
+        .args([
+            "mark",
+            "--rig",
+            &rig,
+            "--posture",
+            "9",
+            "--note",
+            "operator mark",
+            "--wait",
+            "30",
+        ])
+        .output()?;
+    ensure!(
+        mark.status.success(),
+        "mark failed: {}",
+        String::from_utf8_lossy(&mark.stderr)
+    );
     recorder.wait_status(WATCHDOG, |s| {
         status_topics(s)
             .values()
             .map(|(received, _, _)| received)
             .sum::<u64>()
-            >= sent.len() as u64
+            > sent.len() as u64
     })?;
     recorder.signal("INT")?;
     let (status, summary, stderr) = recorder.wait(WATCHDOG)?;
@@ -260,6 +281,22 @@ fn a_python_rig_program_is_recorded_once_with_its_values() -> Result<()> {
             .get(role.default_topic())
             .map(Vec::as_slice)
             .unwrap_or_default();
+        let have = if role == Role::Events {
+            let Some((mark, program)) = have.split_last() else {
+                bail!("no events recorded")
+            };
+            let AnyMessage::Event(mark_event) = decode_any(role.ros_type(), &mark.data)? else {
+                bail!("the last event is not a TrialEvent")
+            };
+            ensure!(
+                mark_event.note == "operator mark" && mark_event.posture_index == 9 && mark.sequence == 0,
+                "the mark is recorded last, as #0 of its publisher: {mark_event:?} #{}",
+                mark.sequence
+            );
+            program
+        } else {
+            have
+        };
         ensure!(
             !want.is_empty() && have.len() == want.len(),
             "{role}: {} recorded, {} sent",
