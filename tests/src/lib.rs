@@ -272,3 +272,15 @@ pub fn status_topics(status: &serde_json::Value) -> BTreeMap<String, (u64, u64, 
     }
     out
 }
+
+/// The Frobenius-norm error of a matrix relative to the true one, ‖a − truth‖ / ‖truth‖.
+pub fn relative_error(a: &[Vec<f64>], truth: &[Vec<f64>]) -> f64 {
+    let (mut num, mut den) = (0.0, 0.0);
+    for (row, true_row) in a.iter().zip(truth) {
+        for (x, x_true) in row.iter().zip(true_row) {
+            num += (x - x_true).powi(2);
+            den += x_true.powi(2);
+        }
+    }
+    (num / den).sqrt()
+}

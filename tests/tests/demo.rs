@@ -54,14 +54,7 @@ fn the_demo_pipeline_produces_a_report_whose_numbers_match_the_ground_truth() {
     assert_eq!(postures.len(), truth.postures.len());
     for (p, t) in postures.iter().zip(&truth.postures) {
         let kx: Vec<Vec<f64>> = serde_json::from_value(p["kx"].clone()).unwrap();
-        let (mut num, mut den) = (0.0, 0.0);
-        for (row, true_row) in kx.iter().zip(&t.kx_n_per_m) {
-            for (k, k_true) in row.iter().zip(true_row) {
-                num += (k - k_true).powi(2);
-                den += k_true.powi(2);
-            }
-        }
-        let e = (num / den).sqrt();
+        let e = nullstiff_e2e::relative_error(&kx, &t.kx_n_per_m);
         assert!(
             e < 0.01,
             "posture {}: Kx {:.3} % off the truth",

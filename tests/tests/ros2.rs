@@ -235,14 +235,7 @@ fn a_reliable_ros2_rig_arrives_complete_mapped_and_fits_its_ground_truth() -> Re
     );
     for (p, t) in postures.iter().zip(&truth.postures) {
         let kx: Vec<Vec<f64>> = serde_json::from_value(p["kx"].clone())?;
-        let (mut num, mut den) = (0.0, 0.0);
-        for (row, true_row) in kx.iter().zip(&t.kx_n_per_m) {
-            for (k, k_true) in row.iter().zip(true_row) {
-                num += (k - k_true).powi(2);
-                den += k_true.powi(2);
-            }
-        }
-        let e = (num / den).sqrt();
+        let e = nullstiff_e2e::relative_error(&kx, &t.kx_n_per_m);
         ensure!(
             e < 0.01,
             "posture {}: Kx {:.3} % off the truth",

@@ -339,11 +339,13 @@ impl Channel {
                 Ok(Some(change)) => change,
                 Ok(None) => return Ok(took),
                 Err(e) => {
+                    // The reader could not hand a sample over (the adapter cannot fail, so this is
+                    // the cache itself): count it, and try again at the next wake rather than spin.
                     self.stats.received += 1;
                     self.stats.bad_samples += 1;
                     self.stats.last_bad = Some(e.to_string());
                     self.sequencer.skip_one();
-                    continue;
+                    return Ok(took);
                 }
             };
             took = true;
