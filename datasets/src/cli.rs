@@ -84,7 +84,7 @@ pub struct Ros2Args {
     #[arg(long = "topic", value_name = "ROLE=NAME", requires = "ros2")]
     pub topics: Vec<String>,
     /// Writer reliability: reliable, or best-effort as sensor drivers publish.
-    #[arg(long, default_value = "reliable", value_parser = reliability, requires = "ros2")]
+    #[arg(long, default_value = "reliable", value_parser = str::parse::<Reliability>, requires = "ros2")]
     pub qos: Reliability,
     /// PARENT:CHILD: publish the TCP pose as this transform in a tf2_msgs/TFMessage (as mocap does).
     #[arg(long, value_name = "PARENT:CHILD", requires = "ros2")]
@@ -126,29 +126,17 @@ impl Ros2Args {
                 nullstiff_schemas::parse_role_topic(entry).map_err(|e| config(format!("--topic {e}")))?;
             options.topics.insert(role, topic);
         }
-        options.tf = match &self.tf {
-            Some(spec) => match spec.split_once(':') {
-                Some((parent, child)) if !parent.is_empty() && !child.is_empty() => {
-                    Some((parent.to_owned(), child.to_owned()))
-                }
-                _ => return Err(config(format!("--tf {spec}: expected PARENT:CHILD"))),
-            },
-            None => None,
-        };
+        options.tf = self
+            .tf
+            .as_deref()
+            .map(nullstiff_schemas::dds::parse_tf)
+            .transpose()
+            .map_err(config)?;
         options.joint_prefix.clone_from(&self.joint_prefix);
         options.reverse_joints = self.reverse_joints;
         options.drop_every = self.drop_every;
         options.corrupt_every = self.corrupt_every;
         Ok(options)
-    }
-}
-
-/// A `--qos` flag.
-fn reliability(text: &str) -> std::result::Result<Reliability, String> {
-    match text {
-        "reliable" => Ok(Reliability::Reliable),
-        "best-effort" | "best_effort" => Ok(Reliability::BestEffort),
-        other => Err(format!("{other:?}: expected reliable or best-effort")),
     }
 }
 

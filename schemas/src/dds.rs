@@ -110,6 +110,29 @@ impl Reliability {
     }
 }
 
+impl std::str::FromStr for Reliability {
+    type Err = String;
+
+    /// `reliable` or `best-effort` (also `best_effort`), as `--qos` takes it.
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text {
+            "reliable" => Ok(Reliability::Reliable),
+            "best-effort" | "best_effort" => Ok(Reliability::BestEffort),
+            other => Err(format!("{other:?}: expected reliable or best-effort")),
+        }
+    }
+}
+
+/// A `--tf PARENT:CHILD` value: the frame a transform is in and the frame it places.
+pub fn parse_tf(spec: &str) -> std::result::Result<(String, String), String> {
+    match spec.split_once(':') {
+        Some((parent, child)) if !parent.trim().is_empty() && !child.trim().is_empty() => {
+            Ok((parent.trim().to_owned(), child.trim().to_owned()))
+        }
+        _ => Err(format!("--tf {spec}: expected PARENT:CHILD, e.g. world:tcp")),
+    }
+}
+
 impl std::fmt::Display for Reliability {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         f.write_str(self.as_str())

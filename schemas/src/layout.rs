@@ -460,13 +460,7 @@ mod tests {
     #[test]
     fn layout_fields_cover_each_payload_without_gaps() {
         let all = layouts();
-        let roles = [
-            Role::JointState,
-            Role::Wrench,
-            Role::TcpPose,
-            Role::TcpDisplacement,
-            Role::Events,
-        ];
+        let roles = Role::LIVE;
         assert_eq!(all.payloads.len(), roles.len());
         for (p, role) in all.payloads.iter().zip(roles) {
             assert_eq!(p.role, role.name());

@@ -194,6 +194,17 @@ pub fn start_recorder(out: &Path, rig: &str, extra: &[&str]) -> Result<Proc> {
 
 /// Starts `datasets publish --robot mrr-r1 --postures N` on `rig`, waiting for subscribers.
 pub fn start_publisher(rig: &str, postures: usize, speed: f64, extra: &[&str]) -> Result<Proc> {
+    start_publisher_with_env(rig, postures, speed, extra, &[])
+}
+
+/// [`start_publisher`] with further environment variables.
+pub fn start_publisher_with_env(
+    rig: &str,
+    postures: usize,
+    speed: f64,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> Result<Proc> {
     let (postures, speed) = (postures.to_string(), speed.to_string());
     let mut args = vec![
         "publish",
@@ -209,7 +220,7 @@ pub fn start_publisher(rig: &str, postures: usize, speed: f64, extra: &[&str]) -
         rig,
     ];
     args.extend_from_slice(extra);
-    Proc::spawn(&bin("datasets")?, &args)
+    Proc::spawn_with_env(&bin("datasets")?, &args, env)
 }
 
 /// One message as the file has it.

@@ -268,13 +268,7 @@ fn a_python_rig_program_is_recorded_once_with_its_values() -> Result<()> {
     ensure!(summary.contains("0 samples lost"), "final summary:\n{summary}");
 
     let got = messages_by_topic(&std::fs::read(&out)?)?;
-    let roles = [
-        Role::JointState,
-        Role::Wrench,
-        Role::TcpPose,
-        Role::TcpDisplacement,
-        Role::Events,
-    ];
+    let roles = Role::LIVE;
     for role in roles {
         let want: Vec<&Sent> = sent.iter().filter(|s| s.role == role.name()).collect();
         let have = got

@@ -11,7 +11,10 @@ use std::time::Duration;
 
 use anyhow::{Context, Result, ensure};
 use nullstiff_datasets::{BASE_FRAME, RobotDescription, Trial, TrialConfig};
-use nullstiff_e2e::{Msg, Proc, bin, expected_trial, messages_by_topic, rig, start_recorder, status_topics};
+use nullstiff_e2e::{
+    Msg, Proc, bin, expected_trial, messages_by_topic, rig, start_publisher_with_env, start_recorder,
+    status_topics,
+};
 use nullstiff_schemas::file::read_extras;
 
 const WATCHDOG: Duration = Duration::from_secs(180);
@@ -54,26 +57,11 @@ fn start_bridge(rig: &str, domain: u16, extra: &[&str]) -> Result<Proc> {
 }
 
 /// Starts `datasets publish --ros2` of the mrr-r1 trial, waiting for the bridge's readers.
-fn start_ros2_publisher(domain: u16, speed: &str, extra: &[&str]) -> Result<Proc> {
-    let (postures, domain) = (POSTURES.to_string(), domain.to_string());
-    let mut args = vec![
-        "publish",
-        "--robot",
-        "mrr-r1",
-        "--postures",
-        &postures,
-        "--speed",
-        speed,
-        "--wait-for-subscribers",
-        "60",
-        "--ros2",
-        "--domain-id",
-        &domain,
-        "--peer",
-        "127.0.0.1",
-    ];
+fn start_ros2_publisher(rig: &str, domain: u16, speed: f64, extra: &[&str]) -> Result<Proc> {
+    let domain = domain.to_string();
+    let mut args = vec!["--ros2", "--domain-id", &domain, "--peer", "127.0.0.1"];
     args.extend_from_slice(extra);
-    Proc::spawn_with_env(&bin("datasets")?, &args, &ENV)
+    start_publisher_with_env(rig, POSTURES, speed, &args, &ENV)
 }
 
 /// Waits for the publisher to end and the recorder to have `total` samples (or `settle` to pass
@@ -149,8 +137,9 @@ fn a_reliable_ros2_rig_arrives_complete_mapped_and_fits_its_ground_truth() -> Re
     )?;
     // MotoROS2's names in reverse order, the pose as one of two transforms on /tf.
     let publisher = start_ros2_publisher(
+        &rig,
         domain,
-        "4",
+        4.0,
         &["--joint-prefix", "group_1/", "--reverse-joints", "--tf", &tf],
     )?;
     let (report, bytes) = finish(publisher, bridge, recorder, &out, total)?;
@@ -259,8 +248,9 @@ fn best_effort_losses_and_bad_payloads_are_counted_as_gaps_and_skipped() -> Resu
     // --qos auto: the readers must turn best effort to match these writers at all.
     let bridge = start_bridge(&rig, domain, &[])?;
     let publisher = start_ros2_publisher(
+        &rig,
         domain,
-        "4",
+        4.0,
         &[
             "--qos",
             "best-effort",
@@ -331,7 +321,12 @@ fn a_restarted_ros2_driver_is_a_counted_restart_and_not_a_gap() -> Result<()> {
 
     let recorder = start_recorder(&out, &rig, &["--status-interval", "0.2"])?;
     let bridge = start_bridge(&rig, domain, &["--qos", "reliable"])?;
-    let publisher = start_ros2_publisher(domain, "4", &["--restart-after", "3", "--restart-pause", "0.5"])?;
+    let publisher = start_ros2_publisher(
+        &rig,
+        domain,
+        4.0,
+        &["--restart-after", "3", "--restart-pause", "0.5"],
+    )?;
     let (report, bytes) = finish(publisher, bridge, recorder, &out, total)?;
 
     for role in ["joint_state", "wrench", "tcp_pose"] {

@@ -8,7 +8,7 @@ use std::time::Duration;
 
 use nullstiff_model::RobotDescription;
 use nullstiff_schemas::Role;
-use nullstiff_schemas::dds::{Discovery, Reliability, parse_peer};
+use nullstiff_schemas::dds::{Discovery, Reliability, parse_peer, parse_tf};
 use serde::Deserialize;
 
 use crate::error::{AcquireError, Result, io_error};
@@ -115,9 +115,10 @@ pub struct Ros2Config {
 pub fn parse_qos(text: &str) -> std::result::Result<QosChoice, String> {
     match text {
         "auto" => Ok(QosChoice::Auto),
-        "best-effort" | "best_effort" => Ok(QosChoice::Fixed(Reliability::BestEffort)),
-        "reliable" => Ok(QosChoice::Fixed(Reliability::Reliable)),
-        other => Err(format!("{other:?}: expected auto, best-effort or reliable")),
+        other => other
+            .parse()
+            .map(QosChoice::Fixed)
+            .map_err(|_| format!("{other:?}: expected auto, best-effort or reliable")),
     }
 }
 
@@ -150,7 +151,7 @@ impl Ros2Options {
             topics.insert(role, topic);
         }
         let tf = match flags.tf.or(config.tf) {
-            Some(spec) => Some(parse_tf(&spec)?),
+            Some(spec) => Some(parse_tf(&spec).map_err(AcquireError::Config)?),
             None => None,
         };
         if topics.is_empty() {
@@ -236,18 +237,6 @@ fn load_config(path: &Path) -> Result<Ros2Config> {
         path: path.to_path_buf(),
         message: e.to_string(),
     })
-}
-
-/// Parses `PARENT:CHILD`.
-fn parse_tf(spec: &str) -> Result<(String, String)> {
-    match spec.split_once(':') {
-        Some((parent, child)) if !parent.trim().is_empty() && !child.trim().is_empty() => {
-            Ok((parent.trim().to_owned(), child.trim().to_owned()))
-        }
-        _ => Err(AcquireError::Config(format!(
-            "--tf {spec}: expected PARENT:CHILD, e.g. world:tcp"
-        ))),
-    }
 }
 
 #[cfg(test)]
