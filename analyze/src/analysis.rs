@@ -92,44 +92,7 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
     }
     all_warnings.append(&mut warnings);
     for p in &postures {
-        if p.r2 < 0.99 {
-            all_warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
-        }
-        let wide: Vec<String> = p
-            .hysteresis
-            .iter()
-            .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
-            .map(|h| {
-                format!(
-                    "{} {:.1} % (loop {:.1} µm, set {:.1} µm)",
-                    h.label,
-                    100.0 * h.loop_fraction,
-                    1e6 * h.loop_width_m,
-                    1e6 * h.set_m
-                )
-            })
-            .collect();
-        if !wide.is_empty() {
-            all_warnings.push(format!(
-                "posture {}: the loading and unloading ramps are apart by more than {:.0} % of the \
-                 displacement: {}. Cause: joint friction or backlash; the secant Kx from the holds is \
-                 stiffer than the elastic Kx from the loop's mid-line{}",
-                p.index,
-                100.0 * LOOP_WARNING_FRACTION,
-                wide.join(", "),
-                if p.kx_elastic.is_some() {
-                    " (kx_elastic)"
-                } else {
-                    ", which these ramps are too short to give"
-                }
-            ));
-        }
-        if p.load_condition > 10.0 {
-            all_warnings.push(format!(
-                "posture {}: ill-conditioned load set (condition {:.1})",
-                p.index, p.load_condition
-            ));
-        }
+        all_warnings.extend(posture_warnings(p));
     }
     let ground_truth = match rec.extras.ground_truth() {
         Ok(truth) => truth.and_then(|t| match check_ground_truth(&t, &robot) {
@@ -165,6 +128,51 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
         },
         robot,
     ))
+}
+
+/// What a posture's fit warns about: a poor R², loops wider than [`LOOP_WARNING_FRACTION`], an
+/// ill-conditioned load set. The file's analysis and the live view give the same warnings.
+pub fn posture_warnings(p: &PostureFit) -> Vec<String> {
+    let mut warnings = Vec::new();
+    if p.r2 < 0.99 {
+        warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
+    }
+    let wide: Vec<String> = p
+        .hysteresis
+        .iter()
+        .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
+        .map(|h| {
+            format!(
+                "{} {:.1} % (loop {:.1} µm, set {:.1} µm)",
+                h.label,
+                100.0 * h.loop_fraction,
+                1e6 * h.loop_width_m,
+                1e6 * h.set_m
+            )
+        })
+        .collect();
+    if !wide.is_empty() {
+        warnings.push(format!(
+            "posture {}: the loading and unloading ramps are apart by more than {:.0} % of the \
+             displacement: {}. Cause: joint friction or backlash; the secant Kx from the holds is \
+             stiffer than the elastic Kx from the loop's mid-line{}",
+            p.index,
+            100.0 * LOOP_WARNING_FRACTION,
+            wide.join(", "),
+            if p.kx_elastic.is_some() {
+                " (kx_elastic)"
+            } else {
+                ", which these ramps are too short to give"
+            }
+        ));
+    }
+    if p.load_condition > 10.0 {
+        warnings.push(format!(
+            "posture {}: ill-conditioned load set (condition {:.1})",
+            p.index, p.load_condition
+        ));
+    }
+    warnings
 }
 
 /// Whether a file's ground truth fits the robot it is analysed with: one stiffness per joint, and

@@ -10,6 +10,7 @@ use nullstiff_analyze::commands::{
     self, BatchOptions, CompareOptions, FitOptions, OptimizeOptions, OutputOptions, Overrides, ReportOptions,
     parse_kxd,
 };
+use nullstiff_analyze::live::{self, LiveOptions, LiveOutput};
 use nullstiff_analyze::paper::{self, PaperOptions};
 use nullstiff_analyze::predict::{self, PredictOptions};
 use nullstiff_analyze::read::TopicMap;
@@ -50,6 +51,47 @@ pub(crate) enum Command {
     Paper(PaperArgs),
     /// A validation report: self-contained HTML, figures as SVG and PNG, a Markdown summary.
     Report(ReportArgs),
+    /// Kx at the rig while the trial runs, beside `acquire record`: a terminal UI, plain lines when
+    /// stdout is not a terminal, or one JSON object per event.
+    Live(LiveArgs),
+}
+
+/// `analyze live`.
+#[derive(Debug, Args)]
+pub(crate) struct LiveArgs {
+    /// Rig namespace of the services (`nullstiff/<rig>/...`), as given to `acquire record`.
+    #[arg(long)]
+    pub(crate) rig: String,
+    /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file.
+    #[arg(long)]
+    pub(crate) robot: Option<String>,
+    /// Analysis configuration (TOML): `robot`, `kxd`.
+    #[arg(long)]
+    pub(crate) config: Option<PathBuf>,
+    /// Desired TCP stiffness for the null-space optimum: `k1,k2` or rows `a,b;c,d` (N/m).
+    #[arg(long)]
+    pub(crate) kxd: Option<String>,
+    /// Warn when a hold is too short or too noisy for a 95 % interval this narrow (0.01: ±1 %).
+    #[arg(long)]
+    pub(crate) target_rel_ci: Option<f64>,
+    /// One JSON object per event (posture fitted, warning, identification updated), for scripts.
+    #[arg(long)]
+    pub(crate) json: bool,
+    /// Stop when the rig's trial is over (its publishers are gone).
+    #[arg(long)]
+    pub(crate) once: bool,
+    /// Stop after this many seconds.
+    #[arg(long)]
+    pub(crate) duration: Option<f64>,
+    /// Segment automatically even when the rig sends trial events.
+    #[arg(long)]
+    pub(crate) ignore_events: bool,
+    /// Automatic segmentation: joint speed (rad per sample) above which the robot moves.
+    #[arg(long)]
+    pub(crate) motion_threshold: Option<f64>,
+    /// Automatic segmentation: stationary clusters closer than this (rad) are one posture.
+    #[arg(long)]
+    pub(crate) posture_tolerance: Option<f64>,
 }
 
 /// Reading and segmentation options shared by the commands that read files.
@@ -343,6 +385,44 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.force,
             )?;
             report::run(&opts, out)
+        }
+        Command::Live(a) => {
+            use std::io::IsTerminal;
+            let overrides = Overrides {
+                robot: a.robot,
+                kxd: a.kxd.as_deref().map(parse_kxd).transpose()?,
+                segment: SegmentOptions {
+                    motion_threshold_rad: a.motion_threshold,
+                    posture_tolerance_rad: a.posture_tolerance,
+                    ignore_events: a.ignore_events,
+                },
+                ..Overrides::default()
+            };
+            let output = match (a.json, std::io::stdout().is_terminal()) {
+                (true, _) => LiveOutput::Json,
+                (false, true) => LiveOutput::Terminal,
+                (false, false) => LiveOutput::Lines,
+            };
+            let duration = a
+                .duration
+                .map(|s| {
+                    std::time::Duration::try_from_secs_f64(s).map_err(|_| {
+                        nullstiff_analyze::AnalyzeError::Config(format!(
+                            "--duration {s}: seconds ≥ 0 expected"
+                        ))
+                    })
+                })
+                .transpose()?;
+            let opts = LiveOptions::from_config(
+                a.rig,
+                a.config.as_deref(),
+                &overrides,
+                a.target_rel_ci,
+                output,
+                a.once,
+                duration,
+            )?;
+            live::run(&opts, out)
         }
     }
 }

@@ -237,6 +237,15 @@ pub enum AnalyzeError {
     /// A bad configuration file.
     #[error("bad analysis configuration: {0}")]
     Config(String),
+    /// The live view's connection to the rig failed.
+    #[error("live view: {0}")]
+    Live(String),
+    /// The live view needs a robot model and none was given.
+    #[error(
+        "analyze live needs the robot: give --robot (a preset: mrr-r1, sia10f-planar, sia10f; or a robot \
+         file), or `robot` in --config; the live streams do not carry it"
+    )]
+    LiveNeedsRobot,
 }
 
 /// Result alias for the analysis library.

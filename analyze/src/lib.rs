@@ -24,6 +24,7 @@ pub mod commands;
 pub mod compare;
 mod error;
 pub mod fit;
+pub mod live;
 pub mod paper;
 pub mod predict;
 pub mod read;

@@ -508,6 +508,18 @@ pub enum AnyMessage {
 }
 
 impl AnyMessage {
+    /// Its header.
+    pub fn header(&self) -> &Header {
+        match self {
+            AnyMessage::JointState(m) => &m.header,
+            AnyMessage::Wrench(m) => &m.header,
+            AnyMessage::TcpPose(m) => &m.header,
+            AnyMessage::TcpDisplacement(m) => &m.header,
+            AnyMessage::Event(m) => &m.header,
+            AnyMessage::RecorderStats(m) => &m.header,
+        }
+    }
+
     /// The role of the message's type.
     pub fn role(&self) -> Role {
         match self {

@@ -10,8 +10,10 @@ mod walk;
 
 use std::path::Path;
 
+use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
+use nullstiff_schemas::ros::AnyMessage;
 use polars::prelude::DataFrame;
 
 pub use self::topics::TopicMap;
@@ -61,6 +63,34 @@ pub fn read_recording(path: &Path, topics: &TopicMap) -> Result<Recording> {
 /// without a summary (truncated, unindexed) are read in one pass up to the first damage.
 pub fn read_bytes(bytes: &[u8], path: &str, topics: &TopicMap) -> Result<Recording> {
     frames::recording(walk::walk(bytes, path, topics)?, path)
+}
+
+/// Samples received live, decoded into the same columns as a file's messages, so that a live
+/// analysis and a file's analysis run the same code from here on.
+#[derive(Default)]
+pub struct LiveColumns {
+    decoded: walk::Decoded,
+}
+
+impl LiveColumns {
+    /// One message of `role`, received at `log_ns`.
+    pub fn push(&mut self, role: Role, message: AnyMessage, log_ns: u64) {
+        self.decoded.messages += 1;
+        self.decoded.push(role, message, log_ns);
+    }
+
+    /// The recording of what was pushed, named `name`, with `extras` as its metadata.
+    pub fn into_recording(self, name: &str, extras: FileExtras) -> Result<Recording> {
+        frames::recording(
+            walk::Walked {
+                decoded: self.decoded,
+                channels: Default::default(),
+                extras,
+                warnings: Vec::new(),
+            },
+            name,
+        )
+    }
 }
 
 #[cfg(test)]

@@ -46,6 +46,12 @@ impl Decoded {
             self.decode_errors += 1;
             return;
         };
+        self.push(role, message, log);
+    }
+
+    /// One decoded message of `role`, logged at `log` (ns): what a file's message and a live sample
+    /// both go through.
+    pub(super) fn push(&mut self, role: Role, message: AnyMessage, log: u64) {
         match (role, message) {
             (Role::Wrench, AnyMessage::Wrench(w)) => {
                 let (f, t) = (&w.wrench.force, &w.wrench.torque);
