@@ -1,7 +1,7 @@
 //! The live analysis of one rig, without I/O: samples go in, posture fits and warnings come out.
 //!
 //! Online, the session only decides *when* a posture is over and which samples are its own. The fit
-//! itself is the file's: the posture's samples become a [`Recording`] through the same decoding a
+//! itself is the file's: the posture's samples become a [`crate::read::Recording`] through the same decoding a
 //! file's messages go through ([`LiveColumns`]), and [`align`], [`segment`] and [`fit_posture`] run
 //! on it unchanged. So the live numbers are the numbers `analyze fit` gives on the recording.
 //!
@@ -35,13 +35,16 @@ use crate::segment::{SegmentOptions, align, segment};
 /// Samples kept before a posture's first sample, so that its first samples find their nearest
 /// tracker and joint samples as they do in the file.
 const MARGIN_NS: i64 = 200_000_000;
+/// Samples kept for the margin of the next posture: more than the margin, since a posture found by
+/// its joints at rest starts some samples before it is found.
+const RECENT_NS: i64 = 2 * MARGIN_NS;
 /// A posture is fitted once every stream has passed the end of its last zero plateau by this much ...
 const SETTLE_NS: i64 = 5_000_000;
 /// ... or this long after that end arrived, whichever is first (a stream may have stopped).
 const SETTLE_WAIT: Duration = Duration::from_millis(50);
 /// The file's rules: stationary runs shorter than this many joint samples are motion.
 const MIN_RUN: usize = 10;
-/// Joint steps between re-estimates of the motion threshold.
+/// Joint steps between re-estimates of the motion threshold, at least.
 const THRESHOLD_EVERY: usize = 256;
 /// Seconds of the current load shown as traces.
 pub const TRACE_SECONDS: f64 = 20.0;
@@ -130,11 +133,11 @@ struct Entry {
 }
 
 /// A posture being measured.
-#[derive(Debug, Clone)]
 struct Open {
     index: usize,
-    /// Time of its first sample or event (ns).
-    start_ns: i64,
+    /// Its samples as they arrive, from [`MARGIN_NS`] before its start, in the file's columns: the
+    /// fit then only has to build the frames.
+    columns: LiveColumns,
     /// Its trial events (event segmentation).
     events: Vec<Entry>,
     /// Mean of its joint samples at rest (automatic segmentation).
@@ -145,10 +148,18 @@ struct Open {
 }
 
 impl Open {
-    fn new(index: usize, start_ns: i64, dof: usize) -> Self {
+    /// A posture starting at `start_ns`, with the samples of `recent` from its margin on.
+    fn new(index: usize, start_ns: i64, dof: usize, recent: &VecDeque<Entry>) -> Self {
+        let mut columns = LiveColumns::default();
+        for e in recent
+            .iter()
+            .filter(|e| e.t_ns >= start_ns.saturating_sub(MARGIN_NS))
+        {
+            columns.push(e.message.role(), e.message.clone(), e.log_ns);
+        }
         Self {
             index,
-            start_ns,
+            columns,
             events: Vec::new(),
             q_sum: DVector::zeros(dof),
             q_count: 0,
@@ -162,7 +173,6 @@ impl Open {
 }
 
 /// A posture whose end has arrived, waiting for the streams to pass it.
-#[derive(Debug, Clone)]
 struct Closing {
     open: Open,
     /// End of its last zero plateau (ns); `None`: the end of the data.
@@ -187,6 +197,7 @@ struct Motion {
     last_q: Option<DVector<f64>>,
     steps: Vec<f64>,
     threshold: f64,
+    next_estimate: usize,
     at_rest: usize,
     /// Stamp of the first joint sample of the current run at rest.
     rest_since_ns: i64,
@@ -205,7 +216,9 @@ impl Motion {
         }
         let step = (q - last).amax();
         self.steps.push(step);
-        if self.steps.len() % THRESHOLD_EVERY == 1 || self.threshold == 0.0 {
+        if self.steps.len() >= self.next_estimate {
+            // Ever rarer as the trial goes on, so that the median costs O(1) per sample.
+            self.next_estimate = self.steps.len() + (self.steps.len() / 16).max(THRESHOLD_EVERY);
             // The file's rule, on the steps so far: at rest the step is encoder noise or deflection.
             let mut sorted = self.steps.clone();
             let mid = sorted.len() / 2;
@@ -250,7 +263,8 @@ pub struct Progress {
 pub struct Session {
     opts: SessionOptions,
     components: Vec<usize>,
-    buffer: VecDeque<Entry>,
+    /// The data samples of the last [`RECENT_NS`], for the margin of the next posture.
+    recent: VecDeque<Entry>,
     /// Events seen: segmentation by events from then on.
     with_events: bool,
     open: Option<Open>,
@@ -296,7 +310,7 @@ impl Session {
         let components = task_components(&opts.robot)?;
         Ok(Self {
             components,
-            buffer: VecDeque::new(),
+            recent: VecDeque::new(),
             with_events: false,
             open: None,
             closing: None,
@@ -399,12 +413,26 @@ impl Session {
             }
             _ => {}
         }
-        if stream(role).is_some() || role == Role::Events {
-            self.buffer.push_back(Entry {
+        if stream(role).is_some() {
+            for open in [self.open.as_mut(), self.closing.as_mut().map(|c| &mut c.open)]
+                .into_iter()
+                .flatten()
+            {
+                open.columns.push(role, message.clone(), log_ns);
+            }
+            self.recent.push_back(Entry {
                 t_ns,
                 log_ns,
                 message,
             });
+            let newest = self.latest_ns.iter().copied().max().unwrap_or(i64::MIN);
+            while self
+                .recent
+                .front()
+                .is_some_and(|e| e.t_ns < newest.saturating_sub(RECENT_NS))
+            {
+                self.recent.pop_front();
+            }
         }
         self.try_fit(arrived);
     }
@@ -412,11 +440,6 @@ impl Session {
     /// Fits a posture whose end has passed on every stream, or waited long enough; call it when idle.
     pub fn tick(&mut self, now: Instant) {
         self.try_fit(now);
-        if self.open.is_none() && self.closing.is_none() {
-            // Nothing is being measured: keep only the margin before whatever comes next.
-            let newest = self.latest_ns.iter().copied().max().unwrap_or(i64::MIN);
-            self.trim_before(newest.saturating_sub(MARGIN_NS));
-        }
     }
 
     /// The end of the data: the open posture is fitted with what arrived.
@@ -452,7 +475,10 @@ impl Session {
         };
         let Some(index) = index else { return };
         let dof = self.opts.robot.dof();
-        let open = self.open.get_or_insert_with(|| Open::new(index, entry.t_ns, dof));
+        let recent = &self.recent;
+        let open = self
+            .open
+            .get_or_insert_with(|| Open::new(index, entry.t_ns, dof, recent));
         if !label.is_empty() && label != "zero" && !open.loads_seen.iter().any(|l| l == label) {
             open.loads_seen.push(label.to_string());
         }
@@ -489,7 +515,7 @@ impl Session {
             .as_ref()
             .is_none_or(|last| (q - last).amax() >= tolerance);
         if at_rest >= MIN_RUN && new_place && self.closing.is_none() {
-            let mut open = Open::new(self.next_index, self.motion.rest_since_ns, q.len());
+            let mut open = Open::new(self.next_index, self.motion.rest_since_ns, q.len(), &self.recent);
             open.q_sum = q * at_rest as f64;
             open.q_count = at_rest;
             self.next_index += 1;
@@ -717,42 +743,9 @@ impl Session {
         }
     }
 
-    fn trim_before(&mut self, t_ns: i64) {
-        while self.buffer.front().is_some_and(|e| e.t_ns < t_ns) {
-            self.buffer.pop_front();
-        }
-    }
-
-    /// Where the samples still needed begin once `closing` is fitted: the margin before the next
-    /// posture, or before the end of this one.
-    fn keep_from(&self, closing: &Closing) -> i64 {
-        match (&self.open, closing.end_ns) {
-            (Some(open), _) => open.start_ns,
-            (None, Some(end)) => end,
-            (None, None) => i64::MAX,
-        }
-        .saturating_sub(MARGIN_NS)
-    }
-
-    /// The posture's samples as a recording, through the file's decoding. Samples no later posture
-    /// needs are moved out of the buffer rather than copied (at lab rates a posture is some 10⁵ of
-    /// them).
-    fn recording_of(&mut self, closing: &Closing) -> crate::Result<crate::read::Recording> {
-        let from = closing.open.start_ns.saturating_sub(MARGIN_NS);
-        let to = closing.end_ns.map_or(i64::MAX, |e| e.saturating_add(MARGIN_NS));
-        let keep_from = self.keep_from(closing);
-        let wanted = |e: &Entry| e.t_ns >= from && e.t_ns <= to && !matches!(e.message, AnyMessage::Event(_));
-        let mut columns = LiveColumns::default();
-        while self.buffer.front().is_some_and(|e| e.t_ns < keep_from) {
-            if let Some(e) = self.buffer.pop_front()
-                && wanted(&e)
-            {
-                columns.push(e.message.role(), e.message, e.log_ns);
-            }
-        }
-        for e in self.buffer.iter().filter(|e| wanted(e)) {
-            columns.push(e.message.role(), e.message.clone(), e.log_ns);
-        }
+    /// The posture's samples as a recording, through the file's decoding.
+    fn recording_of(&self, closing: &mut Closing) -> crate::Result<crate::read::Recording> {
+        let mut columns = std::mem::take(&mut closing.open.columns);
         if self.with_events {
             for e in closing.open.events.iter().chain(&closing.closing_event) {
                 columns.push(Role::Events, e.message.clone(), e.log_ns);
@@ -761,9 +754,9 @@ impl Session {
         columns.into_recording(&self.opts.name, FileExtras::default())
     }
 
-    fn fit_closed(&mut self, closing: Closing) {
+    fn fit_closed(&mut self, mut closing: Closing) {
         let index = closing.open.index;
-        match self.fit_one(&closing) {
+        match self.fit_one(&mut closing) {
             Ok((fit, warnings)) => {
                 for w in warnings {
                     self.warn_once(&w, w.clone());
@@ -807,13 +800,10 @@ impl Session {
             }
             Err(e) => self.warn(Some(index), format!("posture {index} could not be fitted: {e}")),
         }
-        // Samples before the next posture's margin are no longer needed.
-        let keep_from = self.keep_from(&closing);
-        self.trim_before(keep_from);
     }
 
     /// The file's alignment, segmentation and fit, on the posture's samples.
-    fn fit_one(&mut self, closing: &Closing) -> crate::Result<(PostureFit, Vec<String>)> {
+    fn fit_one(&self, closing: &mut Closing) -> crate::Result<(PostureFit, Vec<String>)> {
         let rec = self.recording_of(closing)?;
         let (aligned, warnings) = align(&rec, &self.opts.robot)?;
         let opts = SegmentOptions {
