@@ -83,15 +83,9 @@ pub(crate) struct LiveArgs {
     /// Stop after this many seconds.
     #[arg(long)]
     pub(crate) duration: Option<f64>,
-    /// Segment automatically even when the rig sends trial events.
-    #[arg(long)]
-    pub(crate) ignore_events: bool,
-    /// Automatic segmentation: joint speed (rad per sample) above which the robot moves.
-    #[arg(long)]
-    pub(crate) motion_threshold: Option<f64>,
-    /// Automatic segmentation: stationary clusters closer than this (rad) are one posture.
-    #[arg(long)]
-    pub(crate) posture_tolerance: Option<f64>,
+    /// Segmentation.
+    #[command(flatten)]
+    pub(crate) segment: SegmentArgs,
 }
 
 /// Reading and segmentation options shared by the commands that read files.
@@ -109,7 +103,15 @@ pub(crate) struct InputArgs {
     /// Robot preset or robot file; overrides the robot the file describes.
     #[arg(long)]
     pub(crate) robot: Option<String>,
-    /// Segment automatically even when the file has trial events.
+    /// Segmentation.
+    #[command(flatten)]
+    pub(crate) segment: SegmentArgs,
+}
+
+/// Segmentation thresholds, for a file and live alike.
+#[derive(Debug, Args, Clone)]
+pub(crate) struct SegmentArgs {
+    /// Segment automatically even when there are trial events.
     #[arg(long)]
     pub(crate) ignore_events: bool,
     /// Automatic segmentation: joint speed (rad per sample) above which the robot moves.
@@ -118,6 +120,16 @@ pub(crate) struct InputArgs {
     /// Automatic segmentation: stationary clusters closer than this (rad) are one posture.
     #[arg(long)]
     pub(crate) posture_tolerance: Option<f64>,
+}
+
+impl From<&SegmentArgs> for SegmentOptions {
+    fn from(a: &SegmentArgs) -> Self {
+        Self {
+            motion_threshold_rad: a.motion_threshold,
+            posture_tolerance_rad: a.posture_tolerance,
+            ignore_events: a.ignore_events,
+        }
+    }
 }
 
 /// Output selection.
@@ -290,11 +302,7 @@ impl InputArgs {
             robot: self.robot.clone(),
             joint_stiffness: optional_vector("--joint-stiffness", joint_stiffness)?,
             kxd: kxd.map(parse_kxd).transpose()?,
-            segment: SegmentOptions {
-                motion_threshold_rad: self.motion_threshold,
-                posture_tolerance_rad: self.posture_tolerance,
-                ignore_events: self.ignore_events,
-            },
+            segment: (&self.segment).into(),
         })
     }
 }
@@ -391,11 +399,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let overrides = Overrides {
                 robot: a.robot,
                 kxd: a.kxd.as_deref().map(parse_kxd).transpose()?,
-                segment: SegmentOptions {
-                    motion_threshold_rad: a.motion_threshold,
-                    posture_tolerance_rad: a.posture_tolerance,
-                    ignore_events: a.ignore_events,
-                },
+                segment: (&a.segment).into(),
                 ..Overrides::default()
             };
             let output = match (a.json, std::io::stdout().is_terminal()) {

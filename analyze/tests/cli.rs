@@ -195,3 +195,44 @@ fn exit_status_is_0_on_success_1_on_a_data_error_2_on_a_usage_error() {
     assert_eq!(status(&["predict", "--q", "0,0"]).status.code(), Some(2));
     assert_eq!(status(&["no-such-command"]).status.code(), Some(2));
 }
+
+#[test]
+fn live_refuses_what_it_cannot_work_with_before_it_subscribes() {
+    let code = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_analyze"))
+            .args(args)
+            .output()
+            .unwrap();
+        (
+            out.status.code(),
+            String::from_utf8_lossy(&out.stderr).into_owned(),
+        )
+    };
+    let (status, err) = code(&["live", "--rig", "cli"]);
+    assert_eq!(status, Some(1), "{err}");
+    assert!(err.contains("--robot"), "{err}");
+    let (status, err) = code(&[
+        "live",
+        "--rig",
+        "cli",
+        "--robot",
+        "sia10f-planar",
+        "--target-rel-ci",
+        "5",
+    ]);
+    assert_eq!(status, Some(1), "{err}");
+    assert!(err.contains("--target-rel-ci 5"), "{err}");
+    let (status, err) = code(&[
+        "live",
+        "--rig",
+        "cli",
+        "--robot",
+        "sia10f-planar",
+        "--kxd",
+        "1,2,3",
+    ]);
+    assert_eq!(status, Some(1), "{err}");
+    assert!(err.contains("--kxd"), "{err}");
+    let (status, _) = code(&["live", "--robot", "sia10f-planar"]);
+    assert_eq!(status, Some(2), "--rig is required");
+}

@@ -137,6 +137,8 @@ pub fn run(opts: &LiveOptions, out: &mut dyn Write) -> Result<()> {
         target_rel_ci: opts.target_rel_ci,
         name: format!("live:{}", opts.rig),
     })?;
+    // iceoryx2's warning that no config file exists is noise to an operator; IOX2_LOG_LEVEL still wins.
+    iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);
     let node = NodeBuilder::new()
         .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
         .create::<ipc::Service>()
