@@ -88,6 +88,7 @@ pub mod control;
 #[cfg(feature = "dds")]
 pub mod dds;
 mod error;
+pub mod fast;
 pub mod file;
 pub mod layout;
 pub mod live;

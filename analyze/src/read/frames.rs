@@ -25,22 +25,34 @@ pub(super) struct Columns {
 
 impl Columns {
     pub(super) fn push(&mut self, stamp_ns: u64, log_ns: u64, values: &[f64]) {
+        self.push_values(stamp_ns, log_ns, values.iter().copied());
+    }
+
+    /// [`Columns::push`] from values read in place.
+    pub(super) fn push_values(
+        &mut self,
+        stamp_ns: u64,
+        log_ns: u64,
+        values: impl ExactSizeIterator<Item = f64>,
+    ) {
         if self.v.is_empty() {
             self.v = vec![Vec::new(); values.len()];
         }
         if stamp_ns == 0 {
             self.stamps_missing += 1;
         }
-        if values.iter().any(|v| !v.is_finite()) {
+        let mut finite = true;
+        for (col, x) in self.v.iter_mut().zip(values) {
+            finite &= x.is_finite();
+            col.push(x);
+        }
+        if !finite {
             self.non_finite += 1;
             self.first_non_finite_ns.get_or_insert(stamp_ns);
         }
         // Stamps past 2262 (i64 ns) saturate instead of wrapping to times before 1970.
         self.t.push(i64::try_from(stamp_ns).unwrap_or(i64::MAX));
         self.log_t.push(i64::try_from(log_ns).unwrap_or(i64::MAX));
-        for (col, &x) in self.v.iter_mut().zip(values) {
-            col.push(x);
-        }
     }
 
     pub(super) fn append(&mut self, other: Columns) {

@@ -58,6 +58,8 @@ pub(super) struct ChannelInfo {
     pub(super) topic: String,
     pub(super) schema: String,
     pub(super) role: Option<Role>,
+    /// The role of the schema's type, which picks its decoder.
+    pub(super) schema_role: Option<Role>,
 }
 
 /// The channels of a file by id, each with the role the [`TopicMap`] gives it.
@@ -80,7 +82,16 @@ impl Channels {
     /// Adds a channel without checking for a second channel of its role (see [`Channels::check`]).
     pub(super) fn insert(&mut self, topics: &TopicMap, id: u16, topic: String, schema: String) {
         let role = topics.role_of(&topic, &schema);
-        self.by_id.insert(id, ChannelInfo { topic, schema, role });
+        let schema_role = Role::from_schema_name(&schema);
+        self.by_id.insert(
+            id,
+            ChannelInfo {
+                topic,
+                schema,
+                role,
+                schema_role,
+            },
+        );
     }
 
     /// Fails if two channels carry one role by their schema alone: only an override can choose.

@@ -6,6 +6,7 @@ use std::collections::BTreeMap;
 
 use mcap::records::{Record, op};
 use nullstiff_schemas::Role;
+use nullstiff_schemas::fast;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::records::{
@@ -34,6 +35,9 @@ pub(super) struct Decoded {
     pub(super) joint_mismatches: u64,
     pub(super) messages: u64,
     pub(super) counts: BTreeMap<u16, u64>,
+    /// The encoded name list of a joint state whose names are `joint_names` in order: a later
+    /// message with these bytes is read in place.
+    joint_names_cdr: Vec<u8>,
 }
 
 impl Decoded {
@@ -42,11 +46,60 @@ impl Decoded {
         *self.counts.entry(channel_id).or_default() += 1;
         let Some(info) = info else { return };
         let Some(role) = info.role else { return };
+        if info.schema_role == Some(role) && self.read_in_place(role, log, data) {
+            return;
+        }
         let Ok(message) = decode_any(&info.schema, data) else {
             self.decode_errors += 1;
             return;
         };
+        let names_in_order = matches!(&message, AnyMessage::JointState(j)
+            if !j.name.is_empty() && (self.joint_names.is_empty() || j.name == self.joint_names));
         self.push(role, message, log);
+        if names_in_order
+            && self.joint_names_cdr.is_empty()
+            && let Some(j) = fast::joint_state(data, None)
+        {
+            self.joint_names_cdr = j.names.to_vec();
+        }
+    }
+
+    /// The known types, read from their bytes without decoding them ([`fast`]); `false` leaves the
+    /// message to the general decoder (the first joint state, a changed name list, anything odd).
+    fn read_in_place(&mut self, role: Role, log: u64, data: &[u8]) -> bool {
+        let stamp = |t: nullstiff_schemas::ros::Time| t.to_ns().unwrap_or(0);
+        match role {
+            Role::Wrench => {
+                let Some(w) = fast::wrench(data) else { return false };
+                self.wrench.frame.get_or_insert_with(|| w.frame_id.to_string());
+                self.wrench.push(stamp(w.stamp), log, &w.values);
+            }
+            Role::TcpPose => {
+                let Some(p) = fast::pose(data) else { return false };
+                self.pose.frame.get_or_insert_with(|| p.frame_id.to_string());
+                self.pose.push(stamp(p.stamp), log, &p.values);
+            }
+            Role::TcpDisplacement => {
+                let Some(d) = fast::vector3(data) else {
+                    return false;
+                };
+                self.disp.push(stamp(d.stamp), log, &d.values);
+            }
+            Role::JointState => {
+                if self.joint_names_cdr.is_empty() {
+                    return false;
+                }
+                let Some(j) = fast::joint_state(data, Some(&self.joint_names_cdr)) else {
+                    return false;
+                };
+                if j.names != self.joint_names_cdr.as_slice() || j.position.len() != self.joint_names.len() {
+                    return false;
+                }
+                self.joints.push_values(stamp(j.stamp), log, j.position.iter());
+            }
+            _ => return false,
+        }
+        true
     }
 
     /// One decoded message of `role`, logged at `log` (ns): what a file's message and a live sample
@@ -412,6 +465,149 @@ fn decode_chunks(
         damage.chunks += part_damage.chunks;
         if let Some(cause) = part_damage.first_chunk {
             damage.first_chunk.get_or_insert(cause);
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use nullstiff_schemas::ros::{
+        Header, JointState, Pose, PoseStamped, Quaternion, Time, Vector3, Vector3Stamped, Wrench,
+        WrenchStamped, encode,
+    };
+    use polars::prelude::DataFrame;
+
+    use super::*;
+
+    fn header(k: u64) -> Header {
+        Header {
+            stamp: Time {
+                sec: 1_700_000_000 + (k / 1000) as i32,
+                nanosec: (k % 1000) as u32 * 1_000_000,
+            },
+            frame_id: if k.is_multiple_of(7) {
+                "tool0".into()
+            } else {
+                "base_link".into()
+            },
+        }
+    }
+
+    fn joints(k: u64, names: &[&str]) -> Vec<u8> {
+        let x = k as f64;
+        encode(&JointState {
+            header: header(k),
+            name: names.iter().map(|n| n.to_string()).collect(),
+            position: (0..names.len()).map(|i| 0.1 * x + i as f64).collect(),
+            velocity: vec![0.5; names.len() * (k as usize % 2)],
+            effort: Vec::new(),
+        })
+        .unwrap()
+    }
+
+    /// A stream of every role's messages, with joint states whose names are in order, reordered,
+    /// foreign or missing, a truncated message and one with trailing garbage.
+    fn messages() -> Vec<(Role, Vec<u8>)> {
+        let mut out = Vec::new();
+        for k in 0..60u64 {
+            let x = k as f64;
+            let names: &[&str] = match k % 10 {
+                3 => &["c", "a", "b"],
+                5 => &["x", "y", "z"],
+                8 => &[],
+                _ => &["a", "b", "c"],
+            };
+            out.push((Role::JointState, joints(k, names)));
+            let w = encode(&WrenchStamped {
+                header: header(k),
+                wrench: Wrench {
+                    force: Vector3 { x, y: -x, z: 0.5 },
+                    torque: Vector3 { x: 0.1, y: 0.2, z: x },
+                },
+            })
+            .unwrap();
+            let mut broken = w.clone();
+            match k % 13 {
+                4 => broken.truncate(broken.len() - 3),
+                9 => broken.extend([1; 12]),
+                _ => {}
+            }
+            out.push((Role::Wrench, broken));
+            out.push((
+                Role::TcpPose,
+                encode(&PoseStamped {
+                    header: header(k),
+                    pose: Pose {
+                        position: Vector3 { x: 0.5, y: x, z: 0.2 },
+                        orientation: Quaternion {
+                            x: 0.0,
+                            y: 0.0,
+                            z: 0.0,
+                            w: 1.0,
+                        },
+                    },
+                })
+                .unwrap(),
+            ));
+            out.push((
+                Role::TcpDisplacement,
+                encode(&Vector3Stamped {
+                    header: header(k),
+                    vector: Vector3 {
+                        x: 1e-6 * x,
+                        y: 0.0,
+                        z: -1e-6,
+                    },
+                })
+                .unwrap(),
+            ));
+        }
+        out
+    }
+
+    fn decoded(in_place: bool) -> Decoded {
+        let mut d = Decoded::default();
+        for (i, (role, data)) in messages().into_iter().enumerate() {
+            let info = ChannelInfo {
+                topic: role.default_topic().into(),
+                schema: role.ros_type().into(),
+                role: Some(role),
+                // Without the schema's role no message is read in place.
+                schema_role: in_place.then_some(role),
+            };
+            d.message(role as u16, Some(&info), 1_000 + i as u64, &data);
+        }
+        d
+    }
+
+    fn frames(d: Decoded) -> Vec<Option<DataFrame>> {
+        let walked = Walked {
+            decoded: d,
+            channels: Channels::default(),
+            extras: FileExtras::default(),
+            warnings: Vec::new(),
+        };
+        let rec = super::super::frames::recording(walked, "memory").unwrap();
+        assert!(rec.warnings.iter().any(|w| w.contains("could not be decoded")));
+        assert_eq!(rec.joint_names, ["a", "b", "c"]);
+        vec![Some(rec.wrench), Some(rec.joints), rec.pose, rec.displacement]
+    }
+
+    #[test]
+    fn messages_read_in_place_give_the_general_decoders_columns() {
+        let (fast, general) = (decoded(true), decoded(false));
+        assert!(
+            !fast.joint_names_cdr.is_empty(),
+            "joint states were read in place"
+        );
+        assert_eq!(
+            (fast.decode_errors, fast.joint_mismatches, fast.messages),
+            (general.decode_errors, general.joint_mismatches, general.messages)
+        );
+        assert_eq!(fast.decode_errors, 9, "the truncated and padded wrenches");
+        for (f, g) in frames(fast).into_iter().zip(frames(general)) {
+            let (f, g) = (f.unwrap(), g.unwrap());
+            assert!(f.equals_missing(&g), "{f}\n{g}");
         }
     }
 }

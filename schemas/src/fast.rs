@@ -1,0 +1,388 @@
+//! The fields the analysis reads, straight from a message's CDR bytes: no allocation, no serde.
+//!
+//! Each reader walks the whole message as [`crate::ros::decode`] does, with the same bounds, padding,
+//! string and trailing-byte rules, but keeps only what the analysis uses (stamp, frame, the values)
+//! and borrows the rest. It answers `None` for anything it does not take on itself: big-endian
+//! payloads, and every message the general decoder would refuse. The caller then asks the general
+//! decoder, which decides. So where a reader answers, its answer is the general decoder's; the
+//! tests and the `fast_cdr` fuzz target hold the two to that.
+
+use crate::ros::{MAX_MESSAGE_BYTES, MAX_TRAILING_PADDING, Time};
+
+/// A cursor over a little-endian CDR body (after the 4-byte encapsulation header); alignment is
+/// relative to the body's start, as in CDR.
+struct Body<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Body<'a> {
+    /// The body of a little-endian message within the general decoder's size limit.
+    fn of(data: &'a [u8]) -> Option<Self> {
+        if data.len() > MAX_MESSAGE_BYTES {
+            return None;
+        }
+        match data.split_first_chunk::<4>() {
+            Some(([0x00, 0x01, _, _], bytes)) => Some(Self { bytes, at: 0 }),
+            _ => None,
+        }
+    }
+
+    fn take(&mut self, n: usize) -> Option<&'a [u8]> {
+        let end = self.at.checked_add(n)?;
+        let out = self.bytes.get(self.at..end)?;
+        self.at = end;
+        Some(out)
+    }
+
+    fn align(&mut self, n: usize) -> Option<()> {
+        let pad = (n - self.at % n) % n;
+        self.take(pad).map(|_| ())
+    }
+
+    fn u32(&mut self) -> Option<u32> {
+        self.align(4)?;
+        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+
+    fn i32(&mut self) -> Option<i32> {
+        self.align(4)?;
+        Some(i32::from_le_bytes(self.take(4)?.try_into().ok()?))
+    }
+
+    fn f64(&mut self) -> Option<f64> {
+        self.align(8)?;
+        Some(f64::from_le_bytes(self.take(8)?.try_into().ok()?))
+    }
+
+    fn f64s<const N: usize>(&mut self) -> Option<[f64; N]> {
+        let mut out = [0.0; N];
+        for v in &mut out {
+            *v = self.f64()?;
+        }
+        Some(out)
+    }
+
+    /// A string's bytes without its terminator, unchecked: the length counts the terminator, whose
+    /// value the general decoder does not check, and an empty string may lack it.
+    fn raw_str(&mut self) -> Option<&'a [u8]> {
+        let len = self.u32()? as usize;
+        let bytes = self.take(len)?;
+        Some(bytes.split_last().map_or(bytes, |(_, contents)| contents))
+    }
+
+    fn str(&mut self) -> Option<&'a str> {
+        std::str::from_utf8(self.raw_str()?).ok()
+    }
+
+    /// A `sequence<double>` as its raw little-endian bytes.
+    fn f64_seq(&mut self) -> Option<F64s<'a>> {
+        let count = self.u32()? as usize;
+        if count > 0 {
+            self.align(8)?;
+        }
+        Some(F64s(self.take(count.checked_mul(8)?)?))
+    }
+
+    /// The header: stamp and frame.
+    fn header(&mut self) -> Option<(Time, &'a str)> {
+        let sec = self.i32()?;
+        let nanosec = self.u32()?;
+        Some((Time { sec, nanosec }, self.str()?))
+    }
+
+    /// Ends the message: what is left is at most the padding the general decoder allows.
+    fn end(self) -> Option<()> {
+        (self.bytes.len() - self.at <= MAX_TRAILING_PADDING).then_some(())
+    }
+}
+
+/// A `sequence<double>` in place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct F64s<'a>(&'a [u8]);
+
+impl F64s<'_> {
+    /// Number of values.
+    pub fn len(&self) -> usize {
+        self.0.len() / 8
+    }
+
+    /// Whether it holds no value.
+    pub fn is_empty(&self) -> bool {
+        self.0.is_empty()
+    }
+
+    /// The values in order.
+    pub fn iter(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
+        self.0
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+    }
+}
+
+/// A stamped message's stamp, frame and values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stamped<'a, const N: usize> {
+    /// `header.stamp`.
+    pub stamp: Time,
+    /// `header.frame_id`.
+    pub frame_id: &'a str,
+    /// The values in the message's order.
+    pub values: [f64; N],
+}
+
+/// `geometry_msgs/msg/WrenchStamped`: force x, y, z then torque x, y, z.
+pub fn wrench(data: &[u8]) -> Option<Stamped<'_, 6>> {
+    let mut b = Body::of(data)?;
+    let (stamp, frame_id) = b.header()?;
+    let values = b.f64s::<6>()?;
+    b.end()?;
+    Some(Stamped {
+        stamp,
+        frame_id,
+        values,
+    })
+}
+
+/// `geometry_msgs/msg/PoseStamped`: position x, y, z then orientation x, y, z, w.
+pub fn pose(data: &[u8]) -> Option<Stamped<'_, 7>> {
+    let mut b = Body::of(data)?;
+    let (stamp, frame_id) = b.header()?;
+    let values = b.f64s::<7>()?;
+    b.end()?;
+    Some(Stamped {
+        stamp,
+        frame_id,
+        values,
+    })
+}
+
+/// `geometry_msgs/msg/Vector3Stamped`: x, y, z.
+pub fn vector3(data: &[u8]) -> Option<Stamped<'_, 3>> {
+    let mut b = Body::of(data)?;
+    let (stamp, frame_id) = b.header()?;
+    let values = b.f64s::<3>()?;
+    b.end()?;
+    Some(Stamped {
+        stamp,
+        frame_id,
+        values,
+    })
+}
+
+/// A `sensor_msgs/msg/JointState` in place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Joints<'a> {
+    /// `header.stamp`.
+    pub stamp: Time,
+    /// `header.frame_id`.
+    pub frame_id: &'a str,
+    /// The name list as it is encoded (count, then each string), to compare with another message's.
+    pub names: &'a [u8],
+    /// Positions (rad).
+    pub position: F64s<'a>,
+}
+
+/// `sensor_msgs/msg/JointState`. The names are checked for UTF-8 unless their encoding equals
+/// `known_names`, the encoding of a name list already decoded, so an unchanged list costs a compare.
+pub fn joint_state<'a>(data: &'a [u8], known_names: Option<&[u8]>) -> Option<Joints<'a>> {
+    let mut b = Body::of(data)?;
+    let (stamp, frame_id) = b.header()?;
+    b.align(4)?;
+    let names_start = b.at;
+    let count = b.u32()?;
+    for _ in 0..count {
+        b.raw_str()?;
+    }
+    let names = b.bytes.get(names_start..b.at)?;
+    if known_names != Some(names) {
+        // The same walk again, checking each name this time.
+        let mut again = Body {
+            bytes: b.bytes,
+            at: names_start + 4,
+        };
+        for _ in 0..count {
+            again.str()?;
+        }
+    }
+    let position = b.f64_seq()?;
+    b.f64_seq()?;
+    b.f64_seq()?;
+    b.end()?;
+    Some(Joints {
+        stamp,
+        frame_id,
+        names,
+        position,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use proptest::prelude::*;
+
+    use super::*;
+    use crate::ros::{
+        Header, JointState, Point, Pose, PoseStamped, Quaternion, Vector3, Vector3Stamped, Wrench,
+        WrenchStamped, decode, encode,
+    };
+
+    fn header(sec: i32, nanosec: u32, frame: &str) -> Header {
+        Header {
+            stamp: Time { sec, nanosec },
+            frame_id: frame.into(),
+        }
+    }
+
+    /// Where the fast reader answers, the general decoder decodes the same message.
+    fn agree(data: &[u8]) {
+        if let Some(w) = wrench(data) {
+            let g: WrenchStamped = decode(data).expect("the general decoder refuses what the fast one read");
+            let (f, t) = (g.wrench.force, g.wrench.torque);
+            assert_eq!(
+                (w.stamp, w.frame_id),
+                (g.header.stamp, g.header.frame_id.as_str())
+            );
+            assert_eq!(
+                w.values.map(f64::to_bits),
+                [f.x, f.y, f.z, t.x, t.y, t.z].map(f64::to_bits)
+            );
+        }
+        if let Some(p) = pose(data) {
+            let g: PoseStamped = decode(data).expect("pose");
+            let (x, q) = (g.pose.position, g.pose.orientation);
+            assert_eq!(
+                (p.stamp, p.frame_id),
+                (g.header.stamp, g.header.frame_id.as_str())
+            );
+            assert_eq!(
+                p.values.map(f64::to_bits),
+                [x.x, x.y, x.z, q.x, q.y, q.z, q.w].map(f64::to_bits)
+            );
+        }
+        if let Some(v) = vector3(data) {
+            let g: Vector3Stamped = decode(data).expect("vector3");
+            assert_eq!(
+                (v.stamp, v.frame_id),
+                (g.header.stamp, g.header.frame_id.as_str())
+            );
+            let x = g.vector;
+            assert_eq!(v.values.map(f64::to_bits), [x.x, x.y, x.z].map(f64::to_bits));
+        }
+        if let Some(j) = joint_state(data, None) {
+            let g: JointState = decode(data).expect("joint state");
+            assert_eq!(
+                (j.stamp, j.frame_id),
+                (g.header.stamp, g.header.frame_id.as_str())
+            );
+            let position: Vec<u64> = j.position.iter().map(f64::to_bits).collect();
+            assert_eq!(
+                position,
+                g.position.iter().map(|v| v.to_bits()).collect::<Vec<_>>()
+            );
+        }
+    }
+
+    fn samples(sec: i32, nanosec: u32, frame: &str, names: &[String], v: &[f64]) -> Vec<Vec<u8>> {
+        let at = |i: usize| v.get(i).copied().unwrap_or(0.5);
+        vec![
+            encode(&WrenchStamped {
+                header: header(sec, nanosec, frame),
+                wrench: Wrench {
+                    force: Vector3 {
+                        x: at(0),
+                        y: at(1),
+                        z: at(2),
+                    },
+                    torque: Vector3 {
+                        x: at(3),
+                        y: at(4),
+                        z: at(5),
+                    },
+                },
+            })
+            .unwrap(),
+            encode(&PoseStamped {
+                header: header(sec, nanosec, frame),
+                pose: Pose {
+                    position: Point {
+                        x: at(0),
+                        y: at(1),
+                        z: at(2),
+                    },
+                    orientation: Quaternion {
+                        x: at(3),
+                        y: at(4),
+                        z: at(5),
+                        w: at(6),
+                    },
+                },
+            })
+            .unwrap(),
+            encode(&Vector3Stamped {
+                header: header(sec, nanosec, frame),
+                vector: Vector3 {
+                    x: at(0),
+                    y: at(1),
+                    z: at(2),
+                },
+            })
+            .unwrap(),
+            encode(&JointState {
+                header: header(sec, nanosec, frame),
+                name: names.to_vec(),
+                position: v.to_vec(),
+                velocity: v.iter().take(names.len() % 3).copied().collect(),
+                effort: Vec::new(),
+            })
+            .unwrap(),
+        ]
+    }
+
+    #[test]
+    fn every_message_we_write_is_read_by_its_fast_reader() {
+        let names: Vec<String> = ["s", "l", "é"].map(String::from).to_vec();
+        let m = samples(
+            1_767_225_600,
+            123,
+            "tool0",
+            &names,
+            &[0.1, -2.5, 3.0, 4.0, 5.0, 6.0, 7.0],
+        );
+        assert!(wrench(&m[0]).is_some() && pose(&m[1]).is_some() && vector3(&m[2]).is_some());
+        let j = joint_state(&m[3], None).unwrap();
+        assert_eq!(j.position.len(), 7);
+        // An unchanged name list is compared, not checked again; another one is checked.
+        assert_eq!(joint_state(&m[3], Some(j.names)), Some(j));
+        for data in &m {
+            agree(data);
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn the_fast_readers_agree_with_the_general_decoder_on_cut_and_flipped_messages(
+            sec in any::<i32>(),
+            nanosec in any::<u32>(),
+            frame in "\\PC{0,12}",
+            names in proptest::collection::vec("\\PC{0,6}", 0..4),
+            values in proptest::collection::vec(any::<f64>(), 0..8),
+            cut in any::<prop::sample::Index>(),
+            flip in any::<prop::sample::Index>(),
+            bit in 0u8..8,
+            pad in 0usize..10,
+        ) {
+            for data in samples(sec, nanosec, &frame, &names, &values) {
+                agree(&data);
+                agree(&data[..cut.index(data.len() + 1)]);
+                let mut flipped = data.clone();
+                let at = flip.index(flipped.len());
+                flipped[at] ^= 1 << bit;
+                agree(&flipped);
+                let mut padded = data.clone();
+                padded.extend(std::iter::repeat_n(0, pad));
+                agree(&padded);
+            }
+        }
+    }
+}
