@@ -217,26 +217,12 @@ pub fn chunk_records<E: From<RecordError>>(
     limit: usize,
     mut each: impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
-    // An uncompressed chunk's records are read in place: the sans-io reader subtracts a record's
-    // length from the chunk's remaining bytes unchecked (found by fuzzing `recover`).
-    if let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)?
-        && header.compression.is_empty()
-    {
-        if header.uncompressed_crc != 0 {
-            let calculated = crc32fast::hash(&data);
-            if calculated != header.uncompressed_crc {
-                return Err(RecordError::from(McapError::BadChunkCrc {
-                    saved: header.uncompressed_crc,
-                    calculated,
-                })
-                .into());
-            }
+    if let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)? {
+        // An uncompressed chunk's records are read in place: the sans-io reader subtracts a
+        // record's length from the chunk's remaining bytes unchecked (found by fuzzing `recover`).
+        if header.compression.is_empty() {
+            return section_records(&data, header.uncompressed_crc, &mut each);
         }
-        for record in TopLevel::section(&data) {
-            let record = record?;
-            each(parse_record(record.opcode, record.body)?)?;
-        }
-        return Ok(());
     }
     let options = LinearReaderOptions::default()
         .with_skip_start_magic(true)
@@ -255,18 +241,44 @@ pub fn chunk_records<E: From<RecordError>>(
             LinearReadEvent::ReadRequest(want) => {
                 let n = want.min(total - fed);
                 let buf = reader.insert(n);
-                for (i, byte) in buf.iter_mut().enumerate() {
-                    let at = fed + i;
-                    *byte = match at.checked_sub(RECORD_PREFIX_LEN) {
-                        None => prefix[at],
-                        Some(body_at) => chunk_body[body_at],
-                    };
+                // What is left of the prefix, then the body: two copies, not a branch per byte.
+                let mut written = 0;
+                if let Some(rest) = prefix.get(fed..) {
+                    written = rest.len().min(n);
+                    buf[..written].copy_from_slice(&rest[..written]);
+                }
+                if written < n {
+                    let at = fed + written - RECORD_PREFIX_LEN;
+                    buf[written..].copy_from_slice(&chunk_body[at..at + (n - written)]);
                 }
                 reader.notify_read(n);
                 fed += n;
             }
             LinearReadEvent::Record { data, opcode } => each(parse_record(opcode, data)?)?,
         }
+    }
+    Ok(())
+}
+
+/// The records of an uncompressed chunk section, after its CRC (if not zero) is checked.
+fn section_records<E: From<RecordError>>(
+    data: &[u8],
+    crc: u32,
+    each: &mut impl FnMut(Record<'_>) -> Result<(), E>,
+) -> Result<(), E> {
+    if crc != 0 {
+        let calculated = crc32fast::hash(data);
+        if calculated != crc {
+            return Err(RecordError::from(McapError::BadChunkCrc {
+                saved: crc,
+                calculated,
+            })
+            .into());
+        }
+    }
+    for record in TopLevel::section(data) {
+        let record = record?;
+        each(parse_record(record.opcode, record.body)?)?;
     }
     Ok(())
 }

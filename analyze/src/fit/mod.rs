@@ -372,19 +372,30 @@ fn goodness(
     let m = design.dim();
     let mut rows: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
-        // The reference of each sample: the zero plateaus interpolated to its time.
-        let reference = |t_s: f64| {
-            let w = weight_after(stats, before, after, t_s);
-            let at = |value: &dyn Fn(&SpanStats) -> &DVector<f64>| match after {
-                Some(k) => value(&stats[before]) * (1.0 - w) + value(&stats[k]) * w,
-                None => value(&stats[before]).clone(),
-            };
-            (at(&|s| &s.x_m), at(&|s| &s.f_n))
-        };
+        let zero = &stats[before];
         for i in p.span.start..p.span.end {
-            let (x_ref, f_ref) = reference(a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9);
-            let f = take(&a.force_n[i]) - f_ref;
-            let dx = take(&a.position_m[i]) - x_ref;
+            // The reference of each sample: the zero plateaus interpolated to its time, taken off in
+            // place (the same operations, in the same order, as building it first).
+            let w = weight_after(
+                stats,
+                before,
+                after,
+                a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
+            );
+            let mut f = take(&a.force_n[i]);
+            let mut dx = take(&a.position_m[i]);
+            for c in 0..m {
+                match after {
+                    Some(k) => {
+                        f[c] -= zero.f_n[c] * (1.0 - w) + stats[k].f_n[c] * w;
+                        dx[c] -= zero.x_m[c] * (1.0 - w) + stats[k].x_m[c] * w;
+                    }
+                    None => {
+                        f[c] -= zero.f_n[c];
+                        dx[c] -= zero.x_m[c];
+                    }
+                }
+            }
             rows.push((design.rows(&f) * theta, dx));
         }
     }
