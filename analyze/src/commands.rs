@@ -624,20 +624,46 @@ pub fn batch(opts: &BatchOptions, out: &mut dyn Write) -> Result<()> {
     } else {
         indicatif::ProgressBar::hidden()
     };
+    // One file per core at a time: a file's fit runs on one core after its chunk-parallel read.
+    // Results keep the order of the files.
+    let workers = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(paths.len().max(1));
+    let next = std::sync::atomic::AtomicUsize::new(0);
+    let mut results: Vec<Option<Result<FileFit>>> = Vec::new();
+    results.resize_with(paths.len(), || None);
+    let done = std::sync::Mutex::new(results);
+    std::thread::scope(|scope| {
+        for _ in 0..workers {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                    let Some(path) = paths.get(i) else { break };
+                    let fit = fit_file(path, &opts.analysis).map(|(fit, _)| fit);
+                    if let Ok(mut done) = done.lock() {
+                        done[i] = Some(fit);
+                    }
+                    bar.inc(1);
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
     let mut fits = Vec::new();
     let mut failures = Vec::new();
-    for path in &paths {
-        bar.set_message(path.display().to_string());
-        match fit_file(path, &opts.analysis) {
-            Ok((fit, _)) => fits.push(fit),
-            Err(e) => failures.push((
+    let results = done
+        .into_inner()
+        .unwrap_or_else(std::sync::PoisonError::into_inner);
+    for (path, result) in paths.iter().zip(results) {
+        match result {
+            Some(Ok(fit)) => fits.push(fit),
+            Some(Err(e)) => failures.push((
                 path.display().to_string(),
                 format!("{:#}", anyhow::Error::from(e)),
             )),
+            None => failures.push((path.display().to_string(), "not analysed".to_string())),
         }
-        bar.inc(1);
     }
-    bar.finish_and_clear();
     let mut table = fit_table(&fits, None)?;
     let parquet = opts.out.extension().is_some_and(|e| e == "parquet");
     write_table(&opts.out, &mut table, parquet)?;

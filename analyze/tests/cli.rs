@@ -171,6 +171,15 @@ fn optimize_and_batch_work_from_the_command_line() {
     let csv = std::fs::read_to_string(&out).unwrap();
     assert_eq!(csv.lines().count(), 11, "header + one row per (file, posture)");
     assert!(csv.lines().next().unwrap().starts_with("file,posture,"));
+    // Files are analysed in parallel; the rows keep the order they were given in.
+    let mut files: Vec<&str> = csv.lines().skip(1).filter_map(|l| l.split(',').next()).collect();
+    files.dedup();
+    let names: Vec<&str> = files.iter().filter_map(|f| f.rsplit('/').next()).collect();
+    assert_eq!(
+        names,
+        ["mrr-r1.mcap", "sia10f-planar.mcap", "sia10f.mcap"],
+        "{csv}"
+    );
 }
 
 #[test]
