@@ -44,6 +44,8 @@ const SETTLE_NS: i64 = 5_000_000;
 const SETTLE_WAIT: Duration = Duration::from_millis(50);
 /// The file's rules: stationary runs shorter than this many joint samples are motion.
 const MIN_RUN: usize = 10;
+/// Joint steps kept for the motion threshold's median; beyond, every other one is dropped.
+const MAX_STEPS: usize = 1 << 20;
 /// Joint steps between re-estimates of the motion threshold, at least.
 const THRESHOLD_EVERY: usize = 256;
 /// Seconds of the current load shown as traces.
@@ -215,6 +217,15 @@ impl Motion {
             return 0;
         }
         let step = (q - last).amax();
+        if self.steps.len() >= MAX_STEPS {
+            // A day at 1 kHz would hold 10⁸ steps: every other one still gives the median.
+            let mut k = 0;
+            self.steps.retain(|_| {
+                k += 1;
+                k % 2 == 0
+            });
+            self.next_estimate = self.steps.len();
+        }
         self.steps.push(step);
         if self.steps.len() >= self.next_estimate {
             // Ever rarer as the trial goes on, so that the median costs O(1) per sample.
@@ -936,4 +947,24 @@ pub fn relative_half_width(fit: &PostureFit) -> f64 {
             0.5 * (hi - lo) / k.abs().max(f64::MIN_POSITIVE)
         })
         .fold(0.0, f64::max)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_joint_steps_kept_for_the_motion_threshold_are_bounded_and_keep_its_median() {
+        let mut motion = Motion::default();
+        let mut q = DVector::from_element(3, 0.1);
+        // Encoder noise of 1e-6 rad per step, then a move of 1e-3 rad per step.
+        for k in 0..(MAX_STEPS + 1000) {
+            q[0] += if k % 2 == 0 { 1e-6 } else { -1e-6 };
+            motion.push(&q, k as i64, None);
+        }
+        assert!(motion.steps.len() <= MAX_STEPS, "{}", motion.steps.len());
+        assert!((motion.threshold - 2e-5).abs() < 1e-9, "{}", motion.threshold);
+        q[1] += 1e-3;
+        assert_eq!(motion.push(&q, 0, None), 0, "a move is not at rest");
+    }
 }
