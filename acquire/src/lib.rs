@@ -48,8 +48,8 @@ pub mod ros2;
 pub mod stop;
 
 pub use error::{AcquireError, Result};
+pub use nullstiff_schemas::live::now_ns;
 pub use record::part_path;
-pub use record::receive::now_ns;
 
 /// `s` seconds as a duration; the error names the command-line flag.
 pub fn seconds(flag: &str, s: f64) -> Result<std::time::Duration> {

@@ -48,7 +48,7 @@ impl AnalysisConfig {
         toml::from_str(&text).map_err(|e| AnalyzeError::Config(e.to_string()))
     }
 
-    fn kxd(&self) -> Result<Option<DMatrix<f64>>> {
+    pub(crate) fn kxd(&self) -> Result<Option<DMatrix<f64>>> {
         self.kxd
             .clone()
             .map(|rows| DMatrix::from_row_major(rows).map_err(|e| AnalyzeError::Config(format!("kxd: {e}"))))

@@ -2,11 +2,15 @@
 
 use std::process::Command;
 
-fn analyze(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_analyze"))
+fn output(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_analyze"))
         .args(args)
         .output()
-        .unwrap();
+        .unwrap()
+}
+
+fn analyze(args: &[&str]) -> (bool, String, String) {
+    let out = output(args);
     (
         out.status.success(),
         String::from_utf8_lossy(&out.stdout).into(),
@@ -184,12 +188,7 @@ fn optimize_and_batch_work_from_the_command_line() {
 
 #[test]
 fn exit_status_is_0_on_success_1_on_a_data_error_2_on_a_usage_error() {
-    let status = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_analyze"))
-            .args(args)
-            .output()
-            .unwrap()
-    };
+    let status = output;
     let help = status(&["--help"]);
     assert_eq!(help.status.code(), Some(0));
     let text = String::from_utf8_lossy(&help.stdout);
@@ -208,10 +207,7 @@ fn exit_status_is_0_on_success_1_on_a_data_error_2_on_a_usage_error() {
 #[test]
 fn live_refuses_what_it_cannot_work_with_before_it_subscribes() {
     let code = |args: &[&str]| {
-        let out = Command::new(env!("CARGO_BIN_EXE_analyze"))
-            .args(args)
-            .output()
-            .unwrap();
+        let out = output(args);
         (
             out.status.code(),
             String::from_utf8_lossy(&out.stderr).into_owned(),

@@ -131,43 +131,32 @@ pub struct Stamped<'a, const N: usize> {
     pub values: [f64; N],
 }
 
-/// `geometry_msgs/msg/WrenchStamped`: force x, y, z then torque x, y, z.
-pub fn wrench(data: &[u8]) -> Option<Stamped<'_, 6>> {
+/// A header followed by `N` doubles: the layout of every stamped type below.
+fn stamped<const N: usize>(data: &[u8]) -> Option<Stamped<'_, N>> {
     let mut b = Body::of(data)?;
     let (stamp, frame_id) = b.header()?;
-    let values = b.f64s::<6>()?;
+    let values = b.f64s::<N>()?;
     b.end()?;
     Some(Stamped {
         stamp,
         frame_id,
         values,
     })
+}
+
+/// `geometry_msgs/msg/WrenchStamped`: force x, y, z then torque x, y, z.
+pub fn wrench(data: &[u8]) -> Option<Stamped<'_, 6>> {
+    stamped(data)
 }
 
 /// `geometry_msgs/msg/PoseStamped`: position x, y, z then orientation x, y, z, w.
 pub fn pose(data: &[u8]) -> Option<Stamped<'_, 7>> {
-    let mut b = Body::of(data)?;
-    let (stamp, frame_id) = b.header()?;
-    let values = b.f64s::<7>()?;
-    b.end()?;
-    Some(Stamped {
-        stamp,
-        frame_id,
-        values,
-    })
+    stamped(data)
 }
 
 /// `geometry_msgs/msg/Vector3Stamped`: x, y, z.
 pub fn vector3(data: &[u8]) -> Option<Stamped<'_, 3>> {
-    let mut b = Body::of(data)?;
-    let (stamp, frame_id) = b.header()?;
-    let values = b.f64s::<3>()?;
-    b.end()?;
-    Some(Stamped {
-        stamp,
-        frame_id,
-        values,
-    })
+    stamped(data)
 }
 
 /// A `sensor_msgs/msg/JointState` in place.

@@ -13,10 +13,19 @@
 
 use std::fmt;
 use std::mem::offset_of;
+use std::time::{SystemTime, UNIX_EPOCH};
 
 use iceoryx2::prelude::ZeroCopySend;
 
 use crate::{Result, Role, SchemaError};
+
+/// Nanoseconds since the Unix epoch: the host's receive time of a sample (a recorder's `log_time`).
+pub fn now_ns() -> u64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map(|d| d.as_nanos() as u64)
+        .unwrap_or(0)
+}
 
 /// Most joints a [`JointStateSample`] holds.
 pub const MAX_JOINTS: usize = 16;

@@ -8,7 +8,7 @@
 //! recorder rather than as a blocked or failing rig driver.
 
 use std::sync::atomic::Ordering;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
@@ -17,6 +17,7 @@ use iceoryx2::service::port_factory::PortFactory as _;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::live::{
     JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
+    now_ns,
 };
 use nullstiff_schemas::ros::{ToRos, encode_into};
 use nullstiff_schemas::service::{
@@ -54,14 +55,6 @@ const ACTIVE_WITHIN: Duration = Duration::from_secs(1);
 const JUMP_RATE_MARGIN: f64 = 2.0;
 /// ... plus this long of samples, so a short silence (or a coarse clock) never looks like a jump.
 const JUMP_SLACK: Duration = Duration::from_secs(1);
-
-/// Nanoseconds since the Unix epoch.
-pub fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| d.as_nanos() as u64)
-        .unwrap_or(0)
-}
 
 /// A live payload the recorder can write.
 trait Recordable: LivePayload + ToRos {

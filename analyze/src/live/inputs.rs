@@ -6,7 +6,7 @@
 //! the recorder none. The view drains its buffers every few milliseconds, far within their 2 s.
 
 use std::collections::BTreeMap;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use iceoryx2::node::Node;
 use iceoryx2::port::subscriber::Subscriber;
@@ -16,6 +16,7 @@ use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::live::{
     JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
+    now_ns,
 };
 use nullstiff_schemas::ros::{AnyMessage, ToRos};
 use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_existing_service, open_service};
@@ -28,13 +29,6 @@ use crate::error::{AnalyzeError, Result};
 const ROUND_LIMIT: usize = 1024;
 /// Rates are counted over this window.
 const RATE_WINDOW: Duration = Duration::from_secs(1);
-
-/// Nanoseconds since the Unix epoch (what a recorder logs as receive time).
-fn now_ns() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| u64::try_from(d.as_nanos()).unwrap_or(u64::MAX))
-}
 
 /// The health of one stream.
 #[derive(Debug, Clone, Default, Serialize)]

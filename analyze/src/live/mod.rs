@@ -86,14 +86,7 @@ impl LiveOptions {
             .ok_or(AnalyzeError::LiveNeedsRobot)?;
         let kxd = match &overrides.kxd {
             Some(k) => Some(k.clone()),
-            None => file
-                .kxd
-                .clone()
-                .map(|rows| {
-                    use nullstiff_schemas::results::row_major::RowMajor;
-                    DMatrix::from_row_major(rows).map_err(|e| AnalyzeError::Config(format!("kxd: {e}")))
-                })
-                .transpose()?,
+            None => file.kxd()?,
         };
         if let Some(t) = target_rel_ci
             && !(t.is_finite() && t > 0.0 && t < 1.0)

@@ -185,7 +185,7 @@ struct Closing {
 }
 
 /// The load step running now.
-#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[derive(Debug, Clone, Default, PartialEq)]
 pub struct Step {
     /// Posture index.
     pub posture: Option<usize>,
@@ -481,7 +481,7 @@ impl Session {
             self.begin_closing(open, Some(entry.t_ns), Some(entry.clone()), arrived);
         }
         self.step = Step {
-            posture: index.or(usize::try_from(posture).ok()),
+            posture: usize::try_from(posture).ok(),
             label: label.to_string(),
         };
         let Some(index) = index else { return };
