@@ -12,7 +12,7 @@ seeds=$(mktemp -d)
 trap 'rm -rf "$seeds"' EXIT
 "$bin/datasets" generate --robot mrr-r1 --config seed_trial.toml --out "$seeds/tiny-zstd.mcap" >/dev/null
 .venv/bin/python uncompress.py "$seeds/tiny-zstd.mcap" "$seeds"
-for target in analyze_read recover read_extras; do
+for target in analyze_read analyze_stream recover read_extras; do
   mkdir -p "corpus/$target"
   cp "$seeds"/*.mcap ../tests/hostile/*.mcap "corpus/$target/"
 done

@@ -7,6 +7,7 @@ use nullstiff_model::{
     Criterion, JointStiffnessChoice, Robot, RobotDescription, SelfMotionOptions, StiffnessMap,
     optimize_self_motion, self_motion_coordinate,
 };
+use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::metadata::{GROUND_TRUTH_RECORD, GroundTruth, RECORDER_SUMMARY_RECORD};
 use nullstiff_schemas::results::row_major::RowMajor;
 pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
@@ -17,8 +18,8 @@ use crate::compare::{
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
-use crate::read::{Recording, TopicMap, read_recording};
-use crate::segment::{SegmentOptions, align, segment};
+use crate::read::{PostureStream, Recording, Streamed, TopicMap, read_recording};
+use crate::segment::{SegmentOptions, align, posture_of_events, segment};
 
 /// A loop wider than this share of a load's displacement is reported with its cause.
 pub const LOOP_WARNING_FRACTION: f64 = 0.05;
@@ -37,34 +38,81 @@ pub struct AnalysisOptions {
 /// The robot of a recording: `--robot` if given, else the description attached to the file, else the
 /// preset its trial metadata names.
 pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
+    robot_of(&rec.path, &rec.extras, flag)
+}
+
+/// [`robot_for`] from a file's metadata and attachments.
+fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot> {
     if let Some(spec) = flag {
         return crate::robot::load_robot(spec);
     }
-    let attached = RobotDescription::from_files(rec.extras.robot_description_files()).map_err(|source| {
+    let attached = RobotDescription::from_files(extras.robot_description_files()).map_err(|source| {
         AnalyzeError::AttachedRobot {
-            path: rec.path.clone(),
+            path: path.to_string(),
             source,
         }
     })?;
     if let Some(description) = attached {
         return Ok(description.into_robot());
     }
-    match rec
-        .extras
-        .trial()
-        .map(|t| t.robot_preset)
-        .filter(|p| !p.is_empty())
-    {
+    match extras.trial().map(|t| t.robot_preset).filter(|p| !p.is_empty()) {
         Some(preset) => crate::robot::load_robot(&preset),
         None => Err(AnalyzeError::NoRobot {
-            path: rec.path.clone(),
+            path: path.to_string(),
         }),
     }
 }
 
-/// Reads, aligns, segments and fits one file.
+/// Reads, aligns, segments and fits one file. An indexed trial with events is read posture by
+/// posture ([`PostureStream`]), in memory that grows with its longest posture; any other file, or one
+/// the stream finds irregular, is read whole. Both give the same results.
 pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
+    if !opts.segment.ignore_events
+        && let Ok(Some(stream)) = PostureStream::open(path, &opts.topics)
+        // Whatever the stream cannot finish, the whole-file reader decides (its error, if any).
+        && let Ok(Some(fit)) = fit_streamed(stream, opts)
+    {
+        return Ok(fit);
+    }
     fit_recording(&read_recording(path, &opts.topics)?, opts)
+}
+
+/// [`fit_file`] posture by posture: each posture's rows are aligned, segmented by its events and
+/// fitted, then dropped. `None` where the file must be read whole.
+pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Option<(FileFit, Robot)>> {
+    let path = stream.path().to_string();
+    let robot = robot_of(&path, stream.extras(), opts.robot.as_deref())?;
+    let components = task_components(&robot)?;
+    let mut postures = Vec::new();
+    let mut align_warnings = None;
+    let streamed = stream.run(|rows| {
+        if rows.recording.wrench.height() == 0 {
+            return Ok(());
+        }
+        let (aligned, warnings) = align(&rows.recording, &robot)?;
+        align_warnings.get_or_insert(warnings);
+        let segment = posture_of_events(rows.index, &rows.windows, &aligned)?;
+        if !segment.plateaus.is_empty() {
+            postures.push(fit_posture(&aligned, &segment, &components)?);
+        }
+        Ok(())
+    })?;
+    let Streamed::Done(end) = streamed else {
+        return Ok(None);
+    };
+    if postures.is_empty() {
+        return Ok(None);
+    }
+    let mut warnings = end.warnings;
+    warnings.extend(align_warnings.unwrap_or_default());
+    Ok(Some(file_fit(
+        &path,
+        &end.extras,
+        robot,
+        "events",
+        postures,
+        warnings,
+    )))
 }
 
 /// [`fit_file`] on a recording already read.
@@ -91,10 +139,30 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
         )));
     }
     all_warnings.append(&mut warnings);
+    Ok(file_fit(
+        &rec.path,
+        &rec.extras,
+        robot,
+        how,
+        postures,
+        all_warnings,
+    ))
+}
+
+/// A file's fit from its postures' fits and the warnings of reading and aligning it; the posture
+/// warnings and the file's ground truth and recorder summary are added here.
+fn file_fit(
+    path: &str,
+    extras: &FileExtras,
+    robot: Robot,
+    how: &str,
+    postures: Vec<PostureFit>,
+    mut all_warnings: Vec<String>,
+) -> (FileFit, Robot) {
     for p in &postures {
         all_warnings.extend(posture_warnings(p));
     }
-    let ground_truth = match rec.extras.ground_truth() {
+    let ground_truth = match extras.ground_truth() {
         Ok(truth) => truth.and_then(|t| match check_ground_truth(&t, &robot) {
             Ok(()) => Some(t),
             Err(why) => {
@@ -107,27 +175,27 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
             None
         }
     };
-    let recorder_summary = match rec.extras.recorder_summary() {
+    let recorder_summary = match extras.recorder_summary() {
         Ok(summary) => summary,
         Err(e) => {
             all_warnings.push(format!("{RECORDER_SUMMARY_RECORD} skipped: {e}"));
             None
         }
     };
-    Ok((
+    (
         FileFit {
-            file: rec.path.clone(),
+            file: path.to_string(),
             robot: robot.name.clone(),
             task: robot.task().name(),
             segmentation: how.to_string(),
             postures,
             warnings: all_warnings,
-            trial: rec.extras.trial(),
+            trial: extras.trial(),
             ground_truth,
             recorder_summary,
         },
         robot,
-    ))
+    )
 }
 
 /// What a posture's fit warns about: a poor R², loops wider than [`LOOP_WARNING_FRACTION`], an

@@ -239,18 +239,30 @@ pub fn segment(
     Ok(segments)
 }
 
-fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
-    let t = time_column(events)?;
-    let postures: Vec<i32> = events.column(POSTURE)?.i32()?.into_no_null_iter().collect();
-    let label_column = events.column(LOAD_STEP)?.str()?;
-    let labels: Vec<String> = (0..label_column.len())
-        .map(|i| label_column.get(i).unwrap_or("").to_string())
-        .collect();
-    let end_of_data = a.t_ns.last().copied().unwrap_or(0).saturating_add(1);
-    // Windows [t_e, t_next) per event, grouped by posture in order.
-    let mut out: Vec<(usize, Vec<(String, Span)>)> = Vec::new();
-    for i in 0..t.len() {
-        let next = if i + 1 < t.len() { t[i + 1] } else { end_of_data };
+/// One trial event's load step, from its stamp to the next event's (ns).
+#[derive(Debug, Clone, PartialEq)]
+pub struct EventWindow {
+    /// The event's load step (`zero`, `x+`, …).
+    pub label: String,
+    /// Its stamp.
+    pub from_ns: i64,
+    /// The next event's stamp, or `end_ns` for the last one.
+    pub to_ns: i64,
+}
+
+/// Trial events (sorted by stamp) grouped into postures as the trial ran them: each run of events of
+/// one posture, `move` events and those of no posture left out, gives that posture's windows. The last
+/// event's window ends at `end_ns`. Every group but the last is final once its events are known: a
+/// later event cannot change it.
+pub fn event_postures(
+    t: &[i64],
+    postures: &[i32],
+    labels: &[String],
+    end_ns: i64,
+) -> Vec<(usize, Vec<EventWindow>)> {
+    let mut out: Vec<(usize, Vec<EventWindow>)> = Vec::new();
+    for i in 0..t.len().min(postures.len()).min(labels.len()) {
+        let to_ns = t.get(i + 1).copied().unwrap_or(end_ns);
         let label = labels[i].as_str();
         if label == "move" || postures[i] < 0 {
             continue;
@@ -260,11 +272,36 @@ fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
             out.push((p, Vec::new()));
         }
         if let Some((_, windows)) = out.last_mut() {
-            windows.push((label.to_string(), span_of(&a.t_ns, t[i], next)));
+            windows.push(EventWindow {
+                label: label.to_string(),
+                from_ns: t[i],
+                to_ns,
+            });
         }
     }
-    out.into_iter()
-        .map(|(p, windows)| posture_from_windows(p, &windows, a))
+    out
+}
+
+/// Posture `index` of an event segmentation: its windows on the samples of `a`, which must hold them.
+pub fn posture_of_events(index: usize, windows: &[EventWindow], a: &Aligned) -> Result<PostureSegment> {
+    let spans: Vec<(String, Span)> = windows
+        .iter()
+        .map(|w| (w.label.clone(), span_of(&a.t_ns, w.from_ns, w.to_ns)))
+        .collect();
+    posture_from_windows(index, &spans, a)
+}
+
+fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
+    let t = time_column(events)?;
+    let postures: Vec<i32> = events.column(POSTURE)?.i32()?.into_no_null_iter().collect();
+    let label_column = events.column(LOAD_STEP)?.str()?;
+    let labels: Vec<String> = (0..label_column.len())
+        .map(|i| label_column.get(i).unwrap_or("").to_string())
+        .collect();
+    let end_of_data = a.t_ns.last().copied().unwrap_or(0).saturating_add(1);
+    event_postures(t, &postures, &labels, end_of_data)
+        .into_iter()
+        .map(|(p, windows)| posture_of_events(p, &windows, a))
         .filter(|r| r.as_ref().map_or(true, |s| !s.plateaus.is_empty()))
         .collect()
 }

@@ -12,6 +12,8 @@
 //! * [`chunk_records`] decodes one chunk with the crate's sans-io reader, its decompressed size and
 //!   every record in it bounded by [`record_length_limit`], and its CRC checked before the first
 //!   record is handed out.
+//! * [`ChunkDecoder`] does the same for many chunks, with one zstd context and one buffer kept
+//!   between them (the analysis hot path).
 
 use mcap::McapError;
 use mcap::records::{Record, op};
@@ -127,7 +129,7 @@ impl<'a> TopLevel<'a> {
 
     /// The records of a section that holds nothing else, such as the summary section; offsets are
     /// within `section`.
-    fn section(section: &'a [u8]) -> Self {
+    pub fn section(section: &'a [u8]) -> Self {
         Self {
             bytes: section,
             pos: 0,
@@ -260,6 +262,58 @@ pub fn chunk_records<E: From<RecordError>>(
     Ok(())
 }
 
+/// Decodes chunks one after another into a buffer it keeps, zstd chunks with one context: what
+/// [`chunk_records`] does for one chunk, without a stream decoder's copies and allocations per chunk.
+pub struct ChunkDecoder {
+    zstd: Option<zstd::bulk::Decompressor<'static>>,
+    data: Vec<u8>,
+}
+
+impl Default for ChunkDecoder {
+    fn default() -> Self {
+        Self {
+            zstd: zstd::bulk::Decompressor::new().ok(),
+            data: Vec::new(),
+        }
+    }
+}
+
+impl ChunkDecoder {
+    /// [`chunk_records`]: `each` sees the records of the chunk whose record body is `chunk_body`,
+    /// after the whole chunk is decompressed (at most `limit` bytes) and its CRC checked.
+    pub fn records<E: From<RecordError>>(
+        &mut self,
+        chunk_body: &[u8],
+        limit: usize,
+        mut each: impl FnMut(Record<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)? else {
+            return Err(RecordError::from(McapError::UnexpectedEof).into());
+        };
+        let zstd = match (header.compression.as_str(), self.zstd.as_mut()) {
+            ("", _) => return section_records(&data, header.uncompressed_crc, &mut each),
+            ("zstd", Some(zstd)) => zstd,
+            _ => return chunk_records(chunk_body, limit, each),
+        };
+        let size = usize::try_from(header.uncompressed_size)
+            .ok()
+            .filter(|&n| n <= limit)
+            .ok_or(RecordError::from(McapError::ChunkTooLarge(
+                header.uncompressed_size,
+            )))?;
+        self.data.clear();
+        self.data.reserve(size);
+        // The buffer's capacity bounds the output: a frame that claims less and holds more fails.
+        let written = zstd
+            .decompress_to_buffer(&data[..], &mut self.data)
+            .map_err(|e| RecordError::from(McapError::DecompressionError(e.to_string())))?;
+        if written != size {
+            return Err(RecordError::from(McapError::UnexpectedEoc).into());
+        }
+        section_records(&self.data, header.uncompressed_crc, &mut each)
+    }
+}
+
 /// The records of an uncompressed chunk section, after its CRC (if not zero) is checked.
 fn section_records<E: From<RecordError>>(
     data: &[u8],
@@ -342,6 +396,78 @@ mod tests {
             let last = TopLevel::new(&bytes).last().unwrap().unwrap();
             assert_eq!(last.opcode, op::DATA_END, "{compression:?}");
             assert_eq!(messages_in_chunks(&bytes).unwrap(), 10, "{compression:?}");
+        }
+    }
+
+    /// A chunk's messages as (log time, data), or why it could not be read.
+    type ChunkMessages = Result<Vec<(u64, Vec<u8>)>, String>;
+
+    /// Each chunk's messages, read by `read`.
+    fn chunk_messages(
+        bytes: &[u8],
+        mut read: impl FnMut(&[u8], &mut dyn FnMut(Record<'_>)) -> Result<(), RecordError>,
+    ) -> Vec<ChunkMessages> {
+        TopLevel::new(bytes)
+            .map(Result::unwrap)
+            .filter(|r| r.opcode == op::CHUNK)
+            .map(|chunk| {
+                let mut seen = Vec::new();
+                read(chunk.body, &mut |r| {
+                    if let Record::Message { header, data } = r {
+                        seen.push((header.log_time, data.into_owned()));
+                    }
+                })
+                .map(|()| seen)
+                .map_err(|e| e.to_string())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_chunk_decoder_gives_the_stream_readers_records_and_refuses_what_it_refuses() {
+        let mut decoder = ChunkDecoder::default();
+        let limit = 1 << 26;
+        let mut by_decoder = |body: &[u8], each: &mut dyn FnMut(Record<'_>)| {
+            decoder.records(body, limit, |r| {
+                each(r);
+                Ok::<_, RecordError>(())
+            })
+        };
+        let by_stream = |body: &[u8], each: &mut dyn FnMut(Record<'_>)| {
+            chunk_records(body, limit, |r| {
+                each(r);
+                Ok::<_, RecordError>(())
+            })
+        };
+        for compression in [Some(mcap::Compression::Zstd), None, Some(mcap::Compression::Lz4)] {
+            let bytes = file(compression);
+            let fast = chunk_messages(&bytes, &mut by_decoder);
+            assert_eq!(fast, chunk_messages(&bytes, by_stream), "{compression:?}");
+            assert_eq!(fast.iter().flatten().flatten().count(), 10, "{compression:?}");
+        }
+        // A zstd chunk with a flipped byte in its frame, and one that claims a smaller size.
+        let bytes = file(Some(mcap::Compression::Zstd));
+        let chunk = TopLevel::new(&bytes)
+            .map(Result::unwrap)
+            .find(|r| r.opcode == op::CHUNK)
+            .unwrap();
+        let Ok(Record::Chunk { header, .. }) = parse_record(op::CHUNK, chunk.body) else {
+            panic!("a chunk");
+        };
+        let mut flipped = chunk.body.to_vec();
+        let last = flipped.len() - 3;
+        flipped[last] ^= 0x5a;
+        // The uncompressed size follows the start and end times.
+        let mut smaller = chunk.body.to_vec();
+        smaller[16..24].copy_from_slice(&(header.uncompressed_size - 1).to_le_bytes());
+        for body in [flipped, smaller] {
+            let mut seen = 0;
+            let result = decoder.records(&body, limit, |_| {
+                seen += 1;
+                Ok::<_, RecordError>(())
+            });
+            assert!(result.is_err());
+            assert_eq!(seen, 0);
         }
     }
 

@@ -4,7 +4,7 @@ use nullstiff_schemas::Role;
 use polars::prelude::{Column, DataFrame, NamedFrom, Series};
 
 use super::Recording;
-use super::walk::Walked;
+use super::walk::{Decoded, Walked};
 use crate::columns::{
     DISPLACEMENT_M, FORCE_N, LOAD_STEP, ORIENTATION_XYZW, POSITION_M, POSTURE, T_NS, TORQUE_NM, joint_rad,
 };
@@ -74,6 +74,38 @@ impl Columns {
         self.t.is_empty()
     }
 
+    /// The header stamps (ns).
+    pub(super) fn stamps(&self) -> &[i64] {
+        &self.t
+    }
+
+    /// Whether every message so far had a stamp and finite values: the rows are the frame's as
+    /// they are.
+    pub(super) fn is_clean(&self) -> bool {
+        self.stamps_missing == 0 && self.non_finite == 0
+    }
+
+    /// A copy of rows `[from, to)`.
+    pub(super) fn rows(&self, from: usize, to: usize) -> Columns {
+        Columns {
+            t: self.t[from..to].to_vec(),
+            log_t: self.log_t[from..to].to_vec(),
+            v: self.v.iter().map(|c| c[from..to].to_vec()).collect(),
+            frame: self.frame.clone(),
+            ..Columns::default()
+        }
+    }
+
+    /// Drops the first `n` rows.
+    pub(super) fn drop_front(&mut self, n: usize) {
+        let n = n.min(self.t.len());
+        self.t.drain(..n);
+        self.log_t.drain(..n);
+        for c in &mut self.v {
+            c.drain(..n);
+        }
+    }
+
     pub(super) fn len(&self) -> usize {
         self.t.len()
     }
@@ -123,15 +155,8 @@ impl Columns {
     }
 }
 
-/// Builds the recording's frames from what the walk decoded; fails if a role the analysis needs is
-/// missing or carries non-finite values.
-pub(super) fn recording(walked: Walked, path: &str) -> Result<Recording> {
-    let Walked {
-        decoded: d,
-        channels,
-        extras,
-        mut warnings,
-    } = walked;
+/// What was decoded but not used, as the recording's warnings say it.
+pub(super) fn decode_warnings(d: &Decoded, warnings: &mut Vec<String>) {
     if d.decode_errors > 0 {
         warnings.push(format!(
             "{} messages could not be decoded or were malformed and were skipped",
@@ -145,6 +170,55 @@ pub(super) fn recording(walked: Walked, path: &str) -> Result<Recording> {
             d.joint_names.join(", ")
         ));
     }
+}
+
+/// A posture's rows, cut out of a stream of clean rows (see [`Columns::is_clean`]), as a recording of
+/// its own: the same frames as the whole file's, over that time.
+pub(super) fn slice(
+    d: &Decoded,
+    wrench: Columns,
+    tracker: (Role, Columns),
+    joints: Columns,
+    path: &str,
+) -> Result<Recording> {
+    let joint_cols: Vec<String> = (0..d.joint_names.len()).map(joint_rad).collect();
+    let (role, tracker) = tracker;
+    let tracker = if role == Role::TcpPose {
+        (
+            tracker
+                .frame(POSITION_M.into_iter().chain(ORIENTATION_XYZW))
+                .map(Some)?,
+            None,
+        )
+    } else {
+        (None, tracker.frame(DISPLACEMENT_M).map(Some)?)
+    };
+    Ok(Recording {
+        path: path.into(),
+        wrench_frame: d.wrench.frame.clone().unwrap_or_default(),
+        wrench: wrench.frame(FORCE_N.into_iter().chain(TORQUE_NM))?,
+        joints: joints.frame(joint_cols.iter().map(String::as_str))?,
+        joint_names: d.joint_names.clone(),
+        joint_side: d.joint_side.unwrap_or_default(),
+        pose: tracker.0,
+        displacement: tracker.1,
+        events: None,
+        extras: Default::default(),
+        warnings: Vec::new(),
+        topics: Vec::new(),
+    })
+}
+
+/// Builds the recording's frames from what the walk decoded; fails if a role the analysis needs is
+/// missing or carries non-finite values.
+pub(super) fn recording(walked: Walked, path: &str) -> Result<Recording> {
+    let Walked {
+        decoded: d,
+        channels,
+        extras,
+        mut warnings,
+    } = walked;
+    decode_warnings(&d, &mut warnings);
     let topics = channels.topics(&d.counts);
     for (role, cols) in [
         (Role::Wrench, &d.wrench),

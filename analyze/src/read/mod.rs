@@ -2,9 +2,10 @@
 //!
 //! Three steps, one file each: `topics.rs` decides which channel carries which role, `walk.rs` reads the
 //! file's records and decodes the messages, and `frames.rs` builds the frames, with the column names of
-//! [`crate::columns`].
+//! [`crate::columns`]. `stream.rs` reads an indexed trial posture by posture instead, in bounded memory.
 
 mod frames;
+mod stream;
 mod topics;
 mod walk;
 
@@ -16,6 +17,7 @@ use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::ros::AnyMessage;
 use polars::prelude::DataFrame;
 
+pub use self::stream::{PostureRows, PostureStream, StreamEnd, Streamed};
 pub use self::topics::TopicMap;
 use crate::error::{AnalyzeError, Result};
 use crate::topic::TopicInfo;

@@ -10,7 +10,7 @@ use nullstiff_schemas::fast;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::records::{
-    RecordError, TopLevel, chunk_records, parse_record, read_summary, record_length_limit,
+    ChunkDecoder, RecordError, TopLevel, chunk_records, parse_record, read_summary, record_length_limit,
 };
 use nullstiff_schemas::ros::{AnyMessage, Header, decode_any};
 
@@ -41,6 +41,17 @@ pub(super) struct Decoded {
 }
 
 impl Decoded {
+    /// An empty part that knows the joint names found so far, so its joint states are read in place
+    /// from its first one.
+    pub(super) fn carrying(&self) -> Decoded {
+        Decoded {
+            joint_names: self.joint_names.clone(),
+            joint_side: self.joint_side,
+            joint_names_cdr: self.joint_names_cdr.clone(),
+            ..Decoded::default()
+        }
+    }
+
     fn message(&mut self, channel_id: u16, info: Option<&ChannelInfo>, log: u64, data: &[u8]) {
         self.messages += 1;
         *self.counts.entry(channel_id).or_default() += 1;
@@ -147,7 +158,7 @@ impl Decoded {
     }
 
     /// Appends a later part of the file.
-    fn append(&mut self, mut other: Decoded) {
+    pub(super) fn append(&mut self, mut other: Decoded) {
         if !self.joint_names.is_empty()
             && !other.joint_names.is_empty()
             && other.joint_names != self.joint_names
@@ -431,17 +442,10 @@ fn decode_chunks(
                 scope.spawn(move || {
                     let mut decoded = Decoded::default();
                     let mut damage = Damage::default();
+                    let mut decoder = ChunkDecoder::default();
                     for body in part {
-                        let mut chunk = Decoded::default();
-                        let read = chunk_records(body, limit, |record| {
-                            if let Record::Message { header, data } = record {
-                                let info = channels.get(header.channel_id);
-                                chunk.message(header.channel_id, info, header.log_time, &data);
-                            }
-                            Ok::<_, RecordError>(())
-                        });
-                        match read {
-                            Ok(()) => decoded.append(chunk),
+                        match decode_chunk(&mut decoder, body, limit, channels, &decoded) {
+                            Ok(chunk) => decoded.append(chunk),
                             Err(e) => damage.chunk(e.to_string()),
                         }
                     }
@@ -467,6 +471,26 @@ fn decode_chunks(
             damage.first_chunk.get_or_insert(cause);
         }
     }
+}
+
+/// The messages of one chunk (its record body), decoded into a part that carries `before`'s joint
+/// names; an error if the chunk is damaged anywhere.
+pub(super) fn decode_chunk(
+    decoder: &mut ChunkDecoder,
+    body: &[u8],
+    limit: usize,
+    channels: &Channels,
+    before: &Decoded,
+) -> std::result::Result<Decoded, RecordError> {
+    let mut chunk = before.carrying();
+    decoder.records(body, limit, |record| {
+        if let Record::Message { header, data } = record {
+            let info = channels.get(header.channel_id);
+            chunk.message(header.channel_id, info, header.log_time, &data);
+        }
+        Ok::<_, RecordError>(())
+    })?;
+    Ok(chunk)
 }
 
 #[cfg(test)]

@@ -1,0 +1,454 @@
+//! An indexed recording read posture by posture: chunks are read from their offsets, decompressed and
+//! decoded on every core, handed on in file order, and cut into postures at the trial events. A
+//! posture's rows are handed out as a [`Recording`] of their own and dropped, so memory grows with the
+//! longest posture, not with the file.
+//!
+//! The stream gives the rows the whole-file reader would give, and only for files where it can be
+//! sure of that: indexed, every chunk whole, every stream in stamp order with stamps and finite values,
+//! the trial events in order. Anything else is [`Streamed::Irregular`], and the caller reads the whole
+//! file, which handles all of it.
+
+use std::fs::File;
+use std::os::unix::fs::FileExt;
+use std::path::Path;
+use std::sync::mpsc;
+
+use mcap::records::{Record, op};
+use nullstiff_schemas::Role;
+use nullstiff_schemas::file::FileExtras;
+use nullstiff_schemas::records::{
+    ChunkDecoder, RECORD_PREFIX_LEN, TopLevel, parse_record, record_length_limit,
+};
+
+use super::Recording;
+use super::frames::{Columns, decode_warnings, slice};
+use super::topics::{Channels, TopicMap};
+use super::walk::{Decoded, decode_chunk};
+use crate::error::{AnalyzeError, Result};
+use crate::segment::{EventWindow, event_postures};
+use crate::topic::TopicInfo;
+
+/// Chunks decoded ahead of the posture cutter, per worker.
+const AHEAD_PER_WORKER: usize = 2;
+
+/// One posture of the trial: its event windows and its rows.
+#[derive(Debug)]
+pub struct PostureRows {
+    /// The posture's index in the trial events.
+    pub index: usize,
+    /// Its load steps.
+    pub windows: Vec<EventWindow>,
+    /// The wrench rows within its windows, and the tracker and joint rows around them (one more on
+    /// each side, so that every wrench row finds its nearest ones).
+    pub recording: Recording,
+}
+
+/// What the stream found besides the postures.
+#[derive(Debug)]
+pub struct StreamEnd {
+    /// Messages decoded with a warning (as [`Recording::warnings`]).
+    pub warnings: Vec<String>,
+    /// Every topic of the file with its message count.
+    pub topics: Vec<TopicInfo>,
+    /// The file's metadata records and attachments.
+    pub extras: FileExtras,
+    /// The most rows (of all streams) held at once: what the memory grows with.
+    pub peak_rows: usize,
+}
+
+/// How a stream ended.
+#[derive(Debug)]
+pub enum Streamed {
+    /// Every posture was handed out.
+    Done(StreamEnd),
+    /// The file is not one the stream can be sure of (see the module's text): read it whole.
+    Irregular(String),
+}
+
+/// An indexed recording with trial events, opened for streaming.
+#[derive(Debug)]
+pub struct PostureStream {
+    file: File,
+    path: String,
+    limit: usize,
+    /// Offset and length of each chunk record, in file order.
+    chunks: Vec<(u64, u64)>,
+    channels: Channels,
+    extras: FileExtras,
+    /// Messages the summary counts, per channel and in all.
+    counts: std::collections::BTreeMap<u16, u64>,
+    messages: u64,
+    tracker: Role,
+}
+
+/// Reads `len` bytes at `offset` of `file`, if the file has them and they are at most `limit`.
+fn read_at(file: &File, offset: u64, len: u64, limit: usize) -> Option<Vec<u8>> {
+    let file_len = file.metadata().ok()?.len();
+    if offset.checked_add(len)? > file_len {
+        return None;
+    }
+    let len = usize::try_from(len).ok().filter(|&n| n <= limit)?;
+    let mut buf = vec![0; len];
+    file.read_exact_at(&mut buf, offset).ok()?;
+    Some(buf)
+}
+
+/// The body of the record of `opcode` that `bytes` hold whole (prefix and all), if they do.
+fn record_body(bytes: &[u8], opcode: u8) -> Option<&[u8]> {
+    let (prefix, body) = bytes.split_first_chunk::<RECORD_PREFIX_LEN>()?;
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&prefix[1..]);
+    (prefix[0] == opcode && u64::from_le_bytes(len) == body.len() as u64).then_some(body)
+}
+
+impl PostureStream {
+    /// Opens `path` for streaming; `None` if it cannot be streamed (no summary, no statistics, no
+    /// trial events, a role without messages, a record where the index says none is): the whole-file
+    /// reader then decides what to make of it.
+    pub fn open(path: &Path, topics: &TopicMap) -> Result<Option<Self>> {
+        let name = path.display().to_string();
+        let file = File::open(path).map_err(|source| AnalyzeError::Read {
+            path: name.clone(),
+            source,
+        })?;
+        let len = file
+            .metadata()
+            .map_err(|source| AnalyzeError::Read {
+                path: name.clone(),
+                source,
+            })?
+            .len();
+        Ok(Self::index(file, name, len, topics))
+    }
+
+    fn index(file: File, path: String, len: u64, topics: &TopicMap) -> Option<Self> {
+        // The footer record (prefix, summary start, summary offset start, CRC), then the magic.
+        const FOOTER_LEN: u64 = RECORD_PREFIX_LEN as u64 + 8 + 8 + 4;
+        let limit = record_length_limit(usize::try_from(len).ok()?);
+        let footer_at = len.checked_sub(FOOTER_LEN + mcap::MAGIC.len() as u64)?;
+        let tail = read_at(&file, footer_at, FOOTER_LEN + mcap::MAGIC.len() as u64, limit)?;
+        let (footer, magic) = tail.split_at(FOOTER_LEN as usize);
+        let body = record_body(footer, op::FOOTER)?;
+        let summary_start = u64::from_le_bytes(body[..8].try_into().ok()?);
+        if magic != mcap::MAGIC || summary_start == 0 || summary_start >= footer_at {
+            return None;
+        }
+        let summary = read_at(&file, summary_start, footer_at - summary_start, limit)?;
+        let mut schemas = std::collections::BTreeMap::new();
+        let mut channels = Channels::default();
+        let (mut chunks, mut extras_at, mut statistics) = (Vec::new(), Vec::new(), None);
+        for raw in TopLevel::section(&summary) {
+            let raw = raw.ok()?;
+            match parse_record(raw.opcode, raw.body).ok()? {
+                Record::Schema { header, .. } => {
+                    schemas.insert(header.id, header.name);
+                }
+                Record::Channel(c) => {
+                    let schema = schemas.get(&c.schema_id).cloned().unwrap_or_default();
+                    channels.insert(topics, c.id, c.topic, schema);
+                }
+                Record::ChunkIndex(c) => chunks.push((c.chunk_start_offset, c.chunk_length)),
+                Record::MetadataIndex(m) => extras_at.push((m.offset, m.length, op::METADATA)),
+                Record::AttachmentIndex(a) => extras_at.push((a.offset, a.length, op::ATTACHMENT)),
+                Record::Statistics(s) => statistics = Some(s),
+                _ => {}
+            }
+        }
+        let statistics = statistics?;
+        channels.check(topics, &path).ok()?;
+        // Metadata and attachments in file order, as the whole-file walk meets them.
+        extras_at.sort_unstable();
+        let mut extras = FileExtras::default();
+        for (offset, length, opcode) in extras_at {
+            let bytes = read_at(&file, offset, length, limit)?;
+            let record = parse_record(opcode, record_body(&bytes, opcode)?).ok()?;
+            extras.take_record(record);
+        }
+        chunks.sort_unstable();
+        let count = |role: Role| -> u64 {
+            statistics
+                .channel_message_counts
+                .iter()
+                .filter(|(id, _)| channels.get(**id).and_then(|c| c.role) == Some(role))
+                .map(|(_, n)| n)
+                .sum()
+        };
+        let tracker = if count(Role::TcpPose) > 0 {
+            Role::TcpPose
+        } else {
+            Role::TcpDisplacement
+        };
+        let needed = [Role::Wrench, Role::JointState, tracker, Role::Events];
+        if chunks.is_empty() || needed.into_iter().any(|role| count(role) == 0) {
+            return None;
+        }
+        let mut counts = statistics.channel_message_counts;
+        counts.retain(|_, n| *n > 0);
+        Some(Self {
+            file,
+            path,
+            limit,
+            chunks,
+            channels,
+            extras,
+            counts,
+            messages: statistics.message_count,
+            tracker,
+        })
+    }
+
+    /// The file's metadata records and attachments.
+    pub fn extras(&self) -> &FileExtras {
+        &self.extras
+    }
+
+    /// The file's path, as errors and results name it.
+    pub fn path(&self) -> &str {
+        &self.path
+    }
+
+    /// Hands each posture to `each`, in trial order; stops at `each`'s first error.
+    pub fn run(self, mut each: impl FnMut(PostureRows) -> Result<()>) -> Result<Streamed> {
+        let workers = std::thread::available_parallelism()
+            .map_or(1, |n| n.get())
+            .clamp(1, 8);
+        let Self {
+            file,
+            path,
+            limit,
+            chunks,
+            channels,
+            counts,
+            messages,
+            tracker,
+            extras,
+        } = self;
+        let mut cutter = Cutter::new(tracker, &path);
+        std::thread::scope(|scope| {
+            // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
+            // the chunks in file order, and the bounded queues bound what is decoded ahead.
+            let queues: Vec<_> = (0..workers)
+                .map(|w| {
+                    let (send, receive) = mpsc::sync_channel(AHEAD_PER_WORKER);
+                    let (file, chunks, channels) = (&file, &chunks, &channels);
+                    scope.spawn(move || {
+                        let mut decoder = ChunkDecoder::default();
+                        let mut before = Decoded::default();
+                        for &(offset, length) in chunks.iter().skip(w).step_by(workers) {
+                            let part = read_at(file, offset, length, limit)
+                                .and_then(|bytes| {
+                                    let body = record_body(&bytes, op::CHUNK)?;
+                                    decode_chunk(&mut decoder, body, limit, channels, &before).ok()
+                                })
+                                .ok_or(offset);
+                            if let Ok(part) = &part {
+                                before = part.carrying();
+                            }
+                            if send.send(part).is_err() {
+                                return;
+                            }
+                        }
+                    });
+                    receive
+                })
+                .collect();
+            for i in 0..chunks.len() {
+                let part = match queues[i % workers].recv() {
+                    Ok(Ok(part)) => part,
+                    Ok(Err(offset)) => {
+                        return Ok(Streamed::Irregular(format!(
+                            "the chunk at byte {offset} could not be read whole"
+                        )));
+                    }
+                    Err(_) => return Ok(Streamed::Irregular("a decoder thread failed".into())),
+                };
+                if let Some(why) = cutter.push(part) {
+                    return Ok(Streamed::Irregular(why));
+                }
+                while let Some(posture) = cutter.next_posture(false)? {
+                    each(posture)?;
+                }
+            }
+            if cutter.pending.messages != messages || cutter.pending.counts != counts {
+                return Ok(Streamed::Irregular(format!(
+                    "the chunks hold {} messages, the summary counts {messages}",
+                    cutter.pending.messages
+                )));
+            }
+            while let Some(posture) = cutter.next_posture(true)? {
+                each(posture)?;
+            }
+            let mut warnings = Vec::new();
+            decode_warnings(&cutter.pending, &mut warnings);
+            Ok(Streamed::Done(StreamEnd {
+                warnings,
+                topics: channels.topics(&cutter.pending.counts),
+                extras,
+                peak_rows: cutter.peak_rows,
+            }))
+        })
+    }
+}
+
+/// Cuts the decoded rows into postures at the trial events.
+struct Cutter<'p> {
+    /// The rows not yet handed out, and the events from the first posture not handed out, with the
+    /// file's counts so far.
+    pending: Decoded,
+    tracker: Role,
+    /// The postures of the pending events, and how many events they were found from.
+    groups: Vec<(usize, Vec<EventWindow>)>,
+    grouped: usize,
+    peak_rows: usize,
+    path: &'p str,
+}
+
+impl<'p> Cutter<'p> {
+    fn new(tracker: Role, path: &'p str) -> Self {
+        Self {
+            pending: Decoded::default(),
+            tracker,
+            groups: Vec::new(),
+            grouped: usize::MAX,
+            peak_rows: 0,
+            path,
+        }
+    }
+
+    fn tracker(&self) -> &Columns {
+        columns(&self.pending, self.tracker)
+    }
+
+    /// Appends a chunk's rows; why the stream cannot go on, if it cannot.
+    fn push(&mut self, part: Decoded) -> Option<String> {
+        for role in [Role::Wrench, Role::JointState, self.tracker, Role::Events] {
+            let (mine, theirs) = (columns(&self.pending, role), columns(&part, role));
+            let after = mine.stamps().last().copied().unwrap_or(i64::MIN);
+            let later = theirs.stamps().first().is_none_or(|&t| t >= after);
+            if !theirs.is_clean() || !theirs.stamps().is_sorted() || !later {
+                return Some(format!(
+                    "the {role} stream is not in stamp order, or has unstamped or non-finite samples"
+                ));
+            }
+        }
+        self.pending.append(part);
+        let d = &self.pending;
+        let rows = d.wrench.len() + d.joints.len() + d.pose.len() + d.disp.len() + d.events.len();
+        self.peak_rows = self.peak_rows.max(rows);
+        // The tracker stream the analysis does not use is not kept.
+        match self.tracker {
+            Role::TcpPose => self.pending.disp = Columns::default(),
+            _ => self.pending.pose = Columns::default(),
+        }
+        None
+    }
+
+    /// The next posture whose rows are all here (at the end of the data, every one left).
+    fn next_posture(&mut self, at_end: bool) -> Result<Option<PostureRows>> {
+        let d = &self.pending;
+        if at_end || d.events.len() != self.grouped {
+            let end_ns = match at_end {
+                true => d.wrench.stamps().last().copied().unwrap_or(0).saturating_add(1),
+                false => i64::MAX,
+            };
+            self.groups = event_postures(d.events.stamps(), &d.event_postures, &d.event_labels, end_ns);
+            self.grouped = d.events.len();
+        }
+        // Before the end, the last posture may still grow.
+        if self.groups.is_empty() || (self.groups.len() == 1 && !at_end) {
+            return Ok(None);
+        }
+        let (from_ns, to_ns) = match &self.groups[0].1[..] {
+            [first, .., last] => (first.from_ns, last.to_ns),
+            [only] => (only.from_ns, only.to_ns),
+            [] => (0, 0),
+        };
+        // Every stream must have passed the posture's end, so that the rows after it are here too.
+        let passed = |c: &Columns| c.stamps().last().is_some_and(|&t| t >= to_ns);
+        let all_passed = [&self.pending.wrench, self.tracker(), &self.pending.joints]
+            .into_iter()
+            .all(passed);
+        if !at_end && !all_passed {
+            return Ok(None);
+        }
+        let (index, windows) = self.groups.remove(0);
+        let d = &mut self.pending;
+        let t = d.wrench.stamps();
+        let (start, end) = (
+            t.partition_point(|&x| x < from_ns),
+            t.partition_point(|&x| x < to_ns),
+        );
+        let wrench = d.wrench.rows(start, end);
+        let (w0, w1) = match wrench.stamps() {
+            [] => (from_ns, from_ns),
+            t => (t[0], t[t.len() - 1]),
+        };
+        let around = |c: &Columns| {
+            let (lo, hi) = neighbours(c.stamps(), w0, w1);
+            c.rows(lo, hi)
+        };
+        let (tracker, joints) = (around(columns(d, self.tracker)), around(&d.joints));
+        let recording = slice(d, wrench, (self.tracker, tracker), joints, self.path)?;
+        // What a later posture may need: the wrench rows and events from this one's end, the others
+        // from the row before it.
+        d.wrench.drop_front(end);
+        let keep = |c: &Columns| neighbours(c.stamps(), to_ns, to_ns).0;
+        match self.tracker {
+            Role::TcpPose => d.pose.drop_front(keep(&d.pose)),
+            _ => d.disp.drop_front(keep(&d.disp)),
+        }
+        d.joints.drop_front(keep(&d.joints));
+        let done = d.events.stamps().partition_point(|&x| x < to_ns);
+        d.events.drop_front(done);
+        d.event_postures.drain(..done);
+        d.event_labels.drain(..done);
+        self.grouped = usize::MAX;
+        Ok(Some(PostureRows {
+            index,
+            windows,
+            recording,
+        }))
+    }
+}
+
+/// A role's columns in `d`.
+fn columns(d: &Decoded, role: Role) -> &Columns {
+    match role {
+        Role::Wrench => &d.wrench,
+        Role::JointState => &d.joints,
+        Role::TcpPose => &d.pose,
+        Role::TcpDisplacement => &d.disp,
+        _ => &d.events,
+    }
+}
+
+/// The rows of sorted stamps `t` that can be nearest to a stamp in `[from, to]`: from the first row
+/// of the last stamp at or before `from` to the last row of the first stamp at or after `to`.
+fn neighbours(t: &[i64], from: i64, to: i64) -> (usize, usize) {
+    let before = t.partition_point(|&x| x <= from);
+    let lo = match before.checked_sub(1) {
+        Some(i) => t.partition_point(|&x| x < t[i]),
+        None => 0,
+    };
+    let after = t.partition_point(|&x| x < to);
+    let hi = match t.get(after) {
+        Some(&v) => t.partition_point(|&x| x <= v),
+        None => t.len(),
+    };
+    (lo, hi.max(lo))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_neighbours_of_a_range_take_the_rows_either_side_with_their_ties() {
+        let t = [0, 10, 10, 20, 30, 30, 40];
+        assert_eq!(neighbours(&t, 12, 28), (1, 6));
+        assert_eq!(neighbours(&t, 10, 30), (1, 6));
+        assert_eq!(neighbours(&t, -5, 5), (0, 3));
+        assert_eq!(neighbours(&t, 35, 99), (4, 7));
+        assert_eq!(neighbours(&[], 1, 2), (0, 0));
+    }
+}

@@ -1,0 +1,111 @@
+//! The posture-by-posture reader against the whole-file reader: the same fits to the last bit, memory
+//! that does not grow with the trial, and the whole-file reader for whatever the stream cannot be
+//! sure of.
+
+mod common;
+
+use std::path::{Path, PathBuf};
+
+use common::{keep, trial_file};
+use nullstiff_analyze::analysis::{AnalysisOptions, fit_file, fit_recording, fit_streamed};
+use nullstiff_analyze::read::{PostureStream, Streamed, TopicMap, read_recording};
+use nullstiff_datasets::{Sample, TrialConfig};
+
+fn sample(name: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../datasets/samples")
+        .join(name)
+}
+
+/// The whole-file reader's fit, as JSON.
+fn whole(path: &Path) -> String {
+    let opts = AnalysisOptions::default();
+    let rec = read_recording(path, &opts.topics).unwrap();
+    serde_json::to_string(&fit_recording(&rec, &opts).unwrap().0).unwrap()
+}
+
+/// The stream's fit, as JSON; `None` if the stream handed the file to the whole-file reader.
+fn streamed(path: &Path) -> Option<String> {
+    let opts = AnalysisOptions::default();
+    let stream = PostureStream::open(path, &opts.topics).unwrap()?;
+    fit_streamed(stream, &opts)
+        .unwrap()
+        .map(|(fit, _)| serde_json::to_string(&fit).unwrap())
+}
+
+#[test]
+fn the_committed_samples_stream_to_the_whole_file_fits_exactly() {
+    for name in ["sia10f.mcap", "sia10f-planar.mcap", "mrr-r1.mcap"] {
+        let path = sample(name);
+        let fit = streamed(&path).unwrap_or_else(|| panic!("{name} was not streamed"));
+        assert_eq!(fit, whole(&path), "{name}");
+        let opts = AnalysisOptions::default();
+        let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
+        assert_eq!(via_fit_file, fit, "{name}");
+    }
+}
+
+/// The rows of every stream held at once while streaming `path`.
+fn peak_rows(path: &Path) -> usize {
+    let stream = PostureStream::open(path, &TopicMap::default()).unwrap().unwrap();
+    let mut postures = 0;
+    let Streamed::Done(end) = stream
+        .run(|rows| {
+            assert!(rows.recording.wrench.height() > 0);
+            postures += 1;
+            Ok(())
+        })
+        .unwrap()
+    else {
+        panic!("{} was not streamed", path.display());
+    };
+    assert!(postures >= 2);
+    end.peak_rows
+}
+
+#[test]
+fn the_rows_held_grow_with_the_longest_posture_not_with_the_trial() {
+    let config = |postures| TrialConfig {
+        postures,
+        seed: 7,
+        ..TrialConfig::default()
+    };
+    let (short, _) = trial_file("stream-short", "sia10f-planar", config(2), keep);
+    let (long, _) = trial_file("stream-long", "sia10f-planar", config(6), keep);
+    let (a, b) = (peak_rows(&short), peak_rows(&long));
+    let whole_long = read_recording(&long, &TopicMap::default()).unwrap();
+    let all_rows = whole_long.wrench.height() + whole_long.joints.height();
+    // A posture and the motion to the next one, with a few chunks decoded ahead: not the trial.
+    assert!(b < all_rows / 2, "{b} rows held of {all_rows}");
+    assert!(
+        (b as f64) < 1.3 * a as f64,
+        "2 postures: {a} rows, 6 postures: {b} rows"
+    );
+    assert_eq!(streamed(&long).unwrap(), whole(&long));
+}
+
+#[test]
+fn a_stream_out_of_stamp_order_is_read_whole_and_gives_the_whole_files_fit() {
+    // Every 1000th wrench sample stamped 3 ms early: the whole-file reader sorts, the stream cannot.
+    let late = std::cell::Cell::new(0u64);
+    let (path, _) = trial_file(
+        "stream-unsorted",
+        "sia10f-planar",
+        TrialConfig::default(),
+        |s| match s {
+            Sample::Wrench(mut w) => {
+                late.set(late.get() + 1);
+                if late.get().is_multiple_of(1000) {
+                    w.stamp_ns -= 3_000_000;
+                }
+                Some(Sample::Wrench(w))
+            }
+            other => Some(other),
+        },
+    );
+    assert!(late.get() > 1000);
+    assert_eq!(streamed(&path), None, "the stream saw the disorder");
+    let opts = AnalysisOptions::default();
+    let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
+    assert_eq!(via_fit_file, whole(&path));
+}
