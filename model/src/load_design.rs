@@ -102,9 +102,17 @@ impl LoadDesign {
 
     /// The m rows (one per task coordinate of Δx) that one load contributes.
     pub fn rows(&self, force: &DVector<f64>) -> DMatrix<f64> {
+        let mut rows = DMatrix::zeros(self.m, self.unknowns());
+        self.rows_into(force, &mut rows);
+        rows
+    }
+
+    /// [`LoadDesign::rows`] into `rows` (m × unknowns), which is overwritten: a per-sample caller
+    /// allocates nothing.
+    pub fn rows_into(&self, force: &DVector<f64>, rows: &mut DMatrix<f64>) {
         let m = self.m;
         let u = self.compliance_unknowns();
-        let mut rows = DMatrix::zeros(m, self.unknowns());
+        rows.fill(0.0);
         for axis in 0..m {
             for b in 0..m {
                 rows[(axis, self.compliance_index(axis, b))] += force[b];
@@ -113,7 +121,6 @@ impl LoadDesign {
                 rows[(axis, u + k * m + axis)] = (force[a] / scale).powi(2);
             }
         }
-        rows
     }
 
     /// The stacked design of a load set, m rows per load.

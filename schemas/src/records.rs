@@ -262,6 +262,43 @@ pub fn chunk_records<E: From<RecordError>>(
     Ok(())
 }
 
+/// A Message record's fields that a reader of chunks needs, read from its body in place.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct MessageRecord<'a> {
+    /// The channel it was written on.
+    pub channel_id: u16,
+    /// Its log time (ns).
+    pub log_time: u64,
+    /// The serialised message.
+    pub data: &'a [u8],
+}
+
+/// Channel id (2), sequence (4), log time (8) and publish time (8) before a message's data.
+const MESSAGE_HEADER_LEN: usize = 22;
+
+impl<'a> MessageRecord<'a> {
+    /// The fields of a Message record's body, as [`mcap::parse_record`] reads them; `None` if the body
+    /// is shorter than the fixed header.
+    pub fn parse(body: &'a [u8]) -> Option<Self> {
+        let (header, data) = body.split_first_chunk::<MESSAGE_HEADER_LEN>()?;
+        let [c0, c1, _, _, _, _, log @ .., _, _, _, _, _, _, _, _] = *header;
+        Some(Self {
+            channel_id: u16::from_le_bytes([c0, c1]),
+            log_time: u64::from_le_bytes(log),
+            data,
+        })
+    }
+}
+
+/// One record of a chunk as [`ChunkDecoder::messages`] hands it on.
+#[derive(Debug)]
+pub enum ChunkRecord<'a> {
+    /// A message, read in place.
+    Message(MessageRecord<'a>),
+    /// Any other record, parsed.
+    Other(Record<'a>),
+}
+
 /// Decodes chunks one after another into a buffer it keeps, zstd chunks with one context: what
 /// [`chunk_records`] does for one chunk, without a stream decoder's copies and allocations per chunk.
 pub struct ChunkDecoder {
@@ -287,31 +324,91 @@ impl ChunkDecoder {
         limit: usize,
         mut each: impl FnMut(Record<'_>) -> Result<(), E>,
     ) -> Result<(), E> {
-        let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)? else {
-            return Err(RecordError::from(McapError::UnexpectedEof).into());
+        match self.decompress(chunk_body, limit)? {
+            Some((data, crc)) => section_records(data, crc, &mut each),
+            None => chunk_records(chunk_body, limit, each),
+        }
+    }
+
+    /// [`ChunkDecoder::records`] with the Message records read in place ([`MessageRecord`]), not
+    /// through [`parse_record`]: the chunk reader of the analysis, where nearly all records are
+    /// messages.
+    pub fn messages<E: From<RecordError>>(
+        &mut self,
+        chunk_body: &[u8],
+        limit: usize,
+        mut each: impl FnMut(ChunkRecord<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        let Some((data, crc)) = self.decompress(chunk_body, limit)? else {
+            return chunk_records(chunk_body, limit, |record| match record {
+                Record::Message { header, data } => each(ChunkRecord::Message(MessageRecord {
+                    channel_id: header.channel_id,
+                    log_time: header.log_time,
+                    data: &data,
+                })),
+                other => each(ChunkRecord::Other(other)),
+            });
         };
-        let zstd = match (header.compression.as_str(), self.zstd.as_mut()) {
-            ("", _) => return section_records(&data, header.uncompressed_crc, &mut each),
-            ("zstd", Some(zstd)) => zstd,
-            _ => return chunk_records(chunk_body, limit, each),
+        check_crc(data, crc)?;
+        for raw in TopLevel::section(data) {
+            let raw = raw?;
+            if raw.opcode == op::MESSAGE {
+                let message =
+                    MessageRecord::parse(raw.body).ok_or(RecordError::from(McapError::UnexpectedEoc))?;
+                each(ChunkRecord::Message(message))?;
+            } else {
+                each(ChunkRecord::Other(parse_record(raw.opcode, raw.body)?))?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The chunk's records section and CRC, decompressed into the buffer for zstd, in place when
+    /// uncompressed; `None` for other compressions (left to the stream reader).
+    fn decompress<'s>(
+        &'s mut self,
+        chunk_body: &'s [u8],
+        limit: usize,
+    ) -> Result<Option<(&'s [u8], u32)>, RecordError> {
+        let Record::Chunk { header, data } = parse_record(op::CHUNK, chunk_body)? else {
+            return Err(McapError::UnexpectedEof.into());
+        };
+        let crc = header.uncompressed_crc;
+        let (zstd, data) = match (header.compression.as_str(), self.zstd.as_mut(), data) {
+            ("", _, std::borrow::Cow::Borrowed(data)) => return Ok(Some((data, crc))),
+            ("zstd", Some(zstd), data) => (zstd, data),
+            _ => return Ok(None),
         };
         let size = usize::try_from(header.uncompressed_size)
             .ok()
             .filter(|&n| n <= limit)
-            .ok_or(RecordError::from(McapError::ChunkTooLarge(
-                header.uncompressed_size,
-            )))?;
+            .ok_or(McapError::ChunkTooLarge(header.uncompressed_size))?;
         self.data.clear();
         self.data.reserve(size);
         // The buffer's capacity bounds the output: a frame that claims less and holds more fails.
         let written = zstd
             .decompress_to_buffer(&data[..], &mut self.data)
-            .map_err(|e| RecordError::from(McapError::DecompressionError(e.to_string())))?;
+            .map_err(|e| McapError::DecompressionError(e.to_string()))?;
         if written != size {
-            return Err(RecordError::from(McapError::UnexpectedEoc).into());
+            return Err(McapError::UnexpectedEoc.into());
         }
-        section_records(&self.data, header.uncompressed_crc, &mut each)
+        Ok(Some((&self.data, crc)))
     }
+}
+
+/// Fails unless `crc` is zero (not recorded) or the CRC of `data`.
+fn check_crc(data: &[u8], crc: u32) -> Result<(), RecordError> {
+    if crc != 0 {
+        let calculated = crc32fast::hash(data);
+        if calculated != crc {
+            return Err(McapError::BadChunkCrc {
+                saved: crc,
+                calculated,
+            }
+            .into());
+        }
+    }
+    Ok(())
 }
 
 /// The records of an uncompressed chunk section, after its CRC (if not zero) is checked.
@@ -320,16 +417,7 @@ fn section_records<E: From<RecordError>>(
     crc: u32,
     each: &mut impl FnMut(Record<'_>) -> Result<(), E>,
 ) -> Result<(), E> {
-    if crc != 0 {
-        let calculated = crc32fast::hash(data);
-        if calculated != crc {
-            return Err(RecordError::from(McapError::BadChunkCrc {
-                saved: crc,
-                calculated,
-            })
-            .into());
-        }
-    }
+    check_crc(data, crc)?;
     for record in TopLevel::section(data) {
         let record = record?;
         each(parse_record(record.opcode, record.body)?)?;
@@ -439,10 +527,30 @@ mod tests {
                 Ok::<_, RecordError>(())
             })
         };
+        let mut in_place = ChunkDecoder::default();
+        let mut by_messages = |body: &[u8], each: &mut dyn FnMut(Record<'_>)| {
+            in_place.messages(body, limit, |r| {
+                if let ChunkRecord::Message(m) = r {
+                    // As the record's own parser reads it.
+                    let header = mcap::records::MessageHeader {
+                        channel_id: m.channel_id,
+                        sequence: 0,
+                        log_time: m.log_time,
+                        publish_time: 0,
+                    };
+                    each(Record::Message {
+                        header,
+                        data: std::borrow::Cow::Borrowed(m.data),
+                    });
+                }
+                Ok::<_, RecordError>(())
+            })
+        };
         for compression in [Some(mcap::Compression::Zstd), None, Some(mcap::Compression::Lz4)] {
             let bytes = file(compression);
             let fast = chunk_messages(&bytes, &mut by_decoder);
             assert_eq!(fast, chunk_messages(&bytes, by_stream), "{compression:?}");
+            assert_eq!(fast, chunk_messages(&bytes, &mut by_messages), "{compression:?}");
             assert_eq!(fast.iter().flatten().flatten().count(), 10, "{compression:?}");
         }
         // A zstd chunk with a flipped byte in its frame, and one that claims a smaller size.
@@ -468,6 +576,28 @@ mod tests {
             });
             assert!(result.is_err());
             assert_eq!(seen, 0);
+        }
+    }
+
+    #[test]
+    fn a_message_record_read_in_place_has_the_parsers_fields_and_a_short_one_is_refused() {
+        let mut body = Vec::new();
+        body.extend_from_slice(&0x0102u16.to_le_bytes());
+        body.extend_from_slice(&7u32.to_le_bytes());
+        body.extend_from_slice(&0x1122_3344_5566_7788u64.to_le_bytes());
+        body.extend_from_slice(&99u64.to_le_bytes());
+        body.extend_from_slice(b"payload");
+        let Ok(Record::Message { header, data }) = parse_record(op::MESSAGE, &body) else {
+            panic!("a message");
+        };
+        let m = MessageRecord::parse(&body).unwrap();
+        assert_eq!(
+            (m.channel_id, m.log_time, m.data),
+            (header.channel_id, header.log_time, &data[..])
+        );
+        assert_eq!(m.data, b"payload");
+        for short in 0..22 {
+            assert_eq!(MessageRecord::parse(&body[..short]), None, "{short} bytes");
         }
     }
 

@@ -5,6 +5,7 @@
 
 use nalgebra::{DVector, Matrix3, Vector3};
 
+use super::TaskAxes;
 use super::noise::{NoiseModel, variance_factor};
 use crate::segment::{Aligned, Span};
 
@@ -19,9 +20,9 @@ const MIN_SAMPLES: usize = 5;
 pub(super) fn tracker_samples(
     a: &Aligned,
     span: Span,
-    take: &dyn Fn(&Vector3<f64>) -> DVector<f64>,
+    axes: TaskAxes<'_>,
 ) -> Vec<(DVector<f64>, DVector<f64>)> {
-    let m = take(&Vector3::zeros()).len();
+    let m = axes.dim();
     let mut out: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
     let mut i = span.start;
     while i < span.end.min(a.t_ns.len()) {
@@ -29,10 +30,10 @@ pub(super) fn tracker_samples(
         let mut j = i;
         let mut f = DVector::zeros(m);
         while j < span.end && j < a.t_ns.len() && a.tracker_t_ns[j] == stamp {
-            f += take(&a.force_n[j]);
+            axes.add_to(&a.force_n[j], &mut f);
             j += 1;
         }
-        out.push((take(&a.position_m[i]), f / (j - i) as f64));
+        out.push((axes.take(&a.position_m[i]), f / (j - i) as f64));
         i = j;
     }
     out

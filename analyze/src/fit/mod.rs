@@ -59,20 +59,49 @@ struct SpanStats {
     tracker: Vec<(DVector<f64>, DVector<f64>)>,
 }
 
+/// The task coordinates of base-frame 3-vectors: the components the task uses, in order.
+#[derive(Clone, Copy)]
+pub(super) struct TaskAxes<'c>(&'c [usize]);
+
+impl TaskAxes<'_> {
+    pub(super) fn dim(&self) -> usize {
+        self.0.len()
+    }
+
+    pub(super) fn take(&self, v: &Vector3<f64>) -> DVector<f64> {
+        DVector::from_iterator(self.0.len(), self.0.iter().map(|&c| v[c]))
+    }
+
+    /// `*out = self.take(v)`, into a vector of the task's size.
+    pub(super) fn take_into(&self, v: &Vector3<f64>, out: &mut DVector<f64>) {
+        for (x, &c) in out.iter_mut().zip(self.0) {
+            *x = v[c];
+        }
+    }
+
+    /// `*sum += self.take(v)`, the same additions without the vector.
+    pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut DVector<f64>) {
+        for (x, &c) in sum.iter_mut().zip(self.0) {
+            *x += v[c];
+        }
+    }
+}
+
 impl SpanStats {
-    fn new(a: &Aligned, span: Span, origin_ns: i64, take: &dyn Fn(&Vector3<f64>) -> DVector<f64>) -> Self {
-        let m = take(&Vector3::zeros()).len();
+    fn new(a: &Aligned, span: Span, origin_ns: i64, axes: TaskAxes<'_>) -> Self {
         let n = span.len().max(1) as f64;
         let t_s = (span.start..span.end)
             .map(|i| (a.t_ns[i].saturating_sub(origin_ns)) as f64 * 1e-9)
             .sum::<f64>()
             / n;
-        let f_n = (span.start..span.end)
-            .map(|i| take(&a.force_n[i]))
-            .fold(DVector::zeros(m), |s, f| s + f)
-            / n;
-        let tracker = tracker_samples(a, span, take);
-        let x_m = tracker.iter().fold(DVector::zeros(m), |s, (x, _)| s + x) / tracker.len().max(1) as f64;
+        let mut f_n = DVector::zeros(axes.dim());
+        for f in &a.force_n[span.start..span.end] {
+            axes.add_to(f, &mut f_n);
+        }
+        f_n /= n;
+        let tracker = tracker_samples(a, span, axes);
+        let x_m =
+            tracker.iter().fold(DVector::zeros(axes.dim()), |s, (x, _)| s + x) / tracker.len().max(1) as f64;
         Self {
             t_s,
             x_m,
@@ -123,7 +152,7 @@ impl Referenced {
 /// the covariance of those means under the posture's noise.
 pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) -> Result<PostureFit> {
     let m = components.len();
-    let take = |v: &Vector3<f64>| DVector::from_iterator(m, components.iter().map(|&c| v[c]));
+    let axes = TaskAxes(components);
     let origin_ns = segment
         .plateaus
         .first()
@@ -146,7 +175,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     }
     let stats: Vec<SpanStats> = spans
         .iter()
-        .map(|&s| SpanStats::new(a, s, origin_ns, &take))
+        .map(|&s| SpanStats::new(a, s, origin_ns, axes))
         .collect();
     let referenced: Vec<Referenced> = layout
         .iter()
@@ -192,9 +221,16 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     // Twice: the residual noise depends on C, and C on the weights the noise gives.
     for _ in 0..2 {
         let c = design.compliance(&theta);
+        let mut cf = DVector::zeros(m);
         let series: Vec<Vec<DVector<f64>>> = stats
             .iter()
-            .map(|s| s.tracker.iter().map(|(x, f)| x - &c * f).collect())
+            .map(|s| {
+                let residual = |(x, f): &(DVector<f64>, DVector<f64>)| {
+                    c.mul_to(f, &mut cf);
+                    x - &cf
+                };
+                s.tracker.iter().map(residual).collect()
+            })
             .collect();
         let Some(model) = NoiseModel::estimate(&series, m) else {
             break;
@@ -243,7 +279,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         cov[(k, k)].max(0.0).sqrt()
     });
     let (r2, residual_rms_m, samples) =
-        goodness(a, origin_ns, segment, &stats, &layout, &design, &theta, &take);
+        goodness(a, origin_ns, segment, &stats, &layout, &design, &theta, axes);
     let names = ["x", "y", "z"];
     let even_order = design
         .even_order(&theta)
@@ -266,7 +302,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
             .sum()
     });
     let (hysteresis, kx_elastic, kx_elastic_stderr) =
-        elastic(a, segment, &stats, &layout, &loads, &take, noise.as_ref());
+        elastic(a, segment, &stats, &layout, &loads, axes, noise.as_ref());
     Ok(PostureFit {
         index: segment.index,
         q: segment.q_rad.clone(),
@@ -367,10 +403,14 @@ fn goodness(
     layout: &[(usize, usize, Option<usize>)],
     design: &LoadDesign,
     theta: &DVector<f64>,
-    take: &dyn Fn(&Vector3<f64>) -> DVector<f64>,
+    axes: TaskAxes<'_>,
 ) -> (f64, f64, usize) {
     let m = design.dim();
-    let mut rows: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
+    // Per hold sample its predicted and measured displacement, m values each, in sample order.
+    let held: usize = segment.plateaus.iter().map(|p| p.span.len()).sum();
+    let (mut predicted, mut measured) = (Vec::with_capacity(held * m), Vec::with_capacity(held * m));
+    let (mut f, mut dx, mut pred) = (DVector::zeros(m), DVector::zeros(m), DVector::zeros(m));
+    let mut rows = DMatrix::zeros(m, design.unknowns());
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
         let zero = &stats[before];
         for i in p.span.start..p.span.end {
@@ -382,8 +422,8 @@ fn goodness(
                 after,
                 a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
             );
-            let mut f = take(&a.force_n[i]);
-            let mut dx = take(&a.position_m[i]);
+            axes.take_into(&a.force_n[i], &mut f);
+            axes.take_into(&a.position_m[i], &mut dx);
             for c in 0..m {
                 match after {
                     Some(k) => {
@@ -396,13 +436,37 @@ fn goodness(
                     }
                 }
             }
-            rows.push((design.rows(&f) * theta, dx));
+            design.rows_into(&f, &mut rows);
+            rows.mul_to(theta, &mut pred);
+            predicted.extend(pred.iter());
+            measured.extend(dx.iter());
         }
     }
-    let n = rows.len();
-    let mean = rows.iter().fold(DVector::zeros(m), |s, (_, dx)| s + dx) / n.max(1) as f64;
-    let rss: f64 = rows.iter().map(|(pred, dx)| (dx - pred).norm_squared()).sum();
-    let tss: f64 = rows.iter().map(|(_, dx)| (dx - &mean).norm_squared()).sum();
+    let n = measured.len() / m.max(1);
+    let mut mean = DVector::zeros(m);
+    for dx in measured.chunks_exact(m.max(1)) {
+        for c in 0..m {
+            mean[c] += dx[c];
+        }
+    }
+    mean /= n.max(1) as f64;
+    // Squared norms as nalgebra sums them: from zero, component by component.
+    let squared = |v: &[f64], w: &dyn Fn(usize) -> f64| {
+        (0..m).fold(0.0, |s, c| {
+            let d = v[c] - w(c);
+            s + d * d
+        })
+    };
+    let pairs = || {
+        measured
+            .chunks_exact(m.max(1))
+            .zip(predicted.chunks_exact(m.max(1)))
+    };
+    let rss: f64 = pairs().map(|(dx, pred)| squared(dx, &|c| pred[c])).sum();
+    let tss: f64 = measured
+        .chunks_exact(m.max(1))
+        .map(|dx| squared(dx, &|c| mean[c]))
+        .sum();
     let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
     (r2, (rss / (n * m).max(1) as f64).sqrt(), n)
 }
@@ -462,7 +526,7 @@ fn elastic(
     stats: &[SpanStats],
     layout: &[(usize, usize, Option<usize>)],
     loads: &[LoadPoint],
-    take: &dyn Fn(&Vector3<f64>) -> DVector<f64>,
+    axes: TaskAxes<'_>,
     noise: Option<&NoiseModel>,
 ) -> Elastic {
     let m = loads.first().map_or(0, |l| l.force_n.len());
@@ -475,7 +539,7 @@ fn elastic(
                 start: p.window.start,
                 end: p.span.start,
             },
-            take,
+            axes,
         );
         let down = tracker_samples(
             a,
@@ -483,7 +547,7 @@ fn elastic(
                 start: p.span.end,
                 end: p.window.end,
             },
-            take,
+            axes,
         );
         let x_before = &stats[before].x_m;
         let f_before = &stats[before].f_n;

@@ -49,20 +49,23 @@ impl NoiseModel {
         if segments == 0 || total < 4 * segments + m {
             return None;
         }
-        let demeaned: Vec<Vec<DVector<f64>>> = used
+        // Each segment demeaned, its m-vectors one after another.
+        let demeaned: Vec<Vec<f64>> = used
             .iter()
             .map(|s| {
                 let mean = s.iter().sum::<DVector<f64>>() / s.len() as f64;
-                s.iter().map(|v| v - &mean).collect()
+                s.iter().flat_map(|v| (0..m).map(|a| v[a] - mean[a])).collect()
             })
             .collect();
+        let samples = |s: &[f64]| s.len() / m.max(1);
         let mut phi = DVector::zeros(m);
         let mut variance = DVector::zeros(m);
         for axis in 0..m {
-            let (mut lag1, mut lag0) = (0.0, 0.0);
+            let (mut lag0, mut lag1) = (0.0, 0.0);
             for s in &demeaned {
-                lag0 += s.iter().map(|v| v[axis] * v[axis]).sum::<f64>();
-                lag1 += s.windows(2).map(|w| w[0][axis] * w[1][axis]).sum::<f64>();
+                let x = |k: usize| s[k * m + axis];
+                lag0 += (0..samples(s)).map(|k| x(k) * x(k)).sum::<f64>();
+                lag1 += (1..samples(s)).map(|k| x(k - 1) * x(k)).sum::<f64>();
             }
             if lag0 <= 0.0 {
                 continue;
@@ -75,7 +78,7 @@ impl NoiseModel {
             // Demeaning also removed each segment's own mean-variance from its spread.
             let kept: f64 = demeaned
                 .iter()
-                .map(|s| (s.len() as f64 - variance_factor(s.len(), corrected)).max(1.0))
+                .map(|s| (samples(s) as f64 - variance_factor(samples(s), corrected)).max(1.0))
                 .sum();
             phi[axis] = corrected;
             variance[axis] = lag0 / kept;
@@ -84,7 +87,7 @@ impl NoiseModel {
         for i in 0..m {
             for j in (i + 1)..m {
                 let (mut sij, mut sii, mut sjj) = (0.0, 0.0, 0.0);
-                for v in demeaned.iter().flatten() {
+                for v in demeaned.iter().flat_map(|s| s.chunks_exact(m)) {
                     sij += v[i] * v[j];
                     sii += v[i] * v[i];
                     sjj += v[j] * v[j];

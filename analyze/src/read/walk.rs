@@ -10,7 +10,8 @@ use nullstiff_schemas::fast;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::records::{
-    ChunkDecoder, RecordError, TopLevel, chunk_records, parse_record, read_summary, record_length_limit,
+    ChunkDecoder, ChunkRecord, RecordError, TopLevel, chunk_records, parse_record, read_summary,
+    record_length_limit,
 };
 use nullstiff_schemas::ros::{AnyMessage, Header, decode_any};
 
@@ -483,10 +484,9 @@ pub(super) fn decode_chunk(
     before: &Decoded,
 ) -> std::result::Result<Decoded, RecordError> {
     let mut chunk = before.carrying();
-    decoder.records(body, limit, |record| {
-        if let Record::Message { header, data } = record {
-            let info = channels.get(header.channel_id);
-            chunk.message(header.channel_id, info, header.log_time, &data);
+    decoder.messages(body, limit, |record| {
+        if let ChunkRecord::Message(m) = record {
+            chunk.message(m.channel_id, channels.get(m.channel_id), m.log_time, m.data);
         }
         Ok::<_, RecordError>(())
     })?;
