@@ -18,7 +18,7 @@ use crate::compare::{
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
-use crate::read::{PostureStream, Recording, Streamed, TopicMap, read_recording};
+use crate::read::{PostureRows, PostureStream, Recording, Streamed, TopicMap, read_recording};
 use crate::segment::{SegmentOptions, align, posture_of_events, segment};
 
 /// A loop wider than this share of a load's displacement is reported with its cause.
@@ -83,20 +83,35 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
     let path = stream.path().to_string();
     let robot = robot_of(&path, stream.extras(), opts.robot.as_deref())?;
     let components = task_components(&robot)?;
-    let mut postures = Vec::new();
-    let mut align_warnings = None;
-    let streamed = stream.run(|rows| {
-        if rows.recording.wrench.height() == 0 {
-            return Ok(());
-        }
-        let (aligned, warnings) = align(&rows.recording, &robot)?;
-        align_warnings.get_or_insert(warnings);
-        let segment = posture_of_events(rows.index, &rows.windows, &aligned)?;
-        if !segment.plateaus.is_empty() {
-            postures.push(fit_posture(&aligned, &segment, &components)?);
-        }
-        Ok(())
-    })?;
+    // The postures are fitted on a thread of their own while the stream reads on: one posture is
+    // fitted while the next is read, and one more may wait between them.
+    let (send, receive) = std::sync::mpsc::sync_channel::<PostureRows>(1);
+    let (streamed, fitted) = std::thread::scope(|scope| {
+        let fitter = scope.spawn(|| -> Result<(Vec<PostureFit>, Option<Vec<String>>)> {
+            let (mut postures, mut align_warnings) = (Vec::new(), None);
+            for rows in receive {
+                if rows.recording.wrench.height() == 0 {
+                    continue;
+                }
+                let (aligned, warnings) = align(&rows.recording, &robot)?;
+                align_warnings.get_or_insert(warnings);
+                let segment = posture_of_events(rows.index, &rows.windows, &aligned)?;
+                if !segment.plateaus.is_empty() {
+                    postures.push(fit_posture(&aligned, &segment, &components)?);
+                }
+            }
+            Ok((postures, align_warnings))
+        });
+        // A send fails once the fitter has stopped at an error; its error is the one returned.
+        let streamed = stream.run(|rows| send.send(rows).map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into())));
+        drop(send);
+        let fitted = fitter
+            .join()
+            .unwrap_or_else(|_| Err(AnalyzeError::Segmentation("the posture fitter failed".into())));
+        (streamed, fitted)
+    });
+    let (postures, align_warnings) = fitted?;
+    let streamed = streamed?;
     let Streamed::Done(end) = streamed else {
         return Ok(None);
     };

@@ -123,6 +123,23 @@ impl LoadDesign {
         }
     }
 
+    /// `rows(force) * theta` into `out` (m values), summed as the matrix product sums it, column by
+    /// column, with `row` as scratch: the per-sample prediction of a fit, allocating nothing.
+    pub fn predict_into(&self, force: &DVector<f64>, theta: &DVector<f64>, row: &mut Vec<f64>, out: &mut DVector<f64>) {
+        let (m, u) = (self.m, self.compliance_unknowns());
+        for axis in 0..m {
+            row.clear();
+            row.resize(self.unknowns(), 0.0);
+            for b in 0..m {
+                row[self.compliance_index(axis, b)] += force[b];
+            }
+            for (k, &(a, scale)) in self.two_sided.iter().enumerate() {
+                row[u + k * m + axis] = (force[a] / scale).powi(2);
+            }
+            out[axis] = row.iter().zip(theta.iter()).fold(0.0, |sum, (r, t)| sum + r * t);
+        }
+    }
+
     /// The stacked design of a load set, m rows per load.
     pub fn matrix(&self, forces: &[DVector<f64>]) -> DMatrix<f64> {
         let m = self.m;
@@ -187,6 +204,24 @@ mod tests {
 
     fn c_true() -> DMatrix<f64> {
         dmatrix![2e-5, 3e-6; 3e-6, 5e-5]
+    }
+
+    #[test]
+    fn a_prediction_without_the_matrix_is_the_matrix_products_to_the_bit() {
+        let forces = [dvector![40.0, 0.0], dvector![-20.0, 0.0], dvector![0.0, 30.0], dvector![0.0, -35.0]];
+        let design = LoadDesign::new(&forces);
+        assert_eq!(design.two_sided().len(), 2);
+        let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
+        let (mut row, mut out) = (Vec::new(), DVector::zeros(2));
+        for k in 0..200 {
+            let x = k as f64;
+            let f = dvector![37.3 * (0.11 * x).cos(), -12.9 * (0.07 * x).sin() + 0.3];
+            design.predict_into(&f, &theta, &mut row, &mut out);
+            let product = design.rows(&f) * &theta;
+            for axis in 0..2 {
+                assert_eq!(out[axis].to_bits(), product[axis].to_bits(), "sample {k}, axis {axis}");
+            }
+        }
     }
 
     #[test]
