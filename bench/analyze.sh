@@ -1,27 +1,57 @@
 #!/usr/bin/env bash
-# Analysis benchmark (issue 6): a one-hour 7-DOF trial; `analyze fit` wall time and peak memory, the
-# plain Python baseline, and the bare read+decode bound. Run from the repo root; not part of the tests.
+# Analysis benchmark (issues 6 and 18), run from the repo root; not part of the tests.
+#
+# On the one-hour 7-DOF trial (bench/one_hour_7dof.toml): `analyze fit` wall time and peak memory
+# against the decompression bound (every chunk decompressed with the same zstd library on as many
+# threads, measured in the same run), and the ratio of the two. On a trial 3× as long
+# (bench/three_hour_7dof.toml): the same, to show that memory does not grow with the trial. `analyze
+# batch` over 1, 2, 4 and 8 copies of the one-hour trial. Medians of RUNS runs (default 3). PYTHON=1
+# adds the plain Python baseline (one run, minutes).
 set -euo pipefail
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 bin="$CARGO_TARGET_DIR/release"
 trial="${TRIAL:-$CARGO_TARGET_DIR/bench-one-hour-7dof.mcap}"
-cargo build --release -q -p nullstiff-datasets -p nullstiff-analyze --bins --examples
+long="${LONG_TRIAL:-$CARGO_TARGET_DIR/bench-three-hour-7dof.mcap}"
+# The whole workspace, as the tests build it: one set of features, so polars is built once.
+cargo build --release -q --workspace --bins --examples
 [ -f "$trial" ] || "$bin/datasets" generate --robot sia10f --config bench/one_hour_7dof.toml --out "$trial"
+[ -f "$long" ] || "$bin/datasets" generate --robot sia10f --config bench/three_hour_7dof.toml --out "$long"
 runs="${RUNS:-3}"
 median() { sort -n | awk '{a[NR]=$1} END {print a[int((NR+1)/2)]}'; }
 timed() { /usr/bin/time -f "%e %M" "$@" 2>&1 >/dev/null | tail -1; }
-echo "trial: $trial ($(du -h "$trial" | cut -f1))"
-fit=(); mem=(); dec=(); py=()
+ratio() { awk -v a="$1" -v b="$2" 'BEGIN{printf "%.2f", a/b}'; }
+echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //')"
+echo "trial: $trial ($(du -h "$trial" | cut -f1)); 3× trial: $long ($(du -h "$long" | cut -f1))"
+fit=(); mem=(); dec=(); long_fit=(); long_mem=(); long_dec=()
 for _ in $(seq "$runs"); do
   read -r s kb < <(timed "$bin/analyze" fit "$trial" --json)
   fit+=("$s"); mem+=("$kb")
-  read -r s _ < <(timed "$bin/examples/decode_only" "$trial")
-  dec+=("$s")
+  dec+=("$("$bin/examples/decompress_only" "$trial" | awk '{print $(NF-1)}')")
+  read -r s kb < <(timed "$bin/analyze" fit "$long" --json)
+  long_fit+=("$s"); long_mem+=("$kb")
+  long_dec+=("$("$bin/examples/decompress_only" "$long" | awk '{print $(NF-1)}')")
 done
-read -r s _ < <(timed python3 bench/fit_baseline.py "$trial")
-py+=("$s")
-f=$(printf '%s\n' "${fit[@]}" | median); d=$(printf '%s\n' "${dec[@]}" | median); p=${py[0]}
-m=$(printf '%s\n' "${mem[@]}" | median)
-echo "analyze fit: median ${f} s, peak RSS $((m / 1024)) MB"
-echo "bare decode: median ${d} s  → fit/decode = $(awk -v a="$f" -v b="$d" 'BEGIN{printf "%.2f", a/b}')"
-echo "python:      ${p} s (one run) → python/fit = $(awk -v a="$p" -v b="$f" 'BEGIN{printf "%.1f", a/b}')"
+m() { printf '%s\n' "$@" | median; }
+f=$(m "${fit[@]}"); d=$(m "${dec[@]}"); k=$(m "${mem[@]}")
+lf=$(m "${long_fit[@]}"); ld=$(m "${long_dec[@]}"); lk=$(m "${long_mem[@]}")
+echo "one hour:    analyze fit ${f} s, decompression bound ${d} s → ratio $(ratio "$f" "$d"), peak RSS $((k / 1024)) MB"
+echo "three hours: analyze fit ${lf} s, decompression bound ${ld} s → ratio $(ratio "$lf" "$ld"), peak RSS $((lk / 1024)) MB"
+copies=$(mktemp -d "$CARGO_TARGET_DIR/bench-batch.XXXX")
+trap 'rm -rf "$copies"' EXIT
+for i in 1 2 3 4 5 6 7 8; do cp "$trial" "$copies/trial-$i.mcap"; done
+one=""
+for n in 1 2 4 8; do
+  files=(); for i in $(seq "$n"); do files+=("$copies/trial-$i.mcap"); done
+  times=(); kbs=()
+  for _ in $(seq "$runs"); do
+    read -r s kb < <(timed "$bin/analyze" batch "${files[@]}" --out "$copies/batch-$n.parquet")
+    rm -f "$copies/batch-$n.parquet"
+    times+=("$s"); kbs+=("$kb")
+  done
+  t=$(m "${times[@]}"); one=${one:-$t}
+  echo "batch of $n: ${t} s ($(ratio "$t" "$n") s per file, $(ratio "$t" "$one") × one file), peak RSS $(($(m "${kbs[@]}") / 1024)) MB"
+done
+if [ "${PYTHON:-0}" = 1 ]; then
+  read -r s _ < <(timed python3 bench/fit_baseline.py "$trial")
+  echo "python:      ${s} s (one run) → python/fit = $(ratio "$s" "$f")"
+fi

@@ -18,8 +18,11 @@ use crate::compare::{
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
-use crate::read::{PostureRows, PostureStream, Recording, Streamed, TopicMap, read_recording};
-use crate::segment::{SegmentOptions, align, posture_of_events, segment};
+use crate::read::{
+    PostureRows, PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap,
+    read_recording,
+};
+use crate::segment::{SegmentOptions, Span, align, posture_of_events, posture_of_samples, segment};
 
 /// A loop wider than this share of a load's displacement is reported with its cause.
 pub const LOOP_WARNING_FRACTION: f64 = 0.05;
@@ -63,12 +66,11 @@ fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot
     }
 }
 
-/// Reads, aligns, segments and fits one file. An indexed trial with events is read posture by
-/// posture ([`PostureStream`]), in memory that grows with its longest posture; any other file, or one
-/// the stream finds irregular, is read whole. Both give the same results.
+/// Reads, aligns, segments and fits one file. An indexed file is read posture by posture
+/// ([`PostureStream`]), in memory that grows with its longest posture; any other file, or one the
+/// stream finds irregular, is read whole. Both give the same results.
 pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
-    if !opts.segment.ignore_events
-        && let Ok(Some(stream)) = PostureStream::open(path, &opts.topics)
+    if let Ok(Some(stream)) = PostureStream::open(path, &opts.topics)
         // Whatever the stream cannot finish, the whole-file reader decides (its error, if any).
         && let Ok(Some(fit)) = fit_streamed(stream, opts)
     {
@@ -77,12 +79,17 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
     fit_recording(&read_recording(path, &opts.topics)?, opts)
 }
 
-/// [`fit_file`] posture by posture: each posture's rows are aligned, segmented by its events and
-/// fitted, then dropped. `None` where the file must be read whole.
+/// [`fit_file`] posture by posture: each posture's rows are aligned, segmented (by its events, or by
+/// the force magnitude where the joints' motion found it) and fitted, then dropped. `None` where the
+/// file must be read whole.
 pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Option<(FileFit, Robot)>> {
     let path = stream.path().to_string();
     let robot = robot_of(&path, stream.extras(), opts.robot.as_deref())?;
     let components = task_components(&robot)?;
+    let (segmentation, how) = match stream.has_events() && !opts.segment.ignore_events {
+        true => (StreamSegmentation::Events, "events"),
+        false => (StreamSegmentation::Automatic(opts.segment), "automatic"),
+    };
     // The postures are fitted on a thread of their own while the stream reads on: one posture is
     // fitted while the next is read, and one more may wait between them.
     let (send, receive) = std::sync::mpsc::sync_channel::<PostureRows>(1);
@@ -95,15 +102,29 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
                 }
                 let (aligned, warnings) = align(&rows.recording, &robot)?;
                 align_warnings.get_or_insert(warnings);
-                let segment = posture_of_events(rows.index, &rows.windows, &aligned)?;
-                if !segment.plateaus.is_empty() {
+                let segment = match rows.windows {
+                    PostureWindows::Events { index, windows } => {
+                        Some(posture_of_events(index, &windows, &aligned)?).filter(|s| !s.plateaus.is_empty())
+                    }
+                    PostureWindows::Automatic => {
+                        let all = Span {
+                            start: 0,
+                            end: aligned.t_ns.len(),
+                        };
+                        posture_of_samples(postures.len(), &aligned, all)?
+                    }
+                };
+                if let Some(segment) = segment {
                     postures.push(fit_posture(&aligned, &segment, &components)?);
                 }
             }
             Ok((postures, align_warnings))
         });
         // A send fails once the fitter has stopped at an error; its error is the one returned.
-        let streamed = stream.run(|rows| send.send(rows).map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into())));
+        let streamed = stream.run(segmentation, |rows| {
+            send.send(rows)
+                .map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into()))
+        });
         drop(send);
         let fitted = fitter
             .join()
@@ -120,14 +141,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
     }
     let mut warnings = end.warnings;
     warnings.extend(align_warnings.unwrap_or_default());
-    Ok(Some(file_fit(
-        &path,
-        &end.extras,
-        robot,
-        "events",
-        postures,
-        warnings,
-    )))
+    Ok(Some(file_fit(&path, &end.extras, robot, how, postures, warnings)))
 }
 
 /// [`fit_file`] on a recording already read.

@@ -391,12 +391,125 @@ fn mean_q(a: &Aligned, spans: &[Span]) -> DVector<f64> {
     }
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
-    if v.is_empty() {
-        return 0.0;
+/// The motion threshold automatic segmentation derives from the joint steps (rad, the largest over
+/// the joints from one joint sample to the next, in order): 20 times their median, at least 1e-5.
+/// At rest the step is encoder noise or deflection under load; moving is orders of magnitude more.
+pub fn motion_threshold(mut steps: Vec<f64>) -> f64 {
+    let median = if steps.is_empty() {
+        0.0
+    } else {
+        let mid = steps.len() / 2;
+        *steps.select_nth_unstable_by(mid, f64::total_cmp).1
+    };
+    (20.0 * median).max(1e-5)
+}
+
+/// The largest step over the joints between two joint samples (rad).
+pub fn joint_step(before: &[f64], after: &[f64]) -> f64 {
+    before
+        .iter()
+        .zip(after)
+        .map(|(b, a)| (a - b).abs())
+        .fold(0.0, f64::max)
+}
+
+/// Stationary runs shorter than this many joint samples are motion.
+const MIN_RUN: usize = 10;
+
+/// Automatic segmentation's postures, found as the joint samples arrive: runs of samples whose steps
+/// stay below the motion threshold, neighbouring runs of one posture merged (deflection under load
+/// moves link-side encoders a little). The file's analysis and the posture-by-posture stream both
+/// feed every joint sample through it.
+#[derive(Debug, Clone)]
+pub struct Stationary {
+    threshold_rad: f64,
+    tolerance_rad: f64,
+    previous: Vec<f64>,
+    /// The run in progress: its first and last stamp, the sum of its samples, their number.
+    run: (i64, i64, Vec<f64>, usize),
+    /// The cluster in progress: first and last stamp, and its first run's mean.
+    cluster: Option<(i64, i64, DVector<f64>)>,
+    /// Clusters complete, as stamp windows `[from, to)`, oldest first.
+    closed: std::collections::VecDeque<(i64, i64)>,
+}
+
+impl Stationary {
+    /// With the motion threshold (rad per joint sample) and the posture tolerance (rad).
+    pub fn new(threshold_rad: f64, tolerance_rad: f64) -> Self {
+        Self {
+            threshold_rad,
+            tolerance_rad,
+            previous: Vec::new(),
+            run: (0, 0, Vec::new(), 0),
+            cluster: None,
+            closed: Default::default(),
+        }
     }
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+
+    /// The next joint sample, stamped `t_ns`.
+    pub fn push(&mut self, t_ns: i64, q_rad: &[f64]) {
+        if !self.previous.is_empty() && joint_step(&self.previous, q_rad) > self.threshold_rad {
+            self.end_run();
+        }
+        self.previous.clear();
+        self.previous.extend_from_slice(q_rad);
+        let (first, last, sum, n) = &mut self.run;
+        if *n == 0 {
+            *first = t_ns;
+            sum.clear();
+            sum.resize(q_rad.len(), 0.0);
+        }
+        *last = t_ns;
+        for (s, q) in sum.iter_mut().zip(q_rad) {
+            *s += q;
+        }
+        *n += 1;
+    }
+
+    /// The end of the data: the run and the cluster in progress are complete.
+    pub fn finish(&mut self) {
+        self.end_run();
+        if let Some((first, last, _)) = self.cluster.take() {
+            self.closed.push_back((first, last.saturating_add(1)));
+        }
+    }
+
+    /// The oldest complete cluster's stamp window `[from, to)`, taken.
+    pub fn next_closed(&mut self) -> Option<(i64, i64)> {
+        self.closed.pop_front()
+    }
+
+    /// [`Stationary::next_closed`], left in place.
+    pub fn peek_closed(&self) -> Option<(i64, i64)> {
+        self.closed.front().copied()
+    }
+
+    fn end_run(&mut self) {
+        let (first, last, sum, n) = std::mem::take(&mut self.run);
+        if n < MIN_RUN {
+            self.run.2 = sum;
+            return;
+        }
+        let mean = DVector::from_iterator(sum.len(), sum.iter().map(|s| s / n as f64));
+        match &mut self.cluster {
+            Some((_, end, q)) if (&mean - &*q).amax() < self.tolerance_rad => *end = last,
+            cluster => {
+                if let Some((from, to, _)) = cluster.replace((first, last, mean)) {
+                    self.closed.push_back((from, to.saturating_add(1)));
+                }
+            }
+        }
+        self.run.2 = sum;
+    }
+}
+
+/// The motion threshold and posture tolerance of `opts`, the threshold derived from `steps` (see
+/// [`motion_threshold`]) unless given.
+pub fn automatic_thresholds(opts: &SegmentOptions, steps: impl FnOnce() -> Vec<f64>) -> (f64, f64) {
+    let threshold = opts
+        .motion_threshold_rad
+        .unwrap_or_else(|| motion_threshold(steps()));
+    (threshold, opts.posture_tolerance_rad.unwrap_or(0.01))
 }
 
 /// Automatic segmentation: stationary clusters of joint positions, then load and zero plateaus of the
@@ -406,55 +519,32 @@ fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<
     let cols: Vec<&[f64]> = (0..rec.joint_names.len())
         .map(|i| f64_column(&rec.joints, &joint_rad(i)))
         .collect::<Result<_>>()?;
-    let n = jt.len();
-    let speed: Vec<f64> = (1..n)
-        .map(|k| cols.iter().map(|c| (c[k] - c[k - 1]).abs()).fold(0.0, f64::max))
-        .collect();
-    // At rest the step is encoder noise or deflection under load; moving is orders of magnitude more.
-    let threshold = opts
-        .motion_threshold_rad
-        .unwrap_or_else(|| (20.0 * median(speed.clone())).max(1e-5));
-    let tolerance = opts.posture_tolerance_rad.unwrap_or(0.01);
-    let min_run = 10;
-    let mut runs: Vec<(usize, usize)> = Vec::new();
-    let mut start = 0;
-    for k in 0..=speed.len() {
-        let moving = k < speed.len() && speed[k] > threshold;
-        if moving || k == speed.len() {
-            if k + 1 - start >= min_run {
-                runs.push((start, k + 1));
-            }
-            start = k + 1;
-        }
+    let sample = |k: usize| -> Vec<f64> { cols.iter().map(|c| c[k]).collect() };
+    let (threshold, tolerance) = automatic_thresholds(opts, || {
+        (1..jt.len())
+            .map(|k| joint_step(&sample(k - 1), &sample(k)))
+            .collect()
+    });
+    let mut stationary = Stationary::new(threshold, tolerance);
+    for (k, &t) in jt.iter().enumerate() {
+        stationary.push(t, &sample(k));
     }
-    let mean_of = |(s, e): (usize, usize)| -> DVector<f64> {
-        DVector::from_iterator(
-            cols.len(),
-            cols.iter().map(|c| c[s..e].iter().sum::<f64>() / (e - s) as f64),
-        )
-    };
-    // Merge neighbouring runs of the same posture (deflection under load moves link-side encoders a little).
-    let mut clusters: Vec<((usize, usize), DVector<f64>)> = Vec::new();
-    for run in runs {
-        let m = mean_of(run);
-        match clusters.last_mut() {
-            Some((span, q)) if (&m - &*q).amax() < tolerance => span.1 = run.1,
-            _ => clusters.push((run, m)),
-        }
-    }
+    stationary.finish();
     let mut out = Vec::new();
-    for (index, ((s, e), _)) in clusters.into_iter().enumerate() {
-        let span = span_of(&a.t_ns, jt[s], jt[e - 1].saturating_add(1));
-        let windows = force_windows(a, span);
-        let segment = posture_from_windows(index, &windows, a)?;
-        if !segment.plateaus.is_empty() {
-            out.push(PostureSegment {
-                index: out.len(),
-                ..segment
-            });
+    while let Some((from, to)) = stationary.next_closed() {
+        if let Some(segment) = posture_of_samples(out.len(), a, span_of(&a.t_ns, from, to))? {
+            out.push(segment);
         }
     }
     Ok(out)
+}
+
+/// Posture `index` of automatic segmentation over the samples `span` of `a`: its load and zero
+/// plateaus found by the force magnitude; `None` if it has no load plateau.
+pub fn posture_of_samples(index: usize, a: &Aligned, span: Span) -> Result<Option<PostureSegment>> {
+    let windows = force_windows(a, span);
+    let segment = posture_from_windows(index, &windows, a)?;
+    Ok((!segment.plateaus.is_empty()).then_some(segment))
 }
 
 /// Splits a posture's samples into zero and load windows by the force magnitude. A slow ramp crosses

@@ -8,7 +8,8 @@ use std::path::{Path, PathBuf};
 
 use common::{keep, trial_file};
 use nullstiff_analyze::analysis::{AnalysisOptions, fit_file, fit_recording, fit_streamed};
-use nullstiff_analyze::read::{PostureStream, Streamed, TopicMap, read_recording};
+use nullstiff_analyze::read::{PostureStream, StreamSegmentation, Streamed, TopicMap, read_recording};
+use nullstiff_analyze::segment::SegmentOptions;
 use nullstiff_datasets::{Sample, TrialConfig};
 
 fn sample(name: &str) -> PathBuf {
@@ -17,40 +18,52 @@ fn sample(name: &str) -> PathBuf {
         .join(name)
 }
 
+/// Segmented by the trial events, or by the joints' motion.
+fn options(events: bool) -> AnalysisOptions {
+    AnalysisOptions {
+        segment: SegmentOptions {
+            ignore_events: !events,
+            ..SegmentOptions::default()
+        },
+        ..AnalysisOptions::default()
+    }
+}
+
 /// The whole-file reader's fit, as JSON.
-fn whole(path: &Path) -> String {
-    let opts = AnalysisOptions::default();
+fn whole(path: &Path, opts: &AnalysisOptions) -> String {
     let rec = read_recording(path, &opts.topics).unwrap();
-    serde_json::to_string(&fit_recording(&rec, &opts).unwrap().0).unwrap()
+    serde_json::to_string(&fit_recording(&rec, opts).unwrap().0).unwrap()
 }
 
 /// The stream's fit, as JSON; `None` if the stream handed the file to the whole-file reader.
-fn streamed(path: &Path) -> Option<String> {
-    let opts = AnalysisOptions::default();
+fn streamed(path: &Path, opts: &AnalysisOptions) -> Option<String> {
     let stream = PostureStream::open(path, &opts.topics).unwrap()?;
-    fit_streamed(stream, &opts)
+    fit_streamed(stream, opts)
         .unwrap()
         .map(|(fit, _)| serde_json::to_string(&fit).unwrap())
 }
 
 #[test]
-fn the_committed_samples_stream_to_the_whole_file_fits_exactly() {
+fn the_committed_samples_stream_to_the_whole_file_fits_exactly_by_events_and_by_motion() {
     for name in ["sia10f.mcap", "sia10f-planar.mcap", "mrr-r1.mcap"] {
         let path = sample(name);
-        let fit = streamed(&path).unwrap_or_else(|| panic!("{name} was not streamed"));
-        assert_eq!(fit, whole(&path), "{name}");
-        let opts = AnalysisOptions::default();
-        let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
-        assert_eq!(via_fit_file, fit, "{name}");
+        for events in [true, false] {
+            let opts = options(events);
+            let fit = streamed(&path, &opts).unwrap_or_else(|| panic!("{name} was not streamed"));
+            assert_eq!(fit, whole(&path, &opts), "{name}, events {events}");
+            assert!(fit.contains(if events { "\"events\"" } else { "\"automatic\"" }));
+            let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
+            assert_eq!(via_fit_file, fit, "{name}, events {events}");
+        }
     }
 }
 
 /// The rows of every stream held at once while streaming `path`.
-fn peak_rows(path: &Path) -> usize {
+fn peak_rows(path: &Path, segmentation: StreamSegmentation) -> usize {
     let stream = PostureStream::open(path, &TopicMap::default()).unwrap().unwrap();
     let mut postures = 0;
     let Streamed::Done(end) = stream
-        .run(|rows| {
+        .run(segmentation, |rows| {
             assert!(rows.recording.wrench.height() > 0);
             postures += 1;
             Ok(())
@@ -72,16 +85,25 @@ fn the_rows_held_grow_with_the_longest_posture_not_with_the_trial() {
     };
     let (short, _) = trial_file("stream-short", "sia10f-planar", config(2), keep);
     let (long, _) = trial_file("stream-long", "sia10f-planar", config(6), keep);
-    let (a, b) = (peak_rows(&short), peak_rows(&long));
     let whole_long = read_recording(&long, &TopicMap::default()).unwrap();
     let all_rows = whole_long.wrench.height() + whole_long.joints.height();
-    // A posture and the motion to the next one, with a few chunks decoded ahead: not the trial.
-    assert!(b < all_rows / 2, "{b} rows held of {all_rows}");
-    assert!(
-        (b as f64) < 1.3 * a as f64,
-        "2 postures: {a} rows, 6 postures: {b} rows"
-    );
-    assert_eq!(streamed(&long).unwrap(), whole(&long));
+    let automatic = StreamSegmentation::Automatic(SegmentOptions::default());
+    for segmentation in [StreamSegmentation::Events, automatic] {
+        let (a, b) = (peak_rows(&short, segmentation), peak_rows(&long, segmentation));
+        // A posture and the motion to the next one (by motion, two postures: a cluster is known to be
+        // over when the next one is), with a few chunks decoded ahead: not the trial.
+        assert!(b < all_rows / 2, "{segmentation:?}: {b} rows held of {all_rows}");
+        assert!(
+            (b as f64) < 1.3 * a as f64,
+            "{segmentation:?}: 2 postures {a} rows, 6 postures {b}"
+        );
+    }
+    for events in [true, false] {
+        assert_eq!(
+            streamed(&long, &options(events)).unwrap(),
+            whole(&long, &options(events))
+        );
+    }
 }
 
 #[test]
@@ -104,8 +126,8 @@ fn a_stream_out_of_stamp_order_is_read_whole_and_gives_the_whole_files_fit() {
         },
     );
     assert!(late.get() > 1000);
-    assert_eq!(streamed(&path), None, "the stream saw the disorder");
     let opts = AnalysisOptions::default();
+    assert_eq!(streamed(&path, &opts), None, "the stream saw the disorder");
     let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
-    assert_eq!(via_fit_file, whole(&path));
+    assert_eq!(via_fit_file, whole(&path, &opts));
 }

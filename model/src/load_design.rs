@@ -125,7 +125,13 @@ impl LoadDesign {
 
     /// `rows(force) * theta` into `out` (m values), summed as the matrix product sums it, column by
     /// column, with `row` as scratch: the per-sample prediction of a fit, allocating nothing.
-    pub fn predict_into(&self, force: &DVector<f64>, theta: &DVector<f64>, row: &mut Vec<f64>, out: &mut DVector<f64>) {
+    pub fn predict_into(
+        &self,
+        force: &DVector<f64>,
+        theta: &DVector<f64>,
+        row: &mut Vec<f64>,
+        out: &mut DVector<f64>,
+    ) {
         let (m, u) = (self.m, self.compliance_unknowns());
         for axis in 0..m {
             row.clear();
@@ -208,7 +214,12 @@ mod tests {
 
     #[test]
     fn a_prediction_without_the_matrix_is_the_matrix_products_to_the_bit() {
-        let forces = [dvector![40.0, 0.0], dvector![-20.0, 0.0], dvector![0.0, 30.0], dvector![0.0, -35.0]];
+        let forces = [
+            dvector![40.0, 0.0],
+            dvector![-20.0, 0.0],
+            dvector![0.0, 30.0],
+            dvector![0.0, -35.0],
+        ];
         let design = LoadDesign::new(&forces);
         assert_eq!(design.two_sided().len(), 2);
         let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
@@ -219,7 +230,11 @@ mod tests {
             design.predict_into(&f, &theta, &mut row, &mut out);
             let product = design.rows(&f) * &theta;
             for axis in 0..2 {
-                assert_eq!(out[axis].to_bits(), product[axis].to_bits(), "sample {k}, axis {axis}");
+                assert_eq!(
+                    out[axis].to_bits(),
+                    product[axis].to_bits(),
+                    "sample {k}, axis {axis}"
+                );
             }
         }
     }

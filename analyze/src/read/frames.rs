@@ -79,6 +79,11 @@ impl Columns {
         &self.t
     }
 
+    /// The value columns.
+    pub(super) fn values(&self) -> &[Vec<f64>] {
+        &self.v
+    }
+
     /// Whether every message so far had a stamp and finite values: the rows are the frame's as
     /// they are.
     pub(super) fn is_clean(&self) -> bool {

@@ -17,7 +17,7 @@ use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::ros::AnyMessage;
 use polars::prelude::DataFrame;
 
-pub use self::stream::{PostureRows, PostureStream, StreamEnd, Streamed};
+pub use self::stream::{PostureRows, PostureStream, PostureWindows, StreamEnd, StreamSegmentation, Streamed};
 pub use self::topics::TopicMap;
 use crate::error::{AnalyzeError, Result};
 use crate::topic::TopicInfo;

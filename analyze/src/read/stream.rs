@@ -25,19 +25,43 @@ use super::frames::{Columns, decode_warnings, slice};
 use super::topics::{Channels, TopicMap};
 use super::walk::{Decoded, decode_chunk};
 use crate::error::{AnalyzeError, Result};
-use crate::segment::{EventWindow, event_postures};
+use crate::segment::{
+    EventWindow, SegmentOptions, Stationary, automatic_thresholds, event_postures, joint_step,
+};
 use crate::topic::TopicInfo;
 
 /// Chunks decoded ahead of the posture cutter, per worker.
 const AHEAD_PER_WORKER: usize = 2;
 
-/// One posture of the trial: its event windows and its rows.
+/// How a streamed posture's load steps are found.
+#[derive(Debug, Clone, PartialEq)]
+pub enum PostureWindows {
+    /// By the trial events: posture `index` of the events, with these windows.
+    Events {
+        /// The posture's index in the trial events.
+        index: usize,
+        /// Its load steps.
+        windows: Vec<EventWindow>,
+    },
+    /// By the force magnitude over all its rows (automatic segmentation): the postures are numbered
+    /// in order of those that have load plateaus.
+    Automatic,
+}
+
+/// How the stream finds the postures.
+#[derive(Debug, Clone, Copy)]
+pub enum StreamSegmentation {
+    /// By the trial events.
+    Events,
+    /// By the joints' motion: thresholds as [`crate::segment::SegmentOptions`] gives them.
+    Automatic(SegmentOptions),
+}
+
+/// One posture of the trial: how its load steps are found, and its rows.
 #[derive(Debug)]
 pub struct PostureRows {
-    /// The posture's index in the trial events.
-    pub index: usize,
     /// Its load steps.
-    pub windows: Vec<EventWindow>,
+    pub windows: PostureWindows,
     /// The wrench rows within its windows, and the tracker and joint rows around them (one more on
     /// each side, so that every wrench row finds its nearest ones).
     pub recording: Recording,
@@ -79,6 +103,7 @@ pub struct PostureStream {
     counts: std::collections::BTreeMap<u16, u64>,
     messages: u64,
     tracker: Role,
+    has_events: bool,
 }
 
 /// Reads `len` bytes at `offset` of `file`, if the file has them and they are at most `limit`.
@@ -178,10 +203,11 @@ impl PostureStream {
         } else {
             Role::TcpDisplacement
         };
-        let needed = [Role::Wrench, Role::JointState, tracker, Role::Events];
+        let needed = [Role::Wrench, Role::JointState, tracker];
         if chunks.is_empty() || needed.into_iter().any(|role| count(role) == 0) {
             return None;
         }
+        let has_events = count(Role::Events) > 0;
         let mut counts = statistics.channel_message_counts;
         counts.retain(|_, n| *n > 0);
         Some(Self {
@@ -194,6 +220,7 @@ impl PostureStream {
             counts,
             messages: statistics.message_count,
             tracker,
+            has_events,
         })
     }
 
@@ -202,35 +229,112 @@ impl PostureStream {
         &self.extras
     }
 
+    /// Whether the file has trial events to segment by.
+    pub fn has_events(&self) -> bool {
+        self.has_events
+    }
+
     /// The file's path, as errors and results name it.
     pub fn path(&self) -> &str {
         &self.path
     }
 
-    /// Hands each posture to `each`, in trial order; stops at `each`'s first error.
-    pub fn run(self, mut each: impl FnMut(PostureRows) -> Result<()>) -> Result<Streamed> {
+    /// Hands each posture to `each`, in trial order; stops at `each`'s first error. Automatic
+    /// segmentation without a motion threshold reads the file twice: first for the joints' steps,
+    /// whose median gives the threshold.
+    pub fn run(
+        self,
+        segmentation: StreamSegmentation,
+        mut each: impl FnMut(PostureRows) -> Result<()>,
+    ) -> Result<Streamed> {
+        let segmenter = match segmentation {
+            StreamSegmentation::Events => Segmenter::Events {
+                groups: Vec::new(),
+                grouped: usize::MAX,
+            },
+            StreamSegmentation::Automatic(opts) => {
+                let mut steps = Vec::new();
+                let mut first_pass = None;
+                let (threshold, tolerance) = automatic_thresholds(&opts, || {
+                    first_pass = Some(self.joint_steps(&mut steps));
+                    std::mem::take(&mut steps)
+                });
+                if let Some(Err(e)) = first_pass {
+                    return Err(e);
+                }
+                if let Some(Ok(Some(why))) = first_pass {
+                    return Ok(Streamed::Irregular(why));
+                }
+                Segmenter::Automatic {
+                    stationary: Stationary::new(threshold, tolerance),
+                    finished: false,
+                }
+            }
+        };
+        let mut cutter = Cutter::new(self.tracker, &self.path, segmenter);
+        let irregular = self.chunks(|part| {
+            if let Some(why) = cutter.push(part) {
+                return Ok(Some(why));
+            }
+            while let Some(posture) = cutter.next_posture(false)? {
+                each(posture)?;
+            }
+            Ok(None)
+        })?;
+        if let Some(why) = irregular {
+            return Ok(Streamed::Irregular(why));
+        }
+        while let Some(posture) = cutter.next_posture(true)? {
+            each(posture)?;
+        }
+        let mut warnings = Vec::new();
+        decode_warnings(&cutter.pending, &mut warnings);
+        Ok(Streamed::Done(StreamEnd {
+            warnings,
+            topics: self.channels.topics(&cutter.pending.counts),
+            extras: self.extras,
+            peak_rows: cutter.peak_rows,
+        }))
+    }
+
+    /// The joints' steps in file order, into `steps` (see [`joint_step`]); why the file cannot be
+    /// streamed, if it cannot.
+    fn joint_steps(&self, steps: &mut Vec<f64>) -> Result<Option<String>> {
+        let mut joints = Decoded::default();
+        let mut last: Vec<f64> = Vec::new();
+        let mut sample = Vec::new();
+        self.chunks(|part| {
+            let before = joints.joints.len();
+            joints.append(part);
+            let cols = joints.joints.values();
+            for k in before..joints.joints.len() {
+                sample.clear();
+                sample.extend(cols.iter().map(|c| c[k]));
+                if !last.is_empty() {
+                    steps.push(joint_step(&last, &sample));
+                }
+                std::mem::swap(&mut last, &mut sample);
+            }
+            // Of the rows only the last joint sample is needed, and it is in `last`.
+            joints = joints.carrying();
+            Ok(None)
+        })
+    }
+
+    /// Hands each chunk's rows to `each` in file order, decoded on up to 8 threads; stops at the
+    /// first chunk that cannot be read whole, and checks the messages against the summary's counts.
+    fn chunks(&self, mut each: impl FnMut(Decoded) -> Result<Option<String>>) -> Result<Option<String>> {
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, 8);
-        let Self {
-            file,
-            path,
-            limit,
-            chunks,
-            channels,
-            counts,
-            messages,
-            tracker,
-            extras,
-        } = self;
-        let mut cutter = Cutter::new(tracker, &path);
+        let (file, limit, chunks, channels) = (&self.file, self.limit, &self.chunks, &self.channels);
+        let (mut messages, mut counts) = (0u64, std::collections::BTreeMap::<u16, u64>::new());
         std::thread::scope(|scope| {
             // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
             // the chunks in file order, and the bounded queues bound what is decoded ahead.
             let queues: Vec<_> = (0..workers)
                 .map(|w| {
                     let (send, receive) = mpsc::sync_channel(AHEAD_PER_WORKER);
-                    let (file, chunks, channels) = (&file, &chunks, &channels);
                     scope.spawn(move || {
                         let mut decoder = ChunkDecoder::default();
                         let mut before = Decoded::default();
@@ -256,60 +360,59 @@ impl PostureStream {
                 let part = match queues[i % workers].recv() {
                     Ok(Ok(part)) => part,
                     Ok(Err(offset)) => {
-                        return Ok(Streamed::Irregular(format!(
+                        return Ok(Some(format!(
                             "the chunk at byte {offset} could not be read whole"
                         )));
                     }
-                    Err(_) => return Ok(Streamed::Irregular("a decoder thread failed".into())),
+                    Err(_) => return Ok(Some("a decoder thread failed".into())),
                 };
-                if let Some(why) = cutter.push(part) {
-                    return Ok(Streamed::Irregular(why));
+                messages += part.messages;
+                for (id, n) in &part.counts {
+                    *counts.entry(*id).or_default() += n;
                 }
-                while let Some(posture) = cutter.next_posture(false)? {
-                    each(posture)?;
+                if let Some(why) = each(part)? {
+                    return Ok(Some(why));
                 }
             }
-            if cutter.pending.messages != messages || cutter.pending.counts != counts {
-                return Ok(Streamed::Irregular(format!(
-                    "the chunks hold {} messages, the summary counts {messages}",
-                    cutter.pending.messages
+            if messages != self.messages || counts != self.counts {
+                return Ok(Some(format!(
+                    "the chunks hold {messages} messages, the summary counts {}",
+                    self.messages
                 )));
             }
-            while let Some(posture) = cutter.next_posture(true)? {
-                each(posture)?;
-            }
-            let mut warnings = Vec::new();
-            decode_warnings(&cutter.pending, &mut warnings);
-            Ok(Streamed::Done(StreamEnd {
-                warnings,
-                topics: channels.topics(&cutter.pending.counts),
-                extras,
-                peak_rows: cutter.peak_rows,
-            }))
+            Ok(None)
         })
     }
 }
 
-/// Cuts the decoded rows into postures at the trial events.
+/// Where the postures are, as the rows arrive.
+enum Segmenter {
+    /// The postures of the pending events, and how many events they were found from.
+    Events {
+        groups: Vec<(usize, Vec<EventWindow>)>,
+        grouped: usize,
+    },
+    /// Stationary clusters of the joint rows, each fed once.
+    Automatic { stationary: Stationary, finished: bool },
+}
+
+/// Cuts the decoded rows into postures.
 struct Cutter<'p> {
     /// The rows not yet handed out, and the events from the first posture not handed out, with the
     /// file's counts so far.
     pending: Decoded,
     tracker: Role,
-    /// The postures of the pending events, and how many events they were found from.
-    groups: Vec<(usize, Vec<EventWindow>)>,
-    grouped: usize,
+    segmenter: Segmenter,
     peak_rows: usize,
     path: &'p str,
 }
 
 impl<'p> Cutter<'p> {
-    fn new(tracker: Role, path: &'p str) -> Self {
+    fn new(tracker: Role, path: &'p str, segmenter: Segmenter) -> Self {
         Self {
             pending: Decoded::default(),
             tracker,
-            groups: Vec::new(),
-            grouped: usize::MAX,
+            segmenter,
             peak_rows: 0,
             path,
         }
@@ -331,7 +434,17 @@ impl<'p> Cutter<'p> {
                 ));
             }
         }
+        let joints_before = self.pending.joints.len();
         self.pending.append(part);
+        if let Segmenter::Automatic { stationary, .. } = &mut self.segmenter {
+            let joints = &self.pending.joints;
+            let mut q = Vec::with_capacity(joints.values().len());
+            for k in joints_before..joints.len() {
+                q.clear();
+                q.extend(joints.values().iter().map(|c| c[k]));
+                stationary.push(joints.stamps()[k], &q);
+            }
+        }
         let d = &self.pending;
         let rows = d.wrench.len() + d.joints.len() + d.pose.len() + d.disp.len() + d.events.len();
         self.peak_rows = self.peak_rows.max(rows);
@@ -343,25 +456,55 @@ impl<'p> Cutter<'p> {
         None
     }
 
+    /// The next posture and its stamp window `[from, to)`, if its extent is known; taken from the
+    /// segmenter only when `take`.
+    fn next_window(&mut self, at_end: bool, take: bool) -> Option<(PostureWindows, i64, i64)> {
+        let d = &self.pending;
+        match &mut self.segmenter {
+            Segmenter::Events { groups, grouped } => {
+                if at_end || d.events.len() != *grouped {
+                    let end_ns = match at_end {
+                        true => d.wrench.stamps().last().copied().unwrap_or(0).saturating_add(1),
+                        false => i64::MAX,
+                    };
+                    *groups = event_postures(d.events.stamps(), &d.event_postures, &d.event_labels, end_ns);
+                    *grouped = d.events.len();
+                }
+                // Before the end, the last posture may still grow.
+                if groups.is_empty() || (groups.len() == 1 && !at_end) {
+                    return None;
+                }
+                let (from_ns, to_ns) = match &groups[0].1[..] {
+                    [first, .., last] => (first.from_ns, last.to_ns),
+                    [only] => (only.from_ns, only.to_ns),
+                    [] => (0, 0),
+                };
+                if !take {
+                    return Some((PostureWindows::Automatic, from_ns, to_ns));
+                }
+                let (index, windows) = groups.remove(0);
+                // The events from this posture's end on are what later postures are found from.
+                *grouped = usize::MAX;
+                Some((PostureWindows::Events { index, windows }, from_ns, to_ns))
+            }
+            Segmenter::Automatic { stationary, finished } => {
+                if at_end && !*finished {
+                    stationary.finish();
+                    *finished = true;
+                }
+                let (from_ns, to_ns) = stationary.peek_closed()?;
+                if take {
+                    stationary.next_closed();
+                }
+                Some((PostureWindows::Automatic, from_ns, to_ns))
+            }
+        }
+    }
+
     /// The next posture whose rows are all here (at the end of the data, every one left).
     fn next_posture(&mut self, at_end: bool) -> Result<Option<PostureRows>> {
-        let d = &self.pending;
-        if at_end || d.events.len() != self.grouped {
-            let end_ns = match at_end {
-                true => d.wrench.stamps().last().copied().unwrap_or(0).saturating_add(1),
-                false => i64::MAX,
-            };
-            self.groups = event_postures(d.events.stamps(), &d.event_postures, &d.event_labels, end_ns);
-            self.grouped = d.events.len();
-        }
-        // Before the end, the last posture may still grow.
-        if self.groups.is_empty() || (self.groups.len() == 1 && !at_end) {
+        let Some((_, from_ns, to_ns)) = self.next_window(at_end, false) else {
             return Ok(None);
-        }
-        let (from_ns, to_ns) = match &self.groups[0].1[..] {
-            [first, .., last] => (first.from_ns, last.to_ns),
-            [only] => (only.from_ns, only.to_ns),
-            [] => (0, 0),
         };
         // Every stream must have passed the posture's end, so that the rows after it are here too.
         let passed = |c: &Columns| c.stamps().last().is_some_and(|&t| t >= to_ns);
@@ -371,7 +514,9 @@ impl<'p> Cutter<'p> {
         if !at_end && !all_passed {
             return Ok(None);
         }
-        let (index, windows) = self.groups.remove(0);
+        let Some((windows, _, _)) = self.next_window(at_end, true) else {
+            return Ok(None);
+        };
         let d = &mut self.pending;
         let t = d.wrench.stamps();
         let (start, end) = (
@@ -402,12 +547,7 @@ impl<'p> Cutter<'p> {
         d.events.drop_front(done);
         d.event_postures.drain(..done);
         d.event_labels.drain(..done);
-        self.grouped = usize::MAX;
-        Ok(Some(PostureRows {
-            index,
-            windows,
-            recording,
-        }))
+        Ok(Some(PostureRows { windows, recording }))
     }
 }
 
