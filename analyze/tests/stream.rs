@@ -35,12 +35,12 @@ fn whole(path: &Path, opts: &AnalysisOptions) -> String {
     serde_json::to_string(&fit_recording(&rec, opts).unwrap().0).unwrap()
 }
 
-/// The stream's fit, as JSON; `None` if the stream handed the file to the whole-file reader.
+/// The stream's fit, as JSON; `None` if the stream handed the file to the whole-file reader, or
+/// stopped at an error.
 fn streamed(path: &Path, opts: &AnalysisOptions) -> Option<String> {
-    let stream = PostureStream::open(path, &opts.topics).unwrap()?;
-    fit_streamed(stream, opts)
-        .unwrap()
-        .map(|(fit, _)| serde_json::to_string(&fit).unwrap())
+    let stream = PostureStream::open(path, &opts.topics).ok()??;
+    let (fit, _) = fit_streamed(stream, opts).ok()??;
+    Some(serde_json::to_string(&fit).unwrap())
 }
 
 #[test]
@@ -130,4 +130,36 @@ fn a_stream_out_of_stamp_order_is_read_whole_and_gives_the_whole_files_fit() {
     assert_eq!(streamed(&path, &opts), None, "the stream saw the disorder");
     let via_fit_file = serde_json::to_string(&fit_file(&path, &opts).unwrap().0).unwrap();
     assert_eq!(via_fit_file, whole(&path, &opts));
+}
+
+#[test]
+fn a_flipped_byte_anywhere_gives_the_whole_file_readers_answer() {
+    let bytes = std::fs::read(sample("mrr-r1.mcap")).unwrap();
+    let n = bytes.len();
+    // Across the file, and closely in its header and in its summary at the end.
+    let spread = (0..24).map(|k| k * n / 24 + 17);
+    let ends = (0..8).map(|k| 9 + k * 97).chain((0..8).map(|k| n - 30 - k * 211));
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let opts = AnalysisOptions::default();
+    let outcome = |r: nullstiff_analyze::Result<(nullstiff_analyze::analysis::FileFit, _)>| match r {
+        Ok((fit, _)) => serde_json::to_string(&fit).unwrap(),
+        Err(e) => format!("error: {e}"),
+    };
+    let mut streamed_anyway = 0;
+    for at in spread.chain(ends) {
+        let mut flipped = bytes.clone();
+        flipped[at] ^= 0x55;
+        let path = dir.join(format!("flipped-{}-{at}.mcap", std::process::id()));
+        std::fs::write(&path, &flipped).unwrap();
+        let whole = read_recording(&path, &opts.topics).and_then(|rec| fit_recording(&rec, &opts));
+        assert_eq!(
+            outcome(fit_file(&path, &opts)),
+            outcome(whole),
+            "byte {at} of {n}"
+        );
+        streamed_anyway += usize::from(streamed(&path, &opts).is_some());
+        std::fs::remove_file(&path).unwrap();
+    }
+    // A flip in message data fails its chunk's CRC, one in the framing the walk: those are read whole.
+    assert!(streamed_anyway < 40, "every flipped file was streamed");
 }

@@ -1,7 +1,8 @@
 //! An indexed recording read posture by posture: chunks are read from their offsets, decompressed and
-//! decoded on every core, handed on in file order, and cut into postures at the trial events. A
-//! posture's rows are handed out as a [`Recording`] of their own and dropped, so memory grows with the
-//! longest posture, not with the file.
+//! decoded on every core, handed on in file order, and cut into postures at the trial events, or
+//! without them at the stationary clusters of the joints ([`Stationary`], the whole-file path's own).
+//! A posture's rows are handed out as a [`Recording`] of their own and dropped, so memory grows with
+//! the longest posture, not with the file.
 //!
 //! The stream gives the rows the whole-file reader would give, and only for files where it can be
 //! sure of that: indexed, every chunk whole, every stream in stamp order with stamps and finite values,
@@ -89,7 +90,7 @@ pub enum Streamed {
     Irregular(String),
 }
 
-/// An indexed recording with trial events, opened for streaming.
+/// An indexed recording, opened for streaming.
 #[derive(Debug)]
 pub struct PostureStream {
     file: File,
@@ -127,9 +128,9 @@ fn record_body(bytes: &[u8], opcode: u8) -> Option<&[u8]> {
 }
 
 impl PostureStream {
-    /// Opens `path` for streaming; `None` if it cannot be streamed (no summary, no statistics, no
-    /// trial events, a role without messages, a record where the index says none is): the whole-file
-    /// reader then decides what to make of it.
+    /// Opens `path` for streaming; `None` if it cannot be streamed (no summary, no statistics, a role
+    /// without messages, a record where the index says none is): the whole-file reader then decides
+    /// what to make of it.
     pub fn open(path: &Path, topics: &TopicMap) -> Result<Option<Self>> {
         let name = path.display().to_string();
         let file = File::open(path).map_err(|source| AnalyzeError::Read {
@@ -161,7 +162,7 @@ impl PostureStream {
         let summary = read_at(&file, summary_start, footer_at - summary_start, limit)?;
         let mut schemas = std::collections::BTreeMap::new();
         let mut channels = Channels::default();
-        let (mut chunks, mut extras_at, mut statistics) = (Vec::new(), Vec::new(), None);
+        let (mut chunks, mut statistics) = (Vec::new(), None);
         for raw in TopLevel::section(&summary) {
             let raw = raw.ok()?;
             match parse_record(raw.opcode, raw.body).ok()? {
@@ -173,23 +174,37 @@ impl PostureStream {
                     channels.insert(topics, c.id, c.topic, schema);
                 }
                 Record::ChunkIndex(c) => chunks.push((c.chunk_start_offset, c.chunk_length)),
-                Record::MetadataIndex(m) => extras_at.push((m.offset, m.length, op::METADATA)),
-                Record::AttachmentIndex(a) => extras_at.push((a.offset, a.length, op::ATTACHMENT)),
                 Record::Statistics(s) => statistics = Some(s),
                 _ => {}
             }
         }
         let statistics = statistics?;
         channels.check(topics, &path).ok()?;
-        // Metadata and attachments in file order, as the whole-file walk meets them.
-        extras_at.sort_unstable();
-        let mut extras = FileExtras::default();
-        for (offset, length, opcode) in extras_at {
-            let bytes = read_at(&file, offset, length, limit)?;
-            let record = parse_record(opcode, record_body(&bytes, opcode)?).ok()?;
-            extras.take_record(record);
-        }
         chunks.sort_unstable();
+        // The records between the chunks (header, schemas, channels, message indexes, metadata,
+        // attachments, data end), walked as the whole-file reader walks them: damage there is the
+        // whole-file reader's to report, and the metadata and attachments are taken in file order.
+        let mut extras = FileExtras::default();
+        let mut gaps = Vec::with_capacity(chunks.len() + 1);
+        let mut at = mcap::MAGIC.len() as u64;
+        for &(offset, length) in &chunks {
+            gaps.push((at, offset));
+            at = offset.saturating_add(length);
+        }
+        gaps.push((at, summary_start));
+        for (from, to) in gaps {
+            let bytes = read_at(&file, from, to.checked_sub(from)?, limit)?;
+            for raw in TopLevel::section(&bytes) {
+                let raw = raw.ok()?;
+                if raw.opcode == op::CHUNK {
+                    return None;
+                }
+                extras.take_record(parse_record(raw.opcode, raw.body).ok()?);
+                if raw.opcode == op::DATA_END {
+                    break;
+                }
+            }
+        }
         let count = |role: Role| -> u64 {
             statistics
                 .channel_message_counts
@@ -253,11 +268,11 @@ impl PostureStream {
                 grouped: usize::MAX,
             },
             StreamSegmentation::Automatic(opts) => {
-                let mut steps = Vec::new();
                 let mut first_pass = None;
                 let (threshold, tolerance) = automatic_thresholds(&opts, || {
+                    let mut steps = Vec::new();
                     first_pass = Some(self.joint_steps(&mut steps));
-                    std::mem::take(&mut steps)
+                    steps
                 });
                 if let Some(Err(e)) = first_pass {
                     return Err(e);
