@@ -90,6 +90,17 @@ impl Columns {
         self.stamps_missing == 0 && self.non_finite == 0
     }
 
+    /// Empty columns with room for as many rows as these hold.
+    pub(super) fn sized_like(&self) -> Columns {
+        let n = self.t.len();
+        Columns {
+            t: Vec::with_capacity(n),
+            log_t: Vec::with_capacity(n),
+            v: self.v.iter().map(|_| Vec::with_capacity(n)).collect(),
+            ..Columns::default()
+        }
+    }
+
     /// A copy of rows `[from, to)`.
     pub(super) fn rows(&self, from: usize, to: usize) -> Columns {
         Columns {

@@ -109,14 +109,20 @@ pub struct PostureStream {
 
 /// Reads `len` bytes at `offset` of `file`, if the file has them and they are at most `limit`.
 fn read_at(file: &File, offset: u64, len: u64, limit: usize) -> Option<Vec<u8>> {
+    let mut buf = Vec::new();
+    read_into(file, offset, len, limit, &mut buf)?;
+    Some(buf)
+}
+
+/// [`read_at`] into `buf`, which keeps its allocation from one read to the next.
+fn read_into(file: &File, offset: u64, len: u64, limit: usize, buf: &mut Vec<u8>) -> Option<()> {
     let file_len = file.metadata().ok()?.len();
     if offset.checked_add(len)? > file_len {
         return None;
     }
     let len = usize::try_from(len).ok().filter(|&n| n <= limit)?;
-    let mut buf = vec![0; len];
-    file.read_exact_at(&mut buf, offset).ok()?;
-    Some(buf)
+    buf.resize(len, 0);
+    file.read_exact_at(buf, offset).ok()
 }
 
 /// The body of the record of `opcode` that `bytes` hold whole (prefix and all), if they do.
@@ -352,16 +358,18 @@ impl PostureStream {
                     let (send, receive) = mpsc::sync_channel(AHEAD_PER_WORKER);
                     scope.spawn(move || {
                         let mut decoder = ChunkDecoder::default();
-                        let mut before = Decoded::default();
+                        let mut next = Decoded::default();
+                        let mut bytes = Vec::new();
                         for &(offset, length) in chunks.iter().skip(w).step_by(workers) {
-                            let part = read_at(file, offset, length, limit)
-                                .and_then(|bytes| {
+                            let part = read_into(file, offset, length, limit, &mut bytes)
+                                .and_then(|()| {
                                     let body = record_body(&bytes, op::CHUNK)?;
-                                    decode_chunk(&mut decoder, body, limit, channels, &before).ok()
+                                    let chunk = std::mem::take(&mut next);
+                                    decode_chunk(&mut decoder, body, limit, channels, chunk).ok()
                                 })
                                 .ok_or(offset);
                             if let Ok(part) = &part {
-                                before = part.carrying();
+                                next = part.next_chunk();
                             }
                             if send.send(part).is_err() {
                                 return;

@@ -53,6 +53,18 @@ impl Decoded {
         }
     }
 
+    /// [`Decoded::carrying`] for the next chunk after this one: chunks are alike, so room for as
+    /// many rows as this one has saves growing the columns.
+    pub(super) fn next_chunk(&self) -> Decoded {
+        Decoded {
+            wrench: self.wrench.sized_like(),
+            joints: self.joints.sized_like(),
+            pose: self.pose.sized_like(),
+            disp: self.disp.sized_like(),
+            ..self.carrying()
+        }
+    }
+
     fn message(&mut self, channel_id: u16, info: Option<&ChannelInfo>, log: u64, data: &[u8]) {
         self.messages += 1;
         *self.counts.entry(channel_id).or_default() += 1;
@@ -445,7 +457,7 @@ fn decode_chunks(
                     let mut damage = Damage::default();
                     let mut decoder = ChunkDecoder::default();
                     for body in part {
-                        match decode_chunk(&mut decoder, body, limit, channels, &decoded) {
+                        match decode_chunk(&mut decoder, body, limit, channels, decoded.carrying()) {
                             Ok(chunk) => decoded.append(chunk),
                             Err(e) => damage.chunk(e.to_string()),
                         }
@@ -474,16 +486,15 @@ fn decode_chunks(
     }
 }
 
-/// The messages of one chunk (its record body), decoded into a part that carries `before`'s joint
-/// names; an error if the chunk is damaged anywhere.
+/// The messages of one chunk (its record body), decoded into `chunk` (empty, or
+/// [`Decoded::carrying`] what came before); an error if the chunk is damaged anywhere.
 pub(super) fn decode_chunk(
     decoder: &mut ChunkDecoder,
     body: &[u8],
     limit: usize,
     channels: &Channels,
-    before: &Decoded,
+    mut chunk: Decoded,
 ) -> std::result::Result<Decoded, RecordError> {
-    let mut chunk = before.carrying();
     decoder.messages(body, limit, |record| {
         if let ChunkRecord::Message(m) = record {
             chunk.message(m.channel_id, channels.get(m.channel_id), m.log_time, m.data);
