@@ -479,9 +479,8 @@ impl<'p> Cutter<'p> {
         None
     }
 
-    /// The next posture and its stamp window `[from, to)`, if its extent is known; taken from the
-    /// segmenter only when `take`.
-    fn next_window(&mut self, at_end: bool, take: bool) -> Option<(PostureWindows, i64, i64)> {
+    /// The stamp window `[from, to)` of the next posture, if its extent is known.
+    fn next_extent(&mut self, at_end: bool) -> Option<(i64, i64)> {
         let d = &self.pending;
         match &mut self.segmenter {
             Segmenter::Events { groups, grouped } => {
@@ -494,39 +493,43 @@ impl<'p> Cutter<'p> {
                     *grouped = d.events.len();
                 }
                 // Before the end, the last posture may still grow.
-                if groups.is_empty() || (groups.len() == 1 && !at_end) {
+                if groups.len() == 1 && !at_end {
                     return None;
                 }
-                let (from_ns, to_ns) = match &groups[0].1[..] {
-                    [first, .., last] => (first.from_ns, last.to_ns),
-                    [only] => (only.from_ns, only.to_ns),
-                    [] => (0, 0),
-                };
-                if !take {
-                    return Some((PostureWindows::Automatic, from_ns, to_ns));
+                match &groups.first()?.1[..] {
+                    [first, .., last] => Some((first.from_ns, last.to_ns)),
+                    [only] => Some((only.from_ns, only.to_ns)),
+                    [] => Some((0, 0)),
                 }
-                let (index, windows) = groups.remove(0);
-                // The events from this posture's end on are what later postures are found from.
-                *grouped = usize::MAX;
-                Some((PostureWindows::Events { index, windows }, from_ns, to_ns))
             }
             Segmenter::Automatic { stationary, finished } => {
                 if at_end && !*finished {
                     stationary.finish();
                     *finished = true;
                 }
-                let (from_ns, to_ns) = stationary.peek_closed()?;
-                if take {
-                    stationary.next_closed();
-                }
-                Some((PostureWindows::Automatic, from_ns, to_ns))
+                stationary.peek_closed()
+            }
+        }
+    }
+
+    /// Takes the posture [`Cutter::next_extent`] found.
+    fn take_posture(&mut self) -> Option<PostureWindows> {
+        match &mut self.segmenter {
+            Segmenter::Events { groups, grouped } => {
+                let (index, windows) = (!groups.is_empty()).then(|| groups.remove(0))?;
+                // The events from this posture's end on are what later postures are found from.
+                *grouped = usize::MAX;
+                Some(PostureWindows::Events { index, windows })
+            }
+            Segmenter::Automatic { stationary, .. } => {
+                stationary.next_closed().map(|_| PostureWindows::Automatic)
             }
         }
     }
 
     /// The next posture whose rows are all here (at the end of the data, every one left).
     fn next_posture(&mut self, at_end: bool) -> Result<Option<PostureRows>> {
-        let Some((_, from_ns, to_ns)) = self.next_window(at_end, false) else {
+        let Some((from_ns, to_ns)) = self.next_extent(at_end) else {
             return Ok(None);
         };
         // Every stream must have passed the posture's end, so that the rows after it are here too.
@@ -537,7 +540,7 @@ impl<'p> Cutter<'p> {
         if !at_end && !all_passed {
             return Ok(None);
         }
-        let Some((windows, _, _)) = self.next_window(at_end, true) else {
+        let Some(windows) = self.take_posture() else {
             return Ok(None);
         };
         let d = &mut self.pending;
