@@ -213,31 +213,23 @@ fn live_refuses_what_it_cannot_work_with_before_it_subscribes() {
             String::from_utf8_lossy(&out.stderr).into_owned(),
         )
     };
-    let (status, err) = code(&["live", "--rig", "cli"]);
-    assert_eq!(status, Some(1), "{err}");
-    assert!(err.contains("--robot"), "{err}");
-    let (status, err) = code(&[
-        "live",
-        "--rig",
-        "cli",
-        "--robot",
-        "sia10f-planar",
-        "--target-rel-ci",
-        "5",
-    ]);
-    assert_eq!(status, Some(1), "{err}");
-    assert!(err.contains("--target-rel-ci 5"), "{err}");
-    let (status, err) = code(&[
-        "live",
-        "--rig",
-        "cli",
-        "--robot",
-        "sia10f-planar",
-        "--kxd",
-        "1,2,3",
-    ]);
-    assert_eq!(status, Some(1), "{err}");
-    assert!(err.contains("--kxd"), "{err}");
+    let robot = ["--robot", "sia10f-planar"];
+    for (extra, named) in [
+        (&[][..], "--robot"),
+        (
+            &[robot[0], robot[1], "--target-rel-ci", "5"][..],
+            "--target-rel-ci 5",
+        ),
+        (&[robot[0], robot[1], "--kxd", "1,2,3"][..], "--kxd"),
+    ] {
+        let args: Vec<&str> = ["live", "--rig", "cli"]
+            .into_iter()
+            .chain(extra.iter().copied())
+            .collect();
+        let (status, err) = code(&args);
+        assert_eq!(status, Some(1), "{args:?}: {err}");
+        assert!(err.contains(named), "{args:?}: {err}");
+    }
     let (status, _) = code(&["live", "--robot", "sia10f-planar"]);
     assert_eq!(status, Some(2), "--rig is required");
 }

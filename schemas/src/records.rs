@@ -176,21 +176,29 @@ impl<'a> Iterator for TopLevel<'a> {
     }
 }
 
+/// Bytes at the end of an MCAP file that hold its Footer record (opcode, length, summary start,
+/// summary offset start, CRC) and the end magic.
+pub const FOOTER_TAIL_LEN: usize = RECORD_PREFIX_LEN + 8 + 8 + 4 + 8;
+
+/// The summary start (0: no summary) that a file's last [`FOOTER_TAIL_LEN`] bytes give; `None`
+/// unless they are a Footer record and the end magic.
+pub fn summary_start(tail: &[u8]) -> Option<u64> {
+    if tail.len() != FOOTER_TAIL_LEN || tail[0] != op::FOOTER || !tail.ends_with(mcap::MAGIC) {
+        return None;
+    }
+    let start = tail.get(RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + 8)?;
+    Some(u64::from_le_bytes(start.try_into().ok()?))
+}
+
 /// [`mcap::Summary::read`], after checking the Attachment records its parser would meet in the
 /// summary section (a short one would panic there). `None` for a file without footer or summary.
 pub fn read_summary(bytes: &[u8]) -> Result<Option<mcap::Summary>, RecordError> {
-    // The footer record: opcode, length, summary start, summary offset start, CRC; then the magic.
-    const FOOTER_RECORD_LEN: usize = RECORD_PREFIX_LEN + 8 + 8 + 4;
-    let Some(footer_at) = bytes.len().checked_sub(mcap::MAGIC.len() + FOOTER_RECORD_LEN) else {
+    let Some(footer_at) = bytes.len().checked_sub(FOOTER_TAIL_LEN) else {
         return Ok(None);
     };
-    let footer = &bytes[footer_at..];
-    if footer.first() != Some(&op::FOOTER) || !bytes.ends_with(mcap::MAGIC) {
+    let Some(summary_start) = summary_start(&bytes[footer_at..]) else {
         return Ok(None);
-    }
-    let mut start = [0u8; 8];
-    start.copy_from_slice(&footer[RECORD_PREFIX_LEN..RECORD_PREFIX_LEN + 8]);
-    let summary_start = u64::from_le_bytes(start);
+    };
     if let Some(section) = usize::try_from(summary_start)
         .ok()
         .filter(|&s| s > 0)

@@ -30,7 +30,7 @@ use crate::compare::predict_series;
 use crate::fit::noise::variance_factor;
 use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::LiveColumns;
-use crate::segment::{SegmentOptions, align, segment};
+use crate::segment::{SegmentOptions, align, motion_threshold, segment};
 
 /// Samples kept before a posture's first sample, so that its first samples find their nearest
 /// tracker and joint samples as they do in the file.
@@ -230,11 +230,8 @@ impl Motion {
         if self.steps.len() >= self.next_estimate {
             // Ever rarer as the trial goes on, so that the median costs O(1) per sample.
             self.next_estimate = self.steps.len() + (self.steps.len() / 16).max(THRESHOLD_EVERY);
-            // The file's rule, on the steps so far: at rest the step is encoder noise or deflection.
-            let mut sorted = self.steps.clone();
-            let mid = sorted.len() / 2;
-            let median = *sorted.select_nth_unstable_by(mid, f64::total_cmp).1;
-            self.threshold = (20.0 * median).max(1e-5);
+            // The file's rule, on the steps so far.
+            self.threshold = motion_threshold(self.steps.clone());
         }
         let threshold = fixed.unwrap_or(self.threshold);
         if step > threshold {

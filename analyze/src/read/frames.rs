@@ -193,22 +193,12 @@ pub(super) fn decode_warnings(d: &Decoded, warnings: &mut Vec<String>) {
 pub(super) fn slice(
     d: &Decoded,
     wrench: Columns,
-    tracker: (Role, Columns),
+    pose: Columns,
+    displacement: Columns,
     joints: Columns,
     path: &str,
 ) -> Result<Recording> {
     let joint_cols: Vec<String> = (0..d.joint_names.len()).map(joint_rad).collect();
-    let (role, tracker) = tracker;
-    let tracker = if role == Role::TcpPose {
-        (
-            tracker
-                .frame(POSITION_M.into_iter().chain(ORIENTATION_XYZW))
-                .map(Some)?,
-            None,
-        )
-    } else {
-        (None, tracker.frame(DISPLACEMENT_M).map(Some)?)
-    };
     Ok(Recording {
         path: path.into(),
         wrench_frame: d.wrench.frame.clone().unwrap_or_default(),
@@ -216,8 +206,8 @@ pub(super) fn slice(
         joints: joints.frame(joint_cols.iter().map(String::as_str))?,
         joint_names: d.joint_names.clone(),
         joint_side: d.joint_side.unwrap_or_default(),
-        pose: tracker.0,
-        displacement: tracker.1,
+        pose: pose.optional_frame(POSITION_M.into_iter().chain(ORIENTATION_XYZW))?,
+        displacement: displacement.optional_frame(DISPLACEMENT_M)?,
         events: None,
         extras: Default::default(),
         warnings: Vec::new(),

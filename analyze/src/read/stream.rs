@@ -18,7 +18,8 @@ use mcap::records::{Record, op};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::records::{
-    ChunkDecoder, RECORD_PREFIX_LEN, TopLevel, parse_record, record_length_limit,
+    ChunkDecoder, FOOTER_TAIL_LEN, RECORD_PREFIX_LEN, TopLevel, parse_record, record_length_limit,
+    summary_start,
 };
 
 use super::Recording;
@@ -94,6 +95,8 @@ pub enum Streamed {
 #[derive(Debug)]
 pub struct PostureStream {
     file: File,
+    /// The file's length when opened.
+    len: u64,
     path: String,
     limit: usize,
     /// Offset and length of each chunk record, in file order.
@@ -107,16 +110,23 @@ pub struct PostureStream {
     has_events: bool,
 }
 
-/// Reads `len` bytes at `offset` of `file`, if the file has them and they are at most `limit`.
-fn read_at(file: &File, offset: u64, len: u64, limit: usize) -> Option<Vec<u8>> {
+/// Reads `len` bytes at `offset` of `file` (of `file_len` bytes), if it has them and they are at
+/// most `limit`.
+fn read_at(file: &File, file_len: u64, offset: u64, len: u64, limit: usize) -> Option<Vec<u8>> {
     let mut buf = Vec::new();
-    read_into(file, offset, len, limit, &mut buf)?;
+    read_into(file, file_len, offset, len, limit, &mut buf)?;
     Some(buf)
 }
 
 /// [`read_at`] into `buf`, which keeps its allocation from one read to the next.
-fn read_into(file: &File, offset: u64, len: u64, limit: usize, buf: &mut Vec<u8>) -> Option<()> {
-    let file_len = file.metadata().ok()?.len();
+fn read_into(
+    file: &File,
+    file_len: u64,
+    offset: u64,
+    len: u64,
+    limit: usize,
+    buf: &mut Vec<u8>,
+) -> Option<()> {
     if offset.checked_add(len)? > file_len {
         return None;
     }
@@ -154,18 +164,11 @@ impl PostureStream {
     }
 
     fn index(file: File, path: String, len: u64, topics: &TopicMap) -> Option<Self> {
-        // The footer record (prefix, summary start, summary offset start, CRC), then the magic.
-        const FOOTER_LEN: u64 = RECORD_PREFIX_LEN as u64 + 8 + 8 + 4;
         let limit = record_length_limit(usize::try_from(len).ok()?);
-        let footer_at = len.checked_sub(FOOTER_LEN + mcap::MAGIC.len() as u64)?;
-        let tail = read_at(&file, footer_at, FOOTER_LEN + mcap::MAGIC.len() as u64, limit)?;
-        let (footer, magic) = tail.split_at(FOOTER_LEN as usize);
-        let body = record_body(footer, op::FOOTER)?;
-        let summary_start = u64::from_le_bytes(body[..8].try_into().ok()?);
-        if magic != mcap::MAGIC || summary_start == 0 || summary_start >= footer_at {
-            return None;
-        }
-        let summary = read_at(&file, summary_start, footer_at - summary_start, limit)?;
+        let footer_at = len.checked_sub(FOOTER_TAIL_LEN as u64)?;
+        let tail = read_at(&file, len, footer_at, FOOTER_TAIL_LEN as u64, limit)?;
+        let summary_start = summary_start(&tail).filter(|&s| s > 0 && s < footer_at)?;
+        let summary = read_at(&file, len, summary_start, footer_at - summary_start, limit)?;
         let mut schemas = std::collections::BTreeMap::new();
         let mut channels = Channels::default();
         let (mut chunks, mut statistics) = (Vec::new(), None);
@@ -199,7 +202,7 @@ impl PostureStream {
         }
         gaps.push((at, summary_start));
         for (from, to) in gaps {
-            let bytes = read_at(&file, from, to.checked_sub(from)?, limit)?;
+            let bytes = read_at(&file, len, from, to.checked_sub(from)?, limit)?;
             for raw in TopLevel::section(&bytes) {
                 let raw = raw.ok()?;
                 if raw.opcode == op::CHUNK {
@@ -233,6 +236,7 @@ impl PostureStream {
         counts.retain(|_, n| *n > 0);
         Some(Self {
             file,
+            len,
             path,
             limit,
             chunks,
@@ -274,18 +278,15 @@ impl PostureStream {
                 grouped: usize::MAX,
             },
             StreamSegmentation::Automatic(opts) => {
-                let mut first_pass = None;
-                let (threshold, tolerance) = automatic_thresholds(&opts, || {
-                    let mut steps = Vec::new();
-                    first_pass = Some(self.joint_steps(&mut steps));
-                    steps
-                });
-                if let Some(Err(e)) = first_pass {
-                    return Err(e);
-                }
-                if let Some(Ok(Some(why))) = first_pass {
-                    return Ok(Streamed::Irregular(why));
-                }
+                // Without a threshold given, a first pass reads the joints' steps for it.
+                let steps = match opts.motion_threshold_rad {
+                    Some(_) => Vec::new(),
+                    None => match self.joint_steps()? {
+                        Ok(steps) => steps,
+                        Err(why) => return Ok(Streamed::Irregular(why)),
+                    },
+                };
+                let (threshold, tolerance) = automatic_thresholds(&opts, || steps);
                 Segmenter::Automatic {
                     stationary: Stationary::new(threshold, tolerance),
                     finished: false,
@@ -318,9 +319,9 @@ impl PostureStream {
         }))
     }
 
-    /// The joints' steps in file order, into `steps` (see [`joint_step`]); why the file cannot be
-    /// streamed, if it cannot.
-    fn joint_steps(&self, steps: &mut Vec<f64>) -> Result<Option<String>> {
+    /// The joints' steps in file order (see [`joint_step`]), or why the file cannot be streamed.
+    fn joint_steps(&self) -> Result<std::result::Result<Vec<f64>, String>> {
+        let mut steps = Vec::new();
         let mut joints = Decoded::default();
         let mut last: Vec<f64> = Vec::new();
         let mut sample = Vec::new();
@@ -340,6 +341,7 @@ impl PostureStream {
             joints = joints.carrying();
             Ok(None)
         })
+        .map(|irregular| irregular.map_or(Ok(steps), Err))
     }
 
     /// Hands each chunk's rows to `each` in file order, decoded on up to 8 threads; stops at the
@@ -348,7 +350,8 @@ impl PostureStream {
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, 8);
-        let (file, limit, chunks, channels) = (&self.file, self.limit, &self.chunks, &self.channels);
+        let (file, file_len, limit) = (&self.file, self.len, self.limit);
+        let (chunks, channels) = (&self.chunks, &self.channels);
         let (mut messages, mut counts) = (0u64, std::collections::BTreeMap::<u16, u64>::new());
         std::thread::scope(|scope| {
             // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
@@ -361,7 +364,7 @@ impl PostureStream {
                         let mut next = Decoded::default();
                         let mut bytes = Vec::new();
                         for &(offset, length) in chunks.iter().skip(w).step_by(workers) {
-                            let part = read_into(file, offset, length, limit, &mut bytes)
+                            let part = read_into(file, file_len, offset, length, limit, &mut bytes)
                                 .and_then(|()| {
                                     let body = record_body(&bytes, op::CHUNK)?;
                                     let chunk = std::mem::take(&mut next);
@@ -558,8 +561,12 @@ impl<'p> Cutter<'p> {
             let (lo, hi) = neighbours(c.stamps(), w0, w1);
             c.rows(lo, hi)
         };
-        let (tracker, joints) = (around(columns(d, self.tracker)), around(&d.joints));
-        let recording = slice(d, wrench, (self.tracker, tracker), joints, self.path)?;
+        let tracker = around(columns(d, self.tracker));
+        let (pose, displacement) = match self.tracker {
+            Role::TcpPose => (tracker, Columns::default()),
+            _ => (Columns::default(), tracker),
+        };
+        let recording = slice(d, wrench, pose, displacement, around(&d.joints), self.path)?;
         // What a later posture may need: the wrench rows and events from this one's end, the others
         // from the row before it.
         d.wrench.drop_front(end);
