@@ -8,6 +8,11 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
+// The stream allocates and frees a posture's buffers over and over; glibc hands them back to the
+// kernel and faults them in again, which cost a quarter of a fit's time. mimalloc keeps them.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     // A usage error exits here with status 2, before anything runs.
     let cli = cli::Cli::parse();
