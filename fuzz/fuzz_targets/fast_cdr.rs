@@ -28,5 +28,11 @@ fuzz_target!(|data: &[u8]| {
         assert_eq!((j.stamp, j.frame_id), (g.header.stamp, g.header.frame_id.as_str()));
         let position: Vec<u64> = j.position.iter().map(f64::to_bits).collect();
         assert_eq!(position, g.position.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
+        // Names already known are compared instead of checked: the same answer, also for a prefix
+        // of the message.
+        for cut in [data.len(), data.len() / 2] {
+            let d = &data[..cut];
+            assert_eq!(fast::joint_state(d, Some(j.names)), fast::joint_state(d, None));
+        }
     }
 });

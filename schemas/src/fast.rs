@@ -28,6 +28,7 @@ impl<'a> Body<'a> {
         }
     }
 
+    #[inline]
     fn take(&mut self, n: usize) -> Option<&'a [u8]> {
         let end = self.at.checked_add(n)?;
         let out = self.bytes.get(self.at..end)?;
@@ -35,26 +36,32 @@ impl<'a> Body<'a> {
         Some(out)
     }
 
-    fn align(&mut self, n: usize) -> Option<()> {
-        let pad = (n - self.at % n) % n;
+    /// Skips to the next multiple of `N` (a power of two, as every CDR alignment is).
+    #[inline]
+    fn align<const N: usize>(&mut self) -> Option<()> {
+        let pad = self.at.wrapping_neg() & (N - 1);
         self.take(pad).map(|_| ())
     }
 
+    #[inline]
     fn u32(&mut self) -> Option<u32> {
-        self.align(4)?;
-        Some(u32::from_le_bytes(self.take(4)?.try_into().ok()?))
+        self.align::<4>()?;
+        Some(u32::from_le_bytes(*self.take(4)?.first_chunk()?))
     }
 
+    #[inline]
     fn i32(&mut self) -> Option<i32> {
-        self.align(4)?;
-        Some(i32::from_le_bytes(self.take(4)?.try_into().ok()?))
+        self.align::<4>()?;
+        Some(i32::from_le_bytes(*self.take(4)?.first_chunk()?))
     }
 
+    #[inline]
     fn f64(&mut self) -> Option<f64> {
-        self.align(8)?;
-        Some(f64::from_le_bytes(self.take(8)?.try_into().ok()?))
+        self.align::<8>()?;
+        Some(f64::from_le_bytes(*self.take(8)?.first_chunk()?))
     }
 
+    #[inline]
     fn f64s<const N: usize>(&mut self) -> Option<[f64; N]> {
         let mut out = [0.0; N];
         for v in &mut out {
@@ -65,26 +72,30 @@ impl<'a> Body<'a> {
 
     /// A string's bytes without its terminator, unchecked: the length counts the terminator, whose
     /// value the general decoder does not check, and an empty string may lack it.
+    #[inline]
     fn raw_str(&mut self) -> Option<&'a [u8]> {
         let len = self.u32()? as usize;
         let bytes = self.take(len)?;
         Some(bytes.split_last().map_or(bytes, |(_, contents)| contents))
     }
 
+    #[inline]
     fn str(&mut self) -> Option<&'a str> {
         std::str::from_utf8(self.raw_str()?).ok()
     }
 
     /// A `sequence<double>` as its raw little-endian bytes.
+    #[inline]
     fn f64_seq(&mut self) -> Option<F64s<'a>> {
         let count = self.u32()? as usize;
         if count > 0 {
-            self.align(8)?;
+            self.align::<8>()?;
         }
         Some(F64s(self.take(count.checked_mul(8)?)?))
     }
 
     /// The header: stamp and frame.
+    #[inline]
     fn header(&mut self) -> Option<(Time, &'a str)> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
@@ -177,23 +188,24 @@ pub struct Joints<'a> {
 pub fn joint_state<'a>(data: &'a [u8], known_names: Option<&[u8]>) -> Option<Joints<'a>> {
     let mut b = Body::of(data)?;
     let (stamp, frame_id) = b.header()?;
-    b.align(4)?;
+    b.align::<4>()?;
     let names_start = b.at;
-    let count = b.u32()?;
-    for _ in 0..count {
-        b.raw_str()?;
-    }
-    let names = b.bytes.get(names_start..b.at)?;
-    if known_names != Some(names) {
-        // The same walk again, checking each name this time.
-        let mut again = Body {
-            bytes: b.bytes,
-            at: names_start + 4,
-        };
-        for _ in 0..count {
-            again.str()?;
+    let rest = &b.bytes[names_start..];
+    let names = match known_names {
+        // Walking these bytes from this (4-aligned) offset would read the known list again and end
+        // where it ends; the padding between the names is part of what is compared.
+        Some(known) if rest.starts_with(known) => {
+            b.at += known.len();
+            &rest[..known.len()]
         }
-    }
+        _ => {
+            let count = b.u32()?;
+            for _ in 0..count {
+                b.str()?;
+            }
+            b.bytes.get(names_start..b.at)?
+        }
+    };
     let position = b.f64_seq()?;
     b.f64_seq()?;
     b.f64_seq()?;
@@ -224,7 +236,9 @@ mod tests {
     }
 
     /// Where the fast reader answers, the general decoder decodes the same message.
-    fn agree(data: &[u8]) {
+    fn agree(data: &[u8], known_names: Option<&[u8]>) {
+        // Known names only skip their check: the answer is the same as without them.
+        assert_eq!(joint_state(data, known_names), joint_state(data, None));
         if let Some(w) = wrench(data) {
             let g: WrenchStamped = decode(data).expect("the general decoder refuses what the fast one read");
             let (f, t) = (g.wrench.force, g.wrench.torque);
@@ -258,7 +272,7 @@ mod tests {
             let x = g.vector;
             assert_eq!(v.values.map(f64::to_bits), [x.x, x.y, x.z].map(f64::to_bits));
         }
-        if let Some(j) = joint_state(data, None) {
+        if let Some(j) = joint_state(data, known_names) {
             let g: JointState = decode(data).expect("joint state");
             assert_eq!(
                 (j.stamp, j.frame_id),
@@ -344,7 +358,7 @@ mod tests {
         // An unchanged name list is compared, not checked again; another one is checked.
         assert_eq!(joint_state(&m[3], Some(j.names)), Some(j));
         for data in &m {
-            agree(data);
+            agree(data, Some(j.names));
         }
     }
 
@@ -362,15 +376,19 @@ mod tests {
             pad in 0usize..10,
         ) {
             for data in samples(sec, nanosec, &frame, &names, &values) {
-                agree(&data);
-                agree(&data[..cut.index(data.len() + 1)]);
-                let mut flipped = data.clone();
-                let at = flip.index(flipped.len());
-                flipped[at] ^= 1 << bit;
-                agree(&flipped);
-                let mut padded = data.clone();
-                padded.extend(std::iter::repeat_n(0, pad));
-                agree(&padded);
+                // The name list of the message as written, as a reader of a stream knows it.
+                let known = joint_state(&data, None).map(|j| j.names.to_vec());
+                for known in [None, known.as_deref()] {
+                    agree(&data, known);
+                    agree(&data[..cut.index(data.len() + 1)], known);
+                    let mut flipped = data.clone();
+                    let at = flip.index(flipped.len());
+                    flipped[at] ^= 1 << bit;
+                    agree(&flipped, known);
+                    let mut padded = data.clone();
+                    padded.extend(std::iter::repeat_n(0, pad));
+                    agree(&padded, known);
+                }
             }
         }
     }
