@@ -2,18 +2,13 @@
 
 use nalgebra::{DVector, Vector3};
 use nullstiff_model::Robot;
-use polars::prelude::{
-    AsOfOptions, AsofStrategy, DataFrame, DataFrameJoinOps, JoinArgs, JoinType, NamedFrom, Series,
-};
+use polars::prelude::DataFrame;
 
 use crate::columns::{
-    DISPLACEMENT_M, FORCE_N, LOAD_STEP, POSITION_M, POSTURE, T_NS, f64_column, joint_rad, time_column,
+    DISPLACEMENT_M, FORCE_N, LOAD_STEP, POSITION_M, POSTURE, f64_column, joint_rad, time_column,
 };
 use crate::error::{AnalyzeError, Result};
 use crate::read::Recording;
-
-/// The matched tracker sample's stamp (ns), a column of the joined frame only.
-const T_TRACKER_NS: &str = "t_tracker";
 
 /// The recording on the wrench timeline: every wrench sample with the nearest tracker and joint sample.
 #[derive(Debug, Clone)]
@@ -37,18 +32,102 @@ impl Aligned {
     }
 }
 
-fn asof_nearest(left: &DataFrame, right: &DataFrame) -> Result<DataFrame> {
-    let opts = AsOfOptions {
-        strategy: AsofStrategy::Nearest,
-        ..Default::default()
-    };
-    Ok(left.join(
-        right,
-        [T_NS],
-        [T_NS],
-        JoinArgs::new(JoinType::AsOf(Box::new(opts))),
-        None,
-    )?)
+/// What a posture is aligned from: the wrench samples to align, and the tracker and joint streams to
+/// match them with, each sorted by stamp. A [`Recording`]'s frames lend them ([`Streams::of`]), and so
+/// does a posture of the stream reader, without a frame in between.
+#[derive(Debug, Clone)]
+pub struct Streams<'a> {
+    /// The file, as errors name it.
+    pub path: &'a str,
+    /// Wrench stamps (ns).
+    pub wrench_t_ns: &'a [i64],
+    /// Force x, y, z in `wrench_frame` (N).
+    pub force_n: [&'a [f64]; 3],
+    /// Frame the wrench is expressed in.
+    pub wrench_frame: &'a str,
+    /// Tracker stamps (ns).
+    pub tracker_t_ns: &'a [i64],
+    /// Tracked position or displacement x, y, z (m), and the names of those columns.
+    pub position_m: [&'a [f64]; 3],
+    /// The tracker's column names, as errors name them.
+    pub position_names: [&'static str; 3],
+    /// Joint stamps (ns).
+    pub joints_t_ns: &'a [i64],
+    /// Joint positions (rad), one column per joint in file order.
+    pub q_rad: Vec<&'a [f64]>,
+    /// Joint names in file order.
+    pub joint_names: &'a [String],
+}
+
+impl<'a> Streams<'a> {
+    /// The streams of a recording's frames; the pose is preferred to the displacement.
+    pub fn of(rec: &'a Recording) -> Result<Self> {
+        let (tracker, names) = match (&rec.pose, &rec.displacement) {
+            (Some(p), _) => (p, POSITION_M),
+            (None, Some(d)) => (d, DISPLACEMENT_M),
+            (None, None) => {
+                return Err(AnalyzeError::MissingRole {
+                    role: nullstiff_schemas::Role::TcpPose,
+                    path: rec.path.clone(),
+                    available: rec.topics.clone(),
+                });
+            }
+        };
+        let three = |df: &'a DataFrame, n: [&str; 3]| -> Result<[&'a [f64]; 3]> {
+            Ok([
+                f64_column(df, n[0])?,
+                f64_column(df, n[1])?,
+                f64_column(df, n[2])?,
+            ])
+        };
+        Ok(Self {
+            path: &rec.path,
+            wrench_t_ns: time_column(&rec.wrench)?,
+            force_n: three(&rec.wrench, FORCE_N)?,
+            wrench_frame: &rec.wrench_frame,
+            tracker_t_ns: time_column(tracker)?,
+            position_m: three(tracker, names)?,
+            position_names: names,
+            joints_t_ns: time_column(&rec.joints)?,
+            q_rad: (0..rec.joint_names.len())
+                .map(|i| f64_column(&rec.joints, &joint_rad(i)))
+                .collect::<Result<_>>()?,
+            joint_names: &rec.joint_names,
+        })
+    }
+}
+
+/// The row of `right` (sorted stamps) nearest to each of `left` (sorted stamps), as the as-of join
+/// this alignment was first written with (polars, strategy nearest, its default of no exact matches)
+/// picks it: the last row strictly before, or the last row of the first stamp strictly after,
+/// whichever is nearer, the later one on a tie; `None` where neither exists.
+pub fn nearest_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
+    let n = right.len();
+    let (mut before, mut after) = (None::<usize>, 0usize);
+    left.iter()
+        .map(|&v| {
+            while after < n && right[after] <= v {
+                after += 1;
+            }
+            while after + 1 < n && right[after + 1] == right[after] {
+                after += 1;
+            }
+            let mut cursor = before.unwrap_or(0);
+            while cursor < after && right[cursor] < v {
+                before = Some(cursor);
+                cursor += 1;
+            }
+            match (before, right.get(after)) {
+                (None, None) => None,
+                (Some(b), None) => Some(b),
+                (None, Some(_)) => Some(after),
+                (Some(b), Some(&hi)) => match v.abs_diff(hi) <= v.abs_diff(right[b]) {
+                    true => Some(after),
+                    false => Some(b),
+                },
+            }
+        })
+        .collect()
 }
 
 /// Frames whose forces are already in the base frame.
@@ -59,42 +138,32 @@ fn is_base_frame(frame: &str) -> bool {
 /// Aligns tracker and joints onto the wrench timeline (as-of, nearest) and rotates tool- or sensor-frame
 /// forces into the base frame with the robot model at the matched posture.
 pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
+    align_streams(&Streams::of(rec)?, robot)
+}
+
+/// [`align`] from the streams themselves.
+pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
     let mut warnings = Vec::new();
-    let (tracker, cols) = match (&rec.pose, &rec.displacement) {
-        (Some(p), _) => (p, POSITION_M),
-        (None, Some(d)) => (d, DISPLACEMENT_M),
-        (None, None) => {
-            return Err(AnalyzeError::MissingRole {
-                role: nullstiff_schemas::Role::TcpPose,
-                path: rec.path.clone(),
-                available: rec.topics.clone(),
-            });
-        }
+    let matched = |right: &[i64], name: &str| -> Result<Vec<usize>> {
+        nearest_rows(s.wrench_t_ns, right)
+            .into_iter()
+            .collect::<Option<Vec<usize>>>()
+            .ok_or_else(|| AnalyzeError::Segmentation(format!("no {name} sample near some wrench samples")))
     };
-    let mut tracker = tracker.select([T_NS, cols[0], cols[1], cols[2]])?;
-    let tt = Series::new(T_TRACKER_NS.into(), time_column(&tracker)?.to_vec());
-    tracker.with_column(tt.into())?;
-    let joined = asof_nearest(&asof_nearest(&rec.wrench, &tracker)?, &rec.joints)?;
-    let n = joined.height();
-    let col = |name: &str| -> Result<Vec<f64>> {
-        let c = joined.column(name)?.f64()?;
-        if c.null_count() > 0 {
-            return Err(AnalyzeError::Segmentation(format!(
-                "no {name} sample near some wrench samples"
-            )));
-        }
-        Ok(c.into_no_null_iter().collect())
-    };
-    let (fx, fy, fz) = (col(FORCE_N[0])?, col(FORCE_N[1])?, col(FORCE_N[2])?);
-    let (x, y, z) = (col(cols[0])?, col(cols[1])?, col(cols[2])?);
-    let tracker_t: Vec<i64> = joined.column(T_TRACKER_NS)?.i64()?.into_no_null_iter().collect();
-    let mut q_rad = Vec::with_capacity(rec.joint_names.len());
-    for i in 0..rec.joint_names.len() {
-        q_rad.push(col(&joint_rad(i))?);
+    let tracker_rows = matched(s.tracker_t_ns, s.position_names[0])?;
+    let mut q_rad = Vec::with_capacity(s.q_rad.len());
+    if let Some(first) = s.q_rad.first() {
+        let joint_rows = matched(s.joints_t_ns, &joint_rad(0))?;
+        debug_assert_eq!(first.len(), s.joints_t_ns.len());
+        q_rad.extend(
+            s.q_rad
+                .iter()
+                .map(|c| joint_rows.iter().map(|&r| c[r]).collect::<Vec<f64>>()),
+        );
     }
     // A foreign file may list the robot's joints in another order: take them by name.
     let robot_names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
-    let file_names: Vec<&str> = rec.joint_names.iter().map(String::as_str).collect();
+    let file_names: Vec<&str> = s.joint_names.iter().map(String::as_str).collect();
     if file_names != robot_names
         && let Some(order) = robot_names
             .iter()
@@ -117,24 +186,29 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
             robot: robot.name.clone(),
             robot_joints: robot.dof(),
             file_joints: q_rad.len(),
-            names: rec.joint_names.clone(),
+            names: s.joint_names.to_vec(),
         });
     }
-    let t_ns: Vec<i64> = time_column(&joined)?.to_vec();
-    let mut force_n: Vec<Vector3<f64>> = (0..n).map(|i| Vector3::new(fx[i], fy[i], fz[i])).collect();
-    let position_m: Vec<Vector3<f64>> = (0..n).map(|i| Vector3::new(x[i], y[i], z[i])).collect();
+    let [fx, fy, fz] = s.force_n;
+    let mut force_n: Vec<Vector3<f64>> = (0..s.wrench_t_ns.len())
+        .map(|i| Vector3::new(fx[i], fy[i], fz[i]))
+        .collect();
+    let [x, y, z] = s.position_m;
     let aligned_q = Aligned {
-        t_ns,
+        t_ns: s.wrench_t_ns.to_vec(),
         force_n: Vec::new(),
-        position_m,
-        tracker_t_ns: tracker_t,
+        position_m: tracker_rows
+            .iter()
+            .map(|&r| Vector3::new(x[r], y[r], z[r]))
+            .collect(),
+        tracker_t_ns: tracker_rows.iter().map(|&r| s.tracker_t_ns[r]).collect(),
         q_rad,
     };
-    if !is_base_frame(&rec.wrench_frame) {
-        if rec.wrench_frame.contains("tool")
-            || rec.wrench_frame.contains("tcp")
-            || rec.wrench_frame.contains("sensor")
-            || rec.wrench_frame.contains("flange")
+    if !is_base_frame(s.wrench_frame) {
+        if s.wrench_frame.contains("tool")
+            || s.wrench_frame.contains("tcp")
+            || s.wrench_frame.contains("sensor")
+            || s.wrench_frame.contains("flange")
         {
             for (i, f) in force_n.iter_mut().enumerate() {
                 let rotation = robot.kinematics(&aligned_q.q(i))?.base_from_tcp.rotation;
@@ -142,12 +216,12 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
             }
             warnings.push(format!(
                 "forces in frame `{}` were rotated into the base frame with the robot model",
-                rec.wrench_frame
+                s.wrench_frame
             ));
         } else {
             warnings.push(format!(
                 "unknown wrench frame `{}`: taken as the base frame",
-                rec.wrench_frame
+                s.wrench_frame
             ));
         }
     }
@@ -621,7 +695,57 @@ mod tests {
     use polars::prelude::{Column, DataFrame, NamedFrom, Series};
 
     use super::*;
-    use crate::columns::{ORIENTATION_XYZW, TORQUE_NM};
+    use crate::columns::{ORIENTATION_XYZW, T_NS, TORQUE_NM};
+
+    /// The rows polars' as-of join (nearest, default options) matches to `left` from `right`.
+    fn polars_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
+        use polars::prelude::{AsOfOptions, AsofStrategy, DataFrameJoinOps, JoinArgs, JoinType};
+        let l = DataFrame::new_infer_height(vec![Series::new(T_NS.into(), left.to_vec()).into()]).unwrap();
+        let rows: Vec<i64> = (0..right.len() as i64).collect();
+        let r = DataFrame::new_infer_height(vec![
+            Series::new(T_NS.into(), right.to_vec()).into(),
+            Series::new("row".into(), rows).into(),
+        ])
+        .unwrap();
+        let opts = AsOfOptions {
+            strategy: AsofStrategy::Nearest,
+            ..Default::default()
+        };
+        let joined = l
+            .join(
+                &r,
+                [T_NS],
+                [T_NS],
+                JoinArgs::new(JoinType::AsOf(Box::new(opts))),
+                None,
+            )
+            .unwrap();
+        let row = joined.column("row").unwrap().i64().unwrap();
+        row.iter().map(|r| r.map(|r| r as usize)).collect()
+    }
+
+    #[test]
+    fn the_nearest_rows_are_the_ones_the_polars_as_of_join_matched() {
+        use rand::{RngExt, SeedableRng};
+        // Stamps from a few values, so that ties, repeats and exact matches are common.
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
+        for case in 0..400 {
+            let mut stamps = |n: usize, span: i64| {
+                let mut t: Vec<i64> = (0..n).map(|_| rng.random_range(0..span)).collect();
+                t.sort_unstable();
+                t
+            };
+            let (left, right) = (stamps(case % 23, 12 + case as i64 % 7), stamps(case % 17, 12));
+            assert_eq!(
+                nearest_rows(&left, &right),
+                polars_rows(&left, &right),
+                "{left:?} {right:?}"
+            );
+        }
+        // Exact matches are not taken (the join's default), and a stamp with nothing else has none.
+        assert_eq!(nearest_rows(&[10, 20], &[10, 20, 30]), vec![Some(1), Some(2)]);
+        assert_eq!(nearest_rows(&[5], &[5]), vec![None]);
+    }
 
     fn frame(cols: Vec<(&str, Vec<f64>)>, t: Vec<i64>) -> DataFrame {
         let mut c: Vec<Column> = vec![Series::new(T_NS.into(), t).into()];
