@@ -19,10 +19,11 @@ use crate::compare::{
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::{
-    PostureRows, PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap,
-    read_recording,
+    PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, read_recording,
 };
-use crate::segment::{SegmentOptions, Span, align, posture_of_events, posture_of_samples, segment};
+use crate::segment::{
+    Aligned, SegmentOptions, Span, align, align_streams, posture_of_events, posture_of_samples, segment,
+};
 
 /// A loop wider than this share of a load's displacement is reported with its cause.
 pub const LOOP_WARNING_FRACTION: f64 = 0.05;
@@ -90,19 +91,15 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
         true => (StreamSegmentation::Events, "events"),
         false => (StreamSegmentation::Automatic(opts.segment), "automatic"),
     };
-    // The postures are fitted on a thread of their own while the stream reads on: one posture is
-    // fitted while the next is read, and one more may wait between them.
-    let (send, receive) = std::sync::mpsc::sync_channel::<PostureRows>(1);
+    // The postures are aligned as they are cut, and fitted on a thread of their own while the
+    // stream reads on: one posture is fitted while the next is read, and one more may wait.
+    let (send, receive) = std::sync::mpsc::sync_channel::<(PostureWindows, Aligned)>(1);
+    let mut align_warnings = None;
     let (streamed, fitted) = std::thread::scope(|scope| {
-        let fitter = scope.spawn(|| -> Result<(Vec<PostureFit>, Option<Vec<String>>)> {
-            let (mut postures, mut align_warnings) = (Vec::new(), None);
-            for rows in receive {
-                if rows.recording.wrench.height() == 0 {
-                    continue;
-                }
-                let (aligned, warnings) = align(&rows.recording, &robot)?;
-                align_warnings.get_or_insert(warnings);
-                let segment = match rows.windows {
+        let fitter = scope.spawn(|| -> Result<Vec<PostureFit>> {
+            let mut postures = Vec::new();
+            for (windows, aligned) in receive {
+                let segment = match windows {
                     PostureWindows::Events { index, windows } => {
                         Some(posture_of_events(index, &windows, &aligned)?).filter(|s| !s.plateaus.is_empty())
                     }
@@ -118,11 +115,13 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
                     postures.push(fit_posture(&aligned, &segment, &components)?);
                 }
             }
-            Ok((postures, align_warnings))
+            Ok(postures)
         });
         // A send fails once the fitter has stopped at an error; its error is the one returned.
         let streamed = stream.run(segmentation, |rows| {
-            send.send(rows)
+            let (aligned, warnings) = align_streams(&rows.streams, &robot)?;
+            align_warnings.get_or_insert(warnings);
+            send.send((rows.windows, aligned))
                 .map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into()))
         });
         drop(send);
@@ -131,7 +130,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
             .unwrap_or_else(|_| Err(AnalyzeError::Segmentation("the posture fitter failed".into())));
         (streamed, fitted)
     });
-    let (postures, align_warnings) = fitted?;
+    let postures = fitted?;
     let streamed = streamed?;
     let Streamed::Done(end) = streamed else {
         return Ok(None);

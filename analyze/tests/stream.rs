@@ -64,7 +64,7 @@ fn peak_rows(path: &Path, segmentation: StreamSegmentation) -> usize {
     let mut postures = 0;
     let Streamed::Done(end) = stream
         .run(segmentation, |rows| {
-            assert!(rows.recording.wrench.height() > 0);
+            assert!(!rows.streams.wrench_t_ns.is_empty());
             postures += 1;
             Ok(())
         })
@@ -103,6 +103,46 @@ fn the_rows_held_grow_with_the_longest_posture_not_with_the_trial() {
             streamed(&long, &options(events)).unwrap(),
             whole(&long, &options(events))
         );
+    }
+}
+
+#[test]
+fn stamps_of_one_clock_with_repeats_stream_to_the_whole_file_fits_exactly() {
+    // A controller that stamps everything on one 2 ms grid: pairs of wrench samples share a stamp,
+    // tracker and joint stamps fall on wrench stamps, and the tracker repeats each of its stamps
+    // (an 8 ms grid), so that ties and equal stamps meet at posture and chunk boundaries.
+    let grid = |t: u64, step: u64| t - t % step;
+    let (path, _) = trial_file(
+        "stream-one-clock",
+        "sia10f-planar",
+        TrialConfig {
+            postures: 3,
+            ..TrialConfig::default()
+        },
+        |s| match s {
+            Sample::Wrench(mut w) => {
+                w.stamp_ns = grid(w.stamp_ns, 2_000_000);
+                Some(Sample::Wrench(w))
+            }
+            Sample::JointState(mut j) => {
+                j.stamp_ns = grid(j.stamp_ns, 2_000_000);
+                Some(Sample::JointState(j))
+            }
+            Sample::TcpPose(mut p) => {
+                p.stamp_ns = grid(p.stamp_ns, 8_000_000);
+                Some(Sample::TcpPose(p))
+            }
+            // Postures then begin and end on stamps that the streams have too.
+            Sample::Event(mut e) => {
+                e.stamp_ns = grid(e.stamp_ns, 8_000_000);
+                Some(Sample::Event(e))
+            }
+        },
+    );
+    for events in [true, false] {
+        let opts = options(events);
+        let fit = streamed(&path, &opts).expect("the file was streamed");
+        assert_eq!(fit, whole(&path, &opts), "events {events}");
     }
 }
 

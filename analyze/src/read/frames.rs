@@ -101,17 +101,6 @@ impl Columns {
         }
     }
 
-    /// A copy of rows `[from, to)`.
-    pub(super) fn rows(&self, from: usize, to: usize) -> Columns {
-        Columns {
-            t: self.t[from..to].to_vec(),
-            log_t: self.log_t[from..to].to_vec(),
-            v: self.v.iter().map(|c| c[from..to].to_vec()).collect(),
-            frame: self.frame.clone(),
-            ..Columns::default()
-        }
-    }
-
     /// Drops the first `n` rows.
     pub(super) fn drop_front(&mut self, n: usize) {
         let n = n.min(self.t.len());
@@ -186,33 +175,6 @@ pub(super) fn decode_warnings(d: &Decoded, warnings: &mut Vec<String>) {
             d.joint_names.join(", ")
         ));
     }
-}
-
-/// A posture's rows, cut out of a stream of clean rows (see [`Columns::is_clean`]), as a recording of
-/// its own: the same frames as the whole file's, over that time.
-pub(super) fn slice(
-    d: &Decoded,
-    wrench: Columns,
-    pose: Columns,
-    displacement: Columns,
-    joints: Columns,
-    path: &str,
-) -> Result<Recording> {
-    let joint_cols: Vec<String> = (0..d.joint_names.len()).map(joint_rad).collect();
-    Ok(Recording {
-        path: path.into(),
-        wrench_frame: d.wrench.frame.clone().unwrap_or_default(),
-        wrench: wrench.frame(FORCE_N.into_iter().chain(TORQUE_NM))?,
-        joints: joints.frame(joint_cols.iter().map(String::as_str))?,
-        joint_names: d.joint_names.clone(),
-        joint_side: d.joint_side.unwrap_or_default(),
-        pose: pose.optional_frame(POSITION_M.into_iter().chain(ORIENTATION_XYZW))?,
-        displacement: displacement.optional_frame(DISPLACEMENT_M)?,
-        events: None,
-        extras: Default::default(),
-        warnings: Vec::new(),
-        topics: Vec::new(),
-    })
 }
 
 /// Builds the recording's frames from what the walk decoded; fails if a role the analysis needs is

@@ -1,8 +1,8 @@
 //! An indexed recording read posture by posture: chunks are read from their offsets, decompressed and
 //! decoded on every core, handed on in file order, and cut into postures at the trial events, or
 //! without them at the stationary clusters of the joints ([`Stationary`], the whole-file path's own).
-//! A posture's rows are handed out as a [`Recording`] of their own and dropped, so memory grows with
-//! the longest posture, not with the file.
+//! A posture's rows are lent out as the [`Streams`] it is aligned from, and then dropped, so memory
+//! grows with the longest posture, not with the file.
 //!
 //! The stream gives the rows the whole-file reader would give, and only for files where it can be
 //! sure of that: indexed, every chunk whole, every stream in stamp order with stamps and finite values,
@@ -22,13 +22,13 @@ use nullstiff_schemas::records::{
     summary_start,
 };
 
-use super::Recording;
-use super::frames::{Columns, decode_warnings, slice};
+use super::frames::{Columns, decode_warnings};
 use super::topics::{Channels, TopicMap};
 use super::walk::{Decoded, decode_chunk};
+use crate::columns::{DISPLACEMENT_M, POSITION_M};
 use crate::error::{AnalyzeError, Result};
 use crate::segment::{
-    EventWindow, SegmentOptions, Stationary, automatic_thresholds, event_postures, joint_step,
+    EventWindow, SegmentOptions, Stationary, Streams, automatic_thresholds, event_postures, joint_step,
 };
 use crate::topic::TopicInfo;
 
@@ -59,20 +59,20 @@ pub enum StreamSegmentation {
     Automatic(SegmentOptions),
 }
 
-/// One posture of the trial: how its load steps are found, and its rows.
+/// One posture of the trial: how its load steps are found, and its rows, lent while it is handed out.
 #[derive(Debug)]
-pub struct PostureRows {
+pub struct PostureRows<'a> {
     /// Its load steps.
     pub windows: PostureWindows,
-    /// The wrench rows within its windows, and the tracker and joint rows around them (one more on
-    /// each side, so that every wrench row finds its nearest ones).
-    pub recording: Recording,
+    /// Its wrench rows (those within its windows, at least one), and tracker and joint rows that
+    /// hold every row nearest to them.
+    pub streams: Streams<'a>,
 }
 
 /// What the stream found besides the postures.
 #[derive(Debug)]
 pub struct StreamEnd {
-    /// Messages decoded with a warning (as [`Recording::warnings`]).
+    /// Messages decoded with a warning (as [`super::Recording::warnings`]).
     pub warnings: Vec<String>,
     /// Every topic of the file with its message count.
     pub topics: Vec<TopicInfo>,
@@ -270,7 +270,7 @@ impl PostureStream {
     pub fn run(
         self,
         segmentation: StreamSegmentation,
-        mut each: impl FnMut(PostureRows) -> Result<()>,
+        mut each: impl FnMut(PostureRows<'_>) -> Result<()>,
     ) -> Result<Streamed> {
         let segmenter = match segmentation {
             StreamSegmentation::Events => Segmenter::Events {
@@ -298,17 +298,13 @@ impl PostureStream {
             if let Some(why) = cutter.push(part) {
                 return Ok(Some(why));
             }
-            while let Some(posture) = cutter.next_posture(false)? {
-                each(posture)?;
-            }
+            while cutter.next_posture(false, &mut each)? {}
             Ok(None)
         })?;
         if let Some(why) = irregular {
             return Ok(Streamed::Irregular(why));
         }
-        while let Some(posture) = cutter.next_posture(true)? {
-            each(posture)?;
-        }
+        while cutter.next_posture(true, &mut each)? {}
         let mut warnings = Vec::new();
         decode_warnings(&cutter.pending, &mut warnings);
         Ok(Streamed::Done(StreamEnd {
@@ -530,47 +526,66 @@ impl<'p> Cutter<'p> {
         }
     }
 
-    /// The next posture whose rows are all here (at the end of the data, every one left).
-    fn next_posture(&mut self, at_end: bool) -> Result<Option<PostureRows>> {
+    /// Hands the next posture whose rows are all here (at the end of the data, every one left) to
+    /// `each`, unless it has no wrench row; whether there was one.
+    fn next_posture(
+        &mut self,
+        at_end: bool,
+        each: &mut impl FnMut(PostureRows<'_>) -> Result<()>,
+    ) -> Result<bool> {
         let Some((from_ns, to_ns)) = self.next_extent(at_end) else {
-            return Ok(None);
+            return Ok(false);
         };
-        // Every stream must have passed the posture's end, so that the rows after it are here too.
-        let passed = |c: &Columns| c.stamps().last().is_some_and(|&t| t >= to_ns);
-        let all_passed = [&self.pending.wrench, self.tracker(), &self.pending.joints]
-            .into_iter()
-            .all(passed);
-        if !at_end && !all_passed {
-            return Ok(None);
-        }
-        let Some(windows) = self.take_posture() else {
-            return Ok(None);
-        };
-        let d = &mut self.pending;
-        let t = d.wrench.stamps();
+        let t = self.pending.wrench.stamps();
         let (start, end) = (
             t.partition_point(|&x| x < from_ns),
             t.partition_point(|&x| x < to_ns),
         );
-        let wrench = d.wrench.rows(start, end);
-        let (w0, w1) = match wrench.stamps() {
-            [] => (from_ns, from_ns),
-            t => (t[0], t[t.len() - 1]),
+        // The wrench rows must have passed the posture's end, and the tracker and joint rows the
+        // whole stamp after its last wrench row, so that every row nearest to one is here.
+        let last = t[..end].last().copied();
+        let passed = |c: &Columns| {
+            let t = c.stamps();
+            let after = t.partition_point(|&x| last.is_none_or(|w| x <= w));
+            t.get(after).is_some_and(|&first| t[t.len() - 1] > first)
         };
-        let around = |c: &Columns| {
-            let (lo, hi) = neighbours(c.stamps(), w0, w1);
-            c.rows(lo, hi)
+        let wrench_passed = t.last().is_some_and(|&x| x >= to_ns);
+        let ready = start == end || passed(self.tracker()) && passed(&self.pending.joints);
+        if !at_end && !(wrench_passed && ready) {
+            return Ok(false);
+        }
+        let Some(windows) = self.take_posture() else {
+            return Ok(false);
         };
-        let tracker = around(columns(d, self.tracker));
-        let (pose, displacement) = match self.tracker {
-            Role::TcpPose => (tracker, Columns::default()),
-            _ => (Columns::default(), tracker),
-        };
-        let recording = slice(d, wrench, pose, displacement, around(&d.joints), self.path)?;
-        // What a later posture may need: the wrench rows and events from this one's end, the others
-        // from the row before it.
+        let d = &self.pending;
+        if start < end {
+            let tracker = columns(d, self.tracker);
+            let wrench = d.wrench.values();
+            let position = tracker.values();
+            each(PostureRows {
+                windows,
+                streams: Streams {
+                    path: self.path,
+                    wrench_t_ns: &d.wrench.stamps()[start..end],
+                    force_n: [0, 1, 2].map(|k| &wrench[k][start..end]),
+                    wrench_frame: d.wrench.frame.as_deref().unwrap_or_default(),
+                    tracker_t_ns: tracker.stamps(),
+                    position_m: [&position[0], &position[1], &position[2]],
+                    position_names: match self.tracker {
+                        Role::TcpPose => POSITION_M,
+                        _ => DISPLACEMENT_M,
+                    },
+                    joints_t_ns: d.joints.stamps(),
+                    q_rad: d.joints.values().iter().map(Vec::as_slice).collect(),
+                    joint_names: &d.joint_names,
+                },
+            })?;
+        }
+        // What a later posture may need: the wrench rows and events from this one's end, the
+        // others from the last row before it (the nearest is never an equal stamp).
+        let d = &mut self.pending;
         d.wrench.drop_front(end);
-        let keep = |c: &Columns| neighbours(c.stamps(), to_ns, to_ns).0;
+        let keep = |c: &Columns| c.stamps().partition_point(|&x| x < to_ns).saturating_sub(1);
         match self.tracker {
             Role::TcpPose => d.pose.drop_front(keep(&d.pose)),
             _ => d.disp.drop_front(keep(&d.disp)),
@@ -580,7 +595,7 @@ impl<'p> Cutter<'p> {
         d.events.drop_front(done);
         d.event_postures.drain(..done);
         d.event_labels.drain(..done);
-        Ok(Some(PostureRows { windows, recording }))
+        Ok(true)
     }
 }
 
@@ -592,36 +607,5 @@ fn columns(d: &Decoded, role: Role) -> &Columns {
         Role::TcpPose => &d.pose,
         Role::TcpDisplacement => &d.disp,
         _ => &d.events,
-    }
-}
-
-/// The rows of sorted stamps `t` that can be nearest to a stamp in `[from, to]`: from the first row
-/// of the last stamp at or before `from` to the last row of the first stamp at or after `to`.
-fn neighbours(t: &[i64], from: i64, to: i64) -> (usize, usize) {
-    let before = t.partition_point(|&x| x <= from);
-    let lo = match before.checked_sub(1) {
-        Some(i) => t.partition_point(|&x| x < t[i]),
-        None => 0,
-    };
-    let after = t.partition_point(|&x| x < to);
-    let hi = match t.get(after) {
-        Some(&v) => t.partition_point(|&x| x <= v),
-        None => t.len(),
-    };
-    (lo, hi.max(lo))
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_neighbours_of_a_range_take_the_rows_either_side_with_their_ties() {
-        let t = [0, 10, 10, 20, 30, 30, 40];
-        assert_eq!(neighbours(&t, 12, 28), (1, 6));
-        assert_eq!(neighbours(&t, 10, 30), (1, 6));
-        assert_eq!(neighbours(&t, -5, 5), (0, 3));
-        assert_eq!(neighbours(&t, 35, 99), (4, 7));
-        assert_eq!(neighbours(&[], 1, 2), (0, 0));
     }
 }
