@@ -124,25 +124,19 @@ impl LoadDesign {
     }
 
     /// `rows(force) * theta` into `out` (m values), summed as the matrix product sums it, column by
-    /// column, with `row` as scratch: the per-sample prediction of a fit, allocating nothing.
-    pub fn predict_into(
-        &self,
-        force: &DVector<f64>,
-        theta: &DVector<f64>,
-        row: &mut Vec<f64>,
-        out: &mut DVector<f64>,
-    ) {
+    /// column, over the entries of each row that are not zero: C(axis, b) for each b (their unknowns
+    /// come in that order), then each even-order term. The per-sample prediction of a fit.
+    pub fn predict_into(&self, force: &DVector<f64>, theta: &DVector<f64>, out: &mut DVector<f64>) {
         let (m, u) = (self.m, self.compliance_unknowns());
         for axis in 0..m {
-            row.clear();
-            row.resize(self.unknowns(), 0.0);
+            let mut sum = 0.0;
             for b in 0..m {
-                row[self.compliance_index(axis, b)] += force[b];
+                sum += force[b] * theta[self.compliance_index(axis, b)];
             }
             for (k, &(a, scale)) in self.two_sided.iter().enumerate() {
-                row[u + k * m + axis] = (force[a] / scale).powi(2);
+                sum += (force[a] / scale).powi(2) * theta[u + k * m + axis];
             }
-            out[axis] = row.iter().zip(theta.iter()).fold(0.0, |sum, (r, t)| sum + r * t);
+            out[axis] = sum;
         }
     }
 
@@ -214,27 +208,37 @@ mod tests {
 
     #[test]
     fn a_prediction_without_the_matrix_is_the_matrix_products_to_the_bit() {
-        let forces = [
+        // Planar, both directions both ways; spatial, x both ways and y, z one way.
+        let planar = vec![
             dvector![40.0, 0.0],
             dvector![-20.0, 0.0],
             dvector![0.0, 30.0],
             dvector![0.0, -35.0],
         ];
-        let design = LoadDesign::new(&forces);
-        assert_eq!(design.two_sided().len(), 2);
-        let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
-        let (mut row, mut out) = (Vec::new(), DVector::zeros(2));
-        for k in 0..200 {
-            let x = k as f64;
-            let f = dvector![37.3 * (0.11 * x).cos(), -12.9 * (0.07 * x).sin() + 0.3];
-            design.predict_into(&f, &theta, &mut row, &mut out);
-            let product = design.rows(&f) * &theta;
-            for axis in 0..2 {
-                assert_eq!(
-                    out[axis].to_bits(),
-                    product[axis].to_bits(),
-                    "sample {k}, axis {axis}"
-                );
+        let spatial = vec![
+            dvector![40.0, 0.0, 0.0],
+            dvector![-40.0, 0.0, 0.0],
+            dvector![0.0, 40.0, 0.0],
+            dvector![0.0, 0.0, 40.0],
+        ];
+        for (forces, two_sided) in [(planar, 2), (spatial, 1)] {
+            let design = LoadDesign::new(&forces);
+            assert_eq!(design.two_sided().len(), two_sided);
+            let m = design.dim();
+            let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
+            let mut out = DVector::zeros(m);
+            for k in 0..200 {
+                let x = k as f64;
+                let f = DVector::from_fn(m, |c, _| 37.3 * (0.11 * x + c as f64).cos() + 0.3 * c as f64);
+                design.predict_into(&f, &theta, &mut out);
+                let product = design.rows(&f) * &theta;
+                for axis in 0..m {
+                    assert_eq!(
+                        out[axis].to_bits(),
+                        product[axis].to_bits(),
+                        "m {m}, sample {k}, axis {axis}"
+                    );
+                }
             }
         }
     }

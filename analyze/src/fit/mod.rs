@@ -410,7 +410,6 @@ fn goodness(
     let held: usize = segment.plateaus.iter().map(|p| p.span.len()).sum();
     let (mut predicted, mut measured) = (Vec::with_capacity(held * m), Vec::with_capacity(held * m));
     let (mut f, mut dx, mut pred) = (DVector::zeros(m), DVector::zeros(m), DVector::zeros(m));
-    let mut row = Vec::with_capacity(design.unknowns());
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
         let zero = &stats[before];
         for i in p.span.start..p.span.end {
@@ -436,7 +435,7 @@ fn goodness(
                     }
                 }
             }
-            design.predict_into(&f, theta, &mut row, &mut pred);
+            design.predict_into(&f, theta, &mut pred);
             predicted.extend(pred.iter());
             measured.extend(dx.iter());
         }
