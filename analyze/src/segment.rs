@@ -400,8 +400,9 @@ fn hold_of(window: Span, a: &Aligned) -> Option<Span> {
         return None;
     }
     let mut sorted = mags.clone();
-    sorted.sort_by(f64::total_cmp);
-    let level = sorted[(sorted.len() * 9) / 10];
+    let level = *sorted
+        .select_nth_unstable_by((mags.len() * 9) / 10, f64::total_cmp)
+        .1;
     let first = mags.iter().position(|&m| m >= 0.97 * level)?;
     let last = mags.iter().rposition(|&m| m >= 0.97 * level)?;
     (last > first).then_some(Span {
@@ -632,8 +633,9 @@ fn force_windows(a: &Aligned, span: Span) -> Vec<(String, Span)> {
         return Vec::new();
     }
     let mut sorted = mags.clone();
-    sorted.sort_by(f64::total_cmp);
-    let peak = sorted[(sorted.len() * 99) / 100];
+    let peak = *sorted
+        .select_nth_unstable_by((mags.len() * 99) / 100, f64::total_cmp)
+        .1;
     let (enter, leave, rest) = (0.15 * peak, 0.05 * peak, 0.03 * peak);
     let mut loaded = Vec::with_capacity(mags.len());
     let mut state = mags[0] > enter;

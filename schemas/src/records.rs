@@ -361,8 +361,8 @@ impl ChunkDecoder {
         for raw in TopLevel::section(data) {
             let raw = raw?;
             if raw.opcode == op::MESSAGE {
-                let message =
-                    MessageRecord::parse(raw.body).ok_or(RecordError::from(McapError::UnexpectedEoc))?;
+                let message = MessageRecord::parse(raw.body)
+                    .ok_or_else(|| RecordError::from(McapError::UnexpectedEoc))?;
                 each(ChunkRecord::Message(message))?;
             } else {
                 each(ChunkRecord::Other(parse_record(raw.opcode, raw.body)?))?;

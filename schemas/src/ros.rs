@@ -66,13 +66,12 @@ impl Time {
 
     /// Nanoseconds since the epoch; fails for negative times or `nanosec` >= 1e9.
     pub fn to_ns(self) -> Result<u64> {
-        let invalid = SchemaError::InvalidTime {
-            sec: self.sec,
-            nanosec: self.nanosec,
-        };
         match u64::try_from(self.sec) {
             Ok(sec) if u64::from(self.nanosec) < NS_PER_S => Ok(sec * NS_PER_S + u64::from(self.nanosec)),
-            _ => Err(invalid),
+            _ => Err(SchemaError::InvalidTime {
+                sec: self.sec,
+                nanosec: self.nanosec,
+            }),
         }
     }
 }

@@ -187,7 +187,7 @@ pub(super) fn recording(walked: Walked, path: &str) -> Result<Recording> {
         mut warnings,
     } = walked;
     decode_warnings(&d, &mut warnings);
-    let topics = channels.topics(&d.counts);
+    let topics = channels.topics(&d.counts.to_map());
     for (role, cols) in [
         (Role::Wrench, &d.wrench),
         (Role::JointState, &d.joints),

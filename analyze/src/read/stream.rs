@@ -24,7 +24,7 @@ use nullstiff_schemas::records::{
 
 use super::frames::{Columns, decode_warnings};
 use super::topics::{Channels, TopicMap};
-use super::walk::{Decoded, decode_chunk};
+use super::walk::{ChannelCounts, Decoded, decode_chunk};
 use crate::columns::{DISPLACEMENT_M, POSITION_M};
 use crate::error::{AnalyzeError, Result};
 use crate::segment::{
@@ -309,7 +309,7 @@ impl PostureStream {
         decode_warnings(&cutter.pending, &mut warnings);
         Ok(Streamed::Done(StreamEnd {
             warnings,
-            topics: self.channels.topics(&cutter.pending.counts),
+            topics: self.channels.topics(&cutter.pending.counts.to_map()),
             extras: self.extras,
             peak_rows: cutter.peak_rows,
         }))
@@ -348,7 +348,7 @@ impl PostureStream {
             .clamp(1, 8);
         let (file, file_len, limit) = (&self.file, self.len, self.limit);
         let (chunks, channels) = (&self.chunks, &self.channels);
-        let (mut messages, mut counts) = (0u64, std::collections::BTreeMap::<u16, u64>::new());
+        let (mut messages, mut counts) = (0u64, ChannelCounts::default());
         std::thread::scope(|scope| {
             // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
             // the chunks in file order, and the bounded queues bound what is decoded ahead.
@@ -389,14 +389,12 @@ impl PostureStream {
                     Err(_) => return Ok(Some("a decoder thread failed".into())),
                 };
                 messages += part.messages;
-                for (id, n) in &part.counts {
-                    *counts.entry(*id).or_default() += n;
-                }
+                counts.merge(&part.counts);
                 if let Some(why) = each(part)? {
                     return Ok(Some(why));
                 }
             }
-            if messages != self.messages || counts != self.counts {
+            if messages != self.messages || counts.to_map() != self.counts {
                 return Ok(Some(format!(
                     "the chunks hold {messages} messages, the summary counts {}",
                     self.messages

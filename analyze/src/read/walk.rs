@@ -35,7 +35,7 @@ pub(super) struct Decoded {
     /// Joint states whose names or count do not match the first one's.
     pub(super) joint_mismatches: u64,
     pub(super) messages: u64,
-    pub(super) counts: BTreeMap<u16, u64>,
+    pub(super) counts: ChannelCounts,
     /// The encoded name list of a joint state whose names are `joint_names` in order: a later
     /// message with these bytes is read in place.
     joint_names_cdr: Vec<u8>,
@@ -67,7 +67,7 @@ impl Decoded {
 
     fn message(&mut self, channel_id: u16, info: Option<&ChannelInfo>, log: u64, data: &[u8]) {
         self.messages += 1;
-        *self.counts.entry(channel_id).or_default() += 1;
+        self.counts.add(channel_id, 1);
         let Some(info) = info else { return };
         let Some(role) = info.role else { return };
         if info.schema_role == Some(role) && self.read_in_place(role, log, data) {
@@ -203,9 +203,45 @@ impl Decoded {
         self.decode_errors += other.decode_errors;
         self.joint_mismatches += other.joint_mismatches;
         self.messages += other.messages;
-        for (k, v) in other.counts {
-            *self.counts.entry(k).or_default() += v;
+        self.counts.merge(&other.counts);
+    }
+}
+
+/// Messages per channel, counted for every message: a file's few channels in a short list searched
+/// from the front, any beyond them in a map, so that a file of many channels costs no more than a map.
+#[derive(Debug, Default, Clone)]
+pub(super) struct ChannelCounts {
+    few: Vec<(u16, u64)>,
+    rest: BTreeMap<u16, u64>,
+}
+
+impl ChannelCounts {
+    /// Channels kept in the list.
+    const FEW: usize = 8;
+
+    pub(super) fn add(&mut self, id: u16, n: u64) {
+        if let Some((_, count)) = self.few.iter_mut().find(|(c, _)| *c == id) {
+            *count += n;
+        } else if self.few.len() < Self::FEW {
+            self.few.push((id, n));
+        } else {
+            *self.rest.entry(id).or_default() += n;
         }
+    }
+
+    pub(super) fn merge(&mut self, other: &ChannelCounts) {
+        for (&id, &n) in other.few.iter().map(|(id, n)| (id, n)).chain(&other.rest) {
+            self.add(id, n);
+        }
+    }
+
+    /// The counts by channel.
+    pub(super) fn to_map(&self) -> BTreeMap<u16, u64> {
+        let mut map = self.rest.clone();
+        for &(id, n) in &self.few {
+            *map.entry(id).or_default() += n;
+        }
+        map
     }
 }
 
@@ -513,6 +549,25 @@ mod tests {
     use polars::prelude::DataFrame;
 
     use super::*;
+
+    #[test]
+    fn channel_counts_beyond_the_few_are_counted_in_the_map_and_merge_in_full() {
+        let (mut a, mut b) = (ChannelCounts::default(), ChannelCounts::default());
+        for id in 0..20u16 {
+            a.add(id, u64::from(id));
+            a.add(id % 3, 1);
+            b.add(19 - id, 2);
+        }
+        a.merge(&b);
+        let map = a.to_map();
+        assert_eq!(map.len(), 20);
+        for id in 0..20u16 {
+            assert_eq!(
+                map[&id],
+                u64::from(id) + 2 + u64::from(id < 3) * [7, 7, 6][usize::from(id % 3)]
+            );
+        }
+    }
 
     fn header(k: u64) -> Header {
         Header {
