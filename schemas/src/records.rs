@@ -80,6 +80,21 @@ pub fn parse_record(opcode: u8, body: &[u8]) -> Result<Record<'_>, RecordError> 
     Ok(mcap::parse_record(opcode, body)?)
 }
 
+/// Whether [`parse_record`] reads a Message Index of this body, without building its entries: a
+/// channel id and a byte length, with room for every 16-byte entry that length starts (trailing bytes
+/// are allowed). A reader that skips the index walks past it at this cost.
+pub fn message_index_is_whole(body: &[u8]) -> bool {
+    const ENTRY: u64 = 16;
+    let Some(len) = body
+        .get(2..6)
+        .and_then(|b| b.try_into().ok())
+        .map(u32::from_le_bytes)
+    else {
+        return false;
+    };
+    u64::from(len).div_ceil(ENTRY) * ENTRY <= (body.len() - 6) as u64
+}
+
 /// Bytes of an Attachment body before its data: log and create time, name, media type, data length.
 fn attachment_header_len(body: &[u8]) -> Option<usize> {
     let string_end = |at: usize| -> Option<usize> {
@@ -439,6 +454,29 @@ mod tests {
     use std::io::Cursor;
 
     use super::*;
+
+    #[test]
+    fn a_message_index_is_whole_exactly_when_it_parses() {
+        // Every byte length against bodies a little shorter and longer than it needs.
+        for entries in 0..4usize {
+            for byte_len in (0..=entries * 16 + 17).step_by(1) {
+                for extra in [0usize, 1, 15, 16, 17] {
+                    let mut body = vec![7u8, 0];
+                    body.extend((byte_len as u32).to_le_bytes());
+                    body.extend(std::iter::repeat_n(0xA5, entries * 16 + extra));
+                    let parses = parse_record(op::MESSAGE_INDEX, &body).is_ok();
+                    assert_eq!(
+                        message_index_is_whole(&body),
+                        parses,
+                        "{byte_len} bytes, body {}",
+                        body.len()
+                    );
+                }
+            }
+        }
+        assert!(!message_index_is_whole(&[1, 0, 0]));
+        assert!(!parse_record(op::MESSAGE_INDEX, &[1, 0, 0]).is_ok());
+    }
 
     /// A small file with an attachment and one chunk of ten messages.
     fn file(compression: Option<mcap::Compression>) -> Vec<u8> {

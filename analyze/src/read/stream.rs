@@ -18,8 +18,8 @@ use mcap::records::{Record, op};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::records::{
-    ChunkDecoder, FOOTER_TAIL_LEN, RECORD_PREFIX_LEN, TopLevel, parse_record, record_length_limit,
-    summary_start,
+    ChunkDecoder, FOOTER_TAIL_LEN, RECORD_PREFIX_LEN, TopLevel, message_index_is_whole, parse_record,
+    record_length_limit, summary_start,
 };
 
 use super::frames::{Columns, decode_warnings};
@@ -207,6 +207,14 @@ impl PostureStream {
                 let raw = raw.ok()?;
                 if raw.opcode == op::CHUNK {
                     return None;
+                }
+                // A file's message indexes are a quarter of it: checked as the walk parses them,
+                // not built.
+                if raw.opcode == op::MESSAGE_INDEX {
+                    if !message_index_is_whole(raw.body) {
+                        return None;
+                    }
+                    continue;
                 }
                 extras.take_record(parse_record(raw.opcode, raw.body).ok()?);
                 if raw.opcode == op::DATA_END {
