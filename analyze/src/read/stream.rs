@@ -201,8 +201,9 @@ impl PostureStream {
             at = offset.saturating_add(length);
         }
         gaps.push((at, summary_start));
+        let mut bytes = Vec::new();
         for (from, to) in gaps {
-            let bytes = read_at(&file, len, from, to.checked_sub(from)?, limit)?;
+            read_into(&file, len, from, to.checked_sub(from)?, limit, &mut bytes)?;
             for raw in TopLevel::section(&bytes) {
                 let raw = raw.ok()?;
                 if raw.opcode == op::CHUNK {
