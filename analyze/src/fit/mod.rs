@@ -393,28 +393,24 @@ fn kx_stderr_of(kx: &DMatrix<f64>, c_cov: &DMatrix<f64>, design: &LoadDesign) ->
     })
 }
 
-/// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample.
-#[allow(clippy::too_many_arguments)]
-fn goodness(
+/// Each wrench sample of the holds, in order, as its force and displacement (task coordinates)
+/// referenced to its zero plateaus interpolated to its time.
+fn each_held(
     a: &Aligned,
     origin_ns: i64,
     segment: &PostureSegment,
     stats: &[SpanStats],
     layout: &[(usize, usize, Option<usize>)],
-    design: &LoadDesign,
-    theta: &DVector<f64>,
     axes: TaskAxes<'_>,
-) -> (f64, f64, usize) {
-    let m = design.dim();
-    // Per hold sample its predicted and measured displacement, m values each, in sample order.
-    let held: usize = segment.plateaus.iter().map(|p| p.span.len()).sum();
-    let (mut predicted, mut measured) = (Vec::with_capacity(held * m), Vec::with_capacity(held * m));
-    let (mut f, mut dx, mut pred) = (DVector::zeros(m), DVector::zeros(m), DVector::zeros(m));
+    mut each: impl FnMut(&DVector<f64>, &DVector<f64>),
+) {
+    let m = axes.dim();
+    let (mut f, mut dx) = (DVector::zeros(m), DVector::zeros(m));
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
         let zero = &stats[before];
         for i in p.span.start..p.span.end {
-            // The reference of each sample: the zero plateaus interpolated to its time, taken off in
-            // place (the same operations, in the same order, as building it first).
+            // The reference taken off in place (the same operations, in the same order, as building
+            // it first).
             let w = weight_after(
                 stats,
                 before,
@@ -435,36 +431,46 @@ fn goodness(
                     }
                 }
             }
-            design.predict_into(&f, theta, &mut pred);
-            predicted.extend(pred.iter());
-            measured.extend(dx.iter());
+            each(&f, &dx);
         }
     }
-    let n = measured.len() / m.max(1);
-    let mut mean = DVector::zeros(m);
-    for dx in measured.chunks_exact(m.max(1)) {
-        for c in 0..m {
-            mean[c] += dx[c];
-        }
-    }
-    mean /= n.max(1) as f64;
+}
+
+/// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample: two passes
+/// over the samples (the sums of the prediction's residuals and of the displacements, then the
+/// spread about their mean) instead of keeping them.
+#[allow(clippy::too_many_arguments)]
+fn goodness(
+    a: &Aligned,
+    origin_ns: i64,
+    segment: &PostureSegment,
+    stats: &[SpanStats],
+    layout: &[(usize, usize, Option<usize>)],
+    design: &LoadDesign,
+    theta: &DVector<f64>,
+    axes: TaskAxes<'_>,
+) -> (f64, f64, usize) {
+    let m = design.dim();
     // Squared norms as nalgebra sums them: from zero, component by component.
-    let squared = |v: &[f64], w: &dyn Fn(usize) -> f64| {
+    let squared = |v: &DVector<f64>, w: &DVector<f64>| {
         (0..m).fold(0.0, |s, c| {
-            let d = v[c] - w(c);
+            let d = v[c] - w[c];
             s + d * d
         })
     };
-    let pairs = || {
-        measured
-            .chunks_exact(m.max(1))
-            .zip(predicted.chunks_exact(m.max(1)))
-    };
-    let rss: f64 = pairs().map(|(dx, pred)| squared(dx, &|c| pred[c])).sum();
-    let tss: f64 = measured
-        .chunks_exact(m.max(1))
-        .map(|dx| squared(dx, &|c| mean[c]))
-        .sum();
+    let (mut n, mut rss, mut mean) = (0usize, 0.0, DVector::zeros(m));
+    let mut pred = DVector::zeros(m);
+    each_held(a, origin_ns, segment, stats, layout, axes, |f, dx| {
+        design.predict_into(f, theta, &mut pred);
+        rss += squared(dx, &pred);
+        mean += dx;
+        n += 1;
+    });
+    mean /= n.max(1) as f64;
+    let mut tss = 0.0;
+    each_held(a, origin_ns, segment, stats, layout, axes, |_, dx| {
+        tss += squared(dx, &mean)
+    });
     let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
     (r2, (rss / (n * m).max(1) as f64).sqrt(), n)
 }
