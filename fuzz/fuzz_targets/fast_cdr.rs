@@ -7,32 +7,34 @@ use nullstiff_schemas::fast;
 use nullstiff_schemas::ros::{JointState, PoseStamped, Vector3Stamped, WrenchStamped, decode};
 
 fuzz_target!(|data: &[u8]| {
-    if let Some(w) = fast::wrench(data) {
+    if let Some(w) = fast::wrench(data, None) {
         let g: WrenchStamped = decode(data).expect("the general decoder refuses a wrench read in place");
         let (f, t) = (g.wrench.force, g.wrench.torque);
-        assert_eq!((w.stamp, w.frame_id), (g.header.stamp, g.header.frame_id.as_str()));
+        assert_eq!((w.stamp, w.frame_id), (g.header.stamp, g.header.frame_id.as_bytes()));
         assert_eq!(w.values.map(f64::to_bits), [f.x, f.y, f.z, t.x, t.y, t.z].map(f64::to_bits));
     }
-    if let Some(p) = fast::pose(data) {
+    if let Some(p) = fast::pose(data, None) {
         let g: PoseStamped = decode(data).expect("pose");
         let (x, q) = (g.pose.position, g.pose.orientation);
-        assert_eq!((p.stamp, p.frame_id), (g.header.stamp, g.header.frame_id.as_str()));
+        assert_eq!((p.stamp, p.frame_id), (g.header.stamp, g.header.frame_id.as_bytes()));
         assert_eq!(p.values.map(f64::to_bits), [x.x, x.y, x.z, q.x, q.y, q.z, q.w].map(f64::to_bits));
     }
-    if let Some(v) = fast::vector3(data) {
+    if let Some(v) = fast::vector3(data, None) {
         let g: Vector3Stamped = decode(data).expect("vector3");
-        assert_eq!((v.stamp, v.frame_id), (g.header.stamp, g.header.frame_id.as_str()));
+        assert_eq!((v.stamp, v.frame_id), (g.header.stamp, g.header.frame_id.as_bytes()));
     }
-    if let Some(j) = fast::joint_state(data, None) {
+    if let Some(j) = fast::joint_state(data, None, None) {
         let g: JointState = decode(data).expect("joint state");
-        assert_eq!((j.stamp, j.frame_id), (g.header.stamp, g.header.frame_id.as_str()));
+        assert_eq!((j.stamp, j.frame_id), (g.header.stamp, g.header.frame_id.as_bytes()));
         let position: Vec<u64> = j.position.iter().map(f64::to_bits).collect();
         assert_eq!(position, g.position.iter().map(|v| v.to_bits()).collect::<Vec<_>>());
-        // Names already known are compared instead of checked: the same answer, also for a prefix
-        // of the message.
+        // A frame and names already known are compared instead of checked: the same answer, also
+        // for a prefix of the message.
         for cut in [data.len(), data.len() / 2] {
             let d = &data[..cut];
-            assert_eq!(fast::joint_state(d, Some(j.names)), fast::joint_state(d, None));
+            let known = fast::joint_state(d, Some(j.frame_id), Some(j.names));
+            assert_eq!(known, fast::joint_state(d, None, None));
+            assert_eq!(fast::wrench(d, Some(j.frame_id)), fast::wrench(d, None));
         }
     }
 });

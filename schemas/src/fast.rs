@@ -94,12 +94,17 @@ impl<'a> Body<'a> {
         Some(F64s(self.take(count.checked_mul(8)?)?))
     }
 
-    /// The header: stamp and frame.
+    /// The header: stamp and frame, whose bytes are checked for UTF-8 unless they are `known`
+    /// (bytes checked before: a stream's frame is the same message after message).
     #[inline]
-    fn header(&mut self) -> Option<(Time, &'a str)> {
+    fn header(&mut self, known: Option<&[u8]>) -> Option<(Time, &'a [u8])> {
         let sec = self.i32()?;
         let nanosec = self.u32()?;
-        Some((Time { sec, nanosec }, self.str()?))
+        let frame = self.raw_str()?;
+        if known != Some(frame) {
+            std::str::from_utf8(frame).ok()?;
+        }
+        Some((Time { sec, nanosec }, frame))
     }
 
     /// Ends the message: what is left is at most the padding the general decoder allows.
@@ -136,16 +141,16 @@ impl F64s<'_> {
 pub struct Stamped<'a, const N: usize> {
     /// `header.stamp`.
     pub stamp: Time,
-    /// `header.frame_id`.
-    pub frame_id: &'a str,
+    /// `header.frame_id`, as its bytes (valid UTF-8).
+    pub frame_id: &'a [u8],
     /// The values in the message's order.
     pub values: [f64; N],
 }
 
 /// A header followed by `N` doubles: the layout of every stamped type below.
-fn stamped<const N: usize>(data: &[u8]) -> Option<Stamped<'_, N>> {
+fn stamped<'a, const N: usize>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, N>> {
     let mut b = Body::of(data)?;
-    let (stamp, frame_id) = b.header()?;
+    let (stamp, frame_id) = b.header(known_frame)?;
     let values = b.f64s::<N>()?;
     b.end()?;
     Some(Stamped {
@@ -156,18 +161,18 @@ fn stamped<const N: usize>(data: &[u8]) -> Option<Stamped<'_, N>> {
 }
 
 /// `geometry_msgs/msg/WrenchStamped`: force x, y, z then torque x, y, z.
-pub fn wrench(data: &[u8]) -> Option<Stamped<'_, 6>> {
-    stamped(data)
+pub fn wrench<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 6>> {
+    stamped(data, known_frame)
 }
 
 /// `geometry_msgs/msg/PoseStamped`: position x, y, z then orientation x, y, z, w.
-pub fn pose(data: &[u8]) -> Option<Stamped<'_, 7>> {
-    stamped(data)
+pub fn pose<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 7>> {
+    stamped(data, known_frame)
 }
 
 /// `geometry_msgs/msg/Vector3Stamped`: x, y, z.
-pub fn vector3(data: &[u8]) -> Option<Stamped<'_, 3>> {
-    stamped(data)
+pub fn vector3<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 3>> {
+    stamped(data, known_frame)
 }
 
 /// A `sensor_msgs/msg/JointState` in place.
@@ -175,8 +180,8 @@ pub fn vector3(data: &[u8]) -> Option<Stamped<'_, 3>> {
 pub struct Joints<'a> {
     /// `header.stamp`.
     pub stamp: Time,
-    /// `header.frame_id`.
-    pub frame_id: &'a str,
+    /// `header.frame_id`, as its bytes (valid UTF-8).
+    pub frame_id: &'a [u8],
     /// The name list as it is encoded (count, then each string), to compare with another message's.
     pub names: &'a [u8],
     /// Positions (rad).
@@ -184,10 +189,15 @@ pub struct Joints<'a> {
 }
 
 /// `sensor_msgs/msg/JointState`. The names are checked for UTF-8 unless their encoding equals
-/// `known_names`, the encoding of a name list already decoded, so an unchanged list costs a compare.
-pub fn joint_state<'a>(data: &'a [u8], known_names: Option<&[u8]>) -> Option<Joints<'a>> {
+/// `known_names`, the encoding of a name list already decoded, so an unchanged list costs a compare
+/// (and the frame unless it is `known_frame`, as for the stamped types).
+pub fn joint_state<'a>(
+    data: &'a [u8],
+    known_frame: Option<&[u8]>,
+    known_names: Option<&[u8]>,
+) -> Option<Joints<'a>> {
     let mut b = Body::of(data)?;
-    let (stamp, frame_id) = b.header()?;
+    let (stamp, frame_id) = b.header(known_frame)?;
     b.align::<4>()?;
     let names_start = b.at;
     let rest = &b.bytes[names_start..];
@@ -235,48 +245,55 @@ mod tests {
         }
     }
 
+    /// A frame and a name list known from an earlier message.
+    type Known<'k> = (Option<&'k [u8]>, Option<&'k [u8]>);
+
     /// Where the fast reader answers, the general decoder decodes the same message.
-    fn agree(data: &[u8], known_names: Option<&[u8]>) {
-        // Known names only skip their check: the answer is the same as without them.
-        assert_eq!(joint_state(data, known_names), joint_state(data, None));
-        if let Some(w) = wrench(data) {
+    fn agree(data: &[u8], known: Known<'_>) {
+        // What is known only skips a check: the answer is the same as without it.
+        let (frame, names) = known;
+        assert_eq!(joint_state(data, frame, names), joint_state(data, None, None));
+        assert_eq!(wrench(data, frame), wrench(data, None));
+        assert_eq!(pose(data, frame), pose(data, None));
+        assert_eq!(vector3(data, frame), vector3(data, None));
+        if let Some(w) = wrench(data, frame) {
             let g: WrenchStamped = decode(data).expect("the general decoder refuses what the fast one read");
             let (f, t) = (g.wrench.force, g.wrench.torque);
             assert_eq!(
                 (w.stamp, w.frame_id),
-                (g.header.stamp, g.header.frame_id.as_str())
+                (g.header.stamp, g.header.frame_id.as_bytes())
             );
             assert_eq!(
                 w.values.map(f64::to_bits),
                 [f.x, f.y, f.z, t.x, t.y, t.z].map(f64::to_bits)
             );
         }
-        if let Some(p) = pose(data) {
+        if let Some(p) = pose(data, frame) {
             let g: PoseStamped = decode(data).expect("pose");
             let (x, q) = (g.pose.position, g.pose.orientation);
             assert_eq!(
                 (p.stamp, p.frame_id),
-                (g.header.stamp, g.header.frame_id.as_str())
+                (g.header.stamp, g.header.frame_id.as_bytes())
             );
             assert_eq!(
                 p.values.map(f64::to_bits),
                 [x.x, x.y, x.z, q.x, q.y, q.z, q.w].map(f64::to_bits)
             );
         }
-        if let Some(v) = vector3(data) {
+        if let Some(v) = vector3(data, frame) {
             let g: Vector3Stamped = decode(data).expect("vector3");
             assert_eq!(
                 (v.stamp, v.frame_id),
-                (g.header.stamp, g.header.frame_id.as_str())
+                (g.header.stamp, g.header.frame_id.as_bytes())
             );
             let x = g.vector;
             assert_eq!(v.values.map(f64::to_bits), [x.x, x.y, x.z].map(f64::to_bits));
         }
-        if let Some(j) = joint_state(data, known_names) {
+        if let Some(j) = joint_state(data, frame, names) {
             let g: JointState = decode(data).expect("joint state");
             assert_eq!(
                 (j.stamp, j.frame_id),
-                (g.header.stamp, g.header.frame_id.as_str())
+                (g.header.stamp, g.header.frame_id.as_bytes())
             );
             let position: Vec<u64> = j.position.iter().map(f64::to_bits).collect();
             assert_eq!(
@@ -352,13 +369,14 @@ mod tests {
             &names,
             &[0.1, -2.5, 3.0, 4.0, 5.0, 6.0, 7.0],
         );
-        assert!(wrench(&m[0]).is_some() && pose(&m[1]).is_some() && vector3(&m[2]).is_some());
-        let j = joint_state(&m[3], None).unwrap();
+        assert!(wrench(&m[0], None).is_some() && pose(&m[1], None).is_some());
+        assert!(vector3(&m[2], None).is_some());
+        let j = joint_state(&m[3], None, None).unwrap();
         assert_eq!(j.position.len(), 7);
         // An unchanged name list is compared, not checked again; another one is checked.
-        assert_eq!(joint_state(&m[3], Some(j.names)), Some(j));
+        assert_eq!(joint_state(&m[3], Some(j.frame_id), Some(j.names)), Some(j));
         for data in &m {
-            agree(data, Some(j.names));
+            agree(data, (Some(j.frame_id), Some(j.names)));
         }
     }
 
@@ -377,8 +395,11 @@ mod tests {
         ) {
             for data in samples(sec, nanosec, &frame, &names, &values) {
                 // The name list of the message as written, as a reader of a stream knows it.
-                let known = joint_state(&data, None).map(|j| j.names.to_vec());
-                for known in [None, known.as_deref()] {
+                // The frame and name list of the message as written, as a reader of a stream knows
+                // them.
+                let j = joint_state(&data, None, None);
+                let (frame, names) = (frame.as_bytes(), j.map(|j| j.names.to_vec()));
+                for known in [(None, None), (Some(frame), names.as_deref())] {
                     agree(&data, known);
                     agree(&data[..cut.index(data.len() + 1)], known);
                     let mut flipped = data.clone();

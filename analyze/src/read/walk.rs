@@ -39,6 +39,8 @@ pub(super) struct Decoded {
     /// The encoded name list of a joint state whose names are `joint_names` in order: a later
     /// message with these bytes is read in place.
     joint_names_cdr: Vec<u8>,
+    /// The `header.frame_id` of that joint state, as its bytes.
+    joint_frame_cdr: Vec<u8>,
 }
 
 impl Decoded {
@@ -49,6 +51,7 @@ impl Decoded {
             joint_names: self.joint_names.clone(),
             joint_side: self.joint_side,
             joint_names_cdr: self.joint_names_cdr.clone(),
+            joint_frame_cdr: self.joint_frame_cdr.clone(),
             ..Decoded::default()
         }
     }
@@ -82,9 +85,10 @@ impl Decoded {
         self.push(role, message, log);
         if names_in_order
             && self.joint_names_cdr.is_empty()
-            && let Some(j) = fast::joint_state(data, None)
+            && let Some(j) = fast::joint_state(data, None, None)
         {
             self.joint_names_cdr = j.names.to_vec();
+            self.joint_frame_cdr = j.frame_id.to_vec();
         }
     }
 
@@ -92,19 +96,31 @@ impl Decoded {
     /// message to the general decoder (the first joint state, a changed name list, anything odd).
     fn read_in_place(&mut self, role: Role, log: u64, data: &[u8]) -> bool {
         let stamp = |t: nullstiff_schemas::ros::Time| t.to_ns().unwrap_or(0);
+        // A stream's frame is the first message's, which was checked.
+        fn known(c: &Columns) -> Option<&[u8]> {
+            c.frame.as_deref().map(str::as_bytes)
+        }
+        let first_frame = |c: &mut Columns, frame: &[u8]| {
+            c.frame
+                .get_or_insert_with(|| String::from_utf8_lossy(frame).into_owned());
+        };
         match role {
             Role::Wrench => {
-                let Some(w) = fast::wrench(data) else { return false };
-                self.wrench.frame.get_or_insert_with(|| w.frame_id.to_string());
+                let Some(w) = fast::wrench(data, known(&self.wrench)) else {
+                    return false;
+                };
+                first_frame(&mut self.wrench, w.frame_id);
                 self.wrench.push(stamp(w.stamp), log, &w.values);
             }
             Role::TcpPose => {
-                let Some(p) = fast::pose(data) else { return false };
-                self.pose.frame.get_or_insert_with(|| p.frame_id.to_string());
+                let Some(p) = fast::pose(data, known(&self.pose)) else {
+                    return false;
+                };
+                first_frame(&mut self.pose, p.frame_id);
                 self.pose.push(stamp(p.stamp), log, &p.values);
             }
             Role::TcpDisplacement => {
-                let Some(d) = fast::vector3(data) else {
+                let Some(d) = fast::vector3(data, known(&self.disp)) else {
                     return false;
                 };
                 self.disp.push(stamp(d.stamp), log, &d.values);
@@ -113,7 +129,8 @@ impl Decoded {
                 if self.joint_names_cdr.is_empty() {
                     return false;
                 }
-                let Some(j) = fast::joint_state(data, Some(&self.joint_names_cdr)) else {
+                let (frame, names) = (Some(&self.joint_frame_cdr[..]), Some(&self.joint_names_cdr[..]));
+                let Some(j) = fast::joint_state(data, frame, names) else {
                     return false;
                 };
                 if j.names != self.joint_names_cdr.as_slice() || j.position.len() != self.joint_names.len() {
