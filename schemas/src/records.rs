@@ -475,7 +475,7 @@ mod tests {
             }
         }
         assert!(!message_index_is_whole(&[1, 0, 0]));
-        assert!(!parse_record(op::MESSAGE_INDEX, &[1, 0, 0]).is_ok());
+        assert!(parse_record(op::MESSAGE_INDEX, &[1, 0, 0]).is_err());
     }
 
     /// A small file with an attachment and one chunk of ten messages.

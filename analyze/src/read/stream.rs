@@ -558,7 +558,7 @@ impl<'p> Cutter<'p> {
         };
         let wrench_passed = t.last().is_some_and(|&x| x >= to_ns);
         let ready = start == end || passed(self.tracker()) && passed(&self.pending.joints);
-        if !at_end && !(wrench_passed && ready) {
+        if !(at_end || wrench_passed && ready) {
             return Ok(false);
         }
         let Some(windows) = self.take_posture() else {
