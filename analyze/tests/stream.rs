@@ -146,6 +146,57 @@ fn stamps_of_one_clock_with_repeats_stream_to_the_whole_file_fits_exactly() {
     }
 }
 
+/// `bytes` (an MCAP file) written again with the mcap writer, its metadata and attachments first,
+/// and one more metadata record after `at` messages, between two chunks.
+fn rewritten_with_metadata_after(bytes: &[u8], at: usize) -> Vec<u8> {
+    let summary = mcap::Summary::read(bytes).unwrap().unwrap();
+    let mut out = std::io::Cursor::new(Vec::new());
+    let mut w = mcap::WriteOptions::new().create(&mut out).unwrap();
+    for index in &summary.metadata_indexes {
+        w.write_metadata(&mcap::read::metadata(bytes, index).unwrap())
+            .unwrap();
+    }
+    for index in &summary.attachment_indexes {
+        w.attach(&mcap::read::attachment(bytes, index).unwrap()).unwrap();
+    }
+    for (k, message) in mcap::MessageStream::new(bytes).unwrap().enumerate() {
+        if k == at {
+            let note = mcap::records::Metadata {
+                name: "lab.note".into(),
+                metadata: [("operator".to_string(), "a".to_string())].into(),
+            };
+            w.write_metadata(&note).unwrap();
+        }
+        w.write(&message.unwrap()).unwrap();
+    }
+    w.finish().unwrap();
+    drop(w);
+    out.into_inner()
+}
+
+#[test]
+fn metadata_between_the_chunks_is_left_to_the_whole_file_reader_which_takes_it() {
+    let bytes = std::fs::read(sample("sia10f-planar.mcap")).unwrap();
+    let dir = PathBuf::from(env!("CARGO_TARGET_TMPDIR"));
+    let opts = AnalysisOptions::default();
+    // Early, among the records a writer puts before its messages; and in the middle of the trial.
+    let n = mcap::MessageStream::new(&bytes).unwrap().count();
+    for (at, streams) in [(0, true), (n / 2, false)] {
+        let path = dir.join(format!("metadata-{at}-{}.mcap", std::process::id()));
+        std::fs::write(&path, rewritten_with_metadata_after(&bytes, at)).unwrap();
+        assert_eq!(
+            streamed(&path, &opts).is_some(),
+            streams,
+            "metadata after {at} messages"
+        );
+        let (fit, _) = fit_file(&path, &opts).unwrap();
+        assert_eq!(serde_json::to_string(&fit).unwrap(), whole(&path, &opts));
+        let rec = read_recording(&path, &opts.topics).unwrap();
+        assert_eq!(rec.extras.metadata["lab.note"]["operator"], "a");
+        std::fs::remove_file(&path).unwrap();
+    }
+}
+
 #[test]
 fn a_stream_out_of_stamp_order_is_read_whole_and_gives_the_whole_files_fit() {
     // Every 1000th wrench sample stamped 3 ms early: the whole-file reader sorts, the stream cannot.

@@ -103,6 +103,8 @@ pub struct PostureStream {
     chunks: Vec<(u64, u64)>,
     channels: Channels,
     extras: FileExtras,
+    /// Chunks after which the records up to the next chunk were walked when opening.
+    gaps_walked: usize,
     /// Messages the summary counts, per channel and in all.
     counts: std::collections::BTreeMap<u16, u64>,
     messages: u64,
@@ -133,6 +135,15 @@ fn read_into(
     let len = usize::try_from(len).ok().filter(|&n| n <= limit)?;
     buf.resize(len, 0);
     file.read_exact_at(buf, offset).ok()
+}
+
+/// Whether the records between two chunks are message indexes only, each whole as the whole-file
+/// walk parses it. A file's message indexes are a quarter of it, so the decoder threads check them
+/// beside their chunks; anything else between chunks (metadata, attachments, schemas) makes the file
+/// the whole-file reader's, which takes it in file order.
+fn indexes_only(gap: &[u8]) -> bool {
+    TopLevel::section(gap)
+        .all(|raw| raw.is_ok_and(|r| r.opcode == op::MESSAGE_INDEX && message_index_is_whole(r.body)))
 }
 
 /// The body of the record of `opcode` that `bytes` hold whole (prefix and all), if they do.
@@ -190,39 +201,51 @@ impl PostureStream {
         let statistics = statistics?;
         channels.check(topics, &path).ok()?;
         chunks.sort_unstable();
-        // The records between the chunks (header, schemas, channels, message indexes, metadata,
-        // attachments, data end), walked as the whole-file reader walks them: damage there is the
-        // whole-file reader's to report, and the metadata and attachments are taken in file order.
-        let mut extras = FileExtras::default();
-        let mut gaps = Vec::with_capacity(chunks.len() + 1);
-        let mut at = mcap::MAGIC.len() as u64;
-        for &(offset, length) in &chunks {
-            gaps.push((at, offset));
-            at = offset.saturating_add(length);
+        if chunks.windows(2).any(|w| w[0].0.saturating_add(w[0].1) > w[1].0) {
+            return None;
         }
-        gaps.push((at, summary_start));
+        // The records before the first chunk, and after each chunk up to the first run of message
+        // indexes only (the header, schemas, channels, metadata and attachments a writer puts
+        // before its messages), and after the last chunk, are walked here as the whole-file reader
+        // walks them: damage there is the whole-file reader's to report, and the metadata and
+        // attachments are taken in file order. The decoder threads check the rest (`indexes_only`).
+        let mut extras = FileExtras::default();
         let mut bytes = Vec::new();
-        for (from, to) in gaps {
+        let mut walk = |from: u64, to: u64, extras: &mut FileExtras| -> Option<bool> {
             read_into(&file, len, from, to.checked_sub(from)?, limit, &mut bytes)?;
+            let mut indexes = true;
             for raw in TopLevel::section(&bytes) {
                 let raw = raw.ok()?;
                 if raw.opcode == op::CHUNK {
                     return None;
                 }
-                // A file's message indexes are a quarter of it: checked as the walk parses them,
-                // not built.
+                // Checked as the walk parses them, not built.
                 if raw.opcode == op::MESSAGE_INDEX {
                     if !message_index_is_whole(raw.body) {
                         return None;
                     }
                     continue;
                 }
+                indexes = false;
                 extras.take_record(parse_record(raw.opcode, raw.body).ok()?);
                 if raw.opcode == op::DATA_END {
                     break;
                 }
             }
+            Some(indexes)
+        };
+        let (first, last) = (*chunks.first()?, *chunks.last()?);
+        walk(mcap::MAGIC.len() as u64, first.0, &mut extras)?;
+        let mut gaps_walked = 0;
+        while gaps_walked + 1 < chunks.len() {
+            let (offset, length) = chunks[gaps_walked];
+            let next = chunks[gaps_walked + 1].0;
+            gaps_walked += 1;
+            if walk(offset.saturating_add(length), next, &mut extras)? {
+                break;
+            }
         }
+        walk(last.0.saturating_add(last.1), summary_start, &mut extras)?;
         let count = |role: Role| -> u64 {
             statistics
                 .channel_message_counts
@@ -237,7 +260,7 @@ impl PostureStream {
             Role::TcpDisplacement
         };
         let needed = [Role::Wrench, Role::JointState, tracker];
-        if chunks.is_empty() || needed.into_iter().any(|role| count(role) == 0) {
+        if needed.into_iter().any(|role| count(role) == 0) {
             return None;
         }
         let has_events = count(Role::Events) > 0;
@@ -251,6 +274,7 @@ impl PostureStream {
             chunks,
             channels,
             extras,
+            gaps_walked,
             counts,
             messages: statistics.message_count,
             tracker,
@@ -356,7 +380,7 @@ impl PostureStream {
             .map_or(1, |n| n.get())
             .clamp(1, 8);
         let (file, file_len, limit) = (&self.file, self.len, self.limit);
-        let (chunks, channels) = (&self.chunks, &self.channels);
+        let (chunks, channels, gaps_walked) = (&self.chunks, &self.channels, self.gaps_walked);
         let (mut messages, mut counts) = (0u64, ChannelCounts::default());
         std::thread::scope(|scope| {
             // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
@@ -368,10 +392,17 @@ impl PostureStream {
                         let mut decoder = ChunkDecoder::default();
                         let mut next = Decoded::default();
                         let mut bytes = Vec::new();
-                        for &(offset, length) in chunks.iter().skip(w).step_by(workers) {
-                            let part = read_into(file, file_len, offset, length, limit, &mut bytes)
+                        for (i, &(offset, length)) in chunks.iter().enumerate().skip(w).step_by(workers) {
+                            // The chunk and, unless they were walked when opening, the records after
+                            // it up to the next chunk.
+                            let end = match chunks.get(i + 1) {
+                                Some(next) if i >= gaps_walked => next.0,
+                                _ => offset.saturating_add(length),
+                            };
+                            let part = read_into(file, file_len, offset, end - offset, limit, &mut bytes)
                                 .and_then(|()| {
-                                    let body = record_body(&bytes, op::CHUNK)?;
+                                    let (chunk, gap) = bytes.split_at(usize::try_from(length).ok()?);
+                                    let body = record_body(chunk, op::CHUNK).filter(|_| indexes_only(gap))?;
                                     let chunk = std::mem::take(&mut next);
                                     decode_chunk(&mut decoder, body, limit, channels, chunk).ok()
                                 })
@@ -392,7 +423,8 @@ impl PostureStream {
                     Ok(Ok(part)) => part,
                     Ok(Err(offset)) => {
                         return Ok(Some(format!(
-                            "the chunk at byte {offset} could not be read whole"
+                            "the chunk at byte {offset}, or the message indexes after it, could not be \
+                             read whole"
                         )));
                     }
                     Err(_) => return Ok(Some("a decoder thread failed".into())),
