@@ -396,12 +396,13 @@ impl PostureStream {
                             // The chunk and, unless they were walked when opening, the records after
                             // it up to the next chunk.
                             let end = match chunks.get(i + 1) {
-                                Some(next) if i >= gaps_walked => next.0,
+                                Some(&(following, _)) if i >= gaps_walked => following,
                                 _ => offset.saturating_add(length),
                             };
                             let part = read_into(file, file_len, offset, end - offset, limit, &mut bytes)
                                 .and_then(|()| {
-                                    let (chunk, gap) = bytes.split_at(usize::try_from(length).ok()?);
+                                    let (chunk, gap) =
+                                        bytes.split_at_checked(usize::try_from(length).ok()?)?;
                                     let body = record_body(chunk, op::CHUNK).filter(|_| indexes_only(gap))?;
                                     let chunk = std::mem::take(&mut next);
                                     decode_chunk(&mut decoder, body, limit, channels, chunk).ok()
