@@ -47,7 +47,7 @@ pub struct Streams<'a> {
     pub wrench_frame: &'a str,
     /// Tracker stamps (ns).
     pub tracker_t_ns: &'a [i64],
-    /// Tracked position or displacement x, y, z (m), and the names of those columns.
+    /// Tracked position or displacement x, y, z (m).
     pub position_m: [&'a [f64]; 3],
     /// The tracker's column names, as errors name them.
     pub position_names: [&'static str; 3],
