@@ -15,25 +15,47 @@ const MIDDLE: (f64, f64) = (0.25, 0.75);
 /// Fewest samples of each ramp inside the middle of the load.
 const MIN_SAMPLES: usize = 5;
 
-/// The distinct tracker samples of a span, each with the mean force of the wrench samples matched to it
-/// (m and N, task coordinates).
-pub(super) fn tracker_samples(
-    a: &Aligned,
-    span: Span,
-    axes: TaskAxes<'_>,
-) -> Vec<(DVector<f64>, DVector<f64>)> {
+/// The distinct tracker samples of a span, each with the mean force of the wrench samples matched to
+/// it (m and N, task coordinates), m values each, one sample after another: a posture has millions.
+pub(super) struct TrackerSamples {
+    m: usize,
+    x_m: Vec<f64>,
+    f_n: Vec<f64>,
+}
+
+impl TrackerSamples {
+    pub(super) fn len(&self) -> usize {
+        self.x_m.len() / self.m.max(1)
+    }
+
+    /// Each sample's position and force.
+    pub(super) fn iter(&self) -> impl Iterator<Item = (&[f64], &[f64])> {
+        let m = self.m.max(1);
+        self.x_m.chunks_exact(m).zip(self.f_n.chunks_exact(m))
+    }
+}
+
+/// The [`TrackerSamples`] of `span`.
+pub(super) fn tracker_samples(a: &Aligned, span: Span, axes: TaskAxes<'_>) -> TrackerSamples {
     let m = axes.dim();
-    let mut out: Vec<(DVector<f64>, DVector<f64>)> = Vec::new();
+    let mut out = TrackerSamples {
+        m,
+        x_m: Vec::new(),
+        f_n: Vec::new(),
+    };
+    let mut f = DVector::zeros(m);
     let mut i = span.start;
     while i < span.end.min(a.t_ns.len()) {
         let stamp = a.tracker_t_ns[i];
         let mut j = i;
-        let mut f = DVector::zeros(m);
+        f.fill(0.0);
         while j < span.end && j < a.t_ns.len() && a.tracker_t_ns[j] == stamp {
             axes.add_to(&a.force_n[j], &mut f);
             j += 1;
         }
-        out.push((axes.take(&a.position_m[i]), f / (j - i) as f64));
+        let n = (j - i) as f64;
+        out.f_n.extend(f.iter().map(|v| v / n));
+        out.x_m.extend(axes.0.iter().map(|&c| a.position_m[i][c]));
         i = j;
     }
     out
@@ -60,8 +82,8 @@ impl RampLoop {
     /// Both ramps are referred to the plateau before the load, so the set left after it shows in the
     /// loop and not in the slope. `None` when the ramps are too short or too fast to say.
     pub(super) fn measure(
-        up: &[(DVector<f64>, DVector<f64>)],
-        down: &[(DVector<f64>, DVector<f64>)],
+        up: &TrackerSamples,
+        down: &TrackerSamples,
         x_before_m: &DVector<f64>,
         f_before_n: &DVector<f64>,
         load: &nullstiff_schemas::results::LoadPoint,
@@ -77,11 +99,15 @@ impl RampLoop {
         let (lo, hi) = (MIDDLE.0 * magnitude, MIDDLE.1 * magnitude);
         let mut rows: Vec<(f64, f64, DVector<f64>)> = Vec::new();
         let mut counts = [0usize; 2];
+        let mut df = DVector::zeros(unit.len());
         for (branch, ramp, h) in [(0, up, -0.5), (1, down, 0.5)] {
-            for (x, f) in ramp {
-                let s = (f - f_before_n).dot(&unit);
+            for (x, f) in ramp.iter() {
+                for (d, (f, before)) in df.iter_mut().zip(f.iter().zip(f_before_n.iter())) {
+                    *d = f - before;
+                }
+                let s = df.dot(&unit);
                 if (lo..=hi).contains(&s) {
-                    rows.push((s, h, x - x_before_m));
+                    rows.push((s, h, DVector::from_fn(x.len(), |c, _| x[c] - x_before_m[c])));
                     counts[branch] += 1;
                 }
             }

@@ -39,7 +39,7 @@ pub mod noise;
 #[cfg(test)]
 pub(crate) mod simulate;
 
-use hysteresis::{RampLoop, tracker_samples};
+use hysteresis::{RampLoop, TrackerSamples, tracker_samples};
 use noise::NoiseModel;
 
 /// How the intervals are computed, as the output says it.
@@ -56,7 +56,7 @@ struct SpanStats {
     /// Mean force over the wrench samples (N, task coordinates).
     f_n: DVector<f64>,
     /// Each distinct tracker sample with the mean force of the wrench samples matched to it.
-    tracker: Vec<(DVector<f64>, DVector<f64>)>,
+    tracker: TrackerSamples,
 }
 
 /// The task coordinates of base-frame 3-vectors: the components the task uses, in order.
@@ -68,18 +68,14 @@ impl TaskAxes<'_> {
         self.0.len()
     }
 
-    pub(super) fn take(&self, v: &Vector3<f64>) -> DVector<f64> {
-        DVector::from_iterator(self.0.len(), self.0.iter().map(|&c| v[c]))
-    }
-
-    /// `*out = self.take(v)`, into a vector of the task's size.
+    /// The task coordinates of `v`, into a vector of the task's size.
     pub(super) fn take_into(&self, v: &Vector3<f64>, out: &mut DVector<f64>) {
         for (x, &c) in out.iter_mut().zip(self.0) {
             *x = v[c];
         }
     }
 
-    /// `*sum += self.take(v)`, the same additions without the vector.
+    /// Adds the task coordinates of `v` to `sum`.
     pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut DVector<f64>) {
         for (x, &c) in sum.iter_mut().zip(self.0) {
             *x += v[c];
@@ -100,8 +96,13 @@ impl SpanStats {
         }
         f_n /= n;
         let tracker = tracker_samples(a, span, axes);
-        let x_m =
-            tracker.iter().fold(DVector::zeros(axes.dim()), |s, (x, _)| s + x) / tracker.len().max(1) as f64;
+        let mut x_m = DVector::zeros(axes.dim());
+        for (x, _) in tracker.iter() {
+            for (sum, x) in x_m.iter_mut().zip(x) {
+                *sum += x;
+            }
+        }
+        x_m /= tracker.len().max(1) as f64;
         Self {
             t_s,
             x_m,
@@ -221,15 +222,17 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     // Twice: the residual noise depends on C, and C on the weights the noise gives.
     for _ in 0..2 {
         let c = design.compliance(&theta);
-        let mut cf = DVector::zeros(m);
-        let series: Vec<Vec<DVector<f64>>> = stats
+        let (mut fv, mut cf) = (DVector::zeros(m), DVector::zeros(m));
+        let series: Vec<Vec<f64>> = stats
             .iter()
             .map(|s| {
-                let residual = |(x, f): &(DVector<f64>, DVector<f64>)| {
-                    c.mul_to(f, &mut cf);
-                    x - &cf
-                };
-                s.tracker.iter().map(residual).collect()
+                let mut residuals = Vec::with_capacity(s.tracker.len() * m);
+                for (x, f) in s.tracker.iter() {
+                    fv.copy_from_slice(f);
+                    c.mul_to(&fv, &mut cf);
+                    residuals.extend(x.iter().zip(cf.iter()).map(|(x, cf)| x - cf));
+                }
+                residuals
             })
             .collect();
         let Some(model) = NoiseModel::estimate(&series, m) else {

@@ -40,24 +40,33 @@ pub fn variance_factor(n: usize, phi: f64) -> f64 {
 }
 
 impl NoiseModel {
-    /// Estimates the model from residual series, one per plateau, each a list of m-vectors in time order.
-    /// `None` when there are too few samples to say anything.
-    pub fn estimate(series: &[Vec<DVector<f64>>], m: usize) -> Option<Self> {
-        let used: Vec<&Vec<DVector<f64>>> = series.iter().filter(|s| s.len() >= 3).collect();
-        let total: usize = used.iter().map(|s| s.len()).sum();
+    /// Estimates the model from residual series, one per plateau, each its m-vectors in time order,
+    /// one after another. `None` when there are too few samples to say anything.
+    pub fn estimate(series: &[Vec<f64>], m: usize) -> Option<Self> {
+        let samples = |s: &[f64]| s.len() / m.max(1);
+        let used: Vec<&Vec<f64>> = series.iter().filter(|s| m > 0 && samples(s) >= 3).collect();
+        let total: usize = used.iter().map(|s| samples(s)).sum();
         let segments = used.len();
         if segments == 0 || total < 4 * segments + m {
             return None;
         }
-        // Each segment demeaned, its m-vectors one after another.
+        // Each segment demeaned; its mean summed as nalgebra sums vectors, from the first on.
         let demeaned: Vec<Vec<f64>> = used
             .iter()
             .map(|s| {
-                let mean = s.iter().sum::<DVector<f64>>() / s.len() as f64;
-                s.iter().flat_map(|v| (0..m).map(|a| v[a] - mean[a])).collect()
+                let mut mean = s[..m].to_vec();
+                for v in s.chunks_exact(m).skip(1) {
+                    for (sum, x) in mean.iter_mut().zip(v) {
+                        *sum += x;
+                    }
+                }
+                let n = samples(s) as f64;
+                mean.iter_mut().for_each(|sum| *sum /= n);
+                s.chunks_exact(m)
+                    .flat_map(|v| (0..m).map(|a| v[a] - mean[a]))
+                    .collect()
             })
             .collect();
-        let samples = |s: &[f64]| s.len() / m.max(1);
         let mut phi = DVector::zeros(m);
         let mut variance = DVector::zeros(m);
         for axis in 0..m {
@@ -165,15 +174,12 @@ mod tests {
         let mut rng = ChaCha8Rng::seed_from_u64(7);
         for phi in [0.0, 0.95, 0.98] {
             // Nine plateaus of 200 to 500 samples, as a posture of the paper's protocol has.
-            let series: Vec<Vec<DVector<f64>>> = (0..9)
+            let series: Vec<Vec<f64>> = (0..9)
                 .map(|k| {
                     let n = if k % 2 == 0 { 200 } else { 500 };
                     let x = ar1(&mut rng, n, phi, 5e-6);
                     let y = ar1(&mut rng, n, phi, 5e-6);
-                    x.iter()
-                        .zip(&y)
-                        .map(|(a, b)| DVector::from_vec(vec![*a, *b]))
-                        .collect()
+                    x.iter().zip(&y).flat_map(|(a, b)| [*a, *b]).collect()
                 })
                 .collect();
             let model = NoiseModel::estimate(&series, 2).unwrap();
