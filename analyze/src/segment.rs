@@ -101,33 +101,31 @@ impl<'a> Streams<'a> {
 /// this alignment was first written with (polars, strategy nearest, its default of no exact matches)
 /// picks it: the last row strictly before, or the last row of the first stamp strictly after,
 /// whichever is nearer, the later one on a tie; `None` where neither exists.
-pub fn nearest_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
+pub fn nearest_rows<'s>(left: &'s [i64], right: &'s [i64]) -> impl Iterator<Item = Option<usize>> + 's {
     let n = right.len();
     let (mut before, mut after) = (None::<usize>, 0usize);
-    left.iter()
-        .map(|&v| {
-            while after < n && right[after] <= v {
-                after += 1;
-            }
-            while after + 1 < n && right[after + 1] == right[after] {
-                after += 1;
-            }
-            let mut cursor = before.unwrap_or(0);
-            while cursor < after && right[cursor] < v {
-                before = Some(cursor);
-                cursor += 1;
-            }
-            match (before, right.get(after)) {
-                (None, None) => None,
-                (Some(b), None) => Some(b),
-                (None, Some(_)) => Some(after),
-                (Some(b), Some(&hi)) => match v.abs_diff(hi) <= v.abs_diff(right[b]) {
-                    true => Some(after),
-                    false => Some(b),
-                },
-            }
-        })
-        .collect()
+    left.iter().map(move |&v| {
+        while after < n && right[after] <= v {
+            after += 1;
+        }
+        while after + 1 < n && right[after + 1] == right[after] {
+            after += 1;
+        }
+        let mut cursor = before.unwrap_or(0);
+        while cursor < after && right[cursor] < v {
+            before = Some(cursor);
+            cursor += 1;
+        }
+        match (before, right.get(after)) {
+            (None, None) => None,
+            (Some(b), None) => Some(b),
+            (None, Some(_)) => Some(after),
+            (Some(b), Some(&hi)) => match v.abs_diff(hi) <= v.abs_diff(right[b]) {
+                true => Some(after),
+                false => Some(b),
+            },
+        }
+    })
 }
 
 /// Frames whose forces are already in the base frame.
@@ -146,7 +144,6 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
     let mut warnings = Vec::new();
     let matched = |right: &[i64], name: &str| -> Result<Vec<usize>> {
         nearest_rows(s.wrench_t_ns, right)
-            .into_iter()
             .collect::<Option<Vec<usize>>>()
             .ok_or_else(|| AnalyzeError::Segmentation(format!("no {name} sample near some wrench samples")))
     };
@@ -739,14 +736,15 @@ mod tests {
             };
             let (left, right) = (stamps(case % 23, 12 + case as i64 % 7), stamps(case % 17, 12));
             assert_eq!(
-                nearest_rows(&left, &right),
+                nearest_rows(&left, &right).collect::<Vec<_>>(),
                 polars_rows(&left, &right),
                 "{left:?} {right:?}"
             );
         }
         // Exact matches are not taken (the join's default), and a stamp with nothing else has none.
-        assert_eq!(nearest_rows(&[10, 20], &[10, 20, 30]), vec![Some(1), Some(2)]);
-        assert_eq!(nearest_rows(&[5], &[5]), vec![None]);
+        let rows = |l: &[i64], r: &[i64]| nearest_rows(l, r).collect::<Vec<_>>();
+        assert_eq!(rows(&[10, 20], &[10, 20, 30]), vec![Some(1), Some(2)]);
+        assert_eq!(rows(&[5], &[5]), vec![None]);
     }
 
     fn frame(cols: Vec<(&str, Vec<f64>)>, t: Vec<i64>) -> DataFrame {

@@ -247,7 +247,10 @@ impl ChannelCounts {
     }
 
     pub(super) fn merge(&mut self, other: &ChannelCounts) {
-        for (&id, &n) in other.few.iter().map(|(id, n)| (id, n)).chain(&other.rest) {
+        for &(id, n) in &other.few {
+            self.add(id, n);
+        }
+        for (&id, &n) in &other.rest {
             self.add(id, n);
         }
     }
