@@ -452,7 +452,9 @@ fn mean_q(a: &Aligned, spans: &[Span]) -> DVector<f64> {
     let mut count = 0usize;
     for s in spans {
         for i in s.start..s.end {
-            sum += a.q(i);
+            for (sum, q) in sum.iter_mut().zip(&a.q_rad) {
+                *sum += q[i];
+            }
             count += 1;
         }
     }

@@ -47,7 +47,7 @@ pub use error::{ModelError, Result};
 pub use file::{ChainSpec, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};
 pub use kinematics::KinematicState;
 pub use linalg::{Pinv, PinvOptions, null_basis, null_projector, pinv, pinv_by_svd};
-pub use load_design::LoadDesign;
+pub use load_design::{LoadDesign, Prediction};
 pub use nullspace::{
     Criterion, JointStiffnessChoice, NullSpaceStep, SchemeOptions, SchemeStep, SchemeTrajectory,
     achieved_stiffness, integrate_scheme, null_space_step, null_space_step_fd, offdiag_cost,

@@ -123,20 +123,17 @@ impl LoadDesign {
         }
     }
 
-    /// `rows(force) * theta` into `out` (m values), summed as the matrix product sums it, column by
-    /// column, over the entries of each row that are not zero: C(axis, b) for each b (their unknowns
-    /// come in that order), then each even-order term. The per-sample prediction of a fit.
-    pub fn predict_into(&self, force: &DVector<f64>, theta: &DVector<f64>, out: &mut DVector<f64>) {
+    /// The prediction `rows(force) * theta` of the unknowns `theta`, for force after force: C and the
+    /// even-order terms are taken out of `theta` once. The per-sample prediction of a fit.
+    pub fn prediction(&self, theta: &DVector<f64>) -> Prediction {
         let (m, u) = (self.m, self.compliance_unknowns());
-        for axis in 0..m {
-            let mut sum = 0.0;
-            for b in 0..m {
-                sum += force[b] * theta[self.compliance_index(axis, b)];
-            }
-            for (k, &(a, scale)) in self.two_sided.iter().enumerate() {
-                sum += (force[a] / scale).powi(2) * theta[u + k * m + axis];
-            }
-            out[axis] = sum;
+        Prediction {
+            m,
+            compliance: (0..m * m)
+                .map(|k| theta[self.compliance_index(k / m, k % m)])
+                .collect(),
+            even: self.two_sided.clone(),
+            even_m: (0..m * self.two_sided.len()).map(|k| theta[u + k]).collect(),
         }
     }
 
@@ -196,6 +193,38 @@ impl LoadDesign {
     }
 }
 
+/// [`LoadDesign::prediction`]: the displacement a fit's unknowns predict for a force.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    m: usize,
+    /// C, row-major (m × m).
+    compliance: Vec<f64>,
+    /// The even-order directions and their load magnitudes (N), as [`LoadDesign::two_sided`].
+    even: Vec<(usize, f64)>,
+    /// Each even-order displacement e_k (m values each, m).
+    even_m: Vec<f64>,
+}
+
+impl Prediction {
+    /// The displacement (m values) for `force` (m values, task coordinates) into `out`, summed as
+    /// the matrix product `rows(force) * theta` sums it, column by column, over the entries of each
+    /// row that are not zero: C(axis, b) for each b (their unknowns come in that order), then each
+    /// even-order term.
+    pub fn predict(&self, force: &[f64], out: &mut [f64]) {
+        let m = self.m;
+        for (axis, (out, c)) in out.iter_mut().zip(self.compliance.chunks_exact(m)).enumerate() {
+            let mut sum = 0.0;
+            for (f, c) in force.iter().zip(c) {
+                sum += f * c;
+            }
+            for (&(a, scale), e) in self.even.iter().zip(self.even_m.chunks_exact(m)) {
+                sum += (force[a] / scale).powi(2) * e[axis];
+            }
+            *out = sum;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::{dmatrix, dvector};
@@ -226,11 +255,12 @@ mod tests {
             assert_eq!(design.two_sided().len(), two_sided);
             let m = design.dim();
             let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
-            let mut out = DVector::zeros(m);
+            let prediction = design.prediction(&theta);
+            let mut out = vec![0.0; m];
             for k in 0..200 {
                 let x = k as f64;
                 let f = DVector::from_fn(m, |c, _| 37.3 * (0.11 * x + c as f64).cos() + 0.3 * c as f64);
-                design.predict_into(&f, &theta, &mut out);
+                prediction.predict(f.as_slice(), &mut out);
                 let product = design.rows(&f) * &theta;
                 for axis in 0..m {
                     assert_eq!(

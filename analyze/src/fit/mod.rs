@@ -68,13 +68,6 @@ impl TaskAxes<'_> {
         self.0.len()
     }
 
-    /// The task coordinates of `v`, into a vector of the task's size.
-    pub(super) fn take_into(&self, v: &Vector3<f64>, out: &mut DVector<f64>) {
-        for (x, &c) in out.iter_mut().zip(self.0) {
-            *x = v[c];
-        }
-    }
-
     /// Adds the task coordinates of `v` to `sum`.
     pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut DVector<f64>) {
         for (x, &c) in sum.iter_mut().zip(self.0) {
@@ -396,8 +389,8 @@ fn kx_stderr_of(kx: &DMatrix<f64>, c_cov: &DMatrix<f64>, design: &LoadDesign) ->
     })
 }
 
-/// Each wrench sample of the holds, in order, as its force and displacement (task coordinates)
-/// referenced to its zero plateaus interpolated to its time.
+/// Each wrench sample of the holds, in order, as its force and displacement (task coordinates, m
+/// values each) referenced to its zero plateaus interpolated to its time.
 fn each_held(
     a: &Aligned,
     origin_ns: i64,
@@ -405,10 +398,12 @@ fn each_held(
     stats: &[SpanStats],
     layout: &[(usize, usize, Option<usize>)],
     axes: TaskAxes<'_>,
-    mut each: impl FnMut(&DVector<f64>, &DVector<f64>),
+    mut each: impl FnMut(&[f64], &[f64]),
 ) {
+    // The task's axes are some of x, y and z, each once (`task_components`).
     let m = axes.dim();
-    let (mut f, mut dx) = (DVector::zeros(m), DVector::zeros(m));
+    let (mut f, mut dx) = ([0.0; 3], [0.0; 3]);
+    let (f, dx) = (&mut f[..m], &mut dx[..m]);
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
         let zero = &stats[before];
         for i in p.span.start..p.span.end {
@@ -420,9 +415,8 @@ fn each_held(
                 after,
                 a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
             );
-            axes.take_into(&a.force_n[i], &mut f);
-            axes.take_into(&a.position_m[i], &mut dx);
-            for c in 0..m {
+            for (c, &axis) in axes.0.iter().enumerate() {
+                (f[c], dx[c]) = (a.force_n[i][axis], a.position_m[i][axis]);
                 match after {
                     Some(k) => {
                         f[c] -= zero.f_n[c] * (1.0 - w) + stats[k].f_n[c] * w;
@@ -434,7 +428,7 @@ fn each_held(
                     }
                 }
             }
-            each(&f, &dx);
+            each(f, dx);
         }
     }
 }
@@ -455,24 +449,28 @@ fn goodness(
 ) -> (f64, f64, usize) {
     let m = design.dim();
     // Squared norms as nalgebra sums them: from zero, component by component.
-    let squared = |v: &DVector<f64>, w: &DVector<f64>| {
-        (0..m).fold(0.0, |s, c| {
-            let d = v[c] - w[c];
+    let squared = |v: &[f64], w: &[f64]| {
+        v.iter().zip(w).fold(0.0, |s, (v, w)| {
+            let d = v - w;
             s + d * d
         })
     };
+    let prediction = design.prediction(theta);
     let (mut n, mut rss, mut mean) = (0usize, 0.0, DVector::zeros(m));
-    let mut pred = DVector::zeros(m);
+    let mut pred = [0.0; 3];
+    let pred = &mut pred[..m];
     each_held(a, origin_ns, segment, stats, layout, axes, |f, dx| {
-        design.predict_into(f, theta, &mut pred);
-        rss += squared(dx, &pred);
-        mean += dx;
+        prediction.predict(f, pred);
+        rss += squared(dx, pred);
+        for (mean, dx) in mean.iter_mut().zip(dx) {
+            *mean += dx;
+        }
         n += 1;
     });
     mean /= n.max(1) as f64;
     let mut tss = 0.0;
     each_held(a, origin_ns, segment, stats, layout, axes, |_, dx| {
-        tss += squared(dx, &mean)
+        tss += squared(dx, mean.as_slice())
     });
     let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
     (r2, (rss / (n * m).max(1) as f64).sqrt(), n)
