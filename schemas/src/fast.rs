@@ -18,6 +18,7 @@ struct Body<'a> {
 
 impl<'a> Body<'a> {
     /// The body of a little-endian message within the general decoder's size limit.
+    #[inline]
     fn of(data: &'a [u8]) -> Option<Self> {
         if data.len() > MAX_MESSAGE_BYTES {
             return None;
@@ -108,6 +109,7 @@ impl<'a> Body<'a> {
     }
 
     /// Ends the message: what is left is at most the padding the general decoder allows.
+    #[inline]
     fn end(self) -> Option<()> {
         (self.bytes.len() - self.at <= MAX_TRAILING_PADDING).then_some(())
     }
@@ -148,6 +150,7 @@ pub struct Stamped<'a, const N: usize> {
 }
 
 /// A header followed by `N` doubles: the layout of every stamped type below.
+#[inline]
 fn stamped<'a, const N: usize>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, N>> {
     let mut b = Body::of(data)?;
     let (stamp, frame_id) = b.header(known_frame)?;
@@ -161,16 +164,19 @@ fn stamped<'a, const N: usize>(data: &'a [u8], known_frame: Option<&[u8]>) -> Op
 }
 
 /// `geometry_msgs/msg/WrenchStamped`: force x, y, z then torque x, y, z.
+#[inline]
 pub fn wrench<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 6>> {
     stamped(data, known_frame)
 }
 
 /// `geometry_msgs/msg/PoseStamped`: position x, y, z then orientation x, y, z, w.
+#[inline]
 pub fn pose<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 7>> {
     stamped(data, known_frame)
 }
 
 /// `geometry_msgs/msg/Vector3Stamped`: x, y, z.
+#[inline]
 pub fn vector3<'a>(data: &'a [u8], known_frame: Option<&[u8]>) -> Option<Stamped<'a, 3>> {
     stamped(data, known_frame)
 }
@@ -191,6 +197,7 @@ pub struct Joints<'a> {
 /// `sensor_msgs/msg/JointState`. The names are checked for UTF-8 unless their encoding equals
 /// `known_names`, the encoding of a name list already decoded, so an unchanged list costs a compare
 /// (and the frame unless it is `known_frame`, as for the stamped types).
+#[inline]
 pub fn joint_state<'a>(
     data: &'a [u8],
     known_frame: Option<&[u8]>,

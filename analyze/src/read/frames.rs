@@ -24,11 +24,13 @@ pub(super) struct Columns {
 }
 
 impl Columns {
+    #[inline]
     pub(super) fn push(&mut self, stamp_ns: u64, log_ns: u64, values: &[f64]) {
         self.push_values(stamp_ns, log_ns, values.iter().copied());
     }
 
     /// [`Columns::push`] from values read in place.
+    #[inline]
     pub(super) fn push_values(
         &mut self,
         stamp_ns: u64,
