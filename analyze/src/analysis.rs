@@ -92,8 +92,9 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
         false => (StreamSegmentation::Automatic(opts.segment), "automatic"),
     };
     // The postures are aligned as they are cut, and fitted on a thread of their own while the
-    // stream reads on: one posture is fitted while the next is read, and one more may wait.
-    let (send, receive) = std::sync::mpsc::sync_channel::<(PostureWindows, Aligned)>(1);
+    // stream reads on: one posture is fitted while the next is read and aligned, and handed over
+    // when the fitter is done (no third one waits: a posture's aligned samples are tens of MB).
+    let (send, receive) = std::sync::mpsc::sync_channel::<(PostureWindows, Aligned)>(0);
     let mut align_warnings = None;
     let (streamed, fitted) = std::thread::scope(|scope| {
         let fitter = scope.spawn(|| -> Result<Vec<PostureFit>> {

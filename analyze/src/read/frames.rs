@@ -21,6 +21,8 @@ pub(super) struct Columns {
     log_t: Vec<i64>,
     non_finite: usize,
     first_non_finite_ns: Option<u64>,
+    /// Log times are not kept: the stream takes only streams stamped throughout, and their stamps.
+    stamps_only: bool,
 }
 
 impl Columns {
@@ -54,7 +56,9 @@ impl Columns {
         }
         // Stamps past 2262 (i64 ns) saturate instead of wrapping to times before 1970.
         self.t.push(i64::try_from(stamp_ns).unwrap_or(i64::MAX));
-        self.log_t.push(i64::try_from(log_ns).unwrap_or(i64::MAX));
+        if !self.stamps_only {
+            self.log_t.push(i64::try_from(log_ns).unwrap_or(i64::MAX));
+        }
     }
 
     pub(super) fn append(&mut self, other: Columns) {
@@ -92,13 +96,29 @@ impl Columns {
         self.stamps_missing == 0 && self.non_finite == 0
     }
 
-    /// Empty columns with room for as many rows as these hold.
+    /// Empty columns that keep what these keep.
+    pub(super) fn empty_like(&self) -> Columns {
+        Columns {
+            stamps_only: self.stamps_only,
+            ..Columns::default()
+        }
+    }
+
+    /// Empty columns that keep what these keep, with room for as many rows as these hold.
     pub(super) fn sized_like(&self) -> Columns {
         let n = self.t.len();
         Columns {
             t: Vec::with_capacity(n),
-            log_t: Vec::with_capacity(n),
+            log_t: Vec::with_capacity(if self.stamps_only { 0 } else { n }),
             v: self.v.iter().map(|_| Vec::with_capacity(n)).collect(),
+            ..self.empty_like()
+        }
+    }
+
+    /// Empty columns that keep no log times (see [`Columns::stamps_only`]'s field).
+    pub(super) fn stamps_only() -> Columns {
+        Columns {
+            stamps_only: true,
             ..Columns::default()
         }
     }
@@ -107,7 +127,8 @@ impl Columns {
     pub(super) fn drop_front(&mut self, n: usize) {
         let n = n.min(self.t.len());
         self.t.drain(..n);
-        self.log_t.drain(..n);
+        // Empty where only stamps are kept.
+        self.log_t.drain(..n.min(self.log_t.len()));
         for c in &mut self.v {
             c.drain(..n);
         }

@@ -48,6 +48,11 @@ impl Decoded {
     /// from its first one.
     pub(super) fn carrying(&self) -> Decoded {
         Decoded {
+            wrench: self.wrench.empty_like(),
+            joints: self.joints.empty_like(),
+            pose: self.pose.empty_like(),
+            disp: self.disp.empty_like(),
+            events: self.events.empty_like(),
             joint_names: self.joint_names.clone(),
             joint_side: self.joint_side,
             joint_names_cdr: self.joint_names_cdr.clone(),
@@ -65,6 +70,19 @@ impl Decoded {
             pose: self.pose.sized_like(),
             disp: self.disp.sized_like(),
             ..self.carrying()
+        }
+    }
+
+    /// An empty part whose columns keep no log times: what the stream decodes into, which takes
+    /// only streams stamped throughout.
+    pub(super) fn stamps_only() -> Decoded {
+        Decoded {
+            wrench: Columns::stamps_only(),
+            joints: Columns::stamps_only(),
+            pose: Columns::stamps_only(),
+            disp: Columns::stamps_only(),
+            events: Columns::stamps_only(),
+            ..Decoded::default()
         }
     }
 
