@@ -23,6 +23,9 @@ pub(super) struct Columns {
     first_non_finite_ns: Option<u64>,
     /// Log times are not kept: the stream takes only streams stamped throughout, and their stamps.
     stamps_only: bool,
+    /// Values kept of each row, the first ones; all of them when `None`. Every value is still
+    /// checked to be finite.
+    kept: Option<usize>,
 }
 
 impl Columns {
@@ -37,18 +40,21 @@ impl Columns {
         &mut self,
         stamp_ns: u64,
         log_ns: u64,
-        values: impl ExactSizeIterator<Item = f64>,
+        mut values: impl ExactSizeIterator<Item = f64>,
     ) {
         if self.v.is_empty() {
-            self.v = vec![Vec::new(); values.len()];
+            self.v = vec![Vec::new(); self.kept.map_or(values.len(), |k| k.min(values.len()))];
         }
         if stamp_ns == 0 {
             self.stamps_missing += 1;
         }
         let mut finite = true;
-        for (col, x) in self.v.iter_mut().zip(values) {
+        for (col, x) in self.v.iter_mut().zip(&mut values) {
             finite &= x.is_finite();
             col.push(x);
+        }
+        if self.kept.is_some() {
+            finite &= values.all(f64::is_finite);
         }
         if !finite {
             self.non_finite += 1;
@@ -100,6 +106,7 @@ impl Columns {
     pub(super) fn empty_like(&self) -> Columns {
         Columns {
             stamps_only: self.stamps_only,
+            kept: self.kept,
             ..Columns::default()
         }
     }
@@ -115,10 +122,12 @@ impl Columns {
         }
     }
 
-    /// Empty columns that keep no log times (see [`Columns::stamps_only`]'s field).
-    pub(super) fn stamps_only() -> Columns {
+    /// Empty columns as the stream keeps them: no log times, and of each row the first `kept`
+    /// values (all when `None`).
+    pub(super) fn streamed(kept: Option<usize>) -> Columns {
         Columns {
             stamps_only: true,
+            kept,
             ..Columns::default()
         }
     }

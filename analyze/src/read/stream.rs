@@ -390,7 +390,7 @@ impl PostureStream {
                     let (send, receive) = mpsc::sync_channel(AHEAD_PER_WORKER);
                     scope.spawn(move || {
                         let mut decoder = ChunkDecoder::default();
-                        let mut next = Decoded::stamps_only();
+                        let mut next = Decoded::streamed();
                         let mut bytes = Vec::new();
                         for (i, &(offset, length)) in chunks.iter().enumerate().skip(w).step_by(workers) {
                             // The chunk and, unless they were walked when opening, the records after
@@ -472,7 +472,7 @@ struct Cutter<'p> {
 impl<'p> Cutter<'p> {
     fn new(tracker: Role, path: &'p str, segmenter: Segmenter) -> Self {
         Self {
-            pending: Decoded::stamps_only(),
+            pending: Decoded::streamed(),
             tracker,
             segmenter,
             peak_rows: 0,

@@ -73,15 +73,16 @@ impl Decoded {
         }
     }
 
-    /// An empty part whose columns keep no log times: what the stream decodes into, which takes
-    /// only streams stamped throughout.
-    pub(super) fn stamps_only() -> Decoded {
+    /// An empty part as the stream decodes into it: it takes only streams stamped throughout and
+    /// aligns the force and the position, so its columns keep no log times, no torque and no
+    /// orientation.
+    pub(super) fn streamed() -> Decoded {
         Decoded {
-            wrench: Columns::stamps_only(),
-            joints: Columns::stamps_only(),
-            pose: Columns::stamps_only(),
-            disp: Columns::stamps_only(),
-            events: Columns::stamps_only(),
+            wrench: Columns::streamed(Some(3)),
+            joints: Columns::streamed(None),
+            pose: Columns::streamed(Some(3)),
+            disp: Columns::streamed(None),
+            events: Columns::streamed(None),
             ..Decoded::default()
         }
     }
