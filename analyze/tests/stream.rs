@@ -254,3 +254,38 @@ fn a_flipped_byte_anywhere_gives_the_whole_file_readers_answer() {
     // A flip in message data fails its chunk's CRC, one in the framing the walk: those are read whole.
     assert!(streamed_anyway < 40, "every flipped file was streamed");
 }
+
+#[test]
+fn a_non_finite_value_the_stream_does_not_keep_still_gives_the_whole_file_readers_answer() {
+    // The stream keeps the force and the position only; a NaN torque or orientation must still hand
+    // the file to the whole-file reader, which decides what it means.
+    let opts = AnalysisOptions::default();
+    for part in ["torque", "orientation"] {
+        let (path, _) = trial_file(
+            &format!("stream-nan-{part}"),
+            "mrr-r1",
+            TrialConfig {
+                postures: 2,
+                ..TrialConfig::default()
+            },
+            |s| match s {
+                Sample::Wrench(mut w) if part == "torque" && w.sequence == 500 => {
+                    w.torque_nm[2] = f64::NAN;
+                    Some(Sample::Wrench(w))
+                }
+                Sample::TcpPose(mut p) if part == "orientation" && p.sequence == 300 => {
+                    p.orientation_xyzw[1] = f64::INFINITY;
+                    Some(Sample::TcpPose(p))
+                }
+                other => Some(other),
+            },
+        );
+        assert_eq!(streamed(&path, &opts), None, "the stream saw the {part}");
+        let outcome = |r: nullstiff_analyze::Result<(nullstiff_analyze::analysis::FileFit, _)>| match r {
+            Ok((fit, _)) => serde_json::to_string(&fit).unwrap(),
+            Err(e) => format!("error: {e}"),
+        };
+        let whole = read_recording(&path, &opts.topics).and_then(|rec| fit_recording(&rec, &opts));
+        assert_eq!(outcome(fit_file(&path, &opts)), outcome(whole), "{part}");
+    }
+}
