@@ -8,26 +8,36 @@ use std::process::ExitCode;
 
 use clap::Parser;
 
-// The stream allocates and frees a posture's buffers over and over; glibc hands them back to the
-// kernel and faults them in again, which cost a quarter of a fit's time. mimalloc keeps them.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+/// Largest allocation taken from the heap rather than mapped on its own: glibc's ceiling (half its
+/// 64 MB heap size on 64-bit). A posture's biggest buffer, one column of its rows, is a few MB.
+const MMAP_THRESHOLD_BYTES: libc::c_int = 32 << 20;
 
-/// mimalloc's `mi_option_purge_delay` (its option enum in v3's `mimalloc.h`; the crate does not
-/// name it): how long freed memory is kept before it is handed back to the kernel.
-const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+/// Free memory at the top of the heap that is kept rather than handed back: 1 GiB, so in practice all.
+const TRIM_THRESHOLD_BYTES: libc::c_int = 1 << 30;
 
-/// Freed memory is never handed back: the next posture's buffers would fault it in again, zeroed
-/// page by page (on a virtual machine, from the host), which cost a tenth of a fit's time. What is
-/// kept is the largest posture's working set, which is what peak memory is anyway.
-fn keep_freed_memory() {
-    // SAFETY: sets one of mimalloc's option values, with no pointer involved; called first thing
-    // in main, before any other thread exists (the call is not thread-safe).
-    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+/// Extra asked of the kernel each time the heap grows, so that a growing posture grows it seldom.
+const TOP_PAD_BYTES: libc::c_int = 16 << 20;
+
+/// glibc's malloc keeps what is freed. The stream allocates and frees a posture's buffers over and
+/// over; by default glibc maps each big buffer on its own and unmaps it when freed, and trims the
+/// heap, so every posture faulted its buffers in again, zeroed page by page (on a virtual machine,
+/// from the host): a quarter of a fit's time. Kept, the memory is the largest posture's working set,
+/// which is what peak memory is anyway. (mimalloc, tried instead, asks for transparent huge pages,
+/// and on a busy host the kernel compacts memory for them on the fault: it was slower, and its peak
+/// memory higher.) Whether each parameter was taken.
+fn keep_freed_memory() -> [bool; 3] {
+    [
+        (libc::M_MMAP_THRESHOLD, MMAP_THRESHOLD_BYTES),
+        (libc::M_TRIM_THRESHOLD, TRIM_THRESHOLD_BYTES),
+        (libc::M_TOP_PAD, TOP_PAD_BYTES),
+    ]
+    // SAFETY: sets a malloc parameter, with no pointer involved; called first thing in main,
+    // before any other thread exists.
+    .map(|(param, value)| unsafe { libc::mallopt(param, value) } == 1)
 }
 
 fn main() -> ExitCode {
-    keep_freed_memory();
+    let _ = keep_freed_memory();
     // A usage error exits here with status 2, before anything runs.
     let cli = cli::Cli::parse();
     // main is the single place that turns an outcome into an exit code.
@@ -45,14 +55,8 @@ mod tests {
     use super::*;
 
     #[test]
-    fn the_purge_delay_option_is_the_one_set() {
-        // SAFETY: reads an option value; no other test touches mimalloc's options.
-        let get = || unsafe { libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY) };
-        // v3's default purge delay (ms), unless the environment sets it: the index is that option's.
-        if std::env::var_os("MIMALLOC_PURGE_DELAY").is_none() {
-            assert_eq!(get(), 1000);
-        }
-        keep_freed_memory();
-        assert_eq!(get(), -1);
+    fn glibc_takes_every_malloc_parameter() {
+        // mallopt refuses a value out of its range, such as a mapping threshold above its ceiling.
+        assert_eq!(keep_freed_memory(), [true; 3]);
     }
 }
