@@ -34,6 +34,9 @@ fuzz_target!(|data: &[u8]| {
             let d = &data[..cut];
             let known = fast::joint_state(d, Some(j.frame_id), Some(j.names));
             assert_eq!(known, fast::joint_state(d, None, None));
+            // Requiring the known names gives the same answer where the names are those.
+            let named = fast::joint_state_named(d, Some(j.frame_id), j.names);
+            assert_eq!(named, fast::joint_state(d, None, None).filter(|k| k.names == j.names));
             assert_eq!(fast::wrench(d, Some(j.frame_id)), fast::wrench(d, None));
         }
     }

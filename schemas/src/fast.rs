@@ -203,6 +203,29 @@ pub fn joint_state<'a>(
     known_frame: Option<&[u8]>,
     known_names: Option<&[u8]>,
 ) -> Option<Joints<'a>> {
+    joint_state_of(data, known_frame, known_names, false)
+}
+
+/// [`joint_state`] of a message whose name list is encoded as `known_names` exactly; `None` for any
+/// other list (reordered, renamed, longer), which the caller leaves to the general decoder. The
+/// list is compared once, where [`joint_state`] and a compare of its answer's names would compare
+/// it twice.
+#[inline]
+pub fn joint_state_named<'a>(
+    data: &'a [u8],
+    known_frame: Option<&[u8]>,
+    known_names: &[u8],
+) -> Option<Joints<'a>> {
+    joint_state_of(data, known_frame, Some(known_names), true)
+}
+
+#[inline]
+fn joint_state_of<'a>(
+    data: &'a [u8],
+    known_frame: Option<&[u8]>,
+    known_names: Option<&[u8]>,
+    only_known: bool,
+) -> Option<Joints<'a>> {
     let mut b = Body::of(data)?;
     let (stamp, frame_id) = b.header(known_frame)?;
     b.align::<4>()?;
@@ -215,6 +238,8 @@ pub fn joint_state<'a>(
             b.at += known.len();
             &rest[..known.len()]
         }
+        // Another list, whatever it holds: it does not start with the known one, so is not it.
+        _ if only_known => return None,
         _ => {
             let count = b.u32()?;
             for _ in 0..count {
@@ -260,6 +285,11 @@ mod tests {
         // What is known only skips a check: the answer is the same as without it.
         let (frame, names) = known;
         assert_eq!(joint_state(data, frame, names), joint_state(data, None, None));
+        if let Some(names) = names {
+            // Only the known list, read as without knowing it.
+            let unknown = joint_state(data, None, None).filter(|j| j.names == names);
+            assert_eq!(joint_state_named(data, frame, names), unknown);
+        }
         assert_eq!(wrench(data, frame), wrench(data, None));
         assert_eq!(pose(data, frame), pose(data, None));
         assert_eq!(vector3(data, frame), vector3(data, None));

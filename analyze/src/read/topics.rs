@@ -65,39 +65,63 @@ pub(super) struct ChannelInfo {
 /// The channels of a file by id, each with the role the [`TopicMap`] gives it.
 #[derive(Debug, Default)]
 pub(super) struct Channels {
-    by_id: BTreeMap<u16, ChannelInfo>,
+    /// The channels in the order they were first met, with their ids.
+    infos: Vec<(u16, ChannelInfo)>,
+    /// For each id up to the largest met, its place in `infos` plus one (zero for none): every
+    /// message looks its channel up (at most 256 KiB, for an id of 65535).
+    slots: Vec<u32>,
 }
 
 impl Channels {
     /// Whether channel `id` is known.
     pub(super) fn contains(&self, id: u16) -> bool {
-        self.by_id.contains_key(&id)
+        self.get(id).is_some()
     }
 
     /// Channel `id`, if known.
+    #[inline]
     pub(super) fn get(&self, id: u16) -> Option<&ChannelInfo> {
-        self.by_id.get(&id)
+        let slot = *self.slots.get(usize::from(id))?;
+        Some(&self.infos.get(slot.checked_sub(1)? as usize)?.1)
     }
 
-    /// Adds a channel without checking for a second channel of its role (see [`Channels::check`]).
+    /// Adds a channel, or replaces the one of its id, without checking for a second channel of its
+    /// role (see [`Channels::check`]).
     pub(super) fn insert(&mut self, topics: &TopicMap, id: u16, topic: String, schema: String) {
         let role = topics.role_of(&topic, &schema);
         let schema_role = Role::from_schema_name(&schema);
-        self.by_id.insert(
-            id,
-            ChannelInfo {
-                topic,
-                schema,
-                role,
-                schema_role,
-            },
-        );
+        let info = ChannelInfo {
+            topic,
+            schema,
+            role,
+            schema_role,
+        };
+        let at = usize::from(id);
+        if self.slots.len() <= at {
+            self.slots.resize(at + 1, 0);
+        }
+        match self.slots[at].checked_sub(1) {
+            Some(slot) => self.infos[slot as usize].1 = info,
+            None => {
+                self.infos.push((id, info));
+                // At most 65536 channels, one per id.
+                self.slots[at] = self.infos.len() as u32;
+            }
+        }
+    }
+
+    /// The channels in the order of their ids.
+    fn by_id(&self) -> impl Iterator<Item = (u16, &ChannelInfo)> {
+        self.slots
+            .iter()
+            .filter_map(|&slot| self.infos.get(slot.checked_sub(1)? as usize))
+            .map(|(id, info)| (*id, info))
     }
 
     /// Fails if two channels carry one role by their schema alone: only an override can choose.
     pub(super) fn check(&self, topics: &TopicMap, path: &str) -> Result<()> {
         let mut seen: BTreeMap<Role, &str> = BTreeMap::new();
-        for c in self.by_id.values() {
+        for (_, c) in self.by_id() {
             if let Some(role) = c.role
                 && !topics.overrides.contains_key(&role)
                 && let Some(other) = seen.insert(role, &c.topic)
@@ -114,12 +138,11 @@ impl Channels {
 
     /// Every topic with its message count.
     pub(super) fn topics(&self, counts: &BTreeMap<u16, u64>) -> Vec<TopicInfo> {
-        self.by_id
-            .iter()
+        self.by_id()
             .map(|(id, c)| TopicInfo {
                 topic: c.topic.clone(),
                 schema: c.schema.clone(),
-                messages: counts.get(id).copied().unwrap_or(0),
+                messages: counts.get(&id).copied().unwrap_or(0),
             })
             .collect()
     }

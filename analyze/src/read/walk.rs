@@ -148,11 +148,11 @@ impl Decoded {
                 if self.joint_names_cdr.is_empty() {
                     return false;
                 }
-                let (frame, names) = (Some(&self.joint_frame_cdr[..]), Some(&self.joint_names_cdr[..]));
-                let Some(j) = fast::joint_state(data, frame, names) else {
+                let frame = Some(&self.joint_frame_cdr[..]);
+                let Some(j) = fast::joint_state_named(data, frame, &self.joint_names_cdr) else {
                     return false;
                 };
-                if j.names != self.joint_names_cdr.as_slice() || j.position.len() != self.joint_names.len() {
+                if j.position.len() != self.joint_names.len() {
                     return false;
                 }
                 self.joints.push_values(stamp(j.stamp), log, j.position.iter());
