@@ -50,23 +50,15 @@ impl<'a> Body<'a> {
         Some(u32::from_le_bytes(*self.take(4)?.first_chunk()?))
     }
 
-    #[inline]
-    fn i32(&mut self) -> Option<i32> {
-        self.align::<4>()?;
-        Some(i32::from_le_bytes(*self.take(4)?.first_chunk()?))
-    }
-
-    #[inline]
-    fn f64(&mut self) -> Option<f64> {
-        self.align::<8>()?;
-        Some(f64::from_le_bytes(*self.take(8)?.first_chunk()?))
-    }
-
+    /// `N` doubles in a row: once the first is aligned so are the others, so one alignment and one
+    /// bounds check serve them all.
     #[inline]
     fn f64s<const N: usize>(&mut self) -> Option<[f64; N]> {
+        self.align::<8>()?;
+        let (values, _) = self.take(8 * N)?.as_chunks::<8>();
         let mut out = [0.0; N];
-        for v in &mut out {
-            *v = self.f64()?;
+        for (v, bytes) in out.iter_mut().zip(values) {
+            *v = f64::from_le_bytes(*bytes);
         }
         Some(out)
     }
@@ -99,8 +91,10 @@ impl<'a> Body<'a> {
     /// (bytes checked before: a stream's frame is the same message after message).
     #[inline]
     fn header(&mut self, known: Option<&[u8]>) -> Option<(Time, &'a [u8])> {
-        let sec = self.i32()?;
-        let nanosec = self.u32()?;
+        // The stamp's two fields in one read (the header opens the body, so they are aligned): read
+        // apart, they were stored apart, and the caller's 8-byte load of the stamp stalled on them.
+        let stamp = u64::from_le_bytes(*self.take(8)?.first_chunk()?);
+        let (sec, nanosec) = (stamp as u32 as i32, (stamp >> 32) as u32);
         let frame = self.raw_str()?;
         if known != Some(frame) {
             std::str::from_utf8(frame).ok()?;
@@ -132,9 +126,7 @@ impl F64s<'_> {
 
     /// The values in order.
     pub fn iter(&self) -> impl ExactSizeIterator<Item = f64> + '_ {
-        self.0
-            .chunks_exact(8)
-            .map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8])))
+        self.0.as_chunks::<8>().0.iter().map(|&c| f64::from_le_bytes(c))
     }
 }
 
@@ -219,7 +211,7 @@ pub fn joint_state_named<'a>(
     joint_state_of(data, known_frame, Some(known_names), true)
 }
 
-#[inline]
+#[inline(always)]
 fn joint_state_of<'a>(
     data: &'a [u8],
     known_frame: Option<&[u8]>,

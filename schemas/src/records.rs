@@ -157,6 +157,7 @@ impl<'a> TopLevel<'a> {
 impl<'a> Iterator for TopLevel<'a> {
     type Item = Result<RawRecord<'a>, RecordError>;
 
+    #[inline]
     fn next(&mut self) -> Option<Self::Item> {
         if self.done {
             return None;
@@ -302,6 +303,7 @@ const MESSAGE_HEADER_LEN: usize = 22;
 impl<'a> MessageRecord<'a> {
     /// The fields of a Message record's body, as [`mcap::parse_record`] reads them; `None` if the body
     /// is shorter than the fixed header.
+    #[inline]
     pub fn parse(body: &'a [u8]) -> Option<Self> {
         let (header, data) = body.split_first_chunk::<MESSAGE_HEADER_LEN>()?;
         let [c0, c1, _, _, _, _, log @ .., _, _, _, _, _, _, _, _] = *header;

@@ -144,21 +144,28 @@ impl Decoded {
                 };
                 self.disp.push(stamp(d.stamp), log, &d.values);
             }
-            Role::JointState => {
-                if self.joint_names_cdr.is_empty() {
-                    return false;
-                }
-                let frame = Some(&self.joint_frame_cdr[..]);
-                let Some(j) = fast::joint_state_named(data, frame, &self.joint_names_cdr) else {
-                    return false;
-                };
-                if j.position.len() != self.joint_names.len() {
-                    return false;
-                }
-                self.joints.push_values(stamp(j.stamp), log, j.position.iter());
-            }
+            Role::JointState => return self.joints_in_place(log, data),
             _ => return false,
         }
+        true
+    }
+
+    /// [`Decoded::read_in_place`] of a joint state. Not inlined into the message loop: there the
+    /// reader's answer went through the stack and stalled the loads after it.
+    #[inline(never)]
+    fn joints_in_place(&mut self, log: u64, data: &[u8]) -> bool {
+        if self.joint_names_cdr.is_empty() {
+            return false;
+        }
+        let frame = Some(&self.joint_frame_cdr[..]);
+        let Some(j) = fast::joint_state_named(data, frame, &self.joint_names_cdr) else {
+            return false;
+        };
+        if j.position.len() != self.joint_names.len() {
+            return false;
+        }
+        let stamp_ns = j.stamp.to_ns().unwrap_or(0);
+        self.joints.push_values(stamp_ns, log, j.position.iter());
         true
     }
 
