@@ -210,17 +210,23 @@ impl Prediction {
     /// the matrix product `rows(force) * theta` sums it, column by column, over the entries of each
     /// row that are not zero: C(axis, b) for each b (their unknowns come in that order), then each
     /// even-order term.
+    #[inline]
     pub fn predict(&self, force: &[f64], out: &mut [f64]) {
         let m = self.m;
-        for (axis, (out, c)) in out.iter_mut().zip(self.compliance.chunks_exact(m)).enumerate() {
+        for (out, c) in out.iter_mut().zip(self.compliance.chunks_exact(m)) {
             let mut sum = 0.0;
             for (f, c) in force.iter().zip(c) {
                 sum += f * c;
             }
-            for (&(a, scale), e) in self.even.iter().zip(self.even_m.chunks_exact(m)) {
-                sum += (force[a] / scale).powi(2) * e[axis];
-            }
             *out = sum;
+        }
+        // Each even-order term added to every axis in turn: each axis still sums its terms in the
+        // product's order, and the term's weight is worked out once, not once per axis.
+        for (&(a, scale), e) in self.even.iter().zip(self.even_m.chunks_exact(m)) {
+            let weight = (force[a] / scale).powi(2);
+            for (out, e) in out.iter_mut().zip(e) {
+                *out += weight * e;
+            }
         }
     }
 }

@@ -38,25 +38,27 @@ impl TrackerSamples {
 /// The [`TrackerSamples`] of `span`.
 pub(super) fn tracker_samples(a: &Aligned, span: Span, axes: TaskAxes<'_>) -> TrackerSamples {
     let m = axes.dim();
+    let end = span.end.min(a.t_ns.len());
+    let start = span.start.min(end);
+    // Consecutive wrench samples matched to one tracker stamp are that tracker sample.
+    let runs = || a.tracker_t_ns[start..end].chunk_by(|x, y| x == y);
+    let samples = runs().count();
     let mut out = TrackerSamples {
         m,
-        x_m: Vec::new(),
-        f_n: Vec::new(),
+        x_m: Vec::with_capacity(samples * m),
+        f_n: Vec::with_capacity(samples * m),
     };
-    let mut f = DVector::zeros(m);
-    let mut i = span.start;
-    while i < span.end.min(a.t_ns.len()) {
-        let stamp = a.tracker_t_ns[i];
-        let mut j = i;
-        f.fill(0.0);
-        while j < span.end && j < a.t_ns.len() && a.tracker_t_ns[j] == stamp {
-            axes.add_to(&a.force_n[j], &mut f);
-            j += 1;
+    let mut i = start;
+    for run in runs() {
+        let mut f = [0.0; 3];
+        let f = &mut f[..m];
+        for force in &a.force_n[i..i + run.len()] {
+            axes.add_to(force, f);
         }
-        let n = (j - i) as f64;
+        let n = run.len() as f64;
         out.f_n.extend(f.iter().map(|v| v / n));
         out.x_m.extend(axes.0.iter().map(|&c| a.position_m[i][c]));
-        i = j;
+        i += run.len();
     }
     out
 }

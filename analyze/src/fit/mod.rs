@@ -68,8 +68,9 @@ impl TaskAxes<'_> {
         self.0.len()
     }
 
-    /// Adds the task coordinates of `v` to `sum`.
-    pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut DVector<f64>) {
+    /// Adds the task coordinates of `v` to `sum` (m values).
+    #[inline]
+    pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut [f64]) {
         for (x, &c) in sum.iter_mut().zip(self.0) {
             *x += v[c];
         }
@@ -85,7 +86,7 @@ impl SpanStats {
             / n;
         let mut f_n = DVector::zeros(axes.dim());
         for f in &a.force_n[span.start..span.end] {
-            axes.add_to(f, &mut f_n);
+            axes.add_to(f, f_n.as_mut_slice());
         }
         f_n /= n;
         let tracker = tracker_samples(a, span, axes);
@@ -215,15 +216,21 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     // Twice: the residual noise depends on C, and C on the weights the noise gives.
     for _ in 0..2 {
         let c = design.compliance(&theta);
-        let (mut fv, mut cf) = (DVector::zeros(m), DVector::zeros(m));
         let series: Vec<Vec<f64>> = stats
             .iter()
             .map(|s| {
                 let mut residuals = Vec::with_capacity(s.tracker.len() * m);
                 for (x, f) in s.tracker.iter() {
-                    fv.copy_from_slice(f);
-                    c.mul_to(&fv, &mut cf);
-                    residuals.extend(x.iter().zip(cf.iter()).map(|(x, cf)| x - cf));
+                    for (i, x) in x.iter().enumerate() {
+                        // C f as nalgebra's product sums it: the first column's term, then each
+                        // next one's added to it (a matrix-vector product per sample cost more
+                        // than the sums).
+                        let mut cf = c[(i, 0)] * f[0];
+                        for (j, f) in f.iter().enumerate().skip(1) {
+                            cf += c[(i, j)] * f;
+                        }
+                        residuals.push(x - cf);
+                    }
                 }
                 residuals
             })
@@ -433,9 +440,9 @@ fn each_held(
     }
 }
 
-/// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample: two passes
-/// over the samples (the sums of the prediction's residuals and of the displacements, then the
-/// spread about their mean) instead of keeping them.
+/// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample: the sums of
+/// the prediction's residuals and of the displacements, then the spread of the displacements (kept,
+/// m values a sample, rather than referenced again) about their mean.
 #[allow(clippy::too_many_arguments)]
 fn goodness(
     a: &Aligned,
@@ -459,19 +466,20 @@ fn goodness(
     let (mut n, mut rss, mut mean) = (0usize, 0.0, DVector::zeros(m));
     let mut pred = [0.0; 3];
     let pred = &mut pred[..m];
+    let mut held = Vec::new();
     each_held(a, origin_ns, segment, stats, layout, axes, |f, dx| {
         prediction.predict(f, pred);
         rss += squared(dx, pred);
         for (mean, dx) in mean.iter_mut().zip(dx) {
             *mean += dx;
         }
+        held.extend_from_slice(dx);
         n += 1;
     });
     mean /= n.max(1) as f64;
-    let mut tss = 0.0;
-    each_held(a, origin_ns, segment, stats, layout, axes, |_, dx| {
-        tss += squared(dx, mean.as_slice())
-    });
+    let tss = held
+        .chunks_exact(m.max(1))
+        .fold(0.0, |tss, dx| tss + squared(dx, mean.as_slice()));
     let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
     (r2, (rss / (n * m).max(1) as f64).sqrt(), n)
 }

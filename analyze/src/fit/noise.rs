@@ -50,32 +50,51 @@ impl NoiseModel {
         if segments == 0 || total < 4 * segments + m {
             return None;
         }
-        // Each segment demeaned; its mean summed as nalgebra sums vectors, from the first on.
-        let demeaned: Vec<Vec<f64>> = used
-            .iter()
-            .map(|s| {
-                let mut mean = s[..m].to_vec();
-                for v in s.chunks_exact(m).skip(1) {
-                    for (sum, x) in mean.iter_mut().zip(v) {
-                        *sum += x;
+        // Each segment demeaned on the fly; its mean summed as nalgebra sums vectors, from the first
+        // on. One pass over the samples gives every sum below, each added up in the order of the
+        // pass per axis (and per segment for the lags) that it replaces.
+        let (mut lag0, mut lag1) = (vec![0.0; m], vec![0.0; m]);
+        let (mut spread, mut cross) = (vec![0.0; m], vec![0.0; m * m]);
+        let (mut centred, mut previous) = (vec![0.0; m], vec![0.0; m]);
+        let (mut segment_lag0, mut segment_lag1) = (vec![0.0; m], vec![0.0; m]);
+        for s in &used {
+            let mut mean = s[..m].to_vec();
+            for v in s.chunks_exact(m).skip(1) {
+                for (sum, x) in mean.iter_mut().zip(v) {
+                    *sum += x;
+                }
+            }
+            let n = samples(s) as f64;
+            mean.iter_mut().for_each(|sum| *sum /= n);
+            // As `Iterator::sum` starts.
+            segment_lag0.fill(-0.0);
+            segment_lag1.fill(-0.0);
+            for (k, v) in s.chunks_exact(m).enumerate() {
+                for (c, (x, mean)) in centred.iter_mut().zip(v.iter().zip(&mean)) {
+                    *c = x - mean;
+                }
+                for axis in 0..m {
+                    let x = centred[axis];
+                    segment_lag0[axis] += x * x;
+                    if k > 0 {
+                        segment_lag1[axis] += previous[axis] * x;
+                    }
+                    spread[axis] += x * x;
+                    for j in (axis + 1)..m {
+                        cross[axis * m + j] += x * centred[j];
                     }
                 }
-                let n = samples(s) as f64;
-                mean.iter_mut().for_each(|sum| *sum /= n);
-                s.chunks_exact(m)
-                    .flat_map(|v| (0..m).map(|a| v[a] - mean[a]))
-                    .collect()
-            })
-            .collect();
+                previous.copy_from_slice(&centred);
+            }
+            for axis in 0..m {
+                lag0[axis] += segment_lag0[axis];
+                lag1[axis] += segment_lag1[axis];
+            }
+        }
         let mut phi = DVector::zeros(m);
         let mut variance = DVector::zeros(m);
         for axis in 0..m {
-            let (mut lag0, mut lag1) = (0.0, 0.0);
-            for s in &demeaned {
-                let x = |k: usize| s[k * m + axis];
-                lag0 += (0..samples(s)).map(|k| x(k) * x(k)).sum::<f64>();
-                lag1 += (1..samples(s)).map(|k| x(k - 1) * x(k)).sum::<f64>();
-            }
+            let (lag0, lag1) = (lag0[axis], lag1[axis]);
             if lag0 <= 0.0 {
                 continue;
             }
@@ -85,7 +104,7 @@ impl NoiseModel {
             let raw = lag1 / lag0;
             let corrected = ((raw + share) / (1.0 - 3.0 * share)).clamp(-PHI_MAX, PHI_MAX);
             // Demeaning also removed each segment's own mean-variance from its spread.
-            let kept: f64 = demeaned
+            let kept: f64 = used
                 .iter()
                 .map(|s| (samples(s) as f64 - variance_factor(samples(s), corrected)).max(1.0))
                 .sum();
@@ -95,12 +114,7 @@ impl NoiseModel {
         let mut correlation = DMatrix::identity(m, m);
         for i in 0..m {
             for j in (i + 1)..m {
-                let (mut sij, mut sii, mut sjj) = (0.0, 0.0, 0.0);
-                for v in demeaned.iter().flat_map(|s| s.chunks_exact(m)) {
-                    sij += v[i] * v[j];
-                    sii += v[i] * v[i];
-                    sjj += v[j] * v[j];
-                }
+                let (sij, sii, sjj) = (cross[i * m + j], spread[i], spread[j]);
                 let r = if sii > 0.0 && sjj > 0.0 {
                     (sij / (sii * sjj).sqrt()).clamp(-1.0, 1.0)
                 } else {
