@@ -80,8 +80,9 @@ impl TaskAxes<'_> {
 impl SpanStats {
     fn new(a: &Aligned, span: Span, origin_ns: i64, axes: TaskAxes<'_>) -> Self {
         let n = span.len().max(1) as f64;
-        let t_s = (span.start..span.end)
-            .map(|i| (a.t_ns[i].saturating_sub(origin_ns)) as f64 * 1e-9)
+        let t_s = a.t_ns[span.start..span.end]
+            .iter()
+            .map(|t| t.saturating_sub(origin_ns) as f64 * 1e-9)
             .sum::<f64>()
             / n;
         let mut f_n = DVector::zeros(axes.dim());
@@ -411,8 +412,16 @@ fn each_held(
     let m = axes.dim();
     let (mut f, mut dx) = ([0.0; 3], [0.0; 3]);
     let (f, dx) = (&mut f[..m], &mut dx[..m]);
+    // The zero plateaus' means of a load, on the stack.
+    let means = |s: &SpanStats| {
+        let (mut f, mut x) = ([0.0; 3], [0.0; 3]);
+        f[..m].copy_from_slice(s.f_n.as_slice());
+        x[..m].copy_from_slice(s.x_m.as_slice());
+        (f, x)
+    };
     for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
-        let zero = &stats[before];
+        let (zero_f, zero_x) = means(&stats[before]);
+        let (after_f, after_x) = after.map_or(([0.0; 3], [0.0; 3]), |k| means(&stats[k]));
         for i in p.span.start..p.span.end {
             // The reference taken off in place (the same operations, in the same order, as building
             // it first).
@@ -422,16 +431,17 @@ fn each_held(
                 after,
                 a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
             );
+            let (force, position) = (&a.force_n[i], &a.position_m[i]);
             for (c, &axis) in axes.0.iter().enumerate() {
-                (f[c], dx[c]) = (a.force_n[i][axis], a.position_m[i][axis]);
+                (f[c], dx[c]) = (force[axis], position[axis]);
                 match after {
-                    Some(k) => {
-                        f[c] -= zero.f_n[c] * (1.0 - w) + stats[k].f_n[c] * w;
-                        dx[c] -= zero.x_m[c] * (1.0 - w) + stats[k].x_m[c] * w;
+                    Some(_) => {
+                        f[c] -= zero_f[c] * (1.0 - w) + after_f[c] * w;
+                        dx[c] -= zero_x[c] * (1.0 - w) + after_x[c] * w;
                     }
                     None => {
-                        f[c] -= zero.f_n[c];
-                        dx[c] -= zero.x_m[c];
+                        f[c] -= zero_f[c];
+                        dx[c] -= zero_x[c];
                     }
                 }
             }
