@@ -96,7 +96,7 @@ impl<'a> Body<'a> {
         let stamp = u64::from_le_bytes(*self.take(8)?.first_chunk()?);
         let (sec, nanosec) = (stamp as u32 as i32, (stamp >> 32) as u32);
         let frame = self.raw_str()?;
-        if known != Some(frame) {
+        if !known.is_some_and(|known| same_bytes(known, frame)) {
             std::str::from_utf8(frame).ok()?;
         }
         Some((Time { sec, nanosec }, frame))
@@ -106,6 +106,26 @@ impl<'a> Body<'a> {
     #[inline]
     fn end(self) -> Option<()> {
         (self.bytes.len() - self.at <= MAX_TRAILING_PADDING).then_some(())
+    }
+}
+
+/// Whether `a` and `b` are the same bytes. Frame ids are short: one of 8 to 16 bytes is compared
+/// inline as two words (overlapping where it is shorter than 16), where a call to `memcmp` for every
+/// message cost more than the compare.
+#[inline]
+fn same_bytes(a: &[u8], b: &[u8]) -> bool {
+    let n = a.len();
+    if n != b.len() {
+        return false;
+    }
+    let words = |s: &[u8]| -> Option<(u64, u64)> {
+        let first = u64::from_le_bytes(*s.first_chunk::<8>()?);
+        let last = u64::from_le_bytes(*s.last_chunk::<8>()?);
+        Some((first, last))
+    };
+    match (n, words(a), words(b)) {
+        (8..=16, Some(x), Some(y)) => x == y,
+        _ => a == b,
     }
 }
 
@@ -386,6 +406,20 @@ mod tests {
             })
             .unwrap(),
         ]
+    }
+
+    #[test]
+    fn same_bytes_is_slice_equality_at_every_length_and_every_differing_byte() {
+        for n in 0..24u8 {
+            let a: Vec<u8> = (0..n).map(|i| i.wrapping_mul(37)).collect();
+            assert!(same_bytes(&a, &a.clone()), "{n} bytes");
+            assert!(!same_bytes(&a, &a[..a.len().saturating_sub(1)]) || n == 0);
+            for at in 0..a.len() {
+                let mut b = a.clone();
+                b[at] ^= 0x10;
+                assert!(!same_bytes(&a, &b), "{n} bytes, byte {at} differs");
+            }
+        }
     }
 
     #[test]
