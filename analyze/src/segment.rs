@@ -143,9 +143,15 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
 pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
     let mut warnings = Vec::new();
     let matched = |right: &[i64], name: &str| -> Result<Vec<usize>> {
-        nearest_rows(s.wrench_t_ns, right)
-            .collect::<Option<Vec<usize>>>()
-            .ok_or_else(|| AnalyzeError::Segmentation(format!("no {name} sample near some wrench samples")))
+        // Pushed into room for them all: collected through `Option` the rows would grow by doubling.
+        let mut rows = Vec::with_capacity(s.wrench_t_ns.len());
+        for row in nearest_rows(s.wrench_t_ns, right) {
+            let row = row.ok_or_else(|| {
+                AnalyzeError::Segmentation(format!("no {name} sample near some wrench samples"))
+            })?;
+            rows.push(row);
+        }
+        Ok(rows)
     };
     let tracker_rows = matched(s.tracker_t_ns, s.position_names[0])?;
     let mut q_rad = Vec::with_capacity(s.q_rad.len());

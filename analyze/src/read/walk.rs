@@ -747,3 +747,60 @@ mod tests {
         }
     }
 }
+
+#[cfg(test)]
+mod bench_tmp {
+    use super::*;
+    use std::time::Instant;
+
+    #[test]
+    #[ignore]
+    fn bench_message_loop() {
+        let path = std::env::var("BENCH_MCAP").unwrap();
+        let bytes = std::fs::read(path).unwrap();
+        let topics = TopicMap::default();
+        let summary = read_summary(&bytes).unwrap().unwrap();
+        let mut channels = Channels::default();
+        for (id, c) in &summary.channels {
+            let schema = c.schema.as_ref().map(|s| s.name.clone()).unwrap_or_default();
+            channels.insert(&topics, *id, c.topic.clone(), schema);
+        }
+        let chunks: Vec<&[u8]> = summary
+            .chunk_indexes
+            .iter()
+            .take(400)
+            .map(|c| {
+                let at = c.chunk_start_offset as usize;
+                &bytes[at + 9..at + c.chunk_length as usize]
+            })
+            .collect();
+        let limit = 1 << 30;
+        let mut dec = ChunkDecoder::default();
+        let (mut best_full, mut best_empty) = (f64::MAX, f64::MAX);
+        for _ in 0..15 {
+            let t = Instant::now();
+            let mut next = Decoded::streamed();
+            for body in &chunks {
+                let part = decode_chunk(&mut dec, body, limit, &channels, std::mem::take(&mut next)).unwrap();
+                next = part.next_chunk();
+                std::hint::black_box(&part);
+            }
+            best_full = best_full.min(t.elapsed().as_secs_f64());
+            let t = Instant::now();
+            for body in &chunks {
+                dec.messages(body, limit, |r| {
+                    std::hint::black_box(&r);
+                    Ok::<_, RecordError>(())
+                })
+                .unwrap();
+            }
+            best_empty = best_empty.min(t.elapsed().as_secs_f64());
+        }
+        eprintln!(
+            "BENCH full {:.2} ms, empty loop {:.2} ms, messages part {:.2} ms",
+            best_full * 1e3,
+            best_empty * 1e3,
+            (best_full - best_empty) * 1e3
+        );
+    }
+}
