@@ -22,7 +22,8 @@ use crate::read::{
     PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, read_recording,
 };
 use crate::segment::{
-    Aligned, SegmentOptions, Span, align, align_streams, posture_of_events, posture_of_samples, segment,
+    Aligned, MeanJoints, PostureSegment, SegmentOptions, Span, align, align_rows, posture_of_events,
+    posture_of_samples, segment,
 };
 
 /// A loop wider than this share of a load's displacement is reported with its cause.
@@ -91,38 +92,43 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
         true => (StreamSegmentation::Events, "events"),
         false => (StreamSegmentation::Automatic(opts.segment), "automatic"),
     };
-    // The postures are aligned as they are cut, and fitted on a thread of their own while the
-    // stream reads on: one posture is fitted while the next is read and aligned, and handed over
-    // when the fitter is done (no third one waits: a posture's aligned samples are tens of MB).
-    let (send, receive) = std::sync::mpsc::sync_channel::<(PostureWindows, Aligned)>(0);
+    // The postures are aligned and segmented as they are cut, and fitted on a thread of their own
+    // while the stream reads on: one posture is fitted while the next is read and aligned, and
+    // handed over when the fitter is done (no third one waits: a posture's aligned samples are tens
+    // of MB). The joints are not copied per sample: a segment's mean is taken from the stream's.
+    let (send, receive) = std::sync::mpsc::sync_channel::<(PostureSegment, Aligned)>(0);
     let mut align_warnings = None;
     let (streamed, fitted) = std::thread::scope(|scope| {
         let fitter = scope.spawn(|| -> Result<Vec<PostureFit>> {
-            let mut postures = Vec::new();
-            for (windows, aligned) in receive {
-                let segment = match windows {
-                    PostureWindows::Events { index, windows } => {
-                        Some(posture_of_events(index, &windows, &aligned)?).filter(|s| !s.plateaus.is_empty())
-                    }
-                    PostureWindows::Automatic => {
-                        let all = Span {
-                            start: 0,
-                            end: aligned.t_ns.len(),
-                        };
-                        posture_of_samples(postures.len(), &aligned, all)?
-                    }
-                };
-                if let Some(segment) = segment {
-                    postures.push(fit_posture(&aligned, &segment, &components)?);
-                }
-            }
-            Ok(postures)
+            receive
+                .into_iter()
+                .map(|(segment, aligned)| fit_posture(&aligned, &segment, &components))
+                .collect()
         });
+        let mut segmented = 0;
         // A send fails once the fitter has stopped at an error; its error is the one returned.
         let streamed = stream.run(segmentation, |rows| {
-            let (aligned, warnings) = align_streams(&rows.streams, &robot)?;
+            let (aligned, joints, warnings) = align_rows(&rows.streams, &robot)?;
             align_warnings.get_or_insert(warnings);
-            send.send((rows.windows, aligned))
+            let mean = MeanJoints::Streams(&joints, &rows.streams);
+            let segment = match rows.windows {
+                PostureWindows::Events { index, windows } => {
+                    Some(posture_of_events(index, &windows, &aligned, mean)?)
+                        .filter(|s| !s.plateaus.is_empty())
+                }
+                PostureWindows::Automatic => {
+                    let all = Span {
+                        start: 0,
+                        end: aligned.t_ns.len(),
+                    };
+                    posture_of_samples(segmented, &aligned, all, mean)?
+                }
+            };
+            let Some(segment) = segment else {
+                return Ok(());
+            };
+            segmented += 1;
+            send.send((segment, aligned))
                 .map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into()))
         });
         drop(send);

@@ -21,7 +21,8 @@ pub struct Aligned {
     pub position_m: Vec<Vector3<f64>>,
     /// Stamp of the tracker sample matched to each wrench sample (ns): repeated values are one sample.
     pub tracker_t_ns: Vec<i64>,
-    /// Joint positions matched to each wrench sample (rad), one column per joint.
+    /// Joint positions matched to each wrench sample (rad), one column per joint; none where only a
+    /// posture's mean was needed, taken from the streams ([`align_rows`], [`MeanJoints::Streams`]).
     pub q_rad: Vec<Vec<f64>>,
 }
 
@@ -141,6 +142,57 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
 
 /// [`align`] from the streams themselves.
 pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
+    let (mut aligned, joints, warnings) = align_rows(s, robot)?;
+    aligned.q_rad = joints.columns(s);
+    Ok((aligned, warnings))
+}
+
+/// Which joint sample of the streams is matched to each wrench sample, and which of their joint
+/// columns is each of the robot's joints: the joints of [`align`] without copying them, for a reader
+/// that needs only a posture's mean ([`JointRows::mean`]).
+#[derive(Debug, Clone)]
+pub struct JointRows {
+    /// The joint sample of each wrench sample.
+    rows: Vec<usize>,
+    /// The streams' joint column of each of the robot's joints, in the robot's order.
+    order: Vec<usize>,
+}
+
+impl JointRows {
+    /// Joint `joint`'s column of the streams `s` (empty if they have no such column).
+    fn column<'s>(&self, s: &Streams<'s>, joint: usize) -> &'s [f64] {
+        self.order
+            .get(joint)
+            .and_then(|&c| s.q_rad.get(c))
+            .copied()
+            .unwrap_or_default()
+    }
+
+    /// [`Aligned::q_rad`]: each joint's position at each wrench sample.
+    fn columns(&self, s: &Streams<'_>) -> Vec<Vec<f64>> {
+        (0..self.order.len())
+            .map(|joint| {
+                let column = self.column(s, joint);
+                self.rows.iter().map(|&r| column[r]).collect()
+            })
+            .collect()
+    }
+
+    /// The mean joint vector over the wrench samples of `spans`, summed as [`mean_q`] sums it.
+    pub fn mean(&self, s: &Streams<'_>, spans: &[Span]) -> DVector<f64> {
+        let columns: Vec<&[f64]> = (0..self.order.len()).map(|joint| self.column(s, joint)).collect();
+        mean_of(columns.len(), spans, |i, sum| {
+            let r = self.rows[i];
+            for (sum, q) in sum.iter_mut().zip(&columns) {
+                *sum += q[r];
+            }
+        })
+    }
+}
+
+/// [`align_streams`] but for the joints, which it matches without copying them: the aligned samples'
+/// `q_rad` is empty.
+pub fn align_rows(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, JointRows, Vec<String>)> {
     let mut warnings = Vec::new();
     let matched = |right: &[i64], name: &str| -> Result<Vec<usize>> {
         // Pushed into room for them all: collected through `Option` the rows would grow by doubling.
@@ -154,15 +206,13 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
         Ok(rows)
     };
     let tracker_rows = matched(s.tracker_t_ns, s.position_names[0])?;
-    let mut q_rad = Vec::with_capacity(s.q_rad.len());
+    let mut joints = JointRows {
+        rows: Vec::new(),
+        order: (0..s.q_rad.len()).collect(),
+    };
     if let Some(first) = s.q_rad.first() {
-        let joint_rows = matched(s.joints_t_ns, &joint_rad(0))?;
+        joints.rows = matched(s.joints_t_ns, &joint_rad(0))?;
         debug_assert_eq!(first.len(), s.joints_t_ns.len());
-        q_rad.extend(
-            s.q_rad
-                .iter()
-                .map(|c| joint_rows.iter().map(|&r| c[r]).collect::<Vec<f64>>()),
-        );
     }
     // A foreign file may list the robot's joints in another order: take them by name.
     let robot_names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
@@ -174,21 +224,17 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
             .collect::<Option<Vec<usize>>>()
         && order.len() == file_names.len()
     {
-        let mut by_name: Vec<Option<Vec<f64>>> = q_rad.into_iter().map(Some).collect();
-        q_rad = order
-            .iter()
-            .map(|&i| by_name[i].take().unwrap_or_default())
-            .collect();
+        joints.order = order;
         warnings.push(format!(
             "the file lists the joints as {}; they were matched to the robot's by name",
             file_names.join(", ")
         ));
     }
-    if q_rad.len() != robot.dof() {
+    if joints.order.len() != robot.dof() {
         return Err(AnalyzeError::JointCountMismatch {
             robot: robot.name.clone(),
             robot_joints: robot.dof(),
-            file_joints: q_rad.len(),
+            file_joints: joints.order.len(),
             names: s.joint_names.to_vec(),
         });
     }
@@ -197,7 +243,7 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
         .map(|i| Vector3::new(fx[i], fy[i], fz[i]))
         .collect();
     let [x, y, z] = s.position_m;
-    let aligned_q = Aligned {
+    let aligned = Aligned {
         t_ns: s.wrench_t_ns.to_vec(),
         force_n: Vec::new(),
         position_m: tracker_rows
@@ -205,7 +251,7 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
             .map(|&r| Vector3::new(x[r], y[r], z[r]))
             .collect(),
         tracker_t_ns: tracker_rows.iter().map(|&r| s.tracker_t_ns[r]).collect(),
-        q_rad,
+        q_rad: Vec::new(),
     };
     if !is_base_frame(s.wrench_frame) {
         if s.wrench_frame.contains("tool")
@@ -213,8 +259,10 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
             || s.wrench_frame.contains("sensor")
             || s.wrench_frame.contains("flange")
         {
-            for (i, f) in force_n.iter_mut().enumerate() {
-                let rotation = robot.kinematics(&aligned_q.q(i))?.base_from_tcp.rotation;
+            let columns: Vec<&[f64]> = (0..joints.order.len()).map(|j| joints.column(s, j)).collect();
+            for (f, &r) in force_n.iter_mut().zip(&joints.rows) {
+                let q = DVector::from_iterator(columns.len(), columns.iter().map(|c| c[r]));
+                let rotation = robot.kinematics(&q)?.base_from_tcp.rotation;
                 *f = rotation * *f;
             }
             warnings.push(format!(
@@ -228,7 +276,7 @@ pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<Str
             ));
         }
     }
-    Ok((Aligned { force_n, ..aligned_q }, warnings))
+    Ok((Aligned { force_n, ..aligned }, joints, warnings))
 }
 
 /// A contiguous run of aligned samples, `[start, end)`.
@@ -360,12 +408,26 @@ pub fn event_postures(
 }
 
 /// Posture `index` of an event segmentation: its windows on the samples of `a`, which must hold them.
-pub fn posture_of_events(index: usize, windows: &[EventWindow], a: &Aligned) -> Result<PostureSegment> {
+pub fn posture_of_events(
+    index: usize,
+    windows: &[EventWindow],
+    a: &Aligned,
+    joints: MeanJoints<'_>,
+) -> Result<PostureSegment> {
     let spans: Vec<(String, Span)> = windows
         .iter()
         .map(|w| (w.label.clone(), span_of(&a.t_ns, w.from_ns, w.to_ns)))
         .collect();
-    posture_from_windows(index, &spans, a)
+    posture_from_windows(index, &spans, a, joints)
+}
+
+/// Where a posture's mean joints are taken from.
+#[derive(Debug, Clone, Copy)]
+pub enum MeanJoints<'a> {
+    /// The aligned samples' own (`Aligned::q_rad`).
+    Aligned,
+    /// The streams they were aligned from, by their rows ([`align_rows`]).
+    Streams(&'a JointRows, &'a Streams<'a>),
 }
 
 fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
@@ -378,7 +440,7 @@ fn from_events(events: &DataFrame, a: &Aligned) -> Result<Vec<PostureSegment>> {
     let end_of_data = a.t_ns.last().copied().unwrap_or(0).saturating_add(1);
     event_postures(t, &postures, &labels, end_of_data)
         .into_iter()
-        .map(|(p, windows)| posture_of_events(p, &windows, a))
+        .map(|(p, windows)| posture_of_events(p, &windows, a, MeanJoints::Aligned))
         .filter(|r| r.as_ref().map_or(true, |s| !s.plateaus.is_empty()))
         .collect()
 }
@@ -414,7 +476,12 @@ fn hold_of(window: Span, a: &Aligned) -> Option<Span> {
     })
 }
 
-fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -> Result<PostureSegment> {
+fn posture_from_windows(
+    index: usize,
+    windows: &[(String, Span)],
+    a: &Aligned,
+    joints: MeanJoints<'_>,
+) -> Result<PostureSegment> {
     let mut plateaus = Vec::new();
     let mut zeros = Vec::new();
     for (k, (label, span)) in windows.iter().enumerate() {
@@ -447,20 +514,29 @@ fn posture_from_windows(index: usize, windows: &[(String, Span)], a: &Aligned) -
     }
     Ok(PostureSegment {
         index,
-        q_rad: mean_q(a, &zeros),
+        q_rad: match joints {
+            MeanJoints::Aligned => mean_q(a, &zeros),
+            MeanJoints::Streams(rows, streams) => rows.mean(streams, &zeros),
+        },
         plateaus,
     })
 }
 
 fn mean_q(a: &Aligned, spans: &[Span]) -> DVector<f64> {
-    let n = a.q_rad.len();
+    mean_of(a.q_rad.len(), spans, |i, sum| {
+        for (sum, q) in sum.iter_mut().zip(&a.q_rad) {
+            *sum += q[i];
+        }
+    })
+}
+
+/// The mean of `n` values over the samples of `spans`, each sample's added to the sums by `add`.
+fn mean_of(n: usize, spans: &[Span], mut add: impl FnMut(usize, &mut DVector<f64>)) -> DVector<f64> {
     let mut sum = DVector::zeros(n);
     let mut count = 0usize;
     for s in spans {
         for i in s.start..s.end {
-            for (sum, q) in sum.iter_mut().zip(&a.q_rad) {
-                *sum += q[i];
-            }
+            add(i, &mut sum);
             count += 1;
         }
     }
@@ -612,7 +688,8 @@ fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<
     stationary.finish();
     let mut out = Vec::new();
     while let Some((from, to)) = stationary.next_closed() {
-        if let Some(segment) = posture_of_samples(out.len(), a, span_of(&a.t_ns, from, to))? {
+        let span = span_of(&a.t_ns, from, to);
+        if let Some(segment) = posture_of_samples(out.len(), a, span, MeanJoints::Aligned)? {
             out.push(segment);
         }
     }
@@ -621,9 +698,14 @@ fn automatic(rec: &Recording, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<
 
 /// Posture `index` of automatic segmentation over the samples `span` of `a`: its load and zero
 /// plateaus found by the force magnitude; `None` if it has no load plateau.
-pub fn posture_of_samples(index: usize, a: &Aligned, span: Span) -> Result<Option<PostureSegment>> {
+pub fn posture_of_samples(
+    index: usize,
+    a: &Aligned,
+    span: Span,
+    joints: MeanJoints<'_>,
+) -> Result<Option<PostureSegment>> {
     let windows = force_windows(a, span);
-    let segment = posture_from_windows(index, &windows, a)?;
+    let segment = posture_from_windows(index, &windows, a, joints)?;
     Ok((!segment.plateaus.is_empty()).then_some(segment))
 }
 
@@ -819,6 +901,44 @@ mod tests {
         assert!(warnings.is_empty());
     }
 
+    #[test]
+    fn the_streams_mean_joints_and_rotated_forces_are_the_aligned_samples_to_the_bit_in_either_order() {
+        let robot = Robot::preset("sia10f-planar").unwrap();
+        let names: Vec<String> = robot.joints().iter().map(|j| j.name.clone()).collect();
+        let n = 50;
+        let t: Vec<i64> = (0..n).map(|i| i * 1_000_000).collect();
+        let q: Vec<Vec<f64>> = (0..3)
+            .map(|j| {
+                (0..n)
+                    .map(|i| 0.3 + 0.01 * (i as f64 * (j + 1) as f64).sin())
+                    .collect()
+            })
+            .collect();
+        let spans = [Span { start: 3, end: 17 }, Span { start: 30, end: 41 }];
+        let mut means = Vec::new();
+        for reversed in [false, true] {
+            let mut rec = recording_with("tool0", t.clone(), q.clone());
+            rec.joint_names = names.clone();
+            if reversed {
+                rec.joint_names.reverse();
+            }
+            let s = Streams::of(&rec).unwrap();
+            let (whole, whole_warnings) = align_streams(&s, &robot).unwrap();
+            let (lean, rows, lean_warnings) = align_rows(&s, &robot).unwrap();
+            assert_eq!(whole_warnings, lean_warnings);
+            assert_eq!(whole_warnings.iter().any(|w| w.contains("by name")), reversed);
+            assert!(lean.q_rad.is_empty() && whole.q_rad.len() == 3);
+            assert_eq!(lean.force_n, whole.force_n);
+            let bits = |v: DVector<f64>| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let mean = rows.mean(&s, &spans);
+            assert_eq!(bits(mean.clone()), bits(mean_q(&whole, &spans)));
+            means.push(mean);
+        }
+        // Reversed names take the columns in reverse.
+        assert_eq!(means[1][0], means[0][2]);
+        assert_ne!(means[0][0], means[0][2]);
+    }
+
     const ZERO: usize = 40;
     const RAMP: usize = 4;
     const HOLD: usize = 60;
@@ -871,7 +991,7 @@ mod tests {
         let windows = force_windows(&a, Span { start: 0, end: n });
         let labels: Vec<&str> = windows.iter().map(|(l, _)| l.as_str()).collect();
         assert_eq!(labels, ["zero", "x+", "zero", "y-", "zero"]);
-        let segment = posture_from_windows(4, &windows, &a).unwrap();
+        let segment = posture_from_windows(4, &windows, &a, MeanJoints::Aligned).unwrap();
         assert_eq!(segment.index, 4);
         assert!((segment.q_rad[0] - 0.3).abs() < 1e-12);
         assert_eq!(segment.plateaus.len(), 2);

@@ -33,8 +33,9 @@ use crate::segment::{
 use crate::topic::TopicInfo;
 
 /// Chunks decoded ahead of the posture cutter, per worker: the decoders go on while the cutter
-/// aligns a posture and waits for the fitter to take it. A chunk's rows are about 250 KB.
-const AHEAD_PER_WORKER: usize = 16;
+/// aligns and segments a posture and waits for the fitter to take it. A chunk's rows are about
+/// 250 KB.
+const AHEAD_PER_WORKER: usize = 32;
 
 /// How a streamed posture's load steps are found.
 #[derive(Debug, Clone, PartialEq)]
