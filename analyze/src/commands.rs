@@ -320,6 +320,16 @@ fn fit_json(fits: &[FileFit]) -> FitOutput<'_> {
     }
 }
 
+/// `value` as pretty JSON and a newline, through a buffer: standard output flushes at every line,
+/// and a fit's JSON has thousands (a write each took longer than the JSON).
+pub fn write_json(out: &mut dyn Write, value: &impl Serialize) -> Result<()> {
+    let mut buffered = std::io::BufWriter::new(out);
+    serde_json::to_writer_pretty(&mut buffered, value)?;
+    writeln!(buffered)?;
+    buffered.flush()?;
+    Ok(())
+}
+
 /// `analyze fit`.
 pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
     let mut fits = Vec::new();
@@ -329,8 +339,7 @@ pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
     let table = fit_table(&fits, None)?;
     write_tables(&opts.output, table)?;
     if opts.output.json {
-        serde_json::to_writer_pretty(&mut *out, &fit_json(&fits))?;
-        writeln!(out)?;
+        write_json(out, &fit_json(&fits))?;
         return Ok(());
     }
     for f in &fits {
@@ -392,8 +401,7 @@ pub fn compare(opts: &CompareOptions, out: &mut dyn Write) -> Result<()> {
     let comparison = &analysis.comparison;
     write_tables(&opts.output, fit_table(&analysis.files, Some(comparison))?)?;
     if opts.output.json {
-        serde_json::to_writer_pretty(&mut *out, comparison)?;
-        writeln!(out)?;
+        write_json(out, comparison)?;
         return Ok(());
     }
     print_comparison(comparison, out)
@@ -497,8 +505,7 @@ pub fn optimize(opts: &OptimizeOptions, out: &mut dyn Write) -> Result<()> {
     };
     let report = optimum(&robot, &opts.q0, &opts.kxd, &k)?;
     if opts.json {
-        serde_json::to_writer_pretty(&mut *out, &report)?;
-        writeln!(out)?;
+        write_json(out, &report)?;
         return Ok(());
     }
     for o in &report.optima {

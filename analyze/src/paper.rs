@@ -85,8 +85,7 @@ pub fn run(opts: &PaperOptions, out: &mut dyn Write) -> Result<()> {
     let s = summarize()?;
     let figures = nullstiff_reports::paper_figures(&opts.out)?;
     if opts.json {
-        serde_json::to_writer_pretty(&mut *out, &s)?;
-        writeln!(out)?;
+        crate::commands::write_json(out, &s)?;
         return Ok(());
     }
     writeln!(out, "figures (Fig. 8a, 8b, 9) in {}", opts.out.display())?;
