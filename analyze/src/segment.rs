@@ -26,13 +26,6 @@ pub struct Aligned {
     pub q_rad: Vec<Vec<f64>>,
 }
 
-impl Aligned {
-    /// Joint vector of sample `i`.
-    pub fn q(&self, i: usize) -> DVector<f64> {
-        DVector::from_iterator(self.q_rad.len(), self.q_rad.iter().map(|c| c[i]))
-    }
-}
-
 /// What a posture is aligned from: the wrench samples to align, and the tracker and joint streams to
 /// match them with, each sorted by stamp. A [`Recording`]'s frames lend them ([`Streams::of`]), and so
 /// does a posture of the stream reader, without a frame in between.
@@ -143,7 +136,7 @@ pub fn align(rec: &Recording, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
 /// [`align`] from the streams themselves.
 pub fn align_streams(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, Vec<String>)> {
     let (mut aligned, joints, warnings) = align_rows(s, robot)?;
-    aligned.q_rad = joints.columns(s);
+    aligned.q_rad = joints.gather(s);
     Ok((aligned, warnings))
 }
 
@@ -159,28 +152,25 @@ pub struct JointRows {
 }
 
 impl JointRows {
-    /// Joint `joint`'s column of the streams `s` (empty if they have no such column).
-    fn column<'s>(&self, s: &Streams<'s>, joint: usize) -> &'s [f64] {
+    /// The streams' joint columns in the robot's order (a column they lack is empty).
+    fn columns<'s>(&self, s: &Streams<'s>) -> Vec<&'s [f64]> {
         self.order
-            .get(joint)
-            .and_then(|&c| s.q_rad.get(c))
-            .copied()
-            .unwrap_or_default()
+            .iter()
+            .map(|&c| s.q_rad.get(c).copied().unwrap_or_default())
+            .collect()
     }
 
     /// [`Aligned::q_rad`]: each joint's position at each wrench sample.
-    fn columns(&self, s: &Streams<'_>) -> Vec<Vec<f64>> {
-        (0..self.order.len())
-            .map(|joint| {
-                let column = self.column(s, joint);
-                self.rows.iter().map(|&r| column[r]).collect()
-            })
+    fn gather(&self, s: &Streams<'_>) -> Vec<Vec<f64>> {
+        self.columns(s)
+            .into_iter()
+            .map(|column| self.rows.iter().map(|&r| column[r]).collect())
             .collect()
     }
 
     /// The mean joint vector over the wrench samples of `spans`, summed as [`mean_q`] sums it.
     pub fn mean(&self, s: &Streams<'_>, spans: &[Span]) -> DVector<f64> {
-        let columns: Vec<&[f64]> = (0..self.order.len()).map(|joint| self.column(s, joint)).collect();
+        let columns = self.columns(s);
         mean_of(columns.len(), spans, |i, sum| {
             let r = self.rows[i];
             for (sum, q) in sum.iter_mut().zip(&columns) {
@@ -259,7 +249,7 @@ pub fn align_rows(s: &Streams<'_>, robot: &Robot) -> Result<(Aligned, JointRows,
             || s.wrench_frame.contains("sensor")
             || s.wrench_frame.contains("flange")
         {
-            let columns: Vec<&[f64]> = (0..joints.order.len()).map(|j| joints.column(s, j)).collect();
+            let columns = joints.columns(s);
             for (f, &r) in force_n.iter_mut().zip(&joints.rows) {
                 let q = DVector::from_iterator(columns.len(), columns.iter().map(|c| c[r]));
                 let rotation = robot.kinematics(&q)?.base_from_tcp.rotation;
