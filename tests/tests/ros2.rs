@@ -64,15 +64,23 @@ fn start_ros2_publisher(rig: &str, domain: u16, speed: f64, extra: &[&str]) -> R
     start_publisher_with_env(rig, POSTURES, speed, &args, &ENV)
 }
 
-/// Waits for the publisher to end and the recorder to have `total` samples (or `settle` to pass
-/// without more arriving), then stops the bridge and the recorder with SIGINT. Returns the bridge's
+/// Messages per topic of the expected recording.
+fn counts(expected: &BTreeMap<String, Vec<Msg>>) -> BTreeMap<String, u64> {
+    expected
+        .iter()
+        .map(|(topic, m)| (topic.clone(), m.len() as u64))
+        .collect()
+}
+
+/// Waits for the publisher to end and the recorder to have `want` samples on each topic (or its
+/// counts to stop growing), then stops the bridge and the recorder with SIGINT. Returns the bridge's
 /// final JSON report and the recording's bytes.
 fn finish(
     publisher: Proc,
     bridge: Proc,
     mut recorder: Proc,
     out: &std::path::Path,
-    total: u64,
+    want: &BTreeMap<String, u64>,
 ) -> Result<(serde_json::Value, Vec<u8>)> {
     let (status, published, stderr) = publisher.wait(WATCHDOG)?;
     ensure!(
@@ -80,12 +88,25 @@ fn finish(
         "publish failed:\n{published}\n{}",
         stderr.join("\n")
     );
-    // Everything that will arrive has arrived once the recorder's count stops growing.
-    let mut last = 0;
+    // Per topic, since the bridge's own notes add to the events: a total would be reached while
+    // the last samples of another topic are still on their way. Where some are lost on purpose,
+    // everything that will arrive has arrived once the counts stop growing for a second or so.
+    let (mut last, mut still) = (BTreeMap::new(), 0);
     loop {
         let status = recorder.wait_status(WATCHDOG, |_| true)?;
-        let received: u64 = status_topics(&status).values().map(|(r, _, _)| r).sum();
-        if received >= total || (received == last && received > 0) {
+        let received: BTreeMap<String, u64> = status_topics(&status)
+            .into_iter()
+            .map(|(topic, (r, _, _))| (topic, r))
+            .collect();
+        let all = want
+            .iter()
+            .all(|(topic, &n)| received.get(topic).is_some_and(|&r| r >= n));
+        still = if received == last && !received.is_empty() {
+            still + 1
+        } else {
+            0
+        };
+        if all || still >= 3 {
             break;
         }
         last = received;
@@ -125,7 +146,6 @@ fn a_reliable_ros2_rig_arrives_complete_mapped_and_fits_its_ground_truth() -> Re
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("trial.mcap");
     let expected = expected_trial(POSTURES)?;
-    let total: u64 = expected.values().map(|v| v.len() as u64).sum();
     let tf = format!("{BASE_FRAME}:tcp");
     let joint_map = motoros2_joint_map()?;
 
@@ -142,7 +162,7 @@ fn a_reliable_ros2_rig_arrives_complete_mapped_and_fits_its_ground_truth() -> Re
         4.0,
         &["--joint-prefix", "group_1/", "--reverse-joints", "--tf", &tf],
     )?;
-    let (report, bytes) = finish(publisher, bridge, recorder, &out, total)?;
+    let (report, bytes) = finish(publisher, bridge, recorder, &out, &counts(&expected))?;
 
     for role in ["joint_state", "wrench", "tcp_pose", "events"] {
         let t = topic(&report, role)?;
@@ -241,7 +261,6 @@ fn best_effort_losses_and_bad_payloads_are_counted_as_gaps_and_skipped() -> Resu
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("trial.mcap");
     let expected = expected_trial(POSTURES)?;
-    let total: u64 = expected.values().map(|v| v.len() as u64).sum();
     let (drop_every, corrupt_every) = (97u64, 101u64);
 
     let recorder = start_recorder(&out, &rig, &["--status-interval", "0.2"])?;
@@ -260,7 +279,7 @@ fn best_effort_losses_and_bad_payloads_are_counted_as_gaps_and_skipped() -> Resu
             &corrupt_every.to_string(),
         ],
     )?;
-    let (report, bytes) = finish(publisher, bridge, recorder, &out, total)?;
+    let (report, bytes) = finish(publisher, bridge, recorder, &out, &counts(&expected))?;
 
     let summary = read_extras(&bytes)?.recorder_summary()?.unwrap_or_default();
     for (role, name) in [
@@ -317,7 +336,6 @@ fn a_restarted_ros2_driver_is_a_counted_restart_and_not_a_gap() -> Result<()> {
     let dir = tempfile::tempdir()?;
     let out = dir.path().join("trial.mcap");
     let expected = expected_trial(POSTURES)?;
-    let total: u64 = expected.values().map(|v| v.len() as u64).sum();
 
     let recorder = start_recorder(&out, &rig, &["--status-interval", "0.2"])?;
     let bridge = start_bridge(&rig, domain, &["--qos", "reliable"])?;
@@ -327,7 +345,7 @@ fn a_restarted_ros2_driver_is_a_counted_restart_and_not_a_gap() -> Result<()> {
         4.0,
         &["--restart-after", "3", "--restart-pause", "0.5"],
     )?;
-    let (report, bytes) = finish(publisher, bridge, recorder, &out, total)?;
+    let (report, bytes) = finish(publisher, bridge, recorder, &out, &counts(&expected))?;
 
     for role in ["joint_state", "wrench", "tcp_pose"] {
         let t = topic(&report, role)?;
@@ -405,7 +423,13 @@ fn a_cyclone_dds_node_is_bridged_like_a_ros_2_node_on_rmw_cyclonedds() -> Result
         &[&script.to_string_lossy(), &domain.to_string(), &count.to_string()],
         &[("CYCLONEDDS_URI", &uri)],
     )?;
-    let (report, bytes) = finish(publisher, bridge, recorder, &out, count)?;
+    let (report, bytes) = finish(
+        publisher,
+        bridge,
+        recorder,
+        &out,
+        &BTreeMap::from([("/wrench".to_owned(), count)]),
+    )?;
     let t = topic(&report, "wrench")?;
     ensure!(
         t["qos"] == "reliable" && t["published"] == count && t["bad_samples"] == 0,
