@@ -13,7 +13,9 @@
 //!   every record in it bounded by [`record_length_limit`], and its CRC checked before the first
 //!   record is handed out.
 //! * [`ChunkDecoder`] does the same for many chunks, with one zstd context and one buffer kept
-//!   between them (the analysis hot path).
+//!   between them (the analysis hot path). Its [`ChunkDecoder::messages`] hands out a zstd chunk's
+//!   records block by block, as they are decompressed, and refuses the chunk at its end: a caller
+//!   keeps what it saw only if the chunk is read whole.
 
 use mcap::McapError;
 use mcap::records::{Record, op};
@@ -297,6 +299,9 @@ pub struct MessageRecord<'a> {
     pub data: &'a [u8],
 }
 
+/// The most bytes a zstd frame header takes (`ZSTD_FRAMEHEADERSIZE_MAX`).
+const FRAME_HEADER_MAX: usize = 18;
+
 /// Channel id (2), sequence (4), log time (8) and publish time (8) before a message's data.
 const MESSAGE_HEADER_LEN: usize = 22;
 
@@ -328,6 +333,8 @@ pub enum ChunkRecord<'a> {
 /// [`chunk_records`] does for one chunk, without a stream decoder's copies and allocations per chunk.
 pub struct ChunkDecoder {
     zstd: Option<zstd::bulk::Decompressor<'static>>,
+    /// For [`ChunkDecoder::messages`]: a stream context that writes into `data` in place.
+    stream: Option<zstd::zstd_safe::DCtx<'static>>,
     data: Vec<u8>,
 }
 
@@ -335,6 +342,11 @@ impl Default for ChunkDecoder {
     fn default() -> Self {
         Self {
             zstd: zstd::bulk::Decompressor::new().ok(),
+            stream: zstd::zstd_safe::DCtx::try_create().and_then(|mut d| {
+                d.set_parameter(zstd::zstd_safe::DParameter::StableOutBuffer(true))
+                    .ok()
+                    .map(|_| d)
+            }),
             data: Vec::new(),
         }
     }
@@ -357,8 +369,95 @@ impl ChunkDecoder {
 
     /// [`ChunkDecoder::records`] with the Message records read in place ([`MessageRecord`]), not
     /// through [`parse_record`]: the chunk reader of the analysis, where nearly all records are
-    /// messages.
+    /// messages. A zstd chunk is decompressed a block at a time, and each block's records are handed
+    /// out while its bytes are still in the cache. So `each` may see records of a chunk that then
+    /// fails (its CRC, its frame, a later record), some of them twice: what it saw is to be kept only
+    /// if this returns `Ok`. A chunk that fails is read again whole, so that the error is the one
+    /// [`ChunkDecoder::records`] gives.
     pub fn messages<E: From<RecordError>>(
+        &mut self,
+        chunk_body: &[u8],
+        limit: usize,
+        mut each: impl FnMut(ChunkRecord<'_>) -> Result<(), E>,
+    ) -> Result<(), E> {
+        match self.messages_by_block(chunk_body, limit, &mut each) {
+            Ok(true) => Ok(()),
+            Ok(false) => self.messages_whole(chunk_body, limit, each),
+            Err(stopped) => Err(stopped),
+        }
+    }
+
+    /// [`ChunkDecoder::messages`] of a zstd chunk, block by block: `Ok(false)` where the chunk is not
+    /// zstd or fails, `Err` where `each` stopped.
+    fn messages_by_block<E>(
+        &mut self,
+        chunk_body: &[u8],
+        limit: usize,
+        each: &mut impl FnMut(ChunkRecord<'_>) -> Result<(), E>,
+    ) -> Result<bool, E> {
+        let Ok(Record::Chunk { header, data }) = parse_record(op::CHUNK, chunk_body) else {
+            return Ok(false);
+        };
+        let (Some(stream), "zstd") = (self.stream.as_mut(), header.compression.as_str()) else {
+            return Ok(false);
+        };
+        let Some(size) = usize::try_from(header.uncompressed_size)
+            .ok()
+            .filter(|&n| n <= limit)
+        else {
+            return Ok(false);
+        };
+        if stream
+            .reset(zstd::zstd_safe::ResetDirective::SessionOnly)
+            .is_err()
+        {
+            return Ok(false);
+        }
+        self.data.clear();
+        self.data.reserve(size);
+        let mut crc = crc32fast::Hasher::new();
+        // Input fed, output written, records handed out up to; after Data End, nothing more is.
+        let (mut fed, mut written, mut parsed, mut ended) = (0usize, 0usize, 0usize, false);
+        // The frame header first, then as much as zstd asks for: a block a call.
+        let mut want = FRAME_HEADER_MAX;
+        loop {
+            let before = (fed, written);
+            let end = fed.saturating_add(want).min(data.len());
+            let mut input = zstd::zstd_safe::InBuffer::around(&data[fed..end]);
+            // The buffer's capacity bounds the output, and it is the same buffer at the same
+            // position on every call, as a stable output buffer must be.
+            let mut output = zstd::zstd_safe::OutBuffer::around_pos(&mut self.data, written);
+            let Ok(hint) = stream.decompress_stream(&mut output, &mut input) else {
+                return Ok(false);
+            };
+            (fed, written) = (fed + input.pos(), output.pos());
+            let out = &self.data[..written];
+            crc.update(&out[before.1..]);
+            while !ended && let Some((opcode, body)) = whole_record(&out[parsed..]) {
+                parsed += RECORD_PREFIX_LEN + body.len();
+                ended = opcode == op::DATA_END;
+                match message_or_record(opcode, body, each) {
+                    Ok(()) => {}
+                    Err(Handed::Stopped(e)) => return Err(e),
+                    Err(Handed::Bad(_)) => return Ok(false),
+                }
+            }
+            if hint == 0 && fed == data.len() {
+                break;
+            }
+            if (fed, written) == before {
+                // The input ended inside a frame, or the output is full.
+                return Ok(false);
+            }
+            want = if hint == 0 { FRAME_HEADER_MAX } else { hint };
+        }
+        let crc_ok = header.uncompressed_crc == 0 || crc.finalize() == header.uncompressed_crc;
+        // Bytes left that are not a whole record are a damaged chunk.
+        Ok(written == size && crc_ok && (ended || parsed == written))
+    }
+
+    /// [`ChunkDecoder::messages`] of a chunk decompressed whole, its CRC checked first.
+    fn messages_whole<E: From<RecordError>>(
         &mut self,
         chunk_body: &[u8],
         limit: usize,
@@ -377,13 +476,10 @@ impl ChunkDecoder {
         check_crc(data, crc)?;
         for raw in TopLevel::section(data) {
             let raw = raw?;
-            if raw.opcode == op::MESSAGE {
-                let message = MessageRecord::parse(raw.body)
-                    .ok_or_else(|| RecordError::from(McapError::UnexpectedEoc))?;
-                each(ChunkRecord::Message(message))?;
-            } else {
-                each(ChunkRecord::Other(parse_record(raw.opcode, raw.body)?))?;
-            }
+            message_or_record(raw.opcode, raw.body, &mut each).map_err(|e| match e {
+                Handed::Bad(e) => e.into(),
+                Handed::Stopped(e) => e,
+            })?;
         }
         Ok(())
     }
@@ -434,6 +530,40 @@ fn check_crc(data: &[u8], crc: u32) -> Result<(), RecordError> {
         }
     }
     Ok(())
+}
+
+/// How handing a record on failed: the record was bad, or `each` stopped.
+enum Handed<E> {
+    Bad(RecordError),
+    Stopped(E),
+}
+
+/// A message read in place, any other record parsed, handed to `each`: inlined into the message
+/// loop, as the loop it replaced was.
+#[inline(always)]
+fn message_or_record<E>(
+    opcode: u8,
+    body: &[u8],
+    each: &mut impl FnMut(ChunkRecord<'_>) -> Result<(), E>,
+) -> Result<(), Handed<E>> {
+    let record = if opcode == op::MESSAGE {
+        let message = MessageRecord::parse(body)
+            .ok_or_else(|| Handed::Bad(RecordError::from(McapError::UnexpectedEoc)))?;
+        ChunkRecord::Message(message)
+    } else {
+        ChunkRecord::Other(parse_record(opcode, body).map_err(Handed::Bad)?)
+    };
+    each(record).map_err(Handed::Stopped)
+}
+
+/// The record at the start of `bytes`, as its opcode and body, if all of it is there.
+#[inline]
+fn whole_record(bytes: &[u8]) -> Option<(u8, &[u8])> {
+    let (prefix, after) = bytes.split_first_chunk::<RECORD_PREFIX_LEN>()?;
+    let mut len = [0u8; 8];
+    len.copy_from_slice(&prefix[1..]);
+    let body = after.get(..usize::try_from(u64::from_le_bytes(len)).ok()?)?;
+    Some((prefix[0], body))
 }
 
 /// The records of an uncompressed chunk section, after its CRC (if not zero) is checked.
@@ -707,6 +837,148 @@ mod tests {
         body.extend_from_slice(&(records.len() as u64).to_le_bytes());
         body.extend_from_slice(records);
         body
+    }
+
+    /// A zstd chunk record body of `records`, compressed as `frames` frames one after another,
+    /// with the uncompressed size and CRC it claims.
+    fn zstd_chunk_body(records: &[u8], frames: usize, size: u64, crc: u32) -> Vec<u8> {
+        let mut compressed = Vec::new();
+        for part in records.chunks(records.len().div_ceil(frames).max(1)) {
+            compressed.extend(zstd::bulk::compress(part, 1).unwrap());
+        }
+        let mut body = Vec::new();
+        body.extend_from_slice(&0u64.to_le_bytes()); // start time
+        body.extend_from_slice(&0u64.to_le_bytes()); // end time
+        body.extend_from_slice(&size.to_le_bytes());
+        body.extend_from_slice(&crc.to_le_bytes());
+        body.extend_from_slice(&4u32.to_le_bytes());
+        body.extend_from_slice(b"zstd");
+        body.extend_from_slice(&(compressed.len() as u64).to_le_bytes());
+        body.extend_from_slice(&compressed);
+        body
+    }
+
+    /// Message records of pseudo-random lengths and bytes (so that zstd makes many blocks of
+    /// them, with records across the blocks' ends), with a Metadata record among them.
+    fn many_records(n: u64) -> Vec<u8> {
+        let mut records = Vec::new();
+        let mut x = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            x
+        };
+        for i in 0..n {
+            let len = 22 + usize::try_from(next() % 600).unwrap();
+            records.push(op::MESSAGE);
+            records.extend_from_slice(&(len as u64).to_le_bytes());
+            records.extend_from_slice(&u16::try_from(i % 3).unwrap().to_le_bytes());
+            records.extend_from_slice(&(i as u32).to_le_bytes());
+            records.extend_from_slice(&i.to_le_bytes());
+            records.extend_from_slice(&i.to_le_bytes());
+            records.extend((22..len).map(|_| next() as u8));
+            if i == n / 2 {
+                let mut body = Vec::new();
+                body.extend_from_slice(&1u32.to_le_bytes());
+                body.push(b'm');
+                body.extend_from_slice(&0u32.to_le_bytes());
+                records.push(op::METADATA);
+                records.extend_from_slice(&(body.len() as u64).to_le_bytes());
+                records.extend_from_slice(&body);
+            }
+        }
+        records
+    }
+
+    #[test]
+    fn chunks_read_block_by_block_give_the_whole_chunks_records_and_errors() {
+        let limit = 1 << 26;
+        // Each record as (channel, log time, data) or the metadata's name; then the result.
+        type Seen = (Vec<(u16, u64, Vec<u8>)>, Result<(), String>);
+        let read = |decoder: &mut ChunkDecoder, body: &[u8], by_block: bool| -> Seen {
+            let mut seen = Vec::new();
+            let each = |r: ChunkRecord<'_>| {
+                seen.push(match r {
+                    ChunkRecord::Message(m) => (m.channel_id, m.log_time, m.data.to_vec()),
+                    ChunkRecord::Other(Record::Metadata(m)) => (u16::MAX, 0, m.name.into_bytes()),
+                    ChunkRecord::Other(_) => (u16::MAX, 1, Vec::new()),
+                });
+                Ok::<_, RecordError>(())
+            };
+            let result = match by_block {
+                true => decoder.messages(body, limit, each),
+                false => decoder.messages_whole(body, limit, each),
+            };
+            (seen, result.map_err(|e| e.to_string()))
+        };
+        let by_messages = |decoder: &mut ChunkDecoder, body: &[u8]| read(decoder, body, true);
+        let by_whole = |decoder: &mut ChunkDecoder, body: &[u8]| read(decoder, body, false);
+        let by_records = |decoder: &mut ChunkDecoder, body: &[u8]| -> Seen {
+            let mut seen = Vec::new();
+            let result = decoder.records(body, limit, |r| {
+                seen.push(match r {
+                    Record::Message { header, data } => (header.channel_id, header.log_time, data.to_vec()),
+                    Record::Metadata(m) => (u16::MAX, 0, m.name.into_bytes()),
+                    _ => (u16::MAX, 1, Vec::new()),
+                });
+                Ok::<_, RecordError>(())
+            });
+            (seen, result.map_err(|e| e.to_string()))
+        };
+        let records = many_records(3000);
+        assert!(records.len() > 6 * 128 * 1024, "several zstd blocks");
+        let crc = crc32fast::hash(&records);
+        let size = records.len() as u64;
+        let mut truncated = records.clone();
+        truncated.truncate(records.len() - 5);
+        let mut short_message = many_records(40);
+        // The 22-byte header of the first message cut to 21.
+        short_message[1..9].copy_from_slice(&21u64.to_le_bytes());
+        short_message.remove(30);
+        let cases = [
+            ("whole", zstd_chunk_body(&records, 1, size, crc)),
+            ("three frames", zstd_chunk_body(&records, 3, size, crc)),
+            ("no CRC", zstd_chunk_body(&records, 1, size, 0)),
+            ("bad CRC", zstd_chunk_body(&records, 1, size, crc ^ 1)),
+            ("claims less", zstd_chunk_body(&records, 1, size - 1, crc)),
+            ("claims more", zstd_chunk_body(&records, 1, size + 1, crc)),
+            (
+                "last record cut",
+                zstd_chunk_body(&truncated, 1, size - 5, crc32fast::hash(&truncated)),
+            ),
+            (
+                "short message",
+                zstd_chunk_body(&short_message, 1, short_message.len() as u64, 0),
+            ),
+        ];
+        let (mut fast, mut whole) = (ChunkDecoder::default(), ChunkDecoder::default());
+        let mut failed = 0;
+        for (name, body) in &cases {
+            let (seen, result) = by_messages(&mut fast, body);
+            let (expected, expected_result) = by_whole(&mut whole, body);
+            assert_eq!(result, expected_result, "{name}");
+            if result.is_ok() {
+                assert_eq!(seen, expected, "{name}");
+                assert_eq!(seen, by_records(&mut whole, body).0, "{name}");
+                assert_eq!(seen.len(), 3001, "{name}");
+            } else {
+                failed += 1;
+            }
+            if *name == "bad CRC" {
+                // Read block by block, the records were handed out before the CRC was known; read
+                // whole, none was.
+                assert_eq!((seen.len(), expected.len()), (3001, 0));
+            }
+        }
+        assert_eq!(failed, 5);
+        // A frame cut short: the input ends inside it.
+        let body = zstd_chunk_body(&records, 1, size, crc);
+        let cut = &body[..body.len() - 100];
+        assert_eq!(by_messages(&mut fast, cut).1, by_whole(&mut whole, cut).1);
+        assert!(by_messages(&mut fast, cut).1.is_err());
+        // The decoder is still good for the next chunk.
+        assert_eq!(by_messages(&mut fast, &body).0.len(), 3001);
     }
 
     #[test]
