@@ -476,7 +476,7 @@ fn goodness(
     let (mut n, mut rss, mut mean) = (0usize, 0.0, DVector::zeros(m));
     let mut pred = [0.0; 3];
     let pred = &mut pred[..m];
-    let mut held = Vec::new();
+    let mut held = Vec::with_capacity(segment.plateaus.iter().map(|p| p.span.len()).sum::<usize>() * m);
     each_held(a, origin_ns, segment, stats, layout, axes, |f, dx| {
         prediction.predict(f, pred);
         rss += squared(dx, pred);
