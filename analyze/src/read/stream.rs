@@ -381,56 +381,65 @@ impl PostureStream {
         let workers = std::thread::available_parallelism()
             .map_or(1, |n| n.get())
             .clamp(1, 8);
-        let (file, file_len, limit) = (&self.file, self.len, self.limit);
-        let (chunks, channels, gaps_walked) = (&self.chunks, &self.channels, self.gaps_walked);
+        let ahead = AHEAD_PER_WORKER * workers;
         let (mut messages, mut counts) = (0u64, ChannelCounts::default());
+        // The first chunk is decoded here: every later one starts from the joint names it found, so
+        // that what a chunk gives does not depend on which thread decoded it after which other.
+        let mut decoder = ChunkDecoder::default();
+        let mut bytes = Vec::new();
+        let Some(&(offset, _)) = self.chunks.first() else {
+            return Ok(None);
+        };
+        let Ok(first) = self.decode(0, Decoded::streamed(), &mut decoder, &mut bytes) else {
+            return Ok(Some(unreadable(offset)));
+        };
+        let start = first.carrying();
+        let window = Window::after_first();
         std::thread::scope(|scope| {
-            // Worker w decodes chunks w, w + workers, …; reading the workers' queues in turn gives
-            // the chunks in file order, and the bounded queues bound what is decoded ahead.
-            let queues: Vec<_> = (0..workers)
-                .map(|w| {
-                    let (send, receive) = mpsc::sync_channel(AHEAD_PER_WORKER);
-                    scope.spawn(move || {
-                        let mut decoder = ChunkDecoder::default();
-                        let mut next = Decoded::streamed();
-                        let mut bytes = Vec::new();
-                        for (i, &(offset, length)) in chunks.iter().enumerate().skip(w).step_by(workers) {
-                            // The chunk and, unless they were walked when opening, the records after
-                            // it up to the next chunk.
-                            let end = match chunks.get(i + 1) {
-                                Some(&(following, _)) if i >= gaps_walked => following,
-                                _ => offset.saturating_add(length),
-                            };
-                            let part = read_into(file, file_len, offset, end - offset, limit, &mut bytes)
-                                .and_then(|()| {
-                                    let (chunk, gap) =
-                                        bytes.split_at_checked(usize::try_from(length).ok()?)?;
-                                    let body = record_body(chunk, op::CHUNK).filter(|_| indexes_only(gap))?;
-                                    let chunk = std::mem::take(&mut next);
-                                    decode_chunk(&mut decoder, body, limit, channels, chunk).ok()
-                                })
-                                .ok_or(offset);
-                            if let Ok(part) = &part {
-                                next = part.next_chunk();
-                            }
-                            if send.send(part).is_err() {
-                                return;
-                            }
+            // Each worker takes the next chunk not taken, once it is within `ahead` chunks of the
+            // one handed out next; the results come back in any order and are handed out in file
+            // order. A worker that is descheduled holds up only its own chunk.
+            let (send, receive) = mpsc::channel();
+            for _ in 0..workers {
+                let (send, window, start) = (send.clone(), &window, &start);
+                scope.spawn(move || {
+                    let (mut decoder, mut bytes) = (ChunkDecoder::default(), Vec::new());
+                    let mut next = start.carrying();
+                    while let Some(i) = window.take(self.chunks.len(), ahead) {
+                        let part = self.decode(i, next, &mut decoder, &mut bytes);
+                        next = match &part {
+                            Ok(part) => start.carrying_sized_like(part),
+                            Err(_) => start.carrying(),
+                        };
+                        if send.send((i, part)).is_err() {
+                            return;
                         }
-                    });
-                    receive
-                })
-                .collect();
-            for i in 0..chunks.len() {
-                let part = match queues[i % workers].recv() {
-                    Ok(Ok(part)) => part,
-                    Ok(Err(offset)) => {
-                        return Ok(Some(format!(
-                            "the chunk at byte {offset}, or the message indexes after it, could not be \
-                             read whole"
-                        )));
                     }
-                    Err(_) => return Ok(Some("a decoder thread failed".into())),
+                });
+            }
+            drop(send);
+            // Stops the workers however this returns.
+            let _stop = window.stop_on_drop();
+            let mut ring: Vec<Option<std::result::Result<Decoded, u64>>> = (0..ahead).map(|_| None).collect();
+            let mut first = Some(first);
+            for i in 0..self.chunks.len() {
+                let part = match first.take() {
+                    Some(part) => Ok(part),
+                    None => loop {
+                        if let Some(part) = ring[i % ahead].take() {
+                            break part;
+                        }
+                        match receive.recv() {
+                            Ok((k, part)) => ring[k % ahead] = Some(part),
+                            Err(_) => return Ok(Some("a decoder thread failed".into())),
+                        }
+                    }
+                    .map_err(unreadable),
+                };
+                window.handed_out(i + 1);
+                let part = match part {
+                    Ok(part) => part,
+                    Err(why) => return Ok(Some(why)),
                 };
                 messages += part.messages;
                 counts.merge(&part.counts);
@@ -446,6 +455,93 @@ impl PostureStream {
             }
             Ok(None)
         })
+    }
+
+    /// Chunk `i`'s rows decoded into `into`, or the chunk's offset if it, or the message indexes
+    /// after it, cannot be read whole.
+    fn decode(
+        &self,
+        i: usize,
+        into: Decoded,
+        decoder: &mut ChunkDecoder,
+        bytes: &mut Vec<u8>,
+    ) -> std::result::Result<Decoded, u64> {
+        let (offset, length) = self.chunks[i];
+        // The chunk and, unless they were walked when opening, the records after it up to the
+        // next chunk.
+        let end = match self.chunks.get(i + 1) {
+            Some(&(following, _)) if i >= self.gaps_walked => following,
+            _ => offset.saturating_add(length),
+        };
+        read_into(&self.file, self.len, offset, end - offset, self.limit, bytes)
+            .and_then(|()| {
+                let (chunk, gap) = bytes.split_at_checked(usize::try_from(length).ok()?)?;
+                let body = record_body(chunk, op::CHUNK).filter(|_| indexes_only(gap))?;
+                decode_chunk(decoder, body, self.limit, &self.channels, into).ok()
+            })
+            .ok_or(offset)
+    }
+}
+
+/// Why the stream cannot read the chunk at `offset`.
+fn unreadable(offset: u64) -> String {
+    format!("the chunk at byte {offset}, or the message indexes after it, could not be read whole")
+}
+
+/// Which chunks the decoder threads may take: the next one not taken, once it is within `ahead`
+/// chunks of the next one handed out.
+struct Window {
+    /// The next chunk not taken.
+    taken: std::sync::atomic::AtomicUsize,
+    /// The next chunk to hand out, and whether the stream has stopped.
+    handed_out: std::sync::Mutex<(usize, bool)>,
+    moved: std::sync::Condvar,
+}
+
+impl Window {
+    /// Chunk 0 is taken (it is decoded before the threads start), and none is handed out.
+    fn after_first() -> Self {
+        Self {
+            taken: std::sync::atomic::AtomicUsize::new(1),
+            handed_out: std::sync::Mutex::new((0, false)),
+            moved: std::sync::Condvar::new(),
+        }
+    }
+
+    /// The chunk a decoder thread is to decode next, of `chunks`; `None` when none is left or the
+    /// stream has stopped.
+    fn take(&self, chunks: usize, ahead: usize) -> Option<usize> {
+        let i = self.taken.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+        if i >= chunks {
+            return None;
+        }
+        let mut state = self.handed_out.lock().ok()?;
+        while !state.1 && i >= state.0 + ahead {
+            state = self.moved.wait(state).ok()?;
+        }
+        (!state.1).then_some(i)
+    }
+
+    /// The chunks before `n` are handed out.
+    fn handed_out(&self, n: usize) {
+        if let Ok(mut state) = self.handed_out.lock() {
+            state.0 = n;
+        }
+        self.moved.notify_all();
+    }
+
+    /// Stops the decoder threads when dropped.
+    fn stop_on_drop(&self) -> impl Drop + '_ {
+        struct Stop<'w>(&'w Window);
+        impl Drop for Stop<'_> {
+            fn drop(&mut self) {
+                if let Ok(mut state) = self.0.handed_out.lock() {
+                    state.1 = true;
+                }
+                self.0.moved.notify_all();
+            }
+        }
+        Stop(self)
     }
 }
 
@@ -649,5 +745,46 @@ fn columns(d: &Decoded, role: Role) -> &Columns {
         Role::TcpPose => &d.pose,
         Role::TcpDisplacement => &d.disp,
         _ => &d.events,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::mpsc;
+    use std::time::Duration;
+
+    use super::Window;
+
+    #[test]
+    fn the_window_gives_each_chunk_once_at_most_ahead_of_the_handed_out_and_none_once_stopped() {
+        let window = Window::after_first();
+        let (chunks, ahead) = (7, 2);
+        let (send, taken) = mpsc::channel();
+        std::thread::scope(|scope| {
+            for _ in 0..2 {
+                let (send, window) = (send.clone(), &window);
+                scope.spawn(move || {
+                    while let Some(i) = window.take(chunks, ahead) {
+                        send.send(i).unwrap();
+                    }
+                    send.send(usize::MAX).unwrap();
+                });
+            }
+            // A failed assertion stops the threads too, rather than leaving them waiting.
+            let stop = window.stop_on_drop();
+            let next = || taken.recv_timeout(Duration::from_secs(10)).unwrap();
+            // Chunk 0 was decoded before: 1 is within two of the first to hand out, 2 is not.
+            assert_eq!(next(), 1);
+            assert!(taken.recv_timeout(Duration::from_millis(50)).is_err());
+            window.handed_out(1);
+            assert_eq!(next(), 2);
+            window.handed_out(3);
+            let (a, b) = (next(), next());
+            assert_eq!((a.min(b), a.max(b)), (3, 4));
+            assert!(taken.recv_timeout(Duration::from_millis(50)).is_err());
+            // Stopped, the threads waiting for room take nothing more.
+            drop(stop);
+            assert_eq!((next(), next()), (usize::MAX, usize::MAX));
+        });
     }
 }

@@ -61,14 +61,14 @@ impl Decoded {
         }
     }
 
-    /// [`Decoded::carrying`] for the next chunk after this one: chunks are alike, so room for as
-    /// many rows as this one has saves growing the columns.
-    pub(super) fn next_chunk(&self) -> Decoded {
+    /// [`Decoded::carrying`] with room for as many rows as `like` has: chunks are alike, so this
+    /// saves growing the next one's columns.
+    pub(super) fn carrying_sized_like(&self, like: &Decoded) -> Decoded {
         Decoded {
-            wrench: self.wrench.sized_like(),
-            joints: self.joints.sized_like(),
-            pose: self.pose.sized_like(),
-            disp: self.disp.sized_like(),
+            wrench: like.wrench.sized_like(),
+            joints: like.joints.sized_like(),
+            pose: like.pose.sized_like(),
+            disp: like.disp.sized_like(),
             ..self.carrying()
         }
     }
