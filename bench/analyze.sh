@@ -39,6 +39,8 @@ echo "three hours: analyze fit ${lf} s, decompression bound ${ld} s → ratio $(
 copies=$(mktemp -d "$CARGO_TARGET_DIR/bench-batch.XXXX")
 trap 'rm -rf "$copies"' EXIT
 for i in 1 2 3 4 5 6 7 8; do cp "$trial" "$copies/trial-$i.mcap"; done
+# The copies written back to disk first, so that the writeback does not run into the first batch.
+sync
 one=""
 for n in 1 2 4 8; do
   files=(); for i in $(seq "$n"); do files+=("$copies/trial-$i.mcap"); done

@@ -250,42 +250,41 @@ impl Decoded {
     }
 }
 
-/// Messages per channel, counted for every message: a file's few channels in a short list searched
-/// from the front, any beyond them in a map, so that a file of many channels costs no more than a map.
+/// Messages per channel, counted for every message: the low channel ids (where writers number a
+/// file's few channels from) by index, any others in a map, so that a file of many channels costs no
+/// more than a map.
 #[derive(Debug, Default, Clone)]
 pub(super) struct ChannelCounts {
-    few: Vec<(u16, u64)>,
+    low: [u64; ChannelCounts::LOW],
     rest: BTreeMap<u16, u64>,
 }
 
 impl ChannelCounts {
-    /// Channels kept in the list.
-    const FEW: usize = 8;
+    /// Channel ids counted by index.
+    const LOW: usize = 16;
 
+    #[inline]
     pub(super) fn add(&mut self, id: u16, n: u64) {
-        if let Some((_, count)) = self.few.iter_mut().find(|(c, _)| *c == id) {
-            *count += n;
-        } else if self.few.len() < Self::FEW {
-            self.few.push((id, n));
-        } else {
-            *self.rest.entry(id).or_default() += n;
+        match self.low.get_mut(usize::from(id)) {
+            Some(count) => *count += n,
+            None => *self.rest.entry(id).or_default() += n,
         }
     }
 
     pub(super) fn merge(&mut self, other: &ChannelCounts) {
-        for &(id, n) in &other.few {
-            self.add(id, n);
+        for (mine, theirs) in self.low.iter_mut().zip(&other.low) {
+            *mine += theirs;
         }
         for (&id, &n) in &other.rest {
             self.add(id, n);
         }
     }
 
-    /// The counts by channel.
+    /// The counts by channel, of the channels counted.
     pub(super) fn to_map(&self) -> BTreeMap<u16, u64> {
         let mut map = self.rest.clone();
-        for &(id, n) in &self.few {
-            *map.entry(id).or_default() += n;
+        for (id, &n) in (0u16..).zip(&self.low).filter(|(_, n)| **n > 0) {
+            map.insert(id, n);
         }
         map
     }
@@ -597,7 +596,7 @@ mod tests {
     use super::*;
 
     #[test]
-    fn channel_counts_beyond_the_few_are_counted_in_the_map_and_merge_in_full() {
+    fn channel_counts_beyond_the_low_ids_are_counted_in_the_map_and_merge_in_full() {
         let (mut a, mut b) = (ChannelCounts::default(), ChannelCounts::default());
         for id in 0..20u16 {
             a.add(id, u64::from(id));
