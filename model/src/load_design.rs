@@ -206,14 +206,16 @@ pub struct Prediction {
 }
 
 impl Prediction {
-    /// The displacement (m values) for `force` (m values, task coordinates) into `out`, summed as
-    /// the matrix product `rows(force) * theta` sums it, column by column, over the entries of each
-    /// row that are not zero: C(axis, b) for each b (their unknowns come in that order), then each
-    /// even-order term.
+    /// The displacement for `force` (task coordinates; `M` is the design's dimension), summed as the
+    /// matrix product `rows(force) * theta` sums it, column by column, over the entries of each row
+    /// that are not zero: C(axis, b) for each b (their unknowns come in that order), then each
+    /// even-order term. `M` is a constant so that the sums stay in registers: with the dimension
+    /// known only at run time they went through memory, a store and a load for every term.
     #[inline]
-    pub fn predict(&self, force: &[f64], out: &mut [f64]) {
-        let m = self.m;
-        for (out, c) in out.iter_mut().zip(self.compliance.chunks_exact(m)) {
+    pub fn predict<const M: usize>(&self, force: &[f64; M]) -> [f64; M] {
+        debug_assert_eq!(self.m, M);
+        let mut out = [0.0; M];
+        for (out, c) in out.iter_mut().zip(self.compliance.as_chunks::<M>().0) {
             let mut sum = 0.0;
             for (f, c) in force.iter().zip(c) {
                 sum += f * c;
@@ -222,12 +224,13 @@ impl Prediction {
         }
         // Each even-order term added to every axis in turn: each axis still sums its terms in the
         // product's order, and the term's weight is worked out once, not once per axis.
-        for (&(a, scale), e) in self.even.iter().zip(self.even_m.chunks_exact(m)) {
+        for (&(a, scale), e) in self.even.iter().zip(self.even_m.as_chunks::<M>().0) {
             let weight = (force[a] / scale).powi(2);
             for (out, e) in out.iter_mut().zip(e) {
                 *out += weight * e;
             }
         }
+        out
     }
 }
 
@@ -256,27 +259,28 @@ mod tests {
             dvector![0.0, 40.0, 0.0],
             dvector![0.0, 0.0, 40.0],
         ];
-        for (forces, two_sided) in [(planar, 2), (spatial, 1)] {
-            let design = LoadDesign::new(&forces);
-            assert_eq!(design.two_sided().len(), two_sided);
-            let m = design.dim();
+        /// The prediction against the product, for loads on the design's `M` axes.
+        fn check<const M: usize>(forces: &[DVector<f64>], two_sided: usize) {
+            let design = LoadDesign::new(forces);
+            assert_eq!((design.dim(), design.two_sided().len()), (M, two_sided));
             let theta = DVector::from_fn(design.unknowns(), |i, _| 1e-5 * (i as f64 + 0.37).sin());
             let prediction = design.prediction(&theta);
-            let mut out = vec![0.0; m];
             for k in 0..200 {
                 let x = k as f64;
-                let f = DVector::from_fn(m, |c, _| 37.3 * (0.11 * x + c as f64).cos() + 0.3 * c as f64);
-                prediction.predict(f.as_slice(), &mut out);
+                let f = DVector::from_fn(M, |c, _| 37.3 * (0.11 * x + c as f64).cos() + 0.3 * c as f64);
+                let out = prediction.predict::<M>(&std::array::from_fn(|c| f[c]));
                 let product = design.rows(&f) * &theta;
-                for axis in 0..m {
+                for axis in 0..M {
                     assert_eq!(
                         out[axis].to_bits(),
                         product[axis].to_bits(),
-                        "m {m}, sample {k}, axis {axis}"
+                        "m {M}, sample {k}, axis {axis}"
                     );
                 }
             }
         }
+        check::<2>(&planar, 2);
+        check::<3>(&spatial, 1);
     }
 
     #[test]

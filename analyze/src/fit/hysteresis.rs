@@ -3,7 +3,7 @@
 //! joints slide, so the two ramps run parallel, a loop width apart, and their mid-line is the elastic
 //! response. The middle half of the load is used: near zero and near the hold the joints stick.
 
-use nalgebra::{DVector, Matrix3, Vector3};
+use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 
 use super::TaskAxes;
 use super::noise::{NoiseModel, variance_factor};
@@ -33,31 +33,76 @@ impl TrackerSamples {
         let m = self.m.max(1);
         self.x_m.chunks_exact(m).zip(self.f_n.chunks_exact(m))
     }
+
+    /// Each sample's position less `c` (m × m) times its force, m values a sample, one sample after
+    /// another. C f is summed as nalgebra's product sums it: the first column's term, then each next
+    /// one's added to it.
+    pub(super) fn residuals(&self, c: &DMatrix<f64>) -> Vec<f64> {
+        match self.m {
+            1 => self.residuals_of::<1>(c),
+            2 => self.residuals_of::<2>(c),
+            3 => self.residuals_of::<3>(c),
+            _ => Vec::new(),
+        }
+    }
+
+    /// [`TrackerSamples::residuals`] of a task of `M` axes: `M` a constant, so that C and the sums
+    /// stay in registers.
+    fn residuals_of<const M: usize>(&self, c: &DMatrix<f64>) -> Vec<f64> {
+        let c: [[f64; M]; M] = std::array::from_fn(|i| std::array::from_fn(|j| c[(i, j)]));
+        let (x_m, f_n) = (self.x_m.as_chunks::<M>().0, self.f_n.as_chunks::<M>().0);
+        let mut out = Vec::with_capacity(x_m.len() * M);
+        for (x, f) in x_m.iter().zip(f_n) {
+            for (x, c) in x.iter().zip(&c) {
+                let mut cf = c[0] * f[0];
+                for (c, f) in c.iter().zip(f).skip(1) {
+                    cf += c * f;
+                }
+                out.push(x - cf);
+            }
+        }
+        out
+    }
 }
 
 /// The [`TrackerSamples`] of `span`.
 pub(super) fn tracker_samples(a: &Aligned, span: Span, axes: TaskAxes<'_>) -> TrackerSamples {
-    let m = axes.dim();
+    match axes.dim() {
+        1 => tracker_samples_of::<1>(a, span, axes),
+        2 => tracker_samples_of::<2>(a, span, axes),
+        3 => tracker_samples_of::<3>(a, span, axes),
+        m => TrackerSamples {
+            m,
+            x_m: Vec::new(),
+            f_n: Vec::new(),
+        },
+    }
+}
+
+/// [`tracker_samples`] of a task of `M` axes: `M` a constant, so that the sums stay in registers.
+fn tracker_samples_of<const M: usize>(a: &Aligned, span: Span, axes: TaskAxes<'_>) -> TrackerSamples {
+    let axes: [usize; M] = std::array::from_fn(|c| axes.0[c]);
     let end = span.end.min(a.t_ns.len());
     let start = span.start.min(end);
     // Consecutive wrench samples matched to one tracker stamp are that tracker sample.
     let runs = || a.tracker_t_ns[start..end].chunk_by(|x, y| x == y);
     let samples = runs().count();
     let mut out = TrackerSamples {
-        m,
-        x_m: Vec::with_capacity(samples * m),
-        f_n: Vec::with_capacity(samples * m),
+        m: M,
+        x_m: Vec::with_capacity(samples * M),
+        f_n: Vec::with_capacity(samples * M),
     };
     let mut i = start;
     for run in runs() {
-        let mut f = [0.0; 3];
-        let f = &mut f[..m];
+        let mut f = [0.0; M];
         for force in &a.force_n[i..i + run.len()] {
-            axes.add_to(force, f);
+            for (f, &c) in f.iter_mut().zip(&axes) {
+                *f += force[c];
+            }
         }
         let n = run.len() as f64;
         out.f_n.extend(f.iter().map(|v| v / n));
-        out.x_m.extend(axes.0.iter().map(|&c| a.position_m[i][c]));
+        out.x_m.extend(axes.iter().map(|&c| a.position_m[i][c]));
         i += run.len();
     }
     out

@@ -217,25 +217,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
     // Twice: the residual noise depends on C, and C on the weights the noise gives.
     for _ in 0..2 {
         let c = design.compliance(&theta);
-        let series: Vec<Vec<f64>> = stats
-            .iter()
-            .map(|s| {
-                let mut residuals = Vec::with_capacity(s.tracker.len() * m);
-                for (x, f) in s.tracker.iter() {
-                    for (i, x) in x.iter().enumerate() {
-                        // C f as nalgebra's product sums it: the first column's term, then each
-                        // next one's added to it (a matrix-vector product per sample cost more
-                        // than the sums).
-                        let mut cf = c[(i, 0)] * f[0];
-                        for (j, f) in f.iter().enumerate().skip(1) {
-                            cf += c[(i, j)] * f;
-                        }
-                        residuals.push(x - cf);
-                    }
-                }
-                residuals
-            })
-            .collect();
+        let series: Vec<Vec<f64>> = stats.iter().map(|s| s.tracker.residuals(&c)).collect();
         let Some(model) = NoiseModel::estimate(&series, m) else {
             break;
         };
@@ -282,8 +264,15 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         let k = design.compliance_index(i, j);
         cov[(k, k)].max(0.0).sqrt()
     });
-    let (r2, residual_rms_m, samples) =
-        goodness(a, origin_ns, segment, &stats, &layout, &design, &theta, axes);
+    let (r2, residual_rms_m, samples) = Holds {
+        a,
+        origin_ns,
+        segment,
+        stats: &stats,
+        layout: &layout,
+        axes,
+    }
+    .goodness(&design, &theta);
     let names = ["x", "y", "z"];
     let even_order = design
         .even_order(&theta)
@@ -397,101 +386,110 @@ fn kx_stderr_of(kx: &DMatrix<f64>, c_cov: &DMatrix<f64>, design: &LoadDesign) ->
     })
 }
 
-/// Each wrench sample of the holds, in order, as its force and displacement (task coordinates, m
-/// values each) referenced to its zero plateaus interpolated to its time.
-fn each_held(
-    a: &Aligned,
+/// The held wrench samples of a posture: its aligned rows, their time origin, its plateaus and their
+/// statistics, which of them each load is referenced to, and the task's axes.
+struct Holds<'h> {
+    a: &'h Aligned,
     origin_ns: i64,
-    segment: &PostureSegment,
-    stats: &[SpanStats],
-    layout: &[(usize, usize, Option<usize>)],
-    axes: TaskAxes<'_>,
-    mut each: impl FnMut(&[f64], &[f64]),
-) {
-    // The task's axes are some of x, y and z, each once (`task_components`).
-    let m = axes.dim();
-    let (mut f, mut dx) = ([0.0; 3], [0.0; 3]);
-    let (f, dx) = (&mut f[..m], &mut dx[..m]);
-    // The zero plateaus' means of a load, on the stack.
-    let means = |s: &SpanStats| {
-        let (mut f, mut x) = ([0.0; 3], [0.0; 3]);
-        f[..m].copy_from_slice(s.f_n.as_slice());
-        x[..m].copy_from_slice(s.x_m.as_slice());
-        (f, x)
-    };
-    for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
-        let (zero_f, zero_x) = means(&stats[before]);
-        let (after_f, after_x) = after.map_or(([0.0; 3], [0.0; 3]), |k| means(&stats[k]));
-        for i in p.span.start..p.span.end {
-            // The reference taken off in place (the same operations, in the same order, as building
-            // it first).
-            let w = weight_after(
-                stats,
-                before,
-                after,
-                a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
-            );
-            let (force, position) = (&a.force_n[i], &a.position_m[i]);
-            for (c, &axis) in axes.0.iter().enumerate() {
-                (f[c], dx[c]) = (force[axis], position[axis]);
-                match after {
-                    Some(_) => {
-                        f[c] -= zero_f[c] * (1.0 - w) + after_f[c] * w;
-                        dx[c] -= zero_x[c] * (1.0 - w) + after_x[c] * w;
-                    }
-                    None => {
-                        f[c] -= zero_f[c];
-                        dx[c] -= zero_x[c];
-                    }
-                }
-            }
-            each(f, dx);
-        }
-    }
+    segment: &'h PostureSegment,
+    stats: &'h [SpanStats],
+    layout: &'h [(usize, usize, Option<usize>)],
+    axes: TaskAxes<'h>,
 }
 
-/// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample: the sums of
-/// the prediction's residuals and of the displacements, then the spread of the displacements (kept,
-/// m values a sample, rather than referenced again) about their mean.
-#[allow(clippy::too_many_arguments)]
-fn goodness(
-    a: &Aligned,
-    origin_ns: i64,
-    segment: &PostureSegment,
-    stats: &[SpanStats],
-    layout: &[(usize, usize, Option<usize>)],
-    design: &LoadDesign,
-    theta: &DVector<f64>,
-    axes: TaskAxes<'_>,
-) -> (f64, f64, usize) {
-    let m = design.dim();
-    // Squared norms as nalgebra sums them: from zero, component by component.
-    let squared = |v: &[f64], w: &[f64]| {
-        v.iter().zip(w).fold(0.0, |s, (v, w)| {
-            let d = v - w;
-            s + d * d
-        })
-    };
-    let prediction = design.prediction(theta);
-    let (mut n, mut rss, mut mean) = (0usize, 0.0, DVector::zeros(m));
-    let mut pred = [0.0; 3];
-    let pred = &mut pred[..m];
-    let mut held = Vec::with_capacity(segment.plateaus.iter().map(|p| p.span.len()).sum::<usize>() * m);
-    each_held(a, origin_ns, segment, stats, layout, axes, |f, dx| {
-        prediction.predict(f, pred);
-        rss += squared(dx, pred);
-        for (mean, dx) in mean.iter_mut().zip(dx) {
-            *mean += dx;
+impl Holds<'_> {
+    /// Each wrench sample of the holds, in order, as its force and displacement (task coordinates,
+    /// `M` values each, `M` the task's dimension) referenced to its zero plateaus interpolated to its
+    /// time.
+    fn each<const M: usize>(&self, mut each: impl FnMut(&[f64; M], &[f64; M])) {
+        let Holds {
+            a,
+            origin_ns,
+            segment,
+            stats,
+            layout,
+            axes,
+        } = *self;
+        let (mut f, mut dx) = ([0.0; M], [0.0; M]);
+        // The zero plateaus' means of a load, on the stack.
+        let means = |s: &SpanStats| {
+            let (mut f, mut x) = ([0.0; M], [0.0; M]);
+            f.copy_from_slice(s.f_n.as_slice());
+            x.copy_from_slice(s.x_m.as_slice());
+            (f, x)
+        };
+        for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
+            let (zero_f, zero_x) = means(&stats[before]);
+            let (after_f, after_x) = after.map_or(([0.0; M], [0.0; M]), |k| means(&stats[k]));
+            for i in p.span.start..p.span.end {
+                // The reference taken off in place (the same operations, in the same order, as
+                // building it first).
+                let w = weight_after(
+                    stats,
+                    before,
+                    after,
+                    a.t_ns[i].saturating_sub(origin_ns) as f64 * 1e-9,
+                );
+                let (force, position) = (&a.force_n[i], &a.position_m[i]);
+                for (c, &axis) in axes.0.iter().enumerate().take(M) {
+                    (f[c], dx[c]) = (force[axis], position[axis]);
+                    match after {
+                        Some(_) => {
+                            f[c] -= zero_f[c] * (1.0 - w) + after_f[c] * w;
+                            dx[c] -= zero_x[c] * (1.0 - w) + after_x[c] * w;
+                        }
+                        None => {
+                            f[c] -= zero_f[c];
+                            dx[c] -= zero_x[c];
+                        }
+                    }
+                }
+                each(&f, &dx);
+            }
         }
-        held.extend_from_slice(dx);
-        n += 1;
-    });
-    mean /= n.max(1) as f64;
-    let tss = held
-        .chunks_exact(m.max(1))
-        .fold(0.0, |tss, dx| tss + squared(dx, mean.as_slice()));
-    let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
-    (r2, (rss / (n * m).max(1) as f64).sqrt(), n)
+    }
+
+    /// R², residual RMS (m) and the number of wrench samples of the holds, sample by sample: the
+    /// sums of the prediction's residuals and of the displacements, then the spread of the
+    /// displacements (kept, m values a sample, rather than referenced again) about their mean.
+    fn goodness(&self, design: &LoadDesign, theta: &DVector<f64>) -> (f64, f64, usize) {
+        // The task's axes are some of x, y and z, each once (`task_components`): one to three.
+        match self.axes.dim() {
+            1 => self.goodness_of::<1>(design, theta),
+            2 => self.goodness_of::<2>(design, theta),
+            _ => self.goodness_of::<3>(design, theta),
+        }
+    }
+
+    /// [`Holds::goodness`] of a task of `M` axes: `M` a constant, so that the prediction and the
+    /// sums stay in registers.
+    fn goodness_of<const M: usize>(&self, design: &LoadDesign, theta: &DVector<f64>) -> (f64, f64, usize) {
+        // Squared norms as nalgebra sums them: from zero, component by component.
+        let squared = |v: &[f64; M], w: &[f64; M]| {
+            v.iter().zip(w).fold(0.0, |s, (v, w)| {
+                let d = v - w;
+                s + d * d
+            })
+        };
+        let prediction = design.prediction(theta);
+        let (mut n, mut rss, mut mean) = (0usize, 0.0, [0.0; M]);
+        let held_samples = self.segment.plateaus.iter().map(|p| p.span.len()).sum();
+        let mut held: Vec<[f64; M]> = Vec::with_capacity(held_samples);
+        self.each::<M>(|f, dx| {
+            rss += squared(dx, &prediction.predict(f));
+            for (mean, dx) in mean.iter_mut().zip(dx) {
+                *mean += dx;
+            }
+            held.push(*dx);
+            n += 1;
+        });
+        // As nalgebra divides a vector by a scalar.
+        let count = n.max(1) as f64;
+        mean.iter_mut().for_each(|x| *x /= count);
+        let tss = held.iter().fold(0.0, |tss, dx| tss + squared(dx, &mean));
+        let r2 = if tss > 0.0 { 1.0 - rss / tss } else { 1.0 };
+        (r2, (rss / (n * M).max(1) as f64).sqrt(), n)
+    }
 }
 
 /// Which directions the loads push and what Kx therefore is.

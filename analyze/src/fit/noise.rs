@@ -41,7 +41,8 @@ pub fn variance_factor(n: usize, phi: f64) -> f64 {
 
 impl NoiseModel {
     /// Estimates the model from residual series, one per plateau, each its m-vectors in time order,
-    /// one after another. `None` when there are too few samples to say anything.
+    /// one after another, for a task of one to three axes. `None` when there are too few samples to
+    /// say anything.
     pub fn estimate(series: &[Vec<f64>], m: usize) -> Option<Self> {
         let samples = |s: &[f64]| s.len() / m.max(1);
         let used: Vec<&Vec<f64>> = series.iter().filter(|s| m > 0 && samples(s) >= 3).collect();
@@ -50,47 +51,17 @@ impl NoiseModel {
         if segments == 0 || total < 4 * segments + m {
             return None;
         }
-        // Each segment demeaned on the fly; its mean summed as nalgebra sums vectors, from the first
-        // on. One pass over the samples gives every sum below, each added up in the order of the
-        // pass per axis (and per segment for the lags) that it replaces.
-        let (mut lag0, mut lag1) = (vec![0.0; m], vec![0.0; m]);
-        let (mut spread, mut cross) = (vec![0.0; m], vec![0.0; m * m]);
-        let (mut centred, mut previous) = (vec![0.0; m], vec![0.0; m]);
-        let (mut segment_lag0, mut segment_lag1) = (vec![0.0; m], vec![0.0; m]);
-        for s in &used {
-            let mut mean = s[..m].to_vec();
-            for v in s.chunks_exact(m).skip(1) {
-                for (sum, x) in mean.iter_mut().zip(v) {
-                    *sum += x;
-                }
-            }
-            let n = samples(s) as f64;
-            mean.iter_mut().for_each(|sum| *sum /= n);
-            // As `Iterator::sum` starts.
-            segment_lag0.fill(-0.0);
-            segment_lag1.fill(-0.0);
-            for (k, v) in s.chunks_exact(m).enumerate() {
-                for (c, (x, mean)) in centred.iter_mut().zip(v.iter().zip(&mean)) {
-                    *c = x - mean;
-                }
-                for axis in 0..m {
-                    let x = centred[axis];
-                    segment_lag0[axis] += x * x;
-                    if k > 0 {
-                        segment_lag1[axis] += previous[axis] * x;
-                    }
-                    spread[axis] += x * x;
-                    for j in (axis + 1)..m {
-                        cross[axis * m + j] += x * centred[j];
-                    }
-                }
-                previous.copy_from_slice(&centred);
-            }
-            for axis in 0..m {
-                lag0[axis] += segment_lag0[axis];
-                lag1[axis] += segment_lag1[axis];
-            }
-        }
+        let Sums {
+            lag0,
+            lag1,
+            spread,
+            cross,
+        } = match m {
+            1 => Sums::of::<1>(&used),
+            2 => Sums::of::<2>(&used),
+            3 => Sums::of::<3>(&used),
+            _ => return None,
+        };
         let mut phi = DVector::zeros(m);
         let mut variance = DVector::zeros(m);
         for axis in 0..m {
@@ -148,6 +119,71 @@ impl NoiseModel {
             .map(|&phi| n as f64 / variance_factor(n, phi))
             .sum::<f64>()
             / m
+    }
+}
+
+/// The sums over the residual series that [`NoiseModel::estimate`] works from, per axis: lag-0 and
+/// lag-1 products of each segment demeaned (summed per segment, then over them), squares, and the
+/// products of each pair of axes (row-major, m × m, above the diagonal).
+struct Sums {
+    lag0: Vec<f64>,
+    lag1: Vec<f64>,
+    spread: Vec<f64>,
+    cross: Vec<f64>,
+}
+
+impl Sums {
+    /// One pass over the samples of a task of `M` axes, each segment demeaned on the fly; its mean
+    /// summed as nalgebra sums vectors, from the first on. Each sum is added up in the order of the
+    /// pass per axis (and per segment for the lags) that it replaces. `M` is a constant so that the
+    /// sums stay in registers.
+    fn of<const M: usize>(used: &[&Vec<f64>]) -> Self {
+        let (mut lag0, mut lag1) = ([0.0; M], [0.0; M]);
+        let (mut spread, mut cross) = ([0.0; M], [[0.0; M]; M]);
+        let (mut centred, mut previous) = ([0.0; M], [0.0; M]);
+        for s in used {
+            let (values, _) = s.as_chunks::<M>();
+            let Some((&first, rest)) = values.split_first() else {
+                continue;
+            };
+            let mut mean = first;
+            for v in rest {
+                for (sum, x) in mean.iter_mut().zip(v) {
+                    *sum += x;
+                }
+            }
+            let n = values.len() as f64;
+            mean.iter_mut().for_each(|sum| *sum /= n);
+            // As `Iterator::sum` starts.
+            let (mut segment_lag0, mut segment_lag1) = ([-0.0; M], [-0.0; M]);
+            for (k, v) in values.iter().enumerate() {
+                for (c, (x, mean)) in centred.iter_mut().zip(v.iter().zip(&mean)) {
+                    *c = x - mean;
+                }
+                for axis in 0..M {
+                    let x = centred[axis];
+                    segment_lag0[axis] += x * x;
+                    if k > 0 {
+                        segment_lag1[axis] += previous[axis] * x;
+                    }
+                    spread[axis] += x * x;
+                    for j in (axis + 1)..M {
+                        cross[axis][j] += x * centred[j];
+                    }
+                }
+                previous = centred;
+            }
+            for axis in 0..M {
+                lag0[axis] += segment_lag0[axis];
+                lag1[axis] += segment_lag1[axis];
+            }
+        }
+        Self {
+            lag0: lag0.to_vec(),
+            lag1: lag1.to_vec(),
+            spread: spread.to_vec(),
+            cross: cross.iter().flatten().copied().collect(),
+        }
     }
 }
 
