@@ -263,12 +263,19 @@ impl ChannelCounts {
     /// Channel ids counted by index.
     const LOW: usize = 16;
 
-    #[inline]
+    /// Inlined into the message loop, the map kept out of it.
+    #[inline(always)]
     pub(super) fn add(&mut self, id: u16, n: u64) {
         match self.low.get_mut(usize::from(id)) {
             Some(count) => *count += n,
-            None => *self.rest.entry(id).or_default() += n,
+            None => self.add_to_rest(id, n),
         }
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn add_to_rest(&mut self, id: u16, n: u64) {
+        *self.rest.entry(id).or_default() += n;
     }
 
     pub(super) fn merge(&mut self, other: &ChannelCounts) {
