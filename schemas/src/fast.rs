@@ -292,6 +292,11 @@ mod tests {
     /// A frame and a name list known from an earlier message.
     type Known<'k> = (Option<&'k [u8]>, Option<&'k [u8]>);
 
+    /// A stamped answer with its values as bits, so that a NaN read is the same NaN.
+    fn bits<const N: usize>(s: Option<Stamped<'_, N>>) -> Option<(Time, &[u8], [u64; N])> {
+        s.map(|s| (s.stamp, s.frame_id, s.values.map(f64::to_bits)))
+    }
+
     /// Where the fast reader answers, the general decoder decodes the same message.
     fn agree(data: &[u8], known: Known<'_>) {
         // What is known only skips a check: the answer is the same as without it.
@@ -302,9 +307,9 @@ mod tests {
             let unknown = joint_state(data, None, None).filter(|j| j.names == names);
             assert_eq!(joint_state_named(data, frame, names), unknown);
         }
-        assert_eq!(wrench(data, frame), wrench(data, None));
-        assert_eq!(pose(data, frame), pose(data, None));
-        assert_eq!(vector3(data, frame), vector3(data, None));
+        assert_eq!(bits(wrench(data, frame)), bits(wrench(data, None)));
+        assert_eq!(bits(pose(data, frame)), bits(pose(data, None)));
+        assert_eq!(bits(vector3(data, frame)), bits(vector3(data, None)));
         if let Some(w) = wrench(data, frame) {
             let g: WrenchStamped = decode(data).expect("the general decoder refuses what the fast one read");
             let (f, t) = (g.wrench.force, g.wrench.torque);
