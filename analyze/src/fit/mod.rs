@@ -412,10 +412,12 @@ impl Holds<'_> {
         } = *self;
         let (mut f, mut dx) = ([0.0; M], [0.0; M]);
         // The zero plateaus' means of a load, on the stack.
+        // Copied by zipping, not `copy_from_slice`: a task of another dimension than `M` (none
+        // reaches here) gives wrong sums, not a panic.
         let means = |s: &SpanStats| {
             let (mut f, mut x) = ([0.0; M], [0.0; M]);
-            f.copy_from_slice(s.f_n.as_slice());
-            x.copy_from_slice(s.x_m.as_slice());
+            f.iter_mut().zip(s.f_n.iter()).for_each(|(f, v)| *f = *v);
+            x.iter_mut().zip(s.x_m.iter()).for_each(|(x, v)| *x = *v);
             (f, x)
         };
         for (p, &(_, before, after)) in segment.plateaus.iter().zip(layout) {
