@@ -395,6 +395,7 @@ impl PostureStream {
         };
         let start = first.carrying();
         let window = Window::after_first();
+        (1..=ahead).for_each(|i| self.prefetch(i));
         std::thread::scope(|scope| {
             // Each worker takes the next chunk not taken, once it is within `ahead` chunks of the
             // one handed out next; the results come back in any order and are handed out in file
@@ -406,6 +407,9 @@ impl PostureStream {
                     let (mut decoder, mut bytes) = (ChunkDecoder::default(), Vec::new());
                     let mut next = start.carrying();
                     while let Some(i) = window.take(self.chunks.len(), ahead) {
+                        // The chunk a worker takes `ahead` chunks from now is read from disk while
+                        // this one is decoded.
+                        self.prefetch(i + ahead);
                         let part = self.decode(i, next, &mut decoder, &mut bytes);
                         next = match &part {
                             Ok(part) => start.carrying_sized_like(part),
@@ -455,6 +459,20 @@ impl PostureStream {
             }
             Ok(None)
         })
+    }
+
+    /// Asks the kernel to read chunk `i` (and the records after it) into the page cache, if it is
+    /// not there, without waiting for it: a file that is not cached, or that the kernel has partly
+    /// evicted, is read ahead of the decoders rather than a few pages at a time as they ask.
+    fn prefetch(&self, i: usize) {
+        if let Some(&(offset, _)) = self.chunks.get(i) {
+            let end = self.chunks.get(i + 1).map_or(self.len, |&(next, _)| next);
+            // `None` would advise the rest of the file.
+            if let Some(len) = std::num::NonZeroU64::new(end.saturating_sub(offset)) {
+                // Only advice: where the kernel ignores it, the reads still work.
+                let _ = rustix::fs::fadvise(&self.file, offset, Some(len), rustix::fs::Advice::WillNeed);
+            }
+        }
     }
 
     /// Chunk `i`'s rows decoded into `into`, or the chunk's offset if it, or the message indexes
