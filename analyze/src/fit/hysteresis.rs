@@ -85,8 +85,11 @@ fn tracker_samples_of<const M: usize>(a: &Aligned, span: Span, axes: TaskAxes<'_
     let end = span.end.min(a.t_ns.len());
     let start = span.start.min(end);
     // Consecutive wrench samples matched to one tracker stamp are that tracker sample.
-    let runs = || a.tracker_t_ns[start..end].chunk_by(|x, y| x == y);
-    let samples = runs().count();
+    let stamps = &a.tracker_t_ns[start..end];
+    let runs = || stamps.chunk_by(|x, y| x == y);
+    // Counted as the stamps that differ from the one before, a compare the compiler vectorises,
+    // where counting the runs walked them one by one.
+    let samples = usize::from(!stamps.is_empty()) + stamps.windows(2).filter(|w| w[0] != w[1]).count();
     let mut out = TrackerSamples {
         m: M,
         x_m: Vec::with_capacity(samples * M),

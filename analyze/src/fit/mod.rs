@@ -4,7 +4,7 @@
 //! least squares under the posture's correlated noise ([`noise`]). The ramps give the hysteresis and the
 //! elastic Kx (`hysteresis.rs`).
 
-use nalgebra::{DMatrix, DVector, Vector3};
+use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{LoadDesign, Robot, TaskAxis, invert_spd};
 
 use crate::error::{AnalyzeError, Result};
@@ -67,41 +67,47 @@ impl TaskAxes<'_> {
     pub(super) fn dim(&self) -> usize {
         self.0.len()
     }
-
-    /// Adds the task coordinates of `v` to `sum` (m values).
-    #[inline]
-    pub(super) fn add_to(&self, v: &Vector3<f64>, sum: &mut [f64]) {
-        for (x, &c) in sum.iter_mut().zip(self.0) {
-            *x += v[c];
-        }
-    }
 }
 
 impl SpanStats {
     fn new(a: &Aligned, span: Span, origin_ns: i64, axes: TaskAxes<'_>) -> Self {
+        // The task's axes are some of x, y and z, each once (`task_components`): one to three.
+        match axes.dim() {
+            0 | 1 => Self::of::<1>(a, span, origin_ns, axes),
+            2 => Self::of::<2>(a, span, origin_ns, axes),
+            _ => Self::of::<3>(a, span, origin_ns, axes),
+        }
+    }
+
+    /// [`SpanStats::new`] of a task of (at most) `M` axes: `M` a constant, so that the sums stay in
+    /// registers; each is summed in sample order, as a vector's components were summed before.
+    fn of<const M: usize>(a: &Aligned, span: Span, origin_ns: i64, axes: TaskAxes<'_>) -> Self {
         let n = span.len().max(1) as f64;
         let t_s = a.t_ns[span.start..span.end]
             .iter()
             .map(|t| t.saturating_sub(origin_ns) as f64 * 1e-9)
             .sum::<f64>()
             / n;
-        let mut f_n = DVector::zeros(axes.dim());
+        let mut f_n = [0.0; M];
         for f in &a.force_n[span.start..span.end] {
-            axes.add_to(f, f_n.as_mut_slice());
+            for (sum, &c) in f_n.iter_mut().zip(axes.0) {
+                *sum += f[c];
+            }
         }
-        f_n /= n;
         let tracker = tracker_samples(a, span, axes);
-        let mut x_m = DVector::zeros(axes.dim());
+        let mut x_m = [0.0; M];
         for (x, _) in tracker.iter() {
             for (sum, x) in x_m.iter_mut().zip(x) {
                 *sum += x;
             }
         }
-        x_m /= tracker.len().max(1) as f64;
+        let samples = tracker.len().max(1) as f64;
+        let task =
+            |sums: [f64; M], n: f64| DVector::from_fn(axes.dim(), |i, _| sums.get(i).map_or(0.0, |s| s / n));
         Self {
             t_s,
-            x_m,
-            f_n,
+            x_m: task(x_m, samples),
+            f_n: task(f_n, n),
             tracker,
         }
     }
@@ -635,7 +641,7 @@ fn direction_name(v: &DVector<f64>, components: &[usize], names: &[&str; 3]) -> 
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{DVector, Matrix3};
+    use nalgebra::{DVector, Matrix3, Vector3};
 
     use super::*;
     use crate::segment::Plateau;
