@@ -36,10 +36,26 @@ fn keep_freed_memory() -> [bool; 3] {
     .map(|(param, value)| unsafe { libc::mallopt(param, value) } == 1)
 }
 
+/// A file command's threads run as batch work (`SCHED_BATCH`). They are more than the cores (the
+/// chunk decoders, the posture cutter, the fitter), and a thread woken by another's result preempted
+/// a decoder mid-chunk: a context switch and a colder cache each time, 2 % of a fit's time. As batch
+/// work a woken thread waits for the running one's turn to end. Nothing else changes: batch work
+/// keeps its nice value and share of the CPU. Whether the policy was taken.
+fn run_as_batch() -> bool {
+    let param = libc::sched_param { sched_priority: 0 };
+    // SAFETY: `param` outlives the call, which only reads it; pid 0 is the calling thread, and the
+    // threads it starts afterwards inherit its policy.
+    unsafe { libc::sched_setscheduler(0, libc::SCHED_BATCH, &param) == 0 }
+}
+
 fn main() -> ExitCode {
     let _ = keep_freed_memory();
     // A usage error exits here with status 2, before anything runs.
     let cli = cli::Cli::parse();
+    // `analyze live` draws a terminal UI as the trial runs: it stays interactive.
+    if !matches!(cli.command, cli::Command::Live(_)) {
+        let _ = run_as_batch();
+    }
     // main is the single place that turns an outcome into an exit code.
     match cli::run(cli, &mut std::io::stdout().lock()) {
         Ok(()) => ExitCode::SUCCESS,
@@ -53,6 +69,24 @@ fn main() -> ExitCode {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_file_command_runs_as_batch_work_and_its_threads_inherit_it() {
+        // On a thread of its own, so that the test harness's threads keep their policy.
+        let policies = std::thread::spawn(|| {
+            let taken = run_as_batch();
+            // SAFETY: no pointer involved; pid 0 is the calling thread.
+            let inherited = std::thread::spawn(|| unsafe { libc::sched_getscheduler(0) });
+            (
+                taken,
+                unsafe { libc::sched_getscheduler(0) },
+                inherited.join().ok(),
+            )
+        })
+        .join()
+        .unwrap();
+        assert_eq!(policies, (true, libc::SCHED_BATCH, Some(libc::SCHED_BATCH)));
+    }
 
     #[test]
     fn glibc_takes_every_malloc_parameter() {
