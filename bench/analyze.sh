@@ -36,7 +36,7 @@ for round in $(seq "$runs"); do
       d=$(bound "$t")
       read -r s kb < <(timed "$bin/analyze" fit "$t" --json)
     fi
-    r=$(awk -v a="$s" -v b="$d" 'BEGIN{printf "%.2f", a/b}')
+    r=$(ratio "$s" "$d")
     if [ "$t" = "$trial" ]; then
       fit+=("$s"); mem+=("$kb"); dec+=("$d"); rat+=("$r")
     else
