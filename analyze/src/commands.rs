@@ -6,7 +6,8 @@ use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_schemas::results::row_major::RowMajor;
-use polars::prelude::{Column, CsvWriter, DataFrame, NamedFrom, ParquetWriter, SerWriter, Series};
+use polars::prelude::{Column, DataFrame, NamedFrom, Series};
+use polars_io::prelude::{CsvWriter, ParquetWriter, SerWriter};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{

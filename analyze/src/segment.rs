@@ -776,35 +776,27 @@ mod tests {
     use super::*;
     use crate::columns::{ORIENTATION_XYZW, T_NS, TORQUE_NM};
 
-    /// The rows polars' as-of join (nearest, default options) matches to `left` from `right`.
-    fn polars_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
-        use polars::prelude::{AsOfOptions, AsofStrategy, DataFrameJoinOps, JoinArgs, JoinType};
-        let l = DataFrame::new_infer_height(vec![Series::new(T_NS.into(), left.to_vec()).into()]).unwrap();
-        let rows: Vec<i64> = (0..right.len() as i64).collect();
-        let r = DataFrame::new_infer_height(vec![
-            Series::new(T_NS.into(), right.to_vec()).into(),
-            Series::new("row".into(), rows).into(),
-        ])
-        .unwrap();
-        let opts = AsOfOptions {
-            strategy: AsofStrategy::Nearest,
-            ..Default::default()
-        };
-        let joined = l
-            .join(
-                &r,
-                [T_NS],
-                [T_NS],
-                JoinArgs::new(JoinType::AsOf(Box::new(opts))),
-                None,
-            )
-            .unwrap();
-        let row = joined.column("row").unwrap().i64().unwrap();
-        row.iter().map(|r| r.map(|r| r as usize)).collect()
+    /// The rows [`nearest_rows`]'s rule picks, by brute force: the last row strictly before each stamp
+    /// or the last row of the first stamp strictly after it, the nearer, the later one on a tie.
+    fn brute_force_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
+        left.iter()
+            .map(|&v| {
+                let before = right.iter().rposition(|&r| r < v);
+                let after = right
+                    .iter()
+                    .find(|&&r| r > v)
+                    .and_then(|&first| right.iter().rposition(|&r| r == first));
+                match (before, after) {
+                    (Some(b), Some(a)) if v.abs_diff(right[b]) < v.abs_diff(right[a]) => Some(b),
+                    (_, Some(a)) => Some(a),
+                    (b, None) => b,
+                }
+            })
+            .collect()
     }
 
     #[test]
-    fn the_nearest_rows_are_the_ones_the_polars_as_of_join_matched() {
+    fn the_nearest_rows_follow_the_as_of_rule() {
         use rand::{RngExt, SeedableRng};
         // Stamps from a few values, so that ties, repeats and exact matches are common.
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(18);
@@ -817,7 +809,7 @@ mod tests {
             let (left, right) = (stamps(case % 23, 12 + case as i64 % 7), stamps(case % 17, 12));
             assert_eq!(
                 nearest_rows(&left, &right).collect::<Vec<_>>(),
-                polars_rows(&left, &right),
+                brute_force_rows(&left, &right),
                 "{left:?} {right:?}"
             );
         }
