@@ -14,6 +14,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, bail, ensure};
 
 pub mod netft_sim;
+pub mod python;
 
 /// A workspace binary, e.g. `acquire` or `datasets`, from the target folder of the running test.
 pub fn bin(name: &str) -> Result<PathBuf> {

@@ -2,8 +2,9 @@
 //! real `acquire record` (beside an `acquire mark`), its layouts against the ones Rust exports, and its
 //! input checks.
 //!
-//! The package is installed with pip into a venv under the target folder (made on first use; pip
-//! needs PyPI for `iceoryx2` and `numpy`). Without Python or PyPI these tests fail, saying so.
+//! The package is installed with pip into the test venv under the build cache (`nullstiff_e2e::python`:
+//! made once from the pins in `tests/python-requirements.txt`, which needs PyPI the first time).
+//! Without Python, or PyPI on the first run, these tests fail, saying so.
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -11,6 +12,7 @@ use std::sync::Mutex;
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail, ensure};
+use nullstiff_e2e::python::{self, run};
 use nullstiff_e2e::{Proc, messages_by_topic, rig, start_recorder, status_topics};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::ros::{AnyMessage, decode_any};
@@ -22,44 +24,19 @@ fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
-fn run(program: &Path, args: &[&str], what: &str) -> Result<String> {
-    let out = Command::new(program)
-        .args(args)
-        .output()
-        .with_context(|| format!("{what}: cannot run {}", program.display()))?;
-    ensure!(
-        out.status.success(),
-        "{what} failed ({}):\n{}\n{}",
-        out.status,
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    Ok(String::from_utf8_lossy(&out.stdout).into_owned())
-}
-
-/// The venv's python with `python/` freshly installed; made once per test process.
+/// The test venv's python with `python/` freshly installed; made once per test process.
 fn python() -> Result<PathBuf> {
     static READY: Mutex<Option<PathBuf>> = Mutex::new(None);
     let mut ready = READY.lock().unwrap_or_else(|e| e.into_inner());
     if let Some(path) = ready.as_ref() {
         return Ok(path.clone());
     }
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("nullstiff-rig-venv");
-    let python = venv.join("bin/python");
-    if !python.is_file() {
-        let system = std::env::var_os("NULLSTIFF_PYTHON").unwrap_or_else(|| "python3".into());
-        let venv_arg = venv.to_string_lossy();
-        run(
-            Path::new(&system),
-            &["-m", "venv", &venv_arg],
-            "creating a venv (Python 3.9+ with the venv module is needed)",
-        )?;
-    }
+    let python = python::venv(Path::new(env!("CARGO_TARGET_TMPDIR")))?;
     // pip builds in the package's folder (build/, *.egg-info): a copy keeps the source tree clean.
     let package = Path::new(env!("CARGO_TARGET_TMPDIR")).join("nullstiff-rig-src");
     copy_package(&repo().join("python"), &package)?;
-    let package = package.to_string_lossy();
-    // numpy only for the test that arrays are accepted: it is not a dependency of the package.
+    // From the copy alone: its dependency and build backend are pinned in the venv already, so this
+    // reaches no registry. The same version number would otherwise keep an older copy of the code.
     run(
         &python,
         &[
@@ -68,25 +45,13 @@ fn python() -> Result<PathBuf> {
             "install",
             "--quiet",
             "--disable-pip-version-check",
-            &package,
-            "numpy",
-        ],
-        "pip install ./python numpy (is PyPI reachable?)",
-    )?;
-    // The same version number would otherwise keep an older copy of the package's code.
-    run(
-        &python,
-        &[
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
+            "--no-index",
             "--no-deps",
+            "--no-build-isolation",
             "--force-reinstall",
-            &package,
+            &package.to_string_lossy(),
         ],
-        "pip reinstall ./python",
+        "pip install ./python",
     )?;
     *ready = Some(python.clone());
     Ok(python)

@@ -378,33 +378,9 @@ fn a_restarted_ros2_driver_is_a_counted_restart_and_not_a_gap() -> Result<()> {
     Ok(())
 }
 
-/// A venv under the target folder with Cyclone DDS's Python binding (its wheel carries the C library).
+/// The test venv (`nullstiff_e2e::python`), which has Cyclone DDS's Python binding.
 fn cyclone_python() -> Result<std::path::PathBuf> {
-    let venv = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join("cyclonedds-venv");
-    let python = venv.join("bin/python");
-    let ready = std::process::Command::new(&python)
-        .args(["-c", "import cyclonedds.domain"])
-        .output()
-        .is_ok_and(|o| o.status.success());
-    if !ready {
-        let run = |program: &std::path::Path, args: &[&str]| -> Result<()> {
-            let out = std::process::Command::new(program).args(args).output()?;
-            ensure!(
-                out.status.success(),
-                "{} {}: {}\n(this test needs PyPI for cyclonedds==11.0.1)",
-                program.display(),
-                args.join(" "),
-                String::from_utf8_lossy(&out.stderr)
-            );
-            Ok(())
-        };
-        run(
-            std::path::Path::new("python3"),
-            &["-m", "venv", &venv.to_string_lossy()],
-        )?;
-        run(&python, &["-m", "pip", "install", "-q", "cyclonedds==11.0.1"])?;
-    }
-    Ok(python)
+    nullstiff_e2e::python::venv(std::path::Path::new(env!("CARGO_TARGET_TMPDIR")))
 }
 
 #[test]
