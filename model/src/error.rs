@@ -149,6 +149,22 @@ pub enum ModelError {
         /// Iterations run.
         iterations: usize,
     },
+    /// Dynamics were asked of a description without link inertials.
+    #[error(
+        "the robot `{robot}` has no link inertials, so its dynamics (gravity, inertia) are unknown: give a URDF whose links have <inertial> elements"
+    )]
+    NoInertials {
+        /// Robot name.
+        robot: String,
+    },
+    /// A link's inertial is not that of a rigid body.
+    #[error("the inertial of `{body}` is not physical: {cause}")]
+    BadInertial {
+        /// The link, or the joint whose body it is.
+        body: String,
+        /// What is wrong.
+        cause: String,
+    },
 }
 
 /// Result alias for the model crate.

@@ -140,8 +140,11 @@ pub struct Preset {
 /// The URDF of the SIA10F kinematic skeleton.
 pub const SIA10F_URDF: &str = include_str!("../robots/sia10f.urdf");
 
+/// The URDF of the KUKA LBR iiwa 14, with link inertials.
+pub const IIWA14_URDF: &str = include_str!("../robots/iiwa14.urdf");
+
 /// All built-in presets.
-pub const PRESETS: [Preset; 3] = [
+pub const PRESETS: [Preset; 4] = [
     Preset {
         name: "mrr-r1",
         robot_file: include_str!("../robots/mrr-r1.toml"),
@@ -156,6 +159,11 @@ pub const PRESETS: [Preset; 3] = [
         name: "sia10f",
         robot_file: include_str!("../robots/sia10f.toml"),
         urdf: Some(("sia10f.urdf", SIA10F_URDF)),
+    },
+    Preset {
+        name: "iiwa14",
+        robot_file: include_str!("../robots/iiwa14.toml"),
+        urdf: Some(("iiwa14.urdf", IIWA14_URDF)),
     },
 ];
 
@@ -179,7 +187,7 @@ impl Preset {
 }
 
 impl Robot {
-    /// A built-in robot by name: `mrr-r1`, `sia10f-planar` or `sia10f`.
+    /// A built-in robot by name: `mrr-r1`, `sia10f-planar`, `sia10f` or `iiwa14`.
     pub fn preset(name: &str) -> Result<Self> {
         Preset::find(name)?.robot()
     }

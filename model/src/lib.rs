@@ -7,6 +7,8 @@
 //!   ([`TaskSpace`]); built-in presets via [`Robot::preset`], robot files via [`RobotFile`].
 //! - [`RobotDescription`]: a robot with the files that describe it, from a preset, a `--robot` spec or
 //!   a recording's attached [`DescriptionFile`]s.
+//! - [`BodyInertia`] and the dynamics on [`Robot`] (from a URDF's link inertials): inverse dynamics
+//!   by recursive Newton–Euler, the mass matrix, gravity torques g(q) and their stiffness ∂g/∂q.
 //! - [`KinematicState`]: forward kinematics, the task Jacobian J and its analytic derivatives ∂J/∂q_k.
 //! - [`pinv`], [`null_projector`], [`null_basis`]: J⁺ by damped SVD, P = I − J⁺J, a basis of N(J).
 //! - [`congruent_joint_stiffness`], [`tcp_stiffness`] with a named [`StiffnessMap`],
@@ -31,6 +33,7 @@
 #![warn(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
 
 mod description;
+mod dynamics;
 mod error;
 mod file;
 mod kinematics;
@@ -43,8 +46,9 @@ mod selfmotion;
 mod stiffness;
 
 pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDescription};
+pub use dynamics::{BodyInertia, DEFAULT_GRAVITY_M_S2};
 pub use error::{ModelError, Result};
-pub use file::{ChainSpec, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};
+pub use file::{ChainSpec, IIWA14_URDF, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};
 pub use kinematics::KinematicState;
 pub use linalg::{Pinv, PinvOptions, null_basis, null_projector, pinv, pinv_by_svd};
 pub use load_design::{LoadDesign, Prediction};

@@ -3,6 +3,7 @@
 use nalgebra::{DVector, Isometry3, Translation3, Unit, UnitQuaternion, Vector3};
 use serde::{Deserialize, Serialize};
 
+use crate::dynamics::{BodyInertia, DEFAULT_GRAVITY_M_S2};
 use crate::error::{ModelError, Result};
 
 /// How a joint moves.
@@ -179,6 +180,10 @@ pub struct Robot {
     pub nominal_joint_stiffness: Option<DVector<f64>>,
     /// Whether every joint axis is parallel to base z and the chain moves in one horizontal plane.
     pub(crate) planar: bool,
+    /// The body each joint moves, in its frame, when the description has link inertials.
+    pub(crate) bodies: Option<Vec<BodyInertia>>,
+    /// Gravity in the base frame (m/s²).
+    pub(crate) gravity_m_s2: Vector3<f64>,
 }
 
 impl Robot {
@@ -206,6 +211,8 @@ impl Robot {
             task,
             nominal_joint_stiffness: None,
             planar,
+            bodies: None,
+            gravity_m_s2: Vector3::from(DEFAULT_GRAVITY_M_S2),
         })
     }
 
@@ -358,7 +365,13 @@ impl Robot {
         } else {
             model.name.clone()
         };
-        Self::from_joints(name, joints, carry, task)
+        let chain: Vec<&str> = joints.iter().map(|j| j.name.as_str()).collect();
+        let bodies = urdf_bodies(&model, &chain)?;
+        let robot = Self::from_joints(name, joints, carry, task)?;
+        match bodies {
+            Some(bodies) => robot.with_bodies(bodies),
+            None => Ok(robot),
+        }
     }
 
     /// Appends a tool offset (flange → TCP) to the chain.
@@ -431,6 +444,47 @@ fn check_lengths(lengths: &[f64]) -> Result<()> {
 }
 
 /// URDF origin (xyz, roll-pitch-yaw about fixed axes) to a transform.
+/// The body each chain joint moves, from the URDF's `<inertial>` elements: every link whose way up to
+/// the base first meets that joint, through fixed joints and through joints off the chain (held at
+/// zero). `None` when no such link has mass, as in a kinematic skeleton.
+fn urdf_bodies(model: &urdf_rs::Robot, chain: &[&str]) -> Result<Option<Vec<BodyInertia>>> {
+    let mut bodies = vec![BodyInertia::ZERO; chain.len()];
+    let mut any_mass = false;
+    for link in &model.links {
+        let inertial = &link.inertial;
+        let i = &inertial.inertia;
+        let own = BodyInertia {
+            mass_kg: inertial.mass.value,
+            com_m: Vector3::zeros(),
+            inertia_kg_m2: nalgebra::Matrix3::new(
+                i.ixx, i.ixy, i.ixz, //
+                i.ixy, i.iyy, i.iyz, //
+                i.ixz, i.iyz, i.izz,
+            ),
+        };
+        own.check(&link.name)?;
+        if own.mass_kg == 0.0 {
+            continue;
+        }
+        let mut owner_from_link = pose_to_isometry(&inertial.origin.xyz.0, &inertial.origin.rpy.0);
+        let mut at = link.name.as_str();
+        // Up through the parents; a loop in a hostile file ends after as many steps as joints.
+        for _ in 0..=model.joints.len() {
+            let Some(joint) = model.joints.iter().find(|j| j.child.link == at) else {
+                break; // the root: a base link, which no joint moves
+            };
+            if let Some(index) = chain.iter().position(|&c| c == joint.name) {
+                bodies[index] = bodies[index].combined(&own.transformed(&owner_from_link));
+                any_mass = true;
+                break;
+            }
+            owner_from_link = pose_to_isometry(&joint.origin.xyz.0, &joint.origin.rpy.0) * owner_from_link;
+            at = joint.parent.link.as_str();
+        }
+    }
+    Ok(any_mass.then_some(bodies))
+}
+
 pub(crate) fn pose_to_isometry(xyz: &[f64; 3], rpy: &[f64; 3]) -> Isometry3<f64> {
     Isometry3::from_parts(
         Translation3::new(xyz[0], xyz[1], xyz[2]),
