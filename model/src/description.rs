@@ -84,7 +84,23 @@ impl RobotDescription {
     ///
     /// This is the model crate's one function that reads files.
     pub fn read(spec: &str) -> Result<Self> {
+        Self::read_with_tip(spec, None)
+    }
+
+    /// [`read`](Self::read), where `spec` may also be a bare URDF (by its `.urdf` name or by its
+    /// content): its base is the root link, its tip `tip`, or else the URDF's one leaf link. Its task
+    /// is `xyz`, and it has no nominal joint stiffness. A robot file is made for it, so that a
+    /// recording attaches the same two files as for any URDF robot.
+    pub fn read_with_tip(spec: &str, tip: Option<&str>) -> Result<Self> {
         if Preset::find(spec).is_ok() {
+            if let Some(tip) = tip {
+                return Err(ModelError::RobotDescription {
+                    spec: spec.into(),
+                    cause: Box::new(ModelError::RobotFile(format!(
+                        "a tip link (`{tip}`) applies to a bare URDF, not to a preset"
+                    ))),
+                });
+            }
             return Self::preset(spec);
         }
         let path = Path::new(spec);
@@ -103,6 +119,14 @@ impl RobotDescription {
             || FALLBACK_ROBOT_FILE_NAME.into(),
             |n| n.to_string_lossy().into_owned(),
         );
+        if is_urdf(&name, &robot_file) {
+            return Self::bare_urdf(spec, &name, robot_file, tip).map_err(in_spec);
+        }
+        if let Some(tip) = tip {
+            return Err(in_spec(ModelError::RobotFile(format!(
+                "a tip link (`{tip}`) applies to a bare URDF; a robot file names its own `tip_link`"
+            ))));
+        }
         let parsed = RobotFile::parse(&String::from_utf8_lossy(&robot_file)).map_err(in_spec)?;
         let mut files = vec![DescriptionFile::new(name, MEDIA_TYPE_TOML, robot_file)];
         if let Some(rel) = parsed.urdf_path() {
@@ -111,6 +135,76 @@ impl RobotDescription {
             files.push(DescriptionFile::new(rel, MEDIA_TYPE_URDF, urdf));
         }
         let robot = build(&parsed, &files).map_err(in_spec)?;
+        Ok(Self {
+            robot,
+            label: spec.into(),
+            is_preset: false,
+            files,
+        })
+    }
+
+    /// A bare URDF `urdf` (file name `name`) with a robot file made for it.
+    fn bare_urdf(spec: &str, name: &str, urdf: Vec<u8>, tip: Option<&str>) -> Result<Self> {
+        let text = String::from_utf8_lossy(&urdf);
+        let model = urdf_rs::read_from_string(&text).map_err(|e| ModelError::Urdf(e.to_string()))?;
+        let is_child = |link: &str| model.joints.iter().any(|j| j.child.link == link);
+        let is_parent = |link: &str| model.joints.iter().any(|j| j.parent.link == link);
+        let names = |links: &[&str]| links.join(", ");
+        let roots: Vec<&str> = model
+            .links
+            .iter()
+            .map(|l| l.name.as_str())
+            .filter(|l| !is_child(l))
+            .collect();
+        let [base] = roots[..] else {
+            return Err(ModelError::RobotFile(format!(
+                "a bare URDF needs one root link for the base; this one has {} ({})",
+                roots.len(),
+                names(&roots)
+            )));
+        };
+        let tip_given = tip.is_some();
+        let tip = match tip {
+            Some(tip) => tip.to_string(),
+            None => {
+                let leaves: Vec<&str> = model
+                    .links
+                    .iter()
+                    .map(|l| l.name.as_str())
+                    .filter(|l| !is_parent(l))
+                    .collect();
+                match leaves[..] {
+                    [leaf] => leaf.to_string(),
+                    _ => {
+                        return Err(ModelError::RobotFile(format!(
+                            "the URDF has {} leaf links ({}): choose the tip with --tip LINK",
+                            leaves.len(),
+                            names(&leaves)
+                        )));
+                    }
+                }
+            }
+        };
+        let stem = Path::new(name)
+            .file_stem()
+            .map_or("robot".into(), |s| s.to_string_lossy());
+        let robot_name = if model.name.is_empty() {
+            stem.to_string()
+        } else {
+            model.name.clone()
+        };
+        let robot_file = format!(
+            "# Made by nullstiff for the bare URDF `{name}`: base = its root link, tip = {how}.\n\
+             name = {robot_name:?}\ntask = \"xyz\"\n\n[chain]\ntype = \"urdf\"\npath = {name:?}\n\
+             base_link = {base:?}\ntip_link = {tip:?}\n",
+            how = if tip_given { "--tip" } else { "its one leaf link" },
+        );
+        let parsed = RobotFile::parse(&robot_file)?;
+        let files = vec![
+            DescriptionFile::new(format!("{stem}.toml"), MEDIA_TYPE_TOML, robot_file.into_bytes()),
+            DescriptionFile::new(name, MEDIA_TYPE_URDF, urdf),
+        ];
+        let robot = build(&parsed, &files)?;
         Ok(Self {
             robot,
             label: spec.into(),
@@ -176,6 +270,12 @@ fn build(parsed: &RobotFile, files: &[DescriptionFile]) -> Result<Robot> {
         .and_then(|rel| files.iter().find(|f| f.name == rel))
         .map(|f| String::from_utf8_lossy(&f.bytes));
     parsed.build(urdf.as_deref())
+}
+
+/// Whether a `--robot` file is a URDF rather than a robot file: by its name, or by an XML start.
+fn is_urdf(name: &str, bytes: &[u8]) -> bool {
+    let lower = name.to_ascii_lowercase();
+    lower.ends_with(".urdf") || lower.ends_with(".xml") || bytes.trim_ascii_start().starts_with(b"<")
 }
 
 fn read_bytes(path: &Path) -> Result<Vec<u8>> {
@@ -308,5 +408,62 @@ mod tests {
             matches!(&err, ModelError::RobotDescription { spec, .. } if spec == "sia10f.toml"),
             "{err}"
         );
+    }
+
+    #[test]
+    fn a_bare_urdf_is_a_robot_from_its_root_to_its_one_leaf() {
+        let d = dir();
+        let path = d.path().join("arm.urdf");
+        std::fs::write(&path, SIA10F_URDF).unwrap();
+        let desc = RobotDescription::read(path.to_str().unwrap()).unwrap();
+        assert_eq!(desc.robot().dof(), 7);
+        assert_eq!(
+            desc.robot().joints(),
+            RobotDescription::preset("sia10f").unwrap().robot().joints()
+        );
+        // A recording attaches a robot file and the URDF, and they rebuild the same robot.
+        let names: Vec<&str> = desc.files().iter().map(|f| f.name.as_str()).collect();
+        assert_eq!(names, ["arm.toml", "arm.urdf"]);
+        let again = RobotDescription::from_files(desc.files().to_vec())
+            .unwrap()
+            .unwrap();
+        assert_eq!(again.robot(), desc.robot());
+        // By content too: a URDF saved under another name is no TOML parse error.
+        let other = d.path().join("arm.description");
+        std::fs::write(&other, SIA10F_URDF).unwrap();
+        assert_eq!(
+            RobotDescription::read(other.to_str().unwrap())
+                .unwrap()
+                .robot()
+                .dof(),
+            7
+        );
+    }
+
+    #[test]
+    fn a_bare_urdf_with_several_leaves_needs_a_tip_and_lists_them() {
+        let d = dir();
+        let path = d.path().join("two.urdf");
+        let urdf = r#"<robot name="two">
+            <link name="base"/><link name="a"/><link name="b"/>
+            <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 0 1"/>
+              <origin xyz="0 0 0.1"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="jb" type="revolute"><parent link="base"/><child link="b"/><axis xyz="0 1 0"/>
+              <origin xyz="0 0 0.2"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+          </robot>"#;
+        std::fs::write(&path, urdf).unwrap();
+        let spec = path.to_str().unwrap();
+        let err = RobotDescription::read(spec).unwrap_err().to_string();
+        assert!(
+            err.contains("2 leaf links (a, b)") && err.contains("--tip"),
+            "{err}"
+        );
+        assert!(err.contains("two.urdf"), "the file is named: {err}");
+        let b = RobotDescription::read_with_tip(spec, Some("b")).unwrap();
+        assert_eq!(b.robot().joints()[0].name, "jb");
+        let err = RobotDescription::read_with_tip(spec, Some("c"))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("`c`"), "{err}");
     }
 }
