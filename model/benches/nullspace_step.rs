@@ -3,7 +3,7 @@
 //!
 //! Run: `cargo bench -p nullstiff-model --bench nullspace_step`. Medians measured on the 2-core Xeon
 //! sandbox (2026-12-13): 3-DOF step 0.71 µs analytic / 2.07 µs finite differences; 7-DOF step 1.61 µs /
-//! 7.66 µs; 7-DOF optimisation from one start 0.62 ms. The README keeps the table.
+//! 7.66 µs; 7-DOF optimisation from one start 0.62 ms. bench/README.md keeps the table.
 #![allow(clippy::unwrap_used)]
 
 use std::hint::black_box;
