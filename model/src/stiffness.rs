@@ -176,6 +176,10 @@ pub struct Equilibrium {
 
 /// The exact static equilibrium K (q − q₀) = J(q)ᵀ F of elastic joints under a constant TCP force, by
 /// Newton's method on the tangent stiffness K − K_g. This is the ground truth of synthetic trials.
+///
+/// For a robot with link inertials, gravity acts too: q₀ is the arm's rest posture without the force,
+/// already sagged under its own weight, and the equilibrium is K (q − q₀) + g(q) − g(q₀) = J(q)ᵀ F,
+/// with the tangent K + ∂g/∂q − K_g.
 pub fn static_equilibrium(
     robot: &Robot,
     q0: &DVector<f64>,
@@ -187,10 +191,19 @@ pub fn static_equilibrium(
     check_joint_stiffness(k_joint, robot.dof())?;
     check_len("task force", robot.task().dim(), force.len())?;
     check_finite("task force", force.iter())?;
-    let residual_at = |q: &DVector<f64>| -> (KinematicState, DVector<f64>) {
+    let gravity = robot.has_inertials();
+    let g0 = if gravity {
+        robot.gravity_torques(q0)?
+    } else {
+        DVector::zeros(q0.len())
+    };
+    let residual_at = |q: &DVector<f64>| -> Result<(KinematicState, DVector<f64>)> {
         let state = robot.kinematics_unchecked(q);
-        let r = k_joint.component_mul(&(q - q0)) - state.jacobian().transpose() * force;
-        (state, r)
+        let mut r = k_joint.component_mul(&(q - q0)) - state.jacobian().transpose() * force;
+        if gravity {
+            r += robot.gravity_torques(q)? - &g0;
+        }
+        Ok((state, r))
     };
     // K(q − q₀) cannot be resolved below the round-off of q itself.
     let floor = 4.0
@@ -202,7 +215,7 @@ pub fn static_equilibrium(
             .fold(0.0, f64::max);
     let tolerance = opts.tolerance_nm.max(floor);
     let mut q = q0.clone();
-    let (mut state, mut r) = residual_at(&q);
+    let (mut state, mut r) = residual_at(&q)?;
     for iteration in 0..=opts.max_iterations {
         let norm = r.amax();
         if norm <= tolerance {
@@ -215,7 +228,10 @@ pub fn static_equilibrium(
         if iteration == opts.max_iterations {
             break;
         }
-        let tangent = DMatrix::from_diagonal(k_joint) - geometric_stiffness(&state, force)?;
+        let mut tangent = DMatrix::from_diagonal(k_joint) - geometric_stiffness(&state, force)?;
+        if gravity {
+            tangent += robot.gravity_stiffness(&q)?;
+        }
         let Some(step) = tangent.lu().solve(&(-&r)) else {
             return Err(ModelError::EquilibriumNotConverged {
                 iterations: iteration,
@@ -226,7 +242,7 @@ pub fn static_equilibrium(
         let mut t = 1.0;
         loop {
             let candidate = &q + &step * t;
-            let (s, rc) = residual_at(&candidate);
+            let (s, rc) = residual_at(&candidate)?;
             if rc.amax() < norm || t < 1e-6 {
                 q = candidate;
                 state = s;
