@@ -13,8 +13,8 @@ use nullstiff_schemas::results::row_major::RowMajor;
 pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
 
 use crate::compare::{
-    JointStiffness, bound_warning, identify_rows, leave_one_out, posture_rows, predict_cct, predict_series,
-    relative_error, weighting_warning,
+    JointStiffness, bound_warning, identify_loaded, identify_rows, leave_one_out, posture_rows, predict_cct,
+    predict_series, relative_error, series_warning, weighting_warning,
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
@@ -454,7 +454,12 @@ pub fn compare_fits(
         .collect::<Result<Vec<_>>>()?;
     warnings.extend(weighting_warning(&rows));
     let joint_stiffness = match source {
-        StiffnessSource::Identified => identify_rows(&robot, &rows.iter().collect::<Vec<_>>())?,
+        StiffnessSource::Identified => {
+            let series = identify_rows(&robot, &rows.iter().collect::<Vec<_>>())?;
+            let loaded = identify_loaded(&robot, &all, &rows, &series)?;
+            warnings.extend(series_warning(&robot, &series, &loaded));
+            loaded
+        }
         StiffnessSource::Nominal(Some(k)) => {
             nullstiff_model::check_joint_stiffness(k, robot.dof())?;
             JointStiffness::nominal(k)

@@ -431,6 +431,7 @@ pub fn print_comparison(c: &Comparison, out: &mut dyn Write) -> Result<()> {
     }
     if let Some(id) = &c.joint_stiffness.identifiability {
         writeln!(out, "  identifiability: {id}")?;
+        writeln!(out, "  model: {}", id.model)?;
     }
     let percent = |e: Option<f64>| e.map_or("-".to_string(), |e| format!("{:.3} %", 100.0 * e));
     writeln!(

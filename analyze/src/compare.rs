@@ -10,7 +10,7 @@ mod nnls;
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{LoadDesign, Robot, invert_spd, static_equilibrium};
-pub use nullstiff_schemas::results::{Identifiability, JointStiffness, StiffnessOrigin};
+pub use nullstiff_schemas::results::{Identifiability, IdentificationModel, JointStiffness, StiffnessOrigin};
 
 use crate::error::{AnalyzeError, Result};
 use crate::fit::PostureFit;
@@ -45,6 +45,28 @@ pub struct PostureRows {
     pub weighting: Weighting,
     a: DMatrix<f64>,
     b: DVector<f64>,
+    /// The whitening factor: L Lᵀ is the covariance of the unwhitened entries.
+    l: DMatrix<f64>,
+}
+
+impl PostureRows {
+    /// The same rows with `delta` (m×m) taken off the measured compliance: the part of it that series
+    /// compliance does not model, as the loaded model predicts it.
+    fn less(&self, delta: &DMatrix<f64>) -> Self {
+        let m = delta.nrows();
+        let design = LoadDesign::secant(m);
+        let mut d = DVector::zeros(design.compliance_unknowns());
+        for r in 0..m {
+            for s in r..m {
+                d[design.compliance_index(r, s)] = delta[(r, s)];
+            }
+        }
+        let d = self.l.solve_lower_triangular(&d).unwrap_or(d);
+        Self {
+            b: &self.b - d,
+            ..self.clone()
+        }
+    }
 }
 
 /// The identification rows of one posture.
@@ -97,6 +119,7 @@ pub fn posture_rows(robot: &Robot, fit: &PostureFit) -> Result<PostureRows> {
         weighting,
         a,
         b,
+        l,
     })
 }
 
@@ -158,18 +181,114 @@ pub fn weighting_warning(rows: &[PostureRows]) -> Option<String> {
 }
 
 /// Identifies the diagonal joint stiffness from the fitted compliances of every posture, by
-/// generalised least squares with non-negative compliances; also the warnings it raises.
+/// generalised least squares with non-negative compliances, with the loaded model
+/// ([`identify_loaded`]); also the warnings it raises.
 pub fn identify(robot: &Robot, fits: &[PostureFit]) -> Result<(JointStiffness, Vec<String>)> {
     let rows = fits
         .iter()
         .map(|f| posture_rows(robot, f))
         .collect::<Result<Vec<_>>>()?;
-    let js = identify_rows(robot, &rows.iter().collect::<Vec<_>>())?;
+    let series = identify_rows(robot, &rows.iter().collect::<Vec<_>>())?;
+    let js = identify_loaded(robot, fits, &rows, &series)?;
     let warnings = weighting_warning(&rows)
         .into_iter()
         .chain(bound_warning(robot, &js))
+        .chain(series_warning(robot, &series, &js))
         .collect();
     Ok((js, warnings))
+}
+
+/// Iterations of the loaded identification, and the relative change of every compliance below which
+/// it has converged.
+const LOADED_MAX_ITERATIONS: usize = 50;
+const LOADED_TOLERANCE: f64 = 1e-10;
+
+/// The identification with the loaded model, from the series solution `series`.
+///
+/// What a posture's fit measures is not J K⁻¹ Jᵀ: with one-sided loads it is the secant, which holds
+/// the loads' own geometric stiffness ∂(JᵀF)/∂q, and for a robot with link inertials the arm's tangent
+/// holds gravity's ∂g/∂q as well. Both are known from the model at each posture and load, so each
+/// posture's measurement is modelled as the exact equilibrium under its own loads, fitted with the
+/// same load design ([`predict_loaded_compliance`]). The compliances solve that by a fixed point:
+/// each round takes off the measured compliances the part the series model lacks, as the current
+/// estimate predicts it, and solves the series problem again. The part is a few per cent, so the
+/// rounds contract fast; the intervals are the last round's, whose design is the loaded model's
+/// Jacobian to first order.
+pub fn identify_loaded(
+    robot: &Robot,
+    fits: &[PostureFit],
+    rows: &[PostureRows],
+    series: &JointStiffness,
+) -> Result<JointStiffness> {
+    let model = if robot.has_inertials() {
+        IdentificationModel::LoadedWithGravity
+    } else {
+        IdentificationModel::Loaded
+    };
+    let mut js = series.clone();
+    for _ in 0..LOADED_MAX_ITERATIONS {
+        let (k, c) = (js.finite_stiffness(), js.compliances());
+        let corrected = rows
+            .iter()
+            .zip(fits)
+            .map(|(r, fit)| {
+                let forces: Vec<DVector<f64>> = fit.loads.iter().map(|l| l.force_n.clone()).collect();
+                Ok(match predict_loaded_compliance(robot, &fit.q, &k, &forces)? {
+                    Some(loaded) => r.less(&(loaded - series_compliance_of(robot, &fit.q, &c)?)),
+                    None => r.clone(),
+                })
+            })
+            .collect::<Result<Vec<_>>>()?;
+        let next = identify_rows(robot, &corrected.iter().collect::<Vec<_>>())?;
+        let next_c = next.compliances();
+        let change = c
+            .iter()
+            .zip(next_c.iter())
+            .map(|(a, b)| (a - b).abs() / a.abs().max(b.abs()).max(f64::MIN_POSITIVE))
+            .fold(0.0, f64::max);
+        js = next;
+        if change < LOADED_TOLERANCE {
+            if let Some(id) = js.identifiability.as_mut() {
+                id.model = model;
+            }
+            return Ok(js);
+        }
+    }
+    Err(AnalyzeError::Identification(format!(
+        "the identification with the loaded model did not settle in {LOADED_MAX_ITERATIONS} rounds: the \
+         loads' geometric stiffness is too large against the joints' for this posture set"
+    )))
+}
+
+/// The warning that names each joint whose loaded identification differs from series compliance
+/// alone by more than its standard error: there the loads' (or gravity's) own stiffness matters.
+pub fn series_warning(robot: &Robot, series: &JointStiffness, loaded: &JointStiffness) -> Option<String> {
+    let joints: Vec<String> = (0..loaded.values.len())
+        .filter_map(|i| {
+            let (Some(k), Some(se), Some(k_series)) = (loaded.values[i], loaded.stderr[i], series.values[i])
+            else {
+                return None;
+            };
+            ((k_series - k).abs() > se).then(|| {
+                let name = robot
+                    .joints()
+                    .get(i)
+                    .map_or_else(|| format!("joint {i}"), |j| j.name.clone());
+                format!(
+                    "{name}: {k:.0} ± {se:.0} N·m/rad, series compliance alone {k_series:.0} ({:+.1} %)",
+                    100.0 * (k_series / k - 1.0)
+                )
+            })
+        })
+        .collect();
+    (!joints.is_empty()).then(|| {
+        format!(
+            "the joint stiffness identified with the loaded model differs from series compliance alone by \
+             more than its standard error, because the loads' geometric stiffness (and gravity's) is in the \
+             measured compliances; the loaded values are used: {}",
+            joints.join("; ")
+        )
+    })
 }
 
 /// The one warning about joints at the bound, naming them; `None` when there are none.
@@ -236,6 +355,9 @@ pub fn identify_rows(robot: &Robot, rows: &[&PostureRows]) -> Result<JointStiffn
             condition,
         });
     }
+    // An unobserved column is round-off (a tool-spin joint whose axis passes through the TCP gives
+    // 1e-17 m/rad, not 0): NNLS would fit the noise with a compliance of 1e24.
+    let a = DMatrix::from_fn(a.nrows(), n, |r, c| if observed[c] { a[(r, c)] } else { 0.0 });
     let solution = nnls::nnls(&a, &b).map_err(|e| AnalyzeError::Identification(e.to_string()))?;
     let free: Vec<usize> = (0..n)
         .filter(|&i| solution.passive[i] && solution.x[i] > 0.0)
@@ -291,6 +413,7 @@ pub fn identify_rows(robot: &Robot, rows: &[&PostureRows]) -> Result<JointStiffn
             condition,
             relative_stderr: rel,
             poorly_observed: poorly,
+            model: IdentificationModel::Series,
         }),
     })
 }
@@ -346,21 +469,44 @@ pub struct LeaveOneOut {
 
 /// The model's Kx at a posture from joint compliances, by series compliance: Cx = Σ cᵢ Jᵢ Jᵢᵀ.
 pub fn predict_series(robot: &Robot, q: &DVector<f64>, compliances: &DVector<f64>) -> Result<DMatrix<f64>> {
+    Ok(invert_spd(
+        &series_compliance_of(robot, q, compliances)?,
+        "predicted compliance J C Jᵀ",
+    )?)
+}
+
+/// The loaded (CCT) prediction of what the fit estimates for this load set, as a stiffness (N/m); see
+/// [`predict_loaded_compliance`].
+pub fn predict_cct(
+    robot: &Robot,
+    q: &DVector<f64>,
+    k_joint: &DVector<f64>,
+    forces: &[DVector<f64>],
+) -> Result<Option<DMatrix<f64>>> {
+    match predict_loaded_compliance(robot, q, k_joint, forces)? {
+        Some(c) => Ok(Some(invert_spd(&c, "CCT compliance")?)),
+        None => Ok(None),
+    }
+}
+
+/// Series compliance J diag(c) Jᵀ (m/N) at `q`.
+fn series_compliance_of(robot: &Robot, q: &DVector<f64>, compliances: &DVector<f64>) -> Result<DMatrix<f64>> {
     let j = robot.kinematics(q)?.jacobian();
     let mut jc = j.clone();
     for (mut col, &c) in jc.column_iter_mut().zip(compliances.iter()) {
         col *= c;
     }
-    Ok(invert_spd(&(jc * j.transpose()), "predicted compliance J C Jᵀ")?)
+    Ok(jc * j.transpose())
 }
 
-/// The loaded (CCT) prediction of what the fit estimates for this load set: the exact equilibrium
-/// displacement of the model under each applied load `forces[k]` (task coordinates, N), fitted with the
-/// load design the measured data are fitted with. `None` when the loads do not determine C.
+/// The loaded (CCT) prediction of the compliance (m/N) the fit estimates for this load set: the
+/// exact equilibrium displacement of the model under each applied load `forces[k]` (task coordinates,
+/// N; gravity too for a robot with link inertials), fitted with the load design the measured data
+/// are fitted with. `None` when the loads do not determine C.
 ///
 /// With ± loads the design separates the even-order part and this differs from the series prediction
 /// at second order in the load only; with one-sided loads it is the secant at the applied loads.
-pub fn predict_cct(
+pub fn predict_loaded_compliance(
     robot: &Robot,
     q: &DVector<f64>,
     k_joint: &DVector<f64>,
@@ -382,7 +528,7 @@ pub fn predict_cct(
     let Some(theta) = design.fit(forces, &displacements) else {
         return Ok(None);
     };
-    Ok(Some(invert_spd(&design.compliance(&theta), "CCT compliance")?))
+    Ok(Some(design.compliance(&theta)))
 }
 
 /// Relative Frobenius error ‖A − B‖ / ‖B‖.
@@ -817,6 +963,128 @@ mod tests {
                 (1.0..=3.0).contains(&ratio),
                 "φ = {phi}: half-width {ratio:.2}× the RMS error"
             );
+        }
+    }
+
+    /// Noise-free fits of `robot` with joint stiffness `k` at `postures` under `loads`: each posture's
+    /// compliance is what the exact equilibrium under those loads, fitted with their design, gives.
+    fn loaded_fits(
+        robot: &Robot,
+        k: &DVector<f64>,
+        postures: &[DVector<f64>],
+        loads: &[DVector<f64>],
+    ) -> Vec<PostureFit> {
+        postures
+            .iter()
+            .enumerate()
+            .map(|(index, q)| {
+                let c = predict_loaded_compliance(robot, q, k, loads).unwrap().unwrap();
+                PostureFit {
+                    index,
+                    kx: c.clone().try_inverse().unwrap(),
+                    compliance_stderr: c.map(|v| 1e-3 * v.abs().max(1e-3 * c.amax())),
+                    compliance_m_per_n: c,
+                    q: q.clone(),
+                    loads: loads
+                        .iter()
+                        .map(|f| nullstiff_schemas::results::LoadPoint {
+                            force_n: f.clone(),
+                            ..Default::default()
+                        })
+                        .collect(),
+                    ..PostureFit::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn one_sided_loads_identify_the_joints_with_the_loaded_model_not_with_series_compliance() {
+        // The paper's protocol, one way along each axis, on a 7-DOF arm: the secants hold the loads'
+        // geometric stiffness, which series compliance puts into the joints.
+        for (preset, force_n) in [("sia10f", 40.0), ("iiwa14", 40.0)] {
+            let robot = Robot::preset(preset).unwrap();
+            let k = robot.nominal_joint_stiffness.clone().unwrap();
+            let postures: Vec<DVector<f64>> = [
+                [0.2, 0.5, 0.1, -1.2, 0.3, 0.8, 0.1],
+                [-0.4, 0.9, -0.6, -0.7, 1.1, -0.5, 0.4],
+                [0.9, 0.3, 0.8, -1.6, -0.9, 1.2, -0.3],
+                [-0.1, 1.2, 0.4, -0.4, 0.6, 0.3, 1.0],
+                [0.5, 0.7, -1.0, -1.1, -0.2, -1.0, -0.6],
+            ]
+            .iter()
+            .map(|q| DVector::from_column_slice(q))
+            .collect();
+            let loads = [
+                dvector![force_n, 0.0, 0.0],
+                dvector![0.0, force_n, 0.0],
+                dvector![0.0, 0.0, force_n],
+            ];
+            let fits = loaded_fits(&robot, &k, &postures, &loads);
+            let rows: Vec<PostureRows> = fits.iter().map(|f| posture_rows(&robot, f).unwrap()).collect();
+            let series = identify_rows(&robot, &rows.iter().collect::<Vec<_>>()).unwrap();
+            let loaded = identify_loaded(&robot, &fits, &rows, &series).unwrap();
+            // The last joint spins the tool about the TCP: no position task sees it.
+            let seen: Vec<usize> = (0..k.len() - 1).collect();
+            assert_eq!(loaded.at_bound, [k.len() - 1], "{preset}: {:?}", loaded.values);
+            let err = |js: &JointStiffness| -> f64 {
+                seen.iter()
+                    .map(|&i| (js.values[i].unwrap() / k[i] - 1.0).abs())
+                    .fold(0.0, f64::max)
+            };
+            // Round-off in the equilibria, through the 7-DOF design's conditioning, is what is left.
+            assert!(
+                err(&loaded) < 1e-5,
+                "{preset}: loaded identification off by {:.2e} (series {:.2e})",
+                err(&loaded),
+                err(&series)
+            );
+            assert!(
+                err(&series) > 1e-3,
+                "{preset}: the loads must matter: {:.2e}",
+                err(&series)
+            );
+            let id = loaded.identifiability.as_ref().unwrap();
+            let expected = if robot.has_inertials() {
+                IdentificationModel::LoadedWithGravity
+            } else {
+                IdentificationModel::Loaded
+            };
+            assert_eq!(id.model, expected, "{preset}");
+            let warning = series_warning(&robot, &series, &loaded).unwrap();
+            let worst = seen
+                .iter()
+                .copied()
+                .max_by(|&a, &b| {
+                    let off = |i: usize| (series.values[i].unwrap() / k[i] - 1.0).abs();
+                    off(a).total_cmp(&off(b))
+                })
+                .unwrap();
+            assert!(
+                warning.contains(&robot.joints()[worst].name),
+                "{preset}: {warning}"
+            );
+        }
+    }
+
+    #[test]
+    fn plus_minus_loads_identify_the_same_joints_with_either_model_to_second_order() {
+        let robot = robot();
+        let k = dvector![6e3, 4e3, 2e3];
+        let postures: Vec<DVector<f64>> = POSTURES.iter().map(|q| DVector::from_column_slice(q)).collect();
+        let loads = [
+            dvector![5.0, 0.0],
+            dvector![-5.0, 0.0],
+            dvector![0.0, 5.0],
+            dvector![0.0, -5.0],
+        ];
+        let fits = loaded_fits(&robot, &k, &postures, &loads);
+        let rows: Vec<PostureRows> = fits.iter().map(|f| posture_rows(&robot, f).unwrap()).collect();
+        let series = identify_rows(&robot, &rows.iter().collect::<Vec<_>>()).unwrap();
+        let loaded = identify_loaded(&robot, &fits, &rows, &series).unwrap();
+        for i in 0..3 {
+            assert_relative_eq!(loaded.values[i].unwrap(), k[i], max_relative = 1e-8);
+            assert_relative_eq!(series.values[i].unwrap(), k[i], max_relative = 1e-3);
         }
     }
 }

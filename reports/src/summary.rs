@@ -485,6 +485,7 @@ fn joints(input: &ReportInput) -> Section {
     )];
     if let Some(id) = &js.identifiability {
         paragraphs.push(format!("Identifiability: {id}"));
+        paragraphs.push(format!("Identified with {}.", id.model));
     }
     Section {
         id: "joints",

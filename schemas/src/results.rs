@@ -316,6 +316,37 @@ pub struct Identifiability {
     pub relative_stderr: Vec<f64>,
     /// Joint names that are poorly observed or not observed at all.
     pub poorly_observed: Vec<String>,
+    /// The model the compliances were fitted with; results written before it was recorded were
+    /// identified by series compliance.
+    #[serde(default)]
+    pub model: IdentificationModel,
+}
+
+/// What the identification fits the joint compliances cᵢ = 1/kᵢ with.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum IdentificationModel {
+    /// Series compliance alone, Cx = Σ cᵢ Jᵢ Jᵢᵀ: the loads' own geometric stiffness goes into the
+    /// joints.
+    #[default]
+    Series,
+    /// Each posture's measured compliance as the model's exact equilibrium under that posture's loads
+    /// gives it, fitted like the measurement: the loads' geometric stiffness (CCT) included.
+    Loaded,
+    /// [`Loaded`](Self::Loaded), and gravity's stiffness ∂g/∂q of a robot with link inertials.
+    LoadedWithGravity,
+}
+
+impl fmt::Display for IdentificationModel {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Series => "series compliance",
+            Self::Loaded => "series compliance with the loads' geometric stiffness (CCT)",
+            Self::LoadedWithGravity => {
+                "series compliance with the loads' geometric stiffness (CCT) and gravity's (∂g/∂q)"
+            }
+        })
+    }
 }
 
 /// JSON writes infinity as `null`; read it back as infinity.

@@ -13,8 +13,8 @@ use nullstiff_model::{
 };
 use nullstiff_reports::{RecorderRow, ReportInput};
 use nullstiff_schemas::results::{
-    ComparedPosture, Comparison, CriterionOptimum, Identifiability, JointStiffness, LoadPoint, Optimum,
-    PostureFit, StiffnessOrigin,
+    ComparedPosture, Comparison, CriterionOptimum, Identifiability, IdentificationModel, JointStiffness,
+    LoadPoint, Optimum, PostureFit, StiffnessOrigin,
 };
 use nullstiff_schemas::ros::TopicStats;
 
@@ -220,6 +220,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     condition: 4.2,
                     relative_stderr: vec![0.03 / 1.02; robot.dof()],
                     poorly_observed: Vec::new(),
+                    model: IdentificationModel::Loaded,
                 }),
                 at_bound: Vec::new(),
             },
