@@ -87,6 +87,7 @@ fn the_dynamics_match_pinocchio_on_the_iiwa14() -> Result<()> {
         String::from_utf8_lossy(&out.stderr)
     );
     ensure!(out.status.success(), "pinocchio disagrees:\n{text}");
+    println!("{text}");
     ensure!(text.contains("20 postures"), "{text}");
     Ok(())
 }

@@ -36,41 +36,39 @@ fn workspace(dir: &Path, dev_features: &str) -> Result<()> {
         &dir.join("run"),
         "#!/usr/bin/env bash\ndemo_packages=(-p app)\ncargo build --release \"${demo_packages[@]}\"\n",
     )?;
-    let package =
-        |name: &str| format!("[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2024\"\n");
-    write(
-        &dir.join("shared/Cargo.toml"),
-        &format!("{}\n[features]\nextra = []\n", package("shared")),
-    )?;
-    write(&dir.join("shared/src/lib.rs"), "")?;
-    write(
-        &dir.join("app/Cargo.toml"),
-        &format!(
-            "{}\n[dependencies]\nshared = {{ path = \"../shared\" }}\n",
-            package("app")
+    let dev = format!("[dev-dependencies]\nshared = {{ path = \"../shared\", features = [{dev_features}] }}");
+    let crates = [
+        ("shared", "[features]\nextra = []", "src/lib.rs", ""),
+        (
+            "app",
+            "[dependencies]\nshared = { path = \"../shared\" }",
+            "src/main.rs",
+            "fn main() {}\n",
         ),
-    )?;
-    write(&dir.join("app/src/main.rs"), "fn main() {}\n")?;
-    write(
-        &dir.join("tool/Cargo.toml"),
-        &format!(
-            "{}\n[dev-dependencies]\nshared = {{ path = \"../shared\", features = [{dev_features}] }}\n",
-            package("tool")
-        ),
-    )?;
-    write(&dir.join("tool/src/lib.rs"), "")?;
+        ("tool", dev.as_str(), "src/lib.rs", ""),
+    ];
+    for (name, tail, source, code) in crates {
+        let manifest =
+            format!("[package]\nname = \"{name}\"\nversion = \"0.1.0\"\nedition = \"2024\"\n\n{tail}\n");
+        write(&dir.join(name).join("Cargo.toml"), &manifest)?;
+        write(&dir.join(name).join(source), code)?;
+    }
     Ok(())
+}
+
+/// The guard's stdout and stderr, for a failure message.
+fn text(out: &Output) -> String {
+    format!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    )
 }
 
 #[test]
 fn the_test_build_compiles_the_demos_packages_with_the_demos_features() -> Result<()> {
     let out = check(&Path::new(env!("CARGO_MANIFEST_DIR")).join(".."))?;
-    ensure!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ensure!(out.status.success(), "{}", text(&out));
     Ok(())
 }
 
@@ -80,11 +78,7 @@ fn a_dev_dependency_that_adds_a_feature_to_a_demo_package_fails_the_guard() -> R
     workspace(dir.path(), "\"extra\"")?;
     let out = check(dir.path())?;
     let stdout = String::from_utf8_lossy(&out.stdout);
-    ensure!(
-        out.status.code() == Some(1),
-        "guard passed: {stdout}{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ensure!(out.status.code() == Some(1), "guard passed: {}", text(&out));
     ensure!(
         stdout.contains("shared v0.1.0 (target)"),
         "package not named: {stdout}"
@@ -101,11 +95,6 @@ fn a_dev_dependency_that_adds_a_feature_to_a_demo_package_fails_the_guard() -> R
     // The same dev-dependency without the feature changes nothing the demo builds.
     workspace(dir.path(), "")?;
     let out = check(dir.path())?;
-    ensure!(
-        out.status.success(),
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
+    ensure!(out.status.success(), "{}", text(&out));
     Ok(())
 }
