@@ -177,7 +177,8 @@ impl RobotDescription {
                     [leaf] => leaf.to_string(),
                     _ => {
                         return Err(ModelError::RobotFile(format!(
-                            "the URDF has {} leaf links ({}): choose the tip with --tip LINK",
+                            "the URDF has {} leaf links ({}): name the tip in a robot file (`[chain] type = \"urdf\"`, \
+                             `tip_link`)",
                             leaves.len(),
                             names(&leaves)
                         )));
@@ -197,7 +198,11 @@ impl RobotDescription {
             "# Made by nullstiff for the bare URDF `{name}`: base = its root link, tip = {how}.\n\
              name = {robot_name:?}\ntask = \"xyz\"\n\n[chain]\ntype = \"urdf\"\npath = {name:?}\n\
              base_link = {base:?}\ntip_link = {tip:?}\n",
-            how = if tip_given { "--tip" } else { "its one leaf link" },
+            how = if tip_given {
+                "the tip asked for"
+            } else {
+                "its one leaf link"
+            },
         );
         let parsed = RobotFile::parse(&robot_file)?;
         let files = vec![
@@ -455,7 +460,7 @@ mod tests {
         let spec = path.to_str().unwrap();
         let err = RobotDescription::read(spec).unwrap_err().to_string();
         assert!(
-            err.contains("2 leaf links (a, b)") && err.contains("--tip"),
+            err.contains("2 leaf links (a, b)") && err.contains("tip_link"),
             "{err}"
         );
         assert!(err.contains("two.urdf"), "the file is named: {err}");
