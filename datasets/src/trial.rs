@@ -3,8 +3,8 @@
 
 use nalgebra::{DVector, Vector3};
 use nullstiff_model::{
-    EquilibriumOptions, LoadDesign, PinvOptions, Robot, SelfMotionOptions, StiffnessMap, TaskAxis,
-    continue_self_motion, invert_spd, pinv, rows, static_equilibrium, tcp_stiffness,
+    EquilibriumOptions, LoadDesign, PinvOptions, Robot, SelfMotionOptions, TaskAxis, continue_self_motion,
+    invert_spd, pinv, rest_stiffness, rows, static_equilibrium,
 };
 use nullstiff_schemas::live::{
     JointStateSample, PositionSide, TcpPoseSample, TrialEventSample, WrenchSample,
@@ -268,14 +268,14 @@ impl Trial {
         self.phases.last().map(|p| p.end_ns).unwrap_or(0)
     }
 
-    /// The ground truth: joint stiffness, per posture the true Kx by series compliance at the unloaded
-    /// posture and the secant Kx a fit of this load set returns, the protocol, the noise model and the
+    /// The ground truth: joint stiffness, per posture the true Kx at the unloaded posture (series
+    /// compliance, with gravity's stiffness for a robot with inertials) and the secant Kx a fit of this load set returns, the protocol, the noise model and the
     /// joints' friction and backlash.
     pub fn ground_truth(&self) -> Result<GroundTruth> {
         let mut postures = Vec::with_capacity(self.postures.len());
         for (i, q) in self.postures.iter().enumerate() {
-            let j = self.robot.kinematics(q)?.jacobian();
-            let kx = tcp_stiffness(&j, &self.k_joint, StiffnessMap::SeriesCompliance)?;
+            // Gravity's stiffness is in the data of a robot with inertials, so it is in the truth too.
+            let kx = rest_stiffness(&self.robot, q, &self.k_joint)?;
             let (kx_secant_n_per_m, even_order) = match self.secant_fit(q)? {
                 Some((kx_secant, even)) => (Some(rows(&kx_secant)), even),
                 None => (None, Vec::new()),

@@ -445,4 +445,35 @@ mod tests {
             Matrix3::from_diagonal(&Vector3::new(0.0, 0.5, 0.5))
         );
     }
+
+    #[test]
+    fn the_rest_stiffness_with_gravity_is_the_equilibriums_tangent() {
+        // Kx from K + ∂g/∂q against central differences of the exact equilibrium under small forces.
+        let robot = iiwa();
+        let k = robot.nominal_joint_stiffness.clone().unwrap();
+        let q = postures()[1].clone();
+        let kx = crate::rest_stiffness(&robot, &q, &k).unwrap();
+        let x0 = robot.kinematics(&q).unwrap().tcp_position_m();
+        let h = 1e-3;
+        let mut c = DMatrix::zeros(3, 3);
+        for a in 0..3 {
+            let displaced = |sign: f64| {
+                let mut f = DVector::zeros(3);
+                f[a] = sign * h;
+                let eq = crate::static_equilibrium(&robot, &q, &k, &f, &Default::default()).unwrap();
+                robot.kinematics(&eq.q).unwrap().tcp_position_m() - x0
+            };
+            c.set_column(a, &((displaced(1.0) - displaced(-1.0)) / (2.0 * h)));
+        }
+        let c_model = kx.clone().try_inverse().unwrap();
+        assert_relative_eq!(c, c_model, max_relative = 1e-5, epsilon = 1e-12);
+        // And gravity's stiffness matters at this posture: series compliance alone differs.
+        let series = crate::tcp_stiffness(
+            &robot.kinematics(&q).unwrap().jacobian(),
+            &k,
+            crate::StiffnessMap::SeriesCompliance,
+        )
+        .unwrap();
+        assert!((&series - &kx).norm() / kx.norm() > 1e-4);
+    }
 }

@@ -66,6 +66,6 @@ pub use selfmotion::{
 };
 pub use stiffness::{
     CONDITION_LIMIT, Equilibrium, EquilibriumOptions, StiffnessMap, condition_number,
-    congruent_joint_stiffness, geometric_stiffness, invert_spd, loaded_compliance, series_compliance,
-    static_equilibrium, tcp_stiffness,
+    congruent_joint_stiffness, geometric_stiffness, invert_spd, loaded_compliance, rest_stiffness,
+    series_compliance, static_equilibrium, tcp_stiffness,
 };

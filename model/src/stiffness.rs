@@ -144,6 +144,27 @@ pub fn loaded_compliance(
     Ok(&j * inv * j.transpose())
 }
 
+/// The arm's TCP stiffness at rest at `q`, with gravity's own stiffness when the robot has link
+/// inertials: Kx = (J (K + ∂g/∂q)⁻¹ Jᵀ)⁻¹. Without inertials it is series compliance itself, computed
+/// as [`tcp_stiffness`] computes it.
+pub fn rest_stiffness(robot: &Robot, q: &DVector<f64>, k_joint: &DVector<f64>) -> Result<DMatrix<f64>> {
+    let j = robot.kinematics(q)?.jacobian();
+    if !robot.has_inertials() {
+        return tcp_stiffness(&j, k_joint, StiffnessMap::SeriesCompliance);
+    }
+    check_joint_stiffness(k_joint, robot.dof())?;
+    let k_eff = DMatrix::from_diagonal(k_joint) + robot.gravity_stiffness(q)?;
+    let condition = condition_number(&k_eff);
+    let Some(inv) = k_eff.try_inverse().filter(|_| condition <= CONDITION_LIMIT) else {
+        return Err(ModelError::IllConditioned {
+            what: "joint stiffness with gravity's, K + ∂g/∂q",
+            condition,
+            limit: CONDITION_LIMIT,
+        });
+    };
+    invert_spd(&(&j * inv * j.transpose()), "TCP compliance with gravity")
+}
+
 /// Tolerances of the equilibrium solver.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct EquilibriumOptions {
