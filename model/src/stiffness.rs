@@ -132,16 +132,20 @@ pub fn loaded_compliance(
     check_joint_stiffness(k_joint, state.dof())?;
     let kg = geometric_stiffness(state, force)?;
     let k_eff = DMatrix::from_diagonal(k_joint) - kg;
+    through_joints(&state.jacobian(), k_eff, "loaded joint stiffness K − K_g")
+}
+
+/// J K_eff⁻¹ Jᵀ for a joint stiffness K_eff that must be well conditioned (named `what` if not).
+fn through_joints(j: &DMatrix<f64>, k_eff: DMatrix<f64>, what: &'static str) -> Result<DMatrix<f64>> {
     let condition = condition_number(&k_eff);
     let Some(inv) = k_eff.try_inverse().filter(|_| condition <= CONDITION_LIMIT) else {
         return Err(ModelError::IllConditioned {
-            what: "loaded joint stiffness K − K_g",
+            what,
             condition,
             limit: CONDITION_LIMIT,
         });
     };
-    let j = state.jacobian();
-    Ok(&j * inv * j.transpose())
+    Ok(j * inv * j.transpose())
 }
 
 /// The arm's TCP stiffness at rest at `q`, with gravity's own stiffness when the robot has link
@@ -154,15 +158,8 @@ pub fn rest_stiffness(robot: &Robot, q: &DVector<f64>, k_joint: &DVector<f64>) -
     }
     check_joint_stiffness(k_joint, robot.dof())?;
     let k_eff = DMatrix::from_diagonal(k_joint) + robot.gravity_stiffness(q)?;
-    let condition = condition_number(&k_eff);
-    let Some(inv) = k_eff.try_inverse().filter(|_| condition <= CONDITION_LIMIT) else {
-        return Err(ModelError::IllConditioned {
-            what: "joint stiffness with gravity's, K + ∂g/∂q",
-            condition,
-            limit: CONDITION_LIMIT,
-        });
-    };
-    invert_spd(&(&j * inv * j.transpose()), "TCP compliance with gravity")
+    let c = through_joints(&j, k_eff, "joint stiffness with gravity's, K + ∂g/∂q")?;
+    invert_spd(&c, "TCP compliance with gravity")
 }
 
 /// Tolerances of the equilibrium solver.
