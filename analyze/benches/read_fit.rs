@@ -13,8 +13,8 @@ use std::io::Cursor;
 
 use criterion::{Criterion, criterion_group, criterion_main};
 use nullstiff_analyze::fit::{fit_posture, task_components};
-use nullstiff_analyze::read::{TopicMap, read_bytes};
-use nullstiff_analyze::segment::{SegmentOptions, align, segment};
+use nullstiff_analyze::read::{TopicMap, align, read_bytes, segment};
+use nullstiff_analyze::segment::SegmentOptions;
 use nullstiff_datasets::write::write_trial;
 use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
 

@@ -19,11 +19,12 @@ use crate::compare::{
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::{
-    PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, read_recording,
+    PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, align, read_recording,
+    segment,
 };
 use crate::segment::{
-    Aligned, MeanJoints, PostureSegment, SegmentOptions, Span, align, align_rows, posture_of_events,
-    posture_of_samples, segment,
+    Aligned, MeanJoints, PostureSegment, SegmentOptions, Span, align_rows, posture_of_events,
+    posture_of_samples,
 };
 
 /// A loop wider than this share of a load's displacement is reported with its cause.

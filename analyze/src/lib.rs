@@ -3,8 +3,8 @@
 //! Kx per posture; the model predicts Kx at the same postures, identifies the joint stiffness from all
 //! of them, and finds the null-space optimum.
 //!
-//! Main items: [`read::read_recording`] (one pass, one frame per role), [`segment::align`] and
-//! [`segment::segment`], [`fit::fit_posture`], [`compare::identify`], [`analysis::fit_file`] and
+//! Main items: [`read::read_recording`] (one pass, one frame per role), [`read::align`] and
+//! [`read::segment`], [`fit::fit_posture`], [`compare::identify`], [`analysis::fit_file`] and
 //! [`analysis::compare_files`] (the whole pipeline). The results are the shared types of
 //! [`nullstiff_schemas::results`]. Each command is a function taking its options struct
 //! ([`commands::FitOptions`], [`commands::CompareOptions`], [`predict::PredictOptions`],

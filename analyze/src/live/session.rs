@@ -29,8 +29,8 @@ use crate::analysis::{StiffnessSource, compare_fits, posture_warnings};
 use crate::compare::predict_series;
 use crate::fit::noise::variance_factor;
 use crate::fit::{PostureFit, fit_posture, task_components};
-use crate::read::LiveColumns;
-use crate::segment::{SegmentOptions, align, motion_threshold, segment};
+use crate::read::{LiveColumns, align, segment};
+use crate::segment::{SegmentOptions, motion_threshold};
 
 /// Samples kept before a posture's first sample, so that its first samples find their nearest
 /// tracker and joint samples as they do in the file.

@@ -3,8 +3,10 @@
 //! Three steps, one file each: `topics.rs` decides which channel carries which role, `walk.rs` reads the
 //! file's records and decodes the messages, and `frames.rs` builds the frames, with the column names of
 //! [`crate::columns`]. `stream.rs` reads an indexed trial posture by posture instead, in bounded memory.
+//! `recording.rs` hands a recording's columns to segmentation, which sits below the reader.
 
 mod frames;
+mod recording;
 mod stream;
 mod topics;
 mod walk;
@@ -17,6 +19,7 @@ use nullstiff_schemas::live::PositionSide;
 use nullstiff_schemas::ros::AnyMessage;
 use polars::prelude::DataFrame;
 
+pub use self::recording::{align, segment, trial_events};
 pub use self::stream::{PostureRows, PostureStream, PostureWindows, StreamEnd, StreamSegmentation, Streamed};
 pub use self::topics::TopicMap;
 use crate::error::{AnalyzeError, Result};
