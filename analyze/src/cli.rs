@@ -117,7 +117,8 @@ pub(crate) struct SegmentArgs {
     /// Automatic segmentation: joint speed (rad per sample) above which the robot moves.
     #[arg(long)]
     pub(crate) motion_threshold: Option<f64>,
-    /// Automatic segmentation: stationary clusters closer than this (rad) are one posture.
+    /// Automatic segmentation: stationary clusters closer than this (rad) are one posture [default:
+    /// twice the largest joint deflection under load in the data, at least 0.01].
     #[arg(long)]
     pub(crate) posture_tolerance: Option<f64>,
 }

@@ -388,3 +388,70 @@ fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
         );
     }
 }
+
+/// Issue 31, item 7: at 80 N a soft arm's link-side joints move by 0.025 rad under load, more than the
+/// 0.01 rad posture tolerance automatic segmentation used to fix, which then split every posture at
+/// its holds and found none with loads. The tolerance now follows the deflections the data show, in
+/// the streamed read and the whole-file read alike; a tolerance given still wins.
+#[test]
+fn issue_31_the_posture_tolerance_follows_the_deflections_of_a_soft_arm_at_80_n() {
+    let mut config = TrialConfig {
+        joint_stiffness_nm_per_rad: Some(vec![2.5e3, 1.5e3, 1.0e3]),
+        ..TrialConfig::default()
+    };
+    config.protocol.force_n = 80.0;
+    config.sensors.encoder_side = nullstiff_datasets::EncoderSide::Link;
+    let (path, trial) = trial_file("soft-80n", "sia10f-planar", config, keep);
+    let automatic = |tolerance| AnalysisOptions {
+        segment: SegmentOptions {
+            ignore_events: true,
+            posture_tolerance_rad: tolerance,
+            ..SegmentOptions::default()
+        },
+        ..AnalysisOptions::default()
+    };
+    let old = fit_file(&path, &automatic(Some(0.01)));
+    assert!(
+        old.as_ref()
+            .map_or(true, |(fit, _)| fit.postures.len() != trial.postures().len()),
+        "the fixed 0.01 rad tolerance should split these postures"
+    );
+    let streamed = fit_file(&path, &automatic(None)).unwrap().0;
+    // The trial's events give the postures the automatic segmentation must find.
+    let events = fit_file(&path, &AnalysisOptions::default()).unwrap().0;
+    let rec = nullstiff_analyze::read::read_recording(&path, &TopicMap::default()).unwrap();
+    let whole = nullstiff_analyze::analysis::fit_recording(&rec, &automatic(None))
+        .unwrap()
+        .0;
+    for fit in [&streamed, &whole] {
+        assert_eq!(fit.segmentation, "automatic");
+        assert_eq!(fit.postures.len(), trial.postures().len());
+        for p in &fit.postures {
+            let labels: Vec<&str> = p.loads.iter().map(|l| l.label.as_str()).collect();
+            assert_eq!(labels, ["x+", "x-", "y+", "y-"], "posture {}", p.index);
+            let nullstiff_analyze::analysis::TruthMatch::Matched { kx, .. } =
+                nullstiff_analyze::analysis::match_truth(fit, p)
+            else {
+                panic!("posture {} has no truth", p.index);
+            };
+            // 80 N on this arm is far from small: the third-order part of its stiffness, which ± loads
+            // do not separate, is 0.8–1.5 % of the tangent at zero load, whatever the segmentation.
+            let rel = (&p.kx - &kx).norm() / kx.norm();
+            assert!(
+                rel < 0.02,
+                "posture {} Kx {:.3} % off the truth",
+                p.index,
+                100.0 * rel
+            );
+            let by_events = &events.postures[p.index];
+            let rel = (&p.kx - &by_events.kx).norm() / by_events.kx.norm();
+            assert!(
+                rel < 1e-3,
+                "posture {} Kx {:.4} % off the events' fit",
+                p.index,
+                100.0 * rel
+            );
+        }
+    }
+    assert_eq!(streamed.postures, whole.postures);
+}

@@ -156,6 +156,28 @@ fn live_postures_equal_the_files_fit_without_trial_events() {
     std::fs::remove_file(path).ok();
 }
 
+/// Issue 31, item 7: a soft arm at 80 N, whose link-side joints move by 0.025 rad under load. The
+/// session learns the posture tolerance from the deflections as the loads come, as the file's
+/// segmentation does from all of them, and gives the file's postures.
+#[test]
+fn issue_31_live_postures_of_a_soft_arm_at_80_n_equal_the_files_fit() {
+    let mut config = TrialConfig {
+        postures: 3,
+        joint_stiffness_nm_per_rad: Some(vec![2.5e3, 1.5e3, 1.0e3]),
+        ..TrialConfig::default()
+    };
+    config.protocol.force_n = 80.0;
+    config.sensors.encoder_side = nullstiff_datasets::EncoderSide::Link;
+    let no_events = |s: Sample| (!matches!(s, Sample::Event(_))).then_some(s);
+    let (path, trial) = trial_file("live-soft", "sia10f-planar", config, no_events);
+    let (file, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
+    assert_eq!(file.postures.len(), 3);
+    let mut live = session("sia10f-planar", None);
+    let events = feed(&mut live, &trial, false);
+    assert_same_fits(&fitted(&events), &file.postures);
+    std::fs::remove_file(path).ok();
+}
+
 #[test]
 fn a_hold_too_noisy_for_the_target_interval_is_named_when_the_load_ends() {
     let config = TrialConfig {

@@ -10,7 +10,7 @@
 //!   plateau, as it ends the window in the file's segmentation.
 //! * **Without events**, a posture is a run of joint samples at rest (the file's motion threshold,
 //!   estimated from the joint steps so far), and it is over once the joints have left it by more than
-//!   the posture tolerance.
+//!   the posture tolerance (the file's rule, on the deflections under load so far).
 //! * **At the end of the data** (the rig's publishers are gone, or the view stops), the open posture
 //!   is fitted with what arrived.
 
@@ -30,7 +30,7 @@ use crate::compare::predict_series;
 use crate::fit::noise::variance_factor;
 use crate::fit::{PostureFit, fit_posture, task_components};
 use crate::read::{LiveColumns, align, segment};
-use crate::segment::{SegmentOptions, motion_threshold};
+use crate::segment::{Deflections, SegmentOptions, motion_threshold, posture_tolerance};
 
 /// Samples kept before a posture's first sample, so that its first samples find their nearest
 /// tracker and joint samples as they do in the file.
@@ -278,6 +278,8 @@ pub struct Session {
     open: Option<Open>,
     closing: Option<Closing>,
     motion: Motion,
+    /// The joints' deflections under load so far, for the posture tolerance.
+    deflections: Deflections,
     /// Joint vector of the last posture closed in automatic segmentation.
     last_closed_q: Option<DVector<f64>>,
     next_index: usize,
@@ -323,6 +325,7 @@ impl Session {
             open: None,
             closing: None,
             motion: Motion::default(),
+            deflections: Deflections::default(),
             last_closed_q: None,
             next_index: 0,
             fitted: Vec::new(),
@@ -499,7 +502,8 @@ impl Session {
     }
 
     fn on_joints(&mut self, q: &DVector<f64>, t_ns: i64, arrived: Instant) {
-        let tolerance = self.opts.segment.posture_tolerance_rad.unwrap_or(0.01);
+        self.deflections.joints(q.as_slice());
+        let tolerance = self.posture_tolerance();
         let at_rest = self.motion.push(q, t_ns, self.opts.segment.motion_threshold_rad);
         if let Some(open) = &mut self.open {
             let left = open.q_mean().is_some_and(|m| (q - m).amax() >= tolerance);
@@ -535,9 +539,18 @@ impl Session {
         }
     }
 
+    /// The posture tolerance given, or the file's rule on the deflections so far.
+    fn posture_tolerance(&self) -> f64 {
+        self.opts
+            .segment
+            .posture_tolerance_rad
+            .unwrap_or_else(|| posture_tolerance(self.deflections.largest_rad()))
+    }
+
     fn on_force(&mut self, f: Vector3<f64>, t_ns: i64) {
         let magnitude = f.norm();
         self.force_peak_n = self.force_peak_n.max(magnitude);
+        self.deflections.wrench(magnitude);
         let t_s = (t_ns.saturating_sub(self.traces.origin_ns)) as f64 * 1e-9;
         self.traces.force.push_back((t_s, magnitude));
         while self
@@ -831,7 +844,7 @@ impl Session {
             // The window may hold the end of the posture before and the start of the next; the
             // posture is the cluster at its joint vector with the most loads.
             let q = closing.open.q_mean();
-            let tolerance = self.opts.segment.posture_tolerance_rad.unwrap_or(0.01);
+            let tolerance = self.posture_tolerance();
             segments
                 .into_iter()
                 .filter(|s| q.as_ref().is_none_or(|q| (&s.q_rad - q).amax() < tolerance))

@@ -28,7 +28,8 @@ use super::walk::{ChannelCounts, Decoded, decode_chunk};
 use crate::columns::{DISPLACEMENT_M, POSITION_M};
 use crate::error::{AnalyzeError, Result};
 use crate::segment::{
-    EventWindow, SegmentOptions, Stationary, Streams, automatic_thresholds, event_postures, joint_step,
+    DeflectionScan, EventWindow, SegmentOptions, Stationary, Streams, automatic_thresholds, event_postures,
+    joint_step,
 };
 use crate::topic::TopicInfo;
 
@@ -313,15 +314,16 @@ impl PostureStream {
                 grouped: usize::MAX,
             },
             StreamSegmentation::Automatic(opts) => {
-                // Without a threshold given, a first pass reads the joints' steps for it.
-                let steps = match opts.motion_threshold_rad {
-                    Some(_) => Vec::new(),
-                    None => match self.joint_steps()? {
-                        Ok(steps) => steps,
+                // Without a threshold or a tolerance given, a first pass reads the joints' steps for
+                // the one and their deflections under load for the other.
+                let (steps, deflection) = match (opts.motion_threshold_rad, opts.posture_tolerance_rad) {
+                    (Some(_), Some(_)) => (Vec::new(), 0.0),
+                    (threshold, _) => match self.first_pass(threshold.is_none())? {
+                        Ok(found) => found,
                         Err(why) => return Ok(Streamed::Irregular(why)),
                     },
                 };
-                let (threshold, tolerance) = automatic_thresholds(&opts, || steps);
+                let (threshold, tolerance) = automatic_thresholds(&opts, || steps, || deflection);
                 Segmenter::Automatic {
                     stationary: Stationary::new(threshold, tolerance),
                     finished: false,
@@ -350,29 +352,37 @@ impl PostureStream {
         }))
     }
 
-    /// The joints' steps in file order (see [`joint_step`]), or why the file cannot be streamed.
-    fn joint_steps(&self) -> Result<std::result::Result<Vec<f64>, String>> {
-        let mut steps = Vec::new();
-        let mut joints = Decoded::default();
+    /// The joints' steps in file order (see [`joint_step`]; none unless `steps`) and their largest
+    /// deflection under load (see [`DeflectionScan`]), or why the file cannot be streamed.
+    fn first_pass(&self, steps: bool) -> Result<std::result::Result<(Vec<f64>, f64), String>> {
+        let mut found = Vec::new();
+        let mut scan = DeflectionScan::default();
+        let mut rows = Decoded::default();
         let mut last: Vec<f64> = Vec::new();
         let mut sample = Vec::new();
         self.chunks(|part| {
-            let before = joints.joints.len();
-            joints.append(part);
-            let cols = joints.joints.values();
-            for k in before..joints.joints.len() {
+            let before = rows.joints.len();
+            rows.append(part);
+            let wrench = rows.wrench.values();
+            if let [x, y, z, ..] = wrench {
+                scan.wrench(rows.wrench.stamps(), [x, y, z]);
+            }
+            let cols = rows.joints.values();
+            let columns: Vec<&[f64]> = cols.iter().map(|c| &c[before..]).collect();
+            scan.joints(&rows.joints.stamps()[before..], &columns);
+            for k in before..rows.joints.len() {
                 sample.clear();
                 sample.extend(cols.iter().map(|c| c[k]));
-                if !last.is_empty() {
-                    steps.push(joint_step(&last, &sample));
+                if steps && !last.is_empty() {
+                    found.push(joint_step(&last, &sample));
                 }
                 std::mem::swap(&mut last, &mut sample);
             }
             // Of the rows only the last joint sample is needed, and it is in `last`.
-            joints = joints.carrying();
+            rows = rows.carrying();
             Ok(None)
         })
-        .map(|irregular| irregular.map_or(Ok(steps), Err))
+        .map(|irregular| irregular.map_or(Ok((found, scan.finish())), Err))
     }
 
     /// Hands each chunk's rows to `each` in file order, decoded on up to 8 threads; stops at the

@@ -20,8 +20,9 @@ pub use self::align::{Aligned, JointRows, Streams, align_rows, align_streams, ne
 use self::plateaus::span_of;
 pub use self::plateaus::{posture_of_events, posture_of_samples};
 pub use self::postures::{
-    EventWindow, Stationary, TrialEvents, automatic_thresholds, event_postures, joint_step, motion_threshold,
-    stationary_clusters,
+    DEFAULT_POSTURE_TOLERANCE_RAD, DeflectionScan, Deflections, EventWindow, Stationary, TrialEvents,
+    automatic_thresholds, event_postures, joint_step, largest_deflection, motion_threshold,
+    posture_tolerance, stationary_clusters,
 };
 use crate::error::{AnalyzeError, Result};
 
@@ -77,7 +78,9 @@ pub struct PostureSegment {
 pub struct SegmentOptions {
     /// Joint speed (rad per joint sample) above which the robot is moving.
     pub motion_threshold_rad: Option<f64>,
-    /// Stationary runs closer than this (rad, max over joints) are one posture.
+    /// Stationary runs closer than this (rad, max over joints) are one posture; without it, twice the
+    /// largest joint deflection under load the data show, at least
+    /// [`DEFAULT_POSTURE_TOLERANCE_RAD`] ([`posture_tolerance`]).
     pub posture_tolerance_rad: Option<f64>,
     /// Ignore trial events even when present.
     pub ignore_events: bool,
@@ -126,11 +129,15 @@ fn from_events(events: &TrialEvents, a: &Aligned) -> Result<Vec<PostureSegment>>
 fn automatic(s: &Streams<'_>, a: &Aligned, opts: &SegmentOptions) -> Result<Vec<PostureSegment>> {
     let (jt, cols) = (s.joints_t_ns, &s.q_rad);
     let sample = |k: usize| -> Vec<f64> { cols.iter().map(|c| c[k]).collect() };
-    let (threshold, tolerance) = automatic_thresholds(opts, || {
-        (1..jt.len())
-            .map(|k| joint_step(&sample(k - 1), &sample(k)))
-            .collect()
-    });
+    let (threshold, tolerance) = automatic_thresholds(
+        opts,
+        || {
+            (1..jt.len())
+                .map(|k| joint_step(&sample(k - 1), &sample(k)))
+                .collect()
+        },
+        || largest_deflection(s.wrench_t_ns, s.force_n, jt, cols),
+    );
     let mut out = Vec::new();
     for (from, to) in stationary_clusters(jt, cols, threshold, tolerance) {
         let span = span_of(&a.t_ns, from, to);
@@ -148,7 +155,7 @@ mod tests {
 
     use super::align::mean_q;
     use super::plateaus::{force_windows, posture_from_windows, settled};
-    use super::testing::{aligned, posture_forces, zero_span};
+    use super::testing::{HOLD, RAMP, ZERO, aligned, posture_forces, zero_span};
     use super::*;
 
     /// The rows [`nearest_rows`]'s rule picks, by brute force: the last row strictly before each stamp
@@ -255,6 +262,55 @@ mod tests {
         // Reversed names take the columns in reverse.
         assert_eq!(means[1][0], means[0][2]);
         assert_ne!(means[0][0], means[0][2]);
+    }
+
+    /// Link-side joints under load: the deflection is the shift at load from the last sample at rest
+    /// force, a move at rest force is none, and streams handed over in parts give what they give whole.
+    #[test]
+    fn the_largest_deflection_is_the_shift_at_load_and_not_a_move_at_rest() {
+        let loads = [Vector3::new(10.0, 0.0, 0.0), Vector3::new(0.0, -10.0, 0.0)];
+        let (mut force, _) = posture_forces(0, &loads);
+        let moving = 30;
+        force.extend(vec![Vector3::zeros(); moving]);
+        let (second, _) = posture_forces(0, &loads);
+        force.extend(second);
+        let n = force.len();
+        let first = n - ZERO - 2 * (ZERO + 2 * RAMP + HOLD) - moving;
+        // Joints sampled at every other wrench sample, deflected by 3 mrad per 10 N; a move of 0.2 rad.
+        let t: Vec<i64> = (0..n as i64).map(|k| k * 1_000_000).collect();
+        let joints_t: Vec<i64> = t.iter().step_by(2).map(|t| t + 1).collect();
+        let q: Vec<f64> = joints_t
+            .iter()
+            .map(|&tj| {
+                let k = (tj / 1_000_000) as usize;
+                let place = if k < first {
+                    0.0
+                } else {
+                    0.2 * ((k - first) as f64 / moving as f64).min(1.0)
+                };
+                place + 3e-4 * force[k].norm()
+            })
+            .collect();
+        let other = vec![0.5; joints_t.len()];
+        let force_n: [Vec<f64>; 3] = std::array::from_fn(|a| force.iter().map(|f| f[a]).collect());
+        let forces = [&force_n[0][..], &force_n[1], &force_n[2]];
+        let whole = largest_deflection(&t, forces, &joints_t, &[&q, &other]);
+        // The holds ripple by ±1 %.
+        assert!((whole - 3e-3).abs() < 0.011 * 3e-3, "{whole}");
+        assert!((posture_tolerance(whole) - 0.01).abs() < 1e-12);
+        assert!((posture_tolerance(0.02) - 0.04).abs() < 1e-12);
+        // In parts of 37 wrench and 23 joint samples, the joints' parts running ahead.
+        let mut scan = DeflectionScan::default();
+        let (mut w, mut j) = (0, 0);
+        while w < t.len() || j < joints_t.len() {
+            let j_end = (j + 23).min(joints_t.len());
+            scan.joints(&joints_t[j..j_end], &[&q[j..j_end], &other[j..j_end]]);
+            j = j_end;
+            let w_end = (w + 37).min(t.len());
+            scan.wrench(&t[w..w_end], forces.map(|f| &f[w..w_end]));
+            w = w_end;
+        }
+        assert_eq!(scan.finish().to_bits(), whole.to_bits());
     }
 
     #[test]

@@ -160,13 +160,172 @@ impl Stationary {
     }
 }
 
-/// The motion threshold and posture tolerance of `opts`, the threshold derived from `steps` (see
-/// [`motion_threshold`]) unless given.
-pub fn automatic_thresholds(opts: &SegmentOptions, steps: impl FnOnce() -> Vec<f64>) -> (f64, f64) {
+/// The posture tolerance of automatic segmentation when neither `--posture-tolerance` nor the data
+/// say more (rad): stationary runs closer than this are one posture.
+pub const DEFAULT_POSTURE_TOLERANCE_RAD: f64 = 0.01;
+
+/// The posture tolerance for the largest joint deflection under load the data show (rad, see
+/// [`Deflections`]): twice that deflection, so that a hold's stationary run stays with its posture
+/// however soft the arm, and at least [`DEFAULT_POSTURE_TOLERANCE_RAD`]. Postures closer than that
+/// cannot be told from a load's deflection by the joints alone.
+pub fn posture_tolerance(largest_deflection_rad: f64) -> f64 {
+    (2.0 * largest_deflection_rad).max(DEFAULT_POSTURE_TOLERANCE_RAD)
+}
+
+/// The motion threshold and posture tolerance of `opts`: the threshold derived from `steps` (see
+/// [`motion_threshold`]) and the tolerance from the largest deflection (see [`posture_tolerance`])
+/// unless given.
+pub fn automatic_thresholds(
+    opts: &SegmentOptions,
+    steps: impl FnOnce() -> Vec<f64>,
+    largest_deflection_rad: impl FnOnce() -> f64,
+) -> (f64, f64) {
     let threshold = opts
         .motion_threshold_rad
         .unwrap_or_else(|| motion_threshold(steps()));
-    (threshold, opts.posture_tolerance_rad.unwrap_or(0.01))
+    let tolerance = opts
+        .posture_tolerance_rad
+        .unwrap_or_else(|| posture_tolerance(largest_deflection_rad()));
+    (threshold, tolerance)
+}
+
+/// A wrench sample below this share of the largest force so far, or below half of [`LOADED_MIN_N`],
+/// is at rest force (the first share of force windows' hysteresis).
+const REST_SHARE: f64 = 0.05;
+/// A wrench sample above this share of the largest force so far, and above [`LOADED_MIN_N`], is loaded
+/// (where force windows start a load).
+const LOADED_SHARE: f64 = 0.15;
+/// The smallest force that loads (N): below it, F/T bias and noise.
+const LOADED_MIN_N: f64 = 1.0;
+
+/// The largest joint deflection under load: how far a joint sample taken at load has moved from the
+/// last one taken at rest force (rad, max over joints). Link-side encoders move by the deflection as
+/// the force changes, while moves between postures happen at rest force, where the reference follows
+/// them. Fed the wrench and joint samples in stamp order ([`DeflectionScan`]); the largest force so far
+/// tells rest from load, so the estimate needs no second pass. Motor-side encoders show none.
+#[derive(Debug, Clone, Default)]
+pub struct Deflections {
+    /// The largest force magnitude so far (N).
+    peak_n: f64,
+    /// The force magnitude of the latest wrench sample (N).
+    force_n: f64,
+    /// The latest joint sample at rest force.
+    rest_rad: Vec<f64>,
+    largest_rad: f64,
+}
+
+impl Deflections {
+    /// The next wrench sample's force magnitude (N).
+    pub fn wrench(&mut self, force_n: f64) {
+        self.force_n = force_n;
+        self.peak_n = self.peak_n.max(force_n);
+    }
+
+    /// The next joint sample (rad).
+    pub fn joints(&mut self, q_rad: &[f64]) {
+        if self.force_n < (REST_SHARE * self.peak_n).max(0.5 * LOADED_MIN_N) {
+            self.rest_rad.clear();
+            self.rest_rad.extend_from_slice(q_rad);
+        } else if self.force_n >= LOADED_SHARE * self.peak_n
+            && self.force_n > LOADED_MIN_N
+            && self.rest_rad.len() == q_rad.len()
+        {
+            self.largest_rad = self.largest_rad.max(joint_step(&self.rest_rad, q_rad));
+        }
+    }
+
+    /// The largest deflection so far (rad).
+    pub fn largest_rad(&self) -> f64 {
+        self.largest_rad
+    }
+}
+
+/// The largest deflection ([`Deflections`]) of whole streams: wrench stamps (ns) and force x, y, z (N,
+/// any frame), joint stamps and one column per joint (rad), each sorted; a joint sample is taken after
+/// the wrench samples stamped at or before it, as [`DeflectionScan`] takes them.
+pub fn largest_deflection(
+    wrench_t_ns: &[i64],
+    force_n: [&[f64]; 3],
+    joints_t_ns: &[i64],
+    q_rad: &[&[f64]],
+) -> f64 {
+    let mut deflections = Deflections::default();
+    let mut sample = Vec::with_capacity(q_rad.len());
+    let mut w = 0;
+    for (k, &t) in joints_t_ns.iter().enumerate() {
+        while w < wrench_t_ns.len() && wrench_t_ns[w] <= t {
+            deflections.wrench(magnitude(force_n, w));
+            w += 1;
+        }
+        sample.clear();
+        sample.extend(q_rad.iter().map(|c| c[k]));
+        deflections.joints(&sample);
+    }
+    deflections.largest_rad()
+}
+
+fn magnitude([x, y, z]: [&[f64]; 3], k: usize) -> f64 {
+    (x[k] * x[k] + y[k] * y[k] + z[k] * z[k]).sqrt()
+}
+
+/// [`Deflections`] fed in stamp order from wrench and joint samples that arrive in parts, each stream
+/// sorted: a sample is taken once the other stream has reached its stamp (a joint sample after the
+/// wrench samples stamped at or before it), so the parts give what one merge of the whole streams
+/// gives.
+#[derive(Debug, Clone, Default)]
+pub struct DeflectionScan {
+    deflections: Deflections,
+    wrench: std::collections::VecDeque<(i64, f64)>,
+    /// Joint samples waiting, their values one after another.
+    joints: std::collections::VecDeque<(i64, usize)>,
+    values: std::collections::VecDeque<f64>,
+    sample: Vec<f64>,
+}
+
+impl DeflectionScan {
+    /// Wrench samples: stamps (ns) and force x, y, z (N, any frame).
+    pub fn wrench(&mut self, t_ns: &[i64], force_n: [&[f64]; 3]) {
+        for (k, &t) in t_ns.iter().enumerate() {
+            self.wrench.push_back((t, magnitude(force_n, k)));
+        }
+        self.merge(false);
+    }
+
+    /// Joint samples: stamps (ns) and one column per joint (rad).
+    pub fn joints(&mut self, t_ns: &[i64], q_rad: &[&[f64]]) {
+        for (k, &t) in t_ns.iter().enumerate() {
+            self.joints.push_back((t, q_rad.len()));
+            self.values.extend(q_rad.iter().map(|c| c[k]));
+        }
+        self.merge(false);
+    }
+
+    /// The largest deflection of all the samples given.
+    pub fn finish(mut self) -> f64 {
+        self.merge(true);
+        self.deflections.largest_rad()
+    }
+
+    fn merge(&mut self, at_end: bool) {
+        loop {
+            let joints_first = match (self.wrench.front(), self.joints.front()) {
+                (Some(&(w, _)), Some(&(j, _))) => j < w,
+                (None, Some(_)) if at_end => true,
+                (Some(_), None) if at_end => false,
+                _ => return,
+            };
+            if joints_first {
+                let Some((_, n)) = self.joints.pop_front() else {
+                    return;
+                };
+                self.sample.clear();
+                self.sample.extend(self.values.drain(..n.min(self.values.len())));
+                self.deflections.joints(&self.sample);
+            } else if let Some((_, force_n)) = self.wrench.pop_front() {
+                self.deflections.wrench(force_n);
+            }
+        }
+    }
 }
 
 /// Trial events as columns, sorted by stamp.
