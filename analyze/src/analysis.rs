@@ -99,6 +99,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
     // of MB). The joints are not copied per sample: a segment's mean is taken from the stream's.
     let (send, receive) = std::sync::mpsc::sync_channel::<(PostureSegment, Aligned)>(0);
     let mut align_warnings = None;
+    let mut segment_warnings = Vec::new();
     let (streamed, fitted) = std::thread::scope(|scope| {
         let fitter = scope.spawn(|| -> Result<Vec<PostureFit>> {
             receive
@@ -129,6 +130,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
                 return Ok(());
             };
             segmented += 1;
+            segment_warnings.extend(segment.warnings.iter().cloned());
             send.send((segment, aligned))
                 .map_err(|_| AnalyzeError::Segmentation("the posture fitter stopped".into()))
         });
@@ -148,6 +150,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
     }
     let mut warnings = end.warnings;
     warnings.extend(align_warnings.unwrap_or_default());
+    warnings.extend(segment_warnings);
     Ok(Some(file_fit(&path, &end.extras, robot, how, postures, warnings)))
 }
 
@@ -175,6 +178,7 @@ pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit
         )));
     }
     all_warnings.append(&mut warnings);
+    all_warnings.extend(segments.iter().flat_map(|s| s.warnings.iter().cloned()));
     Ok(file_fit(
         &rec.path,
         &rec.extras,

@@ -25,6 +25,7 @@ pub mod compare;
 mod error;
 pub mod fit;
 pub mod live;
+pub mod noise;
 pub mod paper;
 pub mod predict;
 pub mod read;

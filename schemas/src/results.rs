@@ -96,6 +96,14 @@ pub struct LoadPoint {
     pub displacement_m: DVector<f64>,
     /// Wrench samples in the hold.
     pub samples: usize,
+    /// From the hold's start (its first sample at 97 % of the force) to its first sample used, once
+    /// the TCP had settled (s).
+    #[serde(default)]
+    pub settled_after_s: f64,
+    /// From the end of the unloading ramp (the zero window's first sample) to the first sample used
+    /// of the zero plateau after the load (s); 0 without one.
+    #[serde(default)]
+    pub zero_settled_after_s: f64,
 }
 
 /// The fit of the TCP stiffness at one posture. An empty (0×0) matrix means "not measured".
@@ -510,6 +518,15 @@ mod tests {
         assert_eq!(json["kx_stderr"], serde_json::json!([]));
         let back: PostureFit = serde_json::from_value(json).unwrap();
         assert_eq!(back, fit);
+    }
+
+    #[test]
+    fn a_load_written_before_the_settling_test_reads_as_used_from_its_start() {
+        let old: LoadPoint = serde_json::from_str(
+            r#"{"label": "x+", "force_n": [40.0], "displacement_m": [1e-3], "samples": 500}"#,
+        )
+        .unwrap();
+        assert_eq!((old.settled_after_s, old.zero_settled_after_s), (0.0, 0.0));
     }
 
     #[test]

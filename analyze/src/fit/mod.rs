@@ -4,7 +4,7 @@
 //! least squares under the posture's correlated noise ([`noise`]). The ramps give the hysteresis and the
 //! elastic Kx (`hysteresis.rs`).
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::{DMatrix, DVector, Vector3};
 use nullstiff_model::{LoadDesign, Robot, TaskAxis, invert_spd};
 
 use crate::error::{AnalyzeError, Result};
@@ -35,7 +35,10 @@ pub fn task_components(robot: &Robot) -> Result<Vec<usize>> {
 }
 
 mod hysteresis;
-pub mod noise;
+/// The AR(1) noise model, below the fit since segmentation's settling test uses it too.
+pub use crate::noise;
+#[cfg(test)]
+mod settling_tests;
 #[cfg(test)]
 pub(crate) mod simulate;
 
@@ -44,8 +47,9 @@ use noise::NoiseModel;
 
 /// How the intervals are computed, as the output says it.
 pub const INTERVAL_METHOD: &str = "generalised least squares on plateau means; each mean's variance from \
-an AR(1) noise model per axis (pooled over the posture's plateaus, demeaning bias corrected), zero-plateau \
-references included; normal 95 % quantile";
+an AR(1) noise model per axis (pooled over the posture's plateaus, demeaning bias corrected), plus, for a \
+plateau cut where the TCP had settled, the bound on the transient left; zero-plateau references included; \
+normal 95 % quantile";
 
 /// The plateaus' means and residual series of one posture.
 struct SpanStats {
@@ -160,19 +164,22 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         .first()
         .map_or(0, |p| a.t_ns.get(p.zero_before.start).copied().unwrap_or(0));
     // The posture's plateaus, each once: a zero plateau after one load is the one before the next.
+    // Each with the transient its settling may have left (per base axis, m).
     let mut spans: Vec<Span> = Vec::new();
-    let mut index_of = |s: Span| match spans.iter().position(|&x| x == s) {
+    let mut drifts: Vec<Vector3<f64>> = Vec::new();
+    let mut index_of = |s: Span, drift: Vector3<f64>| match spans.iter().position(|&x| x == s) {
         Some(k) => k,
         None => {
             spans.push(s);
+            drifts.push(drift);
             spans.len() - 1
         }
     };
     let mut layout = Vec::new();
     for p in &segment.plateaus {
-        let hold = index_of(p.span);
-        let before = index_of(p.zero_before);
-        let after = p.zero_after.map(&mut index_of);
+        let hold = index_of(p.span, p.settling.hold.drift_m);
+        let before = index_of(p.zero_before, p.settling.zero_before.drift_m);
+        let after = p.zero_after.map(|s| index_of(s, p.settling.zero_after.drift_m));
         layout.push((hold, before, after));
     }
     let stats: Vec<SpanStats> = spans
@@ -200,6 +207,8 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
             force_n: f.clone(),
             displacement_m: x.clone(),
             samples: p.span.len(),
+            settled_after_s: p.settling.hold.after_s,
+            zero_settled_after_s: p.zero_after.map_or(0.0, |_| p.settling.zero_after.after_s),
         })
         .collect();
     let load_condition = check_span(&forces, m, components, segment.index)?;
@@ -227,9 +236,18 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         let Some(model) = NoiseModel::estimate(&series, m) else {
             break;
         };
+        // What a plateau's settling left is bounded, not fitted (`segment::settle`): its bound is
+        // added to the variance of the plateau's mean, as independent of the noise.
         let covariances: Vec<DMatrix<f64>> = stats
             .iter()
-            .map(|s| model.mean_covariance(s.tracker.len()))
+            .zip(&drifts)
+            .map(|(s, drift)| {
+                let mut covariance = model.mean_covariance(s.tracker.len());
+                for (i, &axis) in components.iter().enumerate() {
+                    covariance[(i, i)] += drift[axis] * drift[axis];
+                }
+                covariance
+            })
             .collect();
         let k = loads.len();
         let mut sigma = DMatrix::<f64>::zeros(k * m, k * m);
@@ -641,7 +659,7 @@ fn direction_name(v: &DVector<f64>, components: &[usize], names: &[&str; 3]) -> 
 
 #[cfg(test)]
 mod tests {
-    use nalgebra::{DVector, Matrix3, Vector3};
+    use nalgebra::{DVector, Matrix3};
 
     use super::*;
     use crate::segment::Plateau;
@@ -685,6 +703,7 @@ mod tests {
                 },
                 zero_before: zero(start - ZERO),
                 zero_after: Some(zero(start + HOLD)),
+                settling: Default::default(),
             });
         }
         let t_ns: Vec<i64> = (0..applied.len() as i64).map(|i| i * 1_000_000).collect();
@@ -706,6 +725,7 @@ mod tests {
             index: 3,
             q_rad: DVector::from_vec(vec![0.4, -0.2]),
             plateaus,
+            warnings: Vec::new(),
         };
         (aligned, segment)
     }

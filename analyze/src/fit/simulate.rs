@@ -1,6 +1,8 @@
 //! In-memory postures for the fit's calibration tests: a linear compliance under a load protocol, with
 //! the noise a real rig has (AR(1) tracker and F/T noise), sampled as a rig samples it (F/T at 1 kHz,
-//! tracker at 250 Hz) and segmented as the schedule says. No MCAP, so hundreds of postures stay fast.
+//! tracker at 250 Hz) and segmented as the schedule says, or by segmentation itself. The arm follows
+//! the force at once, or through a position servo's mode ([`Servo`]) that is still settling when a
+//! hold begins. No MCAP, so hundreds of postures stay fast.
 
 use nalgebra::{DMatrix, DVector, Vector3};
 use rand::SeedableRng;
@@ -83,6 +85,35 @@ impl Ar1 {
     }
 }
 
+/// A position servo's response to the force: one mode of natural frequency `omega_rad_s` and damping
+/// ratio `zeta`, so that the displacement is C·y with ÿ = ω²(F − y) − 2ζω ẏ. After a ramp it lags the
+/// static C·F by about 2ζ/ω of the ramp's time and decays towards it like exp(−ζωt) (under-damped) or
+/// with the slow pole ω(ζ − √(ζ²−1)) (over-damped).
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Servo {
+    /// Natural frequency (rad/s).
+    pub(crate) omega_rad_s: f64,
+    /// Damping ratio.
+    pub(crate) zeta: f64,
+}
+
+impl Servo {
+    /// One step of `dt_s` of the mode, by RK4, with the force held.
+    fn step(&self, y: &mut Vector3<f64>, v: &mut Vector3<f64>, f: &Vector3<f64>, dt_s: f64) {
+        let (w, z) = (self.omega_rad_s, self.zeta);
+        let accel = |y: &Vector3<f64>, v: &Vector3<f64>| (f - y) * (w * w) - v * (2.0 * z * w);
+        let (k1y, k1v) = (*v, accel(y, v));
+        let (y2, v2) = (*y + k1y * (dt_s / 2.0), *v + k1v * (dt_s / 2.0));
+        let (k2y, k2v) = (v2, accel(&y2, &v2));
+        let (y3, v3) = (*y + k2y * (dt_s / 2.0), *v + k2v * (dt_s / 2.0));
+        let (k3y, k3v) = (v3, accel(&y3, &v3));
+        let (y4, v4) = (*y + k3y * dt_s, *v + k3v * dt_s);
+        let (k4y, k4v) = (v4, accel(&y4, &v4));
+        *y += (k1y + k2y * 2.0 + k3y * 2.0 + k4y) * (dt_s / 6.0);
+        *v += (k1v + k2v * 2.0 + k3v * 2.0 + k4v) * (dt_s / 6.0);
+    }
+}
+
 /// One posture: displacement C·F (m) of the applied loads (N, base frame, x y z), measured with noise.
 /// Returns the aligned samples and the segment with the holds, windows and settled zero plateaus.
 pub(crate) fn posture(
@@ -91,6 +122,21 @@ pub(crate) fn posture(
     loads_n: &[Vector3<f64>],
     schedule: Schedule,
     noise: Noise,
+    seed: u64,
+) -> (Aligned, PostureSegment) {
+    posture_with_servo(c_m_per_n, components, loads_n, schedule, noise, None, seed)
+}
+
+/// [`posture`] of an arm whose displacement follows the force through `servo` (quasi-static
+/// without): the segment's holds start where the force reaches its plateau, its zero plateaus 10 %
+/// into theirs, as segmentation without a settling test found them.
+pub(crate) fn posture_with_servo(
+    c_m_per_n: &DMatrix<f64>,
+    components: &[usize],
+    loads_n: &[Vector3<f64>],
+    schedule: Schedule,
+    noise: Noise,
+    servo: Option<Servo>,
     seed: u64,
 ) -> (Aligned, PostureSegment) {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
@@ -136,8 +182,24 @@ pub(crate) fn posture(
     let mut tracker_t_ns = Vec::with_capacity(n);
     let mut t_ns = Vec::with_capacity(n);
     let mut played = Vector3::<f64>::zeros();
+    // The servo's filtered force and its rate, integrated at the wrench rate (1 ms) with the applied
+    // force interpolated between tracker samples.
+    let (mut y, mut v) = (Vector3::<f64>::zeros(), Vector3::<f64>::zeros());
     for (k, f) in applied.iter().enumerate() {
-        let elastic = c3 * f;
+        // The displacement at this tracker sample's instant; then on to the next one.
+        let effective = match servo {
+            Some(servo) => {
+                let now = y;
+                let next = applied.get(k + 1).unwrap_or(f);
+                for w in 0..wpt {
+                    let held = f + (next - f) * (w as f64 / wpt as f64);
+                    servo.step(&mut y, &mut v, &held, 1e-3);
+                }
+                now
+            }
+            None => *f,
+        };
+        let elastic = c3 * effective;
         played =
             Vector3::from_fn(|a, _| played[a].clamp(elastic[a] - noise.play_m, elastic[a] + noise.play_m));
         let x = x0 + played + Vector3::from_fn(|a, _| tracker[a].next(&mut rng));
@@ -172,6 +234,7 @@ pub(crate) fn posture(
             },
             zero_before: zero(w0 - schedule.zero),
             zero_after: Some(zero(w1)),
+            settling: Default::default(),
         })
         .collect();
     let aligned = Aligned {
@@ -185,6 +248,7 @@ pub(crate) fn posture(
         index: 0,
         q_rad: DVector::from_element(1, 0.3),
         plateaus,
+        warnings: Vec::new(),
     };
     (aligned, segment)
 }

@@ -854,6 +854,8 @@ impl Session {
             crate::AnalyzeError::Segmentation(format!("no load plateaus were found for posture {index}"))
         })?;
         chosen.index = index;
+        let mut warnings = warnings;
+        warnings.append(&mut chosen.warnings);
         Ok((fit_posture(&aligned, &chosen, &self.components)?, warnings))
     }
 

@@ -7,10 +7,13 @@
 //!   clusters, with the thresholds derived from the data.
 //! - `plateaus.rs`: each posture's zero and load windows by the force magnitude, its holds and the zero
 //!   plateaus they are referenced to.
+//! - `settle.rs`: only settled samples: each hold and zero plateau used from where the test of its
+//!   displacement against its own noise finds no transient left.
 
 mod align;
 mod plateaus;
 mod postures;
+pub mod settle;
 #[cfg(test)]
 pub(crate) mod testing;
 
@@ -18,12 +21,15 @@ use nalgebra::DVector;
 
 pub use self::align::{Aligned, JointRows, Streams, align_rows, align_streams, nearest_rows};
 use self::plateaus::span_of;
+#[cfg(test)]
+pub(crate) use self::plateaus::unsettled_posture_of_samples;
 pub use self::plateaus::{posture_of_events, posture_of_samples};
 pub use self::postures::{
     DEFAULT_POSTURE_TOLERANCE_RAD, DeflectionScan, Deflections, EventWindow, Stationary, TrialEvents,
     automatic_thresholds, event_postures, joint_step, largest_deflection, motion_threshold,
     posture_tolerance, stationary_clusters,
 };
+pub use self::settle::{PlateauSettling, Settling};
 use crate::error::{AnalyzeError, Result};
 
 /// A contiguous run of aligned samples, `[start, end)`.
@@ -60,6 +66,8 @@ pub struct Plateau {
     pub zero_before: Span,
     /// Zero plateau after the load, if any.
     pub zero_after: Option<Span>,
+    /// How the hold and the zero plateaus settled: the spans above start where they had.
+    pub settling: PlateauSettling,
 }
 
 /// One null-space posture of the trial.
@@ -71,6 +79,8 @@ pub struct PostureSegment {
     pub q_rad: DVector<f64>,
     /// Its load plateaus.
     pub plateaus: Vec<Plateau>,
+    /// What its segmentation warns about (a plateau that did not settle).
+    pub warnings: Vec<String>,
 }
 
 /// Thresholds of automatic segmentation; `None` derives them from the data.

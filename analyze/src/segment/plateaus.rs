@@ -5,10 +5,10 @@ use nalgebra::Vector3;
 
 use super::align::mean_q;
 use super::postures::EventWindow;
+use super::settle::{Load, PlateauSettling, Settler, Settling};
 use super::{Aligned, MeanJoints, Plateau, PostureSegment, Span};
 use crate::error::Result;
 
-/// The samples in `[from, to)`; empty, never inverted, when a foreign file's events run backwards.
 /// The samples in `[from, to)`; empty, never inverted, when a foreign file's events run backwards.
 pub(super) fn span_of(t: &[i64], from: i64, to: i64) -> Span {
     let start = t.partition_point(|&x| x < from);
@@ -63,49 +63,139 @@ fn hold_of(window: Span, a: &Aligned) -> Option<Span> {
     })
 }
 
+/// A posture from its windows: each load's hold and the zero plateaus around it, their starts moved
+/// past any transient ([`Settler`]).
 pub(super) fn posture_from_windows(
     index: usize,
     windows: &[(String, Span)],
     a: &Aligned,
     joints: MeanJoints<'_>,
 ) -> Result<PostureSegment> {
-    let mut plateaus = Vec::new();
-    let mut zeros = Vec::new();
+    posture_settled_or_not(index, windows, a, joints, true)
+}
+
+/// [`posture_of_samples`] as it was without the settling test: holds from 97 % of their force, zero
+/// plateaus 10 % into their windows. What the tests measure the settling test against.
+#[cfg(test)]
+pub(crate) fn unsettled_posture_of_samples(a: &Aligned, span: Span) -> Result<Option<PostureSegment>> {
+    let windows = force_windows(a, span);
+    let segment = posture_settled_or_not(0, &windows, a, MeanJoints::Aligned, false)?;
+    Ok((!segment.plateaus.is_empty()).then_some(segment))
+}
+
+fn posture_settled_or_not(
+    index: usize,
+    windows: &[(String, Span)],
+    a: &Aligned,
+    joints: MeanJoints<'_>,
+    settle: bool,
+) -> Result<PostureSegment> {
+    // The candidates: each zero window without its first and last 10 % (the ramps' edges), each hold
+    // from 97 % of its force. The settling test only moves their starts later, so a trial without
+    // transients keeps them.
+    let zero_windows: Vec<Span> = windows
+        .iter()
+        .filter(|(l, s)| is_zero_label(l) && !s.is_empty())
+        .map(|(_, s)| *s)
+        .collect();
+    let mut loads = Vec::new();
     for (k, (label, span)) in windows.iter().enumerate() {
-        if span.is_empty() {
-            continue;
-        }
-        if is_zero_label(label) {
-            zeros.push(settled(*span));
+        if span.is_empty() || is_zero_label(label) {
             continue;
         }
         let before = windows[..k]
             .iter()
             .rev()
             .find(|(l, s)| is_zero_label(l) && !s.is_empty())
-            .map(|(_, s)| settled(*s));
+            .map(|(_, s)| *s);
         let after = windows[k + 1..]
             .iter()
             .find(|(l, s)| is_zero_label(l) && !s.is_empty())
-            .map(|(_, s)| settled(*s));
+            .map(|(_, s)| *s);
         let (Some(zero_before), Some(hold)) = (before.or(after), hold_of(*span, a)) else {
             continue;
         };
-        plateaus.push(Plateau {
-            label: label.clone(),
-            span: hold,
-            window: *span,
+        loads.push((
+            label.clone(),
+            *span,
+            hold,
             zero_before,
-            zero_after: after.filter(|_| before.is_some()),
+            after.filter(|_| before.is_some()),
+        ));
+    }
+    let candidates: Vec<Load> = loads
+        .iter()
+        .map(|&(_, _, hold, before, after)| Load {
+            hold,
+            zero_before: settled(before),
+            zero_after: after.map(settled),
+        })
+        .collect();
+    let spans: Vec<Span> = zero_windows
+        .iter()
+        .map(|&w| settled(w))
+        .chain(candidates.iter().map(|l| l.hold))
+        .collect();
+    let settler = Settler::new(a, &candidates, &spans);
+    let settle = |span: Span, from: usize, load: Option<usize>| match settle {
+        true => settler.settle(span, from, load),
+        false => (span, Settling::untested(a, from, span.start)),
+    };
+    let zeros: Vec<(Span, Span, Settling)> = zero_windows
+        .iter()
+        .map(|&w| {
+            let (span, settling) = settle(settled(w), w.start, None);
+            (w, span, settling)
+        })
+        .collect();
+    let zero_of = |window: Span| {
+        zeros
+            .iter()
+            .find(|(w, _, _)| *w == window)
+            .map_or((settled(window), Settling::default()), |&(_, s, settling)| {
+                (s, settling)
+            })
+    };
+    let mut warnings = Vec::new();
+    let mut plateaus = Vec::new();
+    for (k, (label, window, hold, before, after)) in loads.into_iter().enumerate() {
+        let (span, hold_settling) = settle(hold, hold.start, Some(k));
+        let (zero_before, before_settling) = zero_of(before);
+        let after = after.map(zero_of);
+        if !hold_settling.settled {
+            warnings.push(format!(
+                "posture {index} {label}: the TCP was still settling halfway through the hold; its \
+                 second half is used"
+            ));
+        }
+        if after.is_some_and(|(_, s)| !s.settled) {
+            warnings.push(format!(
+                "posture {index}: the TCP was still settling halfway through the zero plateau after \
+                 {label}; its second half is used"
+            ));
+        }
+        plateaus.push(Plateau {
+            label,
+            span,
+            window,
+            zero_before,
+            zero_after: after.map(|(s, _)| s),
+            settling: PlateauSettling {
+                hold: hold_settling,
+                zero_before: before_settling,
+                zero_after: after.map(|(_, s)| s).unwrap_or_default(),
+            },
         });
     }
+    let zero_spans: Vec<Span> = zeros.iter().map(|&(_, s, _)| s).collect();
     Ok(PostureSegment {
         index,
         q_rad: match joints {
-            MeanJoints::Aligned => mean_q(a, &zeros),
-            MeanJoints::Streams(rows, streams) => rows.mean(streams, &zeros),
+            MeanJoints::Aligned => mean_q(a, &zero_spans),
+            MeanJoints::Streams(rows, streams) => rows.mean(streams, &zero_spans),
         },
         plateaus,
+        warnings,
     })
 }
 

@@ -101,6 +101,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                         force_n: f,
                         displacement_m: x,
                         samples: 500,
+                        ..LoadPoint::default()
                     });
                 }
             }
