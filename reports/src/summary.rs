@@ -2,7 +2,7 @@
 //! text; each writer escapes it for its format.
 
 use nalgebra::{DMatrix, DVector};
-use nullstiff_schemas::results::ComparedPosture;
+use nullstiff_schemas::results::{ComparedPosture, LoadPoint, PostureFit};
 
 use crate::escape::{num, opt};
 use crate::input::ReportInput;
@@ -244,6 +244,20 @@ fn recorder(input: &ReportInput) -> Section {
     s
 }
 
+/// The longest a posture's holds and zero plateaus were dropped for, after their force plateau
+/// began, until the TCP had settled.
+fn settled_after(fit: &PostureFit) -> String {
+    let longest = |f: fn(&LoadPoint) -> f64| fit.loads.iter().map(f).fold(0.0, f64::max);
+    match fit.loads.is_empty() {
+        true => "–".to_string(),
+        false => format!(
+            "{:.2} / {:.2}",
+            longest(|l| l.settled_after_s),
+            longest(|l| l.zero_settled_after_s)
+        ),
+    }
+}
+
 fn postures(input: &ReportInput) -> Section {
     let rows = input
         .comparison
@@ -264,6 +278,7 @@ fn postures(input: &ReportInput) -> Section {
                     format!("{} ({})", p.fit.protocol.loads.join(", "), p.fit.protocol.sides)
                 },
                 num(p.fit.effective_samples),
+                settled_after(&p.fit),
                 num(p.error_rel),
                 opt(p.error_rel_loo),
                 opt(p.error_rel_true),
@@ -287,7 +302,9 @@ fn postures(input: &ReportInput) -> Section {
     {
         paragraphs.push(format!(
             "Intervals: {method}. Effective samples are the independent samples the holds are worth \
-             once the noise's correlation in time is accounted for."
+             once the noise's correlation in time is accounted for. Settled after: the longest time a \
+             hold (from its force plateau) or a zero plateau (from the end of unloading) was not used \
+             because the TCP was still settling."
         ));
     }
     Section {
@@ -306,6 +323,7 @@ fn postures(input: &ReportInput) -> Section {
                 "load condition",
                 "loads",
                 "effective samples",
+                "settled after (s), holds / zeros",
                 "rel. error vs prediction",
                 "rel. error vs prediction, left out",
                 "rel. error vs truth",
@@ -549,7 +567,7 @@ mod tests {
     use super::*;
     use crate::input::RecorderRow;
     use nalgebra::dmatrix;
-    use nullstiff_schemas::results::{JointStiffness, PostureFit};
+    use nullstiff_schemas::results::JointStiffness;
     use nullstiff_schemas::ros::TopicStats;
 
     fn input_with_loo() -> ReportInput {
