@@ -13,6 +13,7 @@
 //! | | `protocol` | JSON [`ProtocolTruth`] (optional): preset, load steps, dwell times |
 //! | | `noise` | JSON [`NoiseTruth`] (optional): sensor noise (sd, AR(1) coefficients), clocks, rates, seed |
 //! | | `joints` | JSON [`JointTruth`] (optional): Coulomb friction, backlash and the play radius per joint |
+//! | | `dynamics` | JSON [`DynamicsTruth`] (optional, dynamic trials only): the servo model, its damping per posture and joint, the integration step |
 //! | `nullstiff.recorder_summary` | `topics` | JSON list of [`TopicStats`] (final counters) |
 //! | | `stop_reason` | why recording stopped (`ctrl-c`, `sigterm`, `duration`, ...) |
 //!
@@ -63,6 +64,8 @@ pub mod ground_truth_keys {
     pub const NOISE: &str = "noise";
     /// JSON object: joint friction and backlash.
     pub const JOINTS: &str = "joints";
+    /// JSON object: the servo model of a dynamic trial.
+    pub const DYNAMICS: &str = "dynamics";
 }
 
 /// Keys of [`RECORDER_SUMMARY_RECORD`].
@@ -360,6 +363,26 @@ pub struct JointTruth {
     pub play_radius_rad: Vec<f64>,
 }
 
+/// The servo model of a dynamic synthetic trial (the `dynamics` key): each joint a position servo
+/// τ = K (q_cmd − q) + D (q̇_cmd − q̇) + g(q_cmd), with K the true joint stiffness, on the arm's
+/// rigid-body dynamics. Settled samples are the static equilibrium, so the postures' Kx stay the
+/// truth; the samples right after a ramp lag it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(default)]
+pub struct DynamicsTruth {
+    /// The servo and the equations of motion, in words.
+    pub servo: String,
+    /// Damping ratio ζ per joint as configured (d_i = 2 ζ_i √(k_i M_ii(q)) at each posture); empty
+    /// when the damping was given explicitly.
+    pub damping_ratio: Vec<f64>,
+    /// Servo damping D per posture (outer, in posture order) and joint (N·m·s/rad).
+    pub damping_nms_per_rad: Vec<Vec<f64>>,
+    /// Integration step (s).
+    pub step_s: f64,
+    /// The shortest period 2π/ω of the servo modes over the postures (s).
+    pub shortest_period_s: f64,
+}
+
 /// The `nullstiff.ground_truth` record of a synthetic trial.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct GroundTruth {
@@ -373,6 +396,9 @@ pub struct GroundTruth {
     pub noise: Option<NoiseTruth>,
     /// Joint friction and backlash; absent (none) in older files.
     pub joints: Option<JointTruth>,
+    /// The servo model of a dynamic trial; absent for quasi-static trials and in older files.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<DynamicsTruth>,
 }
 
 fn json_value<T: Serialize>(record: &'static str, key: &'static str, value: &T) -> Result<String> {
@@ -430,11 +456,13 @@ impl GroundTruth {
         .chain(optional_json(r, PROTOCOL, &self.protocol)?)
         .chain(optional_json(r, NOISE, &self.noise)?)
         .chain(optional_json(r, JOINTS, &self.joints)?)
+        .chain(optional_json(r, DYNAMICS, &self.dynamics)?)
         .collect())
     }
 
     /// Reads a record's map; `joint_stiffness_nm_per_rad` and `postures` are required; `protocol`,
-    /// `noise` and `joints` are `None` when absent or JSON `null`, and their absent fields default.
+    /// `noise`, `joints` and `dynamics` are `None` when absent or JSON `null`, and their absent
+    /// fields default.
     pub fn from_map(map: &BTreeMap<String, String>) -> Result<Self> {
         use ground_truth_keys::*;
         let r = GROUND_TRUTH_RECORD;
@@ -444,6 +472,7 @@ impl GroundTruth {
             protocol: optional_field(map, r, PROTOCOL)?,
             noise: optional_field(map, r, NOISE)?,
             joints: optional_field(map, r, JOINTS)?,
+            dynamics: optional_field(map, r, DYNAMICS)?,
         })
     }
 }
@@ -556,10 +585,26 @@ mod tests {
                 backlash_rad: vec![],
                 play_radius_rad: vec![0.002, 0.00125],
             }),
+            dynamics: Some(DynamicsTruth {
+                servo: "position servo".into(),
+                damping_ratio: vec![0.5],
+                damping_nms_per_rad: vec![vec![30.0, 12.0]],
+                step_s: 1e-4,
+                shortest_period_s: 0.004,
+            }),
         };
         let map = truth.to_map().unwrap();
         assert_eq!(map["joint_stiffness_nm_per_rad"], "[1000.0,800.0]");
         assert_eq!(GroundTruth::from_map(&map).unwrap(), truth);
+        // A quasi-static trial has no `dynamics` key, in the record or in its JSON.
+        let quasi_static = GroundTruth {
+            dynamics: None,
+            ..truth.clone()
+        };
+        assert!(!quasi_static.to_map().unwrap().contains_key("dynamics"));
+        let json = serde_json::to_string(&quasi_static).unwrap();
+        assert!(!json.contains("dynamics"), "{json}");
+        assert_eq!(serde_json::from_str::<GroundTruth>(&json).unwrap(), quasi_static);
 
         let mut broken = map.clone();
         broken.insert("postures".into(), "[{".into());
@@ -607,7 +652,7 @@ mod tests {
             (noise.clock.jitter_ns, noise.rates.wrench_hz, noise.seed),
             (20000.0, 1000.0, 1)
         );
-        assert_eq!(truth.joints, None);
+        assert_eq!((truth.joints, truth.dynamics), (None, None));
         let mut foreign = map.clone();
         foreign.insert("protocol".into(), r#"{"load_steps_n":[5,10]}"#.into());
         foreign.insert("noise".into(), "null".into());

@@ -52,6 +52,7 @@ fn a_written_trial_reads_back_through_the_generic_reader_and_our_decoders() {
             ..metadata::NoiseTruth::default()
         }),
         joints: None,
+        dynamics: None,
     };
     writer.write_ground_truth(&truth).unwrap();
     writer

@@ -78,6 +78,7 @@ impl Trial {
             protocol: Some(protocol),
             noise: Some(noise),
             joints: Some(joints),
+            dynamics: None,
         })
     }
 
