@@ -46,6 +46,10 @@ pub struct TrialConfig {
     pub seed: u64,
     /// Source stamp of the trial start (ns since the Unix epoch); fixed so output is reproducible.
     pub start_ns: u64,
+    /// The dynamic mode (`[dynamics]`): the joints are position servos on the arm's rigid-body
+    /// dynamics, integrated in time. Without it every sample is the exact static equilibrium.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub dynamics: Option<Dynamics>,
 }
 
 impl Default for TrialConfig {
@@ -66,8 +70,57 @@ impl Default for TrialConfig {
             seed: 1,
             // 2026-01-01T00:00:00Z
             start_ns: 1_767_225_600_000_000_000,
+            dynamics: None,
         }
     }
+}
+
+/// The servo damping ratio ζ of the dynamic mode when none is configured. A joint position servo is
+/// tuned under critical damping for a brisk response with little overshoot: ζ ≈ 0.4–0.7 is the
+/// usual range, and 0.5 its middle. On `iiwa14` (its nominal joint stiffness) with 0.5 s ramps a hold
+/// then starts 2–3 % short of its static displacement and the ramps' viscous loops are 4–5 % of the
+/// displacement wide; the 11–16 % loops of issue 31's reference rigs take ζ ≈ 1.5 on this arm.
+pub const DEFAULT_DAMPING_RATIO: f64 = 0.5;
+
+/// The dynamic mode: every joint is a position servo with the trial's joint stiffness K as its
+/// gain, a damping D and gravity feed-forward at the command,
+/// τ = K (q_cmd − q) + D (q̇_cmd − q̇) + g(q_cmd), driving the arm's rigid-body dynamics
+/// M(q) q̈ + C(q, q̇) q̇ + g(q) = τ + J(q)ᵀ F. At rest this is the static equilibrium of the
+/// quasi-static mode, so the static truth holds for settled samples. The robot needs link inertials.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct Dynamics {
+    /// Servo damping as a ratio ζ to critical, one value for every joint or one per joint:
+    /// d_i = 2 ζ_i √(k_i M_ii(q)) at each posture's commanded q. [`DEFAULT_DAMPING_RATIO`] when
+    /// neither this nor `damping_nms_per_rad` is set.
+    #[serde(
+        deserialize_with = "one_or_per_joint",
+        skip_serializing_if = "Option::is_none"
+    )]
+    pub damping_ratio: Option<Vec<f64>>,
+    /// Servo damping per joint (N·m·s/rad), the same at every posture; instead of `damping_ratio`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub damping_nms_per_rad: Option<Vec<f64>>,
+    /// Integration step (s). By default 1/20 of the shortest servo period over the postures, and at
+    /// most 1 ms; a step above 1/10 of that period is refused.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub step_s: Option<f64>,
+}
+
+/// One number for every joint (a list of one) or a list of one per joint.
+fn one_or_per_joint<'de, D: serde::Deserializer<'de>>(
+    deserializer: D,
+) -> std::result::Result<Option<Vec<f64>>, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged, expecting = "a number, or a list of numbers with one per joint")]
+    enum OneOrPerJoint {
+        One(f64),
+        PerJoint(Vec<f64>),
+    }
+    Ok(Some(match OneOrPerJoint::deserialize(deserializer)? {
+        OneOrPerJoint::One(v) => vec![v],
+        OneOrPerJoint::PerJoint(v) => v,
+    }))
 }
 
 /// The load protocol at each posture: a zero plateau, then for each load a ramp up, a hold and a ramp
@@ -273,6 +326,53 @@ impl TrialConfig {
                 "postures must be ≥ 1 when explicit_postures is not given".into(),
             ));
         }
+        if let Some(d) = &self.dynamics {
+            self.validate_dynamics(d)?;
+        }
+        Ok(())
+    }
+
+    /// The checks of `[dynamics]` that need no robot (the robot's are made when the trial is planned).
+    fn validate_dynamics(&self, d: &Dynamics) -> Result<()> {
+        for (name, values) in [
+            ("dynamics.damping_ratio", &d.damping_ratio),
+            ("dynamics.damping_nms_per_rad", &d.damping_nms_per_rad),
+        ] {
+            let Some(values) = values else { continue };
+            if values.is_empty() {
+                return Err(DatasetsError::Config(format!(
+                    "{name} is empty; give one value or one per joint"
+                )));
+            }
+            if let Some(v) = values.iter().find(|v| !(v.is_finite() && **v > 0.0)) {
+                return Err(DatasetsError::Config(format!(
+                    "{name} must be > 0 (a servo without damping never settles), got {v}"
+                )));
+            }
+        }
+        if d.damping_ratio.is_some() && d.damping_nms_per_rad.is_some() {
+            return Err(DatasetsError::Config(
+                "dynamics.damping_ratio and dynamics.damping_nms_per_rad both set; give one".into(),
+            ));
+        }
+        if let Some(step) = d.step_s
+            && !(step.is_finite() && step > 0.0)
+        {
+            return Err(DatasetsError::Config(format!(
+                "dynamics.step_s must be > 0, got {step}"
+            )));
+        }
+        // The play operator is a quasi-static model of friction: it has no state in time to put
+        // into the equations of motion (stick–slip would need a friction model of its own).
+        let has = |v: &[f64]| v.iter().any(|&x| x > 0.0);
+        if has(&self.joint_friction_nm) || has(&self.joint_backlash_rad) {
+            return Err(DatasetsError::Config(
+                "[dynamics] does not simulate joint friction or backlash (their play operator is \
+                 quasi-static); leave joint_friction_nm and joint_backlash_rad empty, or drop \
+                 [dynamics] for a quasi-static trial with friction"
+                    .into(),
+            ));
+        }
         Ok(())
     }
 }
@@ -375,6 +475,80 @@ mod tests {
         // Moves may be instantaneous.
         let mut c = TrialConfig::default();
         c.protocol.move_s = 0.0;
+        assert!(c.validate().is_ok());
+    }
+
+    #[test]
+    fn the_dynamics_section_reads_one_damping_ratio_or_one_per_joint() {
+        assert_eq!(TrialConfig::from_toml("postures = 2\n").unwrap().dynamics, None);
+        let c = TrialConfig::from_toml("[dynamics]\n").unwrap();
+        assert_eq!(c.dynamics, Some(Dynamics::default()));
+        let c = TrialConfig::from_toml("[dynamics]\ndamping_ratio = 0.7\nstep_s = 1e-4\n").unwrap();
+        let d = c.dynamics.unwrap();
+        assert_eq!((d.damping_ratio, d.step_s), (Some(vec![0.7]), Some(1e-4)));
+        let c = TrialConfig::from_toml("[dynamics]\ndamping_ratio = [0.5, 1, 0.6]\n").unwrap();
+        assert_eq!(c.dynamics.unwrap().damping_ratio, Some(vec![0.5, 1.0, 0.6]));
+        let c = TrialConfig::from_toml("[dynamics]\ndamping_nms_per_rad = [10.0, 5.0]\n").unwrap();
+        assert_eq!(c.dynamics.unwrap().damping_nms_per_rad, Some(vec![10.0, 5.0]));
+        let e = toml_error("[dynamics]\ndamping_ratio = \"high\"\n");
+        assert!(e.contains("damping_ratio") && e.contains("one per joint"), "{e}");
+        let e = toml_error("[dynamics]\ndamping = 0.5\n");
+        assert!(e.contains("damping"), "{e}");
+    }
+
+    #[test]
+    fn bad_dynamics_are_refused_with_the_field() {
+        let bad = |dynamics: Dynamics, edit: fn(&mut TrialConfig), field: &str| {
+            let mut c = TrialConfig {
+                dynamics: Some(dynamics),
+                ..TrialConfig::default()
+            };
+            edit(&mut c);
+            let e = c.validate().unwrap_err().to_string();
+            assert!(e.contains(field), "`{e}` does not name {field}");
+        };
+        let ratio = |v: Vec<f64>| Dynamics {
+            damping_ratio: Some(v),
+            ..Dynamics::default()
+        };
+        bad(ratio(vec![0.0]), |_| {}, "dynamics.damping_ratio");
+        bad(ratio(vec![0.5, f64::NAN]), |_| {}, "dynamics.damping_ratio");
+        bad(ratio(vec![]), |_| {}, "dynamics.damping_ratio");
+        bad(
+            Dynamics {
+                damping_nms_per_rad: Some(vec![-1.0]),
+                ..Dynamics::default()
+            },
+            |_| {},
+            "dynamics.damping_nms_per_rad",
+        );
+        bad(
+            Dynamics {
+                damping_nms_per_rad: Some(vec![1.0]),
+                ..ratio(vec![0.5])
+            },
+            |_| {},
+            "both set",
+        );
+        bad(
+            Dynamics {
+                step_s: Some(0.0),
+                ..Dynamics::default()
+            },
+            |_| {},
+            "dynamics.step_s",
+        );
+        bad(
+            Dynamics::default(),
+            |c| c.joint_backlash_rad = vec![1e-4],
+            "joint_backlash_rad",
+        );
+        // Zero friction is no friction.
+        let c = TrialConfig {
+            dynamics: Some(Dynamics::default()),
+            joint_friction_nm: vec![0.0; 7],
+            ..TrialConfig::default()
+        };
         assert!(c.validate().is_ok());
     }
 

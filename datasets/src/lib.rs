@@ -6,10 +6,13 @@
 //! [`publish::publish`]; the robot comes as a [`RobotDescription`].
 //!
 //! Displacements come from the exact static equilibrium K(q − q_cmd) = J(q)ᵀF at every sample, not
-//! from C·F, so the loaded (CCT) effects are in the data. Optional rig effects: AR(1) noise on the
-//! tracker and the F/T, joint friction and backlash as play operators on the joints' deflections, and
-//! one-sided (`paper`) or asymmetric load sets; the ground truth records them, with the secant Kx a
-//! fit of each posture's noise-free plateaus returns.
+//! from C·F, so the loaded (CCT) effects are in the data; or, with a `[dynamics]` section
+//! ([`Dynamics`]), from the arm's motion as joint position servos with
+//! inertia, damping and gravity, integrated in time ([`Motion`]), whose settled samples are that
+//! same equilibrium. Optional rig effects: AR(1) noise on the tracker and the F/T, joint friction and
+//! backlash as play operators on the joints' deflections (quasi-static mode), and one-sided
+//! (`paper`) or asymmetric load sets; the ground truth records them, with the secant Kx a fit of each
+//! posture's noise-free plateaus returns.
 //!
 //! ```
 //! use nullstiff_datasets::{RobotDescription, Trial, TrialConfig};
@@ -30,12 +33,13 @@ mod trial;
 pub mod write;
 
 pub use config::{
-    Clock, EncoderSide, Load, Protocol, ProtocolPreset, Rates, Sensors, TrialConfig, TrialOverrides,
+    Clock, DEFAULT_DAMPING_RATIO, Dynamics, EncoderSide, Load, Protocol, ProtocolPreset, Rates, Sensors,
+    TrialConfig, TrialOverrides,
 };
 pub use error::{DatasetsError, Result};
 // What `write_trial` takes, so its callers need not depend on the model crate.
 pub use nullstiff_model::RobotDescription;
 pub use trial::{
-    BASE_FRAME, PosturePlan, Sample, SampleStream, Trial, choose_postures, default_loads, default_q0,
+    BASE_FRAME, Motion, PosturePlan, Sample, SampleStream, Trial, choose_postures, default_loads, default_q0,
     preset_loads, smallest_separation, task_force,
 };

@@ -2,9 +2,11 @@
 //! a recorder would receive them.
 //!
 //! The parts: the load protocol and its schedule (`protocol`), the postures along the self-motion
-//! (`postures`), the link posture each sample sees (`simulation`), the sensor noise and the merged
-//! sample stream (`noise`) and the ground truth (`truth`).
+//! (`postures`), the link posture each sample sees (`simulation`; `dynamics` for the servo model of
+//! the dynamic mode), the sensor noise and the merged sample stream (`noise`) and the ground truth
+//! (`truth`).
 
+mod dynamics;
 mod noise;
 mod postures;
 mod protocol;
@@ -17,10 +19,12 @@ use nullstiff_model::Robot;
 use crate::config::{Load, TrialConfig};
 use crate::error::{DatasetsError, Result};
 
+pub use dynamics::Motion;
 pub use noise::{Sample, SampleStream};
 pub use postures::{PosturePlan, choose_postures, default_q0, smallest_separation};
 pub use protocol::{default_loads, preset_loads, task_force};
 
+use dynamics::Servo;
 use protocol::Phase;
 use simulation::Play;
 
@@ -40,6 +44,8 @@ pub struct Trial {
     phases: Vec<Phase>,
     joint_names: Vec<String>,
     play: Option<Play>,
+    /// The servo model of the dynamic mode; `None` for a quasi-static trial.
+    servo: Option<Servo>,
 }
 
 impl Trial {
@@ -76,6 +82,7 @@ impl Trial {
             config.protocol.loads.clone()
         };
         let phases = protocol::schedule(&config.protocol, postures.len(), loads.len());
+        let servo = Servo::plan(&robot, &k_joint, &postures, &config)?;
         let joint_names = robot.joints().iter().map(|j| j.name.clone()).collect();
         let mut trial = Self {
             robot,
@@ -87,6 +94,7 @@ impl Trial {
             phases,
             joint_names,
             play: None,
+            servo,
         };
         if play_radius_rad.iter().any(|&r| r > 0.0) {
             trial.play = Some(trial.plan_play(play_radius_rad)?);
@@ -112,6 +120,12 @@ impl Trial {
     /// The loads of the protocol.
     pub fn loads(&self) -> &[Load] {
         &self.loads
+    }
+
+    /// Whether the trial simulates the arm's dynamics (`[dynamics]`) rather than its static
+    /// equilibrium.
+    pub fn is_dynamic(&self) -> bool {
+        self.servo.is_some()
     }
 
     /// Trial duration (ns).

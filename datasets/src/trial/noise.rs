@@ -1,7 +1,7 @@
 //! Sensor noise and clocks: the per-stream generators with their AR(1) noise, and the merged,
 //! log-time-ordered stream of a trial's samples.
 
-use nalgebra::Vector3;
+use nalgebra::{DVector, Vector3};
 use nullstiff_schemas::live::{
     JointStateSample, PositionSide, TcpPoseSample, TrialEventSample, WrenchSample,
 };
@@ -9,7 +9,7 @@ use rand::{RngExt, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rand_distr::{Distribution, Exp, Normal};
 
-use super::{BASE_FRAME, Trial};
+use super::{BASE_FRAME, Motion, Trial};
 use crate::config::EncoderSide;
 use crate::error::Result;
 
@@ -64,6 +64,7 @@ impl Trial {
             force_drift,
             tracker_drift,
             started: false,
+            motion: self.motion(),
         }
     }
 }
@@ -99,6 +100,28 @@ struct StreamGen {
     rng: ChaCha8Rng,
     /// The stream's three-axis measurement noise (force or tracker position).
     noise: Ar1,
+}
+
+impl StreamGen {
+    /// The true time of the generator's next sample (ns).
+    fn next_t_ns(&self) -> u64 {
+        (self.index as f64 * self.period_ns).round() as u64
+    }
+}
+
+/// The link posture at `t_ns`: simulated in a dynamic trial, the static one (through the play)
+/// otherwise.
+fn link_posture(
+    trial: &Trial,
+    motion: &mut Option<Motion<'_>>,
+    t_ns: u64,
+    q_cmd: &DVector<f64>,
+    force_n: [f64; 3],
+) -> Result<DVector<f64>> {
+    match motion {
+        Some(motion) => motion.posture_at(t_ns),
+        None => trial.link_posture_at(t_ns, q_cmd, force_n),
+    }
 }
 
 /// Three-axis Gaussian AR(1) noise x_k = φ x_{k−1} + w_k with stationary sd `sd`; its first value is
@@ -184,16 +207,42 @@ pub struct SampleStream<'a> {
     force_drift: Vector3<f64>,
     tracker_drift: Vector3<f64>,
     started: bool,
+    /// The simulated arm of a dynamic trial.
+    motion: Option<Motion<'a>>,
 }
 
-impl SampleStream<'_> {
+impl<'a> SampleStream<'a> {
+    /// The simulated arm of a dynamic trial, as far as the stream has taken it.
+    #[cfg(test)]
+    pub(super) fn motion(&self) -> Option<&Motion<'a>> {
+        self.motion.as_ref()
+    }
+
+    /// The next sample of generator `g`; then the simulated arm forgets what no generator can ask
+    /// for any more (each asks for later times only).
     fn produce(&mut self, g: usize) -> Result<Option<(u64, Sample)>> {
+        let next = self.generate(g);
+        if let Some(motion) = &mut self.motion {
+            let earliest = self
+                .generators
+                .iter()
+                .filter(|g| g.role != StreamRole::Wrench)
+                .map(StreamGen::next_t_ns)
+                .min();
+            if let Some(t) = earliest {
+                motion.forget_before(t);
+            }
+        }
+        next
+    }
+
+    fn generate(&mut self, g: usize) -> Result<Option<(u64, Sample)>> {
         let trial = self.trial;
         let c = &trial.config;
         let duration = trial.duration_ns();
         let gen_ = &mut self.generators[g];
         loop {
-            let t = (gen_.index as f64 * gen_.period_ns).round() as u64;
+            let t = gen_.next_t_ns();
             if t >= duration {
                 return Ok(None);
             }
@@ -235,7 +284,7 @@ impl SampleStream<'_> {
             };
             let sample = match gen_.role {
                 StreamRole::JointState => {
-                    let q_link = trial.link_posture_at(t, &q_cmd, force)?;
+                    let q_link = link_posture(trial, &mut self.motion, t, &q_cmd, force)?;
                     let measured = match c.sensors.encoder_side {
                         EncoderSide::Link => &q_link,
                         EncoderSide::Motor => &q_cmd,
@@ -282,7 +331,7 @@ impl SampleStream<'_> {
                     Sample::Wrench(WrenchSample::new(stamp, sequence, BASE_FRAME, measured, torque)?)
                 }
                 StreamRole::TcpPose => {
-                    let q_link = trial.link_posture_at(t, &q_cmd, force)?;
+                    let q_link = link_posture(trial, &mut self.motion, t, &q_cmd, force)?;
                     let pose = trial.robot.kinematics(&q_link)?.base_from_tcp;
                     let p = pose.translation.vector + self.tracker_drift * ts;
                     let n = gen_.noise.next(&mut gen_.rng);
@@ -342,7 +391,6 @@ impl Iterator for SampleStream<'_> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use nalgebra::DVector;
 
     use crate::config::{Clock, Load, Sensors, TrialConfig};
     use crate::trial::testing::{robot, samples};

@@ -76,7 +76,7 @@ impl Trial {
     pub(super) fn state_in(&self, phase: &Phase, frac: f64) -> (DVector<f64>, [f64; 3]) {
         let scaled = |l: usize, s: f64| self.loads[l].force_n.map(|f| f * s);
         let q = match phase.kind {
-            PhaseKind::Move => interpolate(&self.moves[phase.posture], frac),
+            PhaseKind::Move => interpolate(&self.moves[phase.posture], self.move_profile(frac).0),
             _ => self.postures[phase.posture].clone(),
         };
         let force = match phase.kind {
@@ -86,6 +86,48 @@ impl Trial {
             PhaseKind::RampDown(l) => scaled(l, 1.0 - frac),
         };
         (q, force)
+    }
+
+    /// How far along its path a move is at fraction `frac` of its time, and the rate of that per
+    /// unit `frac`. A quasi-static trial moves at constant speed (its samples do not depend on the
+    /// speed); a dynamic one starts and stops smoothly, with zero velocity and acceleration at both
+    /// ends (the quintic smoothstep), as a trajectory generator would command it.
+    fn move_profile(&self, frac: f64) -> (f64, f64) {
+        if self.servo.is_none() {
+            return (frac, 1.0);
+        }
+        let f = frac.clamp(0.0, 1.0);
+        (
+            f * f * f * (10.0 - 15.0 * f + 6.0 * f * f),
+            30.0 * f * f * (1.0 - f) * (1.0 - f),
+        )
+    }
+
+    /// The command of a dynamic trial at true time `t_ns`: posture, velocity and applied force; after
+    /// the end of the trial, its last state (`None` only for a trial without phases).
+    pub(super) fn command_at(&self, t_ns: u64) -> Option<Command> {
+        let (phase, frac) = match self.phase_at(t_ns) {
+            Some(phase) => (
+                phase,
+                (t_ns - phase.start_ns) as f64 / (phase.end_ns - phase.start_ns).max(1) as f64,
+            ),
+            None => (self.phases.last()?, 1.0),
+        };
+        let (q_rad, force_n) = self.state_in(phase, frac);
+        let qd_rad_per_s = match phase.kind {
+            PhaseKind::Move => {
+                let (s, ds_dfrac) = self.move_profile(frac);
+                let duration_s = (phase.end_ns - phase.start_ns) as f64 * 1e-9;
+                path_tangent(&self.moves[phase.posture], s) * (ds_dfrac / duration_s)
+            }
+            _ => DVector::zeros(q_rad.len()),
+        };
+        Some(Command {
+            q_rad,
+            qd_rad_per_s,
+            force_n,
+            posture: phase.posture,
+        })
     }
 
     /// The trial events: one per phase start except holds and ramp-downs.
@@ -155,6 +197,19 @@ pub fn preset_loads(robot: &Robot, preset: ProtocolPreset, force_n: f64) -> Vec<
     loads
 }
 
+/// What the joint servos are commanded at one time.
+#[derive(Debug, Clone)]
+pub(super) struct Command {
+    /// Commanded posture q_cmd (rad).
+    pub(super) q_rad: DVector<f64>,
+    /// Commanded joint velocity q̇_cmd (rad/s).
+    pub(super) qd_rad_per_s: DVector<f64>,
+    /// Applied TCP force, base frame (N).
+    pub(super) force_n: [f64; 3],
+    /// The posture whose phases these are (a move belongs to the posture it goes to).
+    pub(super) posture: usize,
+}
+
 pub(super) fn interpolate(path: &[DVector<f64>], frac: f64) -> DVector<f64> {
     match path.len() {
         0 => DVector::zeros(0),
@@ -164,6 +219,19 @@ pub(super) fn interpolate(path: &[DVector<f64>], frac: f64) -> DVector<f64> {
             let i = (x.floor() as usize).min(len - 2);
             let s = x - i as f64;
             &path[i] * (1.0 - s) + &path[i + 1] * s
+        }
+    }
+}
+
+/// d[`interpolate`]/d`frac` on the same segment `interpolate` takes at `frac`.
+fn path_tangent(path: &[DVector<f64>], frac: f64) -> DVector<f64> {
+    match path.len() {
+        0 => DVector::zeros(0),
+        1 => DVector::zeros(path[0].len()),
+        len => {
+            let x = frac.clamp(0.0, 1.0) * (len - 1) as f64;
+            let i = (x.floor() as usize).min(len - 2);
+            (&path[i + 1] - &path[i]) * (len - 1) as f64
         }
     }
 }

@@ -1,11 +1,12 @@
-//! The link posture each sample sees: the exact quasi-static equilibrium under the commanded posture
-//! and the applied force, and the joints' friction and backlash as a play on its deflection.
+//! The link posture each sample sees in the quasi-static mode: the exact static equilibrium under the
+//! commanded posture and the applied force, and the joints' friction and backlash as a play on its
+//! deflection. The dynamic mode simulates it in time instead (`dynamics`).
 
 use nalgebra::DVector;
 use nullstiff_model::{EquilibriumOptions, static_equilibrium};
 
 use super::{Trial, protocol::PhaseKind, task_force};
-use crate::error::Result;
+use crate::error::{DatasetsError, Result};
 
 /// Knots of the play path per ramp: the play is exact between knots where each joint's frictionless
 /// deflection is monotone, which a ramp of a nearly linear equilibrium is on this grid.
@@ -75,13 +76,20 @@ impl Trial {
     }
 
     /// The link-side posture at true time `t_ns` for the commanded posture and force there: the
-    /// frictionless equilibrium, then each joint's deflection through its play.
+    /// frictionless equilibrium, then each joint's deflection through its play. A dynamic trial's
+    /// posture depends on its history, not on the time's command: it is refused here, and
+    /// [`Trial::motion`] simulates it.
     pub fn link_posture_at(
         &self,
         t_ns: u64,
         q_cmd: &DVector<f64>,
         force_n: [f64; 3],
     ) -> Result<DVector<f64>> {
+        if self.servo.is_some() {
+            return Err(DatasetsError::Config(
+                "a dynamic trial's link posture is simulated in time: use Trial::motion".into(),
+            ));
+        }
         let q_star = self.loaded_posture(q_cmd, force_n)?;
         Ok(match &self.play {
             None => q_star,

@@ -4,16 +4,28 @@
 use nalgebra::DVector;
 use nullstiff_model::{LoadDesign, invert_spd, rest_stiffness, rows};
 use nullstiff_schemas::metadata::{
-    EvenOrderTruth, GroundTruth, JointTruth, LoadTruth, NoiseTruth, PostureTruth, ProtocolTruth,
+    DynamicsTruth, EvenOrderTruth, GroundTruth, JointTruth, LoadTruth, NoiseTruth, PostureTruth,
+    ProtocolTruth,
 };
 
 use super::{Trial, task_force};
 use crate::error::Result;
 
+/// The dynamic mode's model in words, as the ground truth states it.
+const SERVO_MODEL: &str = "each joint a position servo with gravity feed-forward at the command, \
+     tau = K (q_cmd - q) + D (qd_cmd - qd) + g(q_cmd), K the true joint stiffness; the arm \
+     M(q) qdd + C(q, qd) qd + g(q) = tau + J(q)^T F from the URDF inertials; integrated by the \
+     linearly implicit step (M + dt D + dt^2 K) v+ = M v + dt [K (q_cmd - q) + D qd_cmd + g(q_cmd) \
+     - C(q, v) v - g(q) + J(q)^T F], q+ = q + dt v+, whose fixed point is the static equilibrium \
+     (M recomputed whenever a joint has moved 1e-3 rad since); samples interpolate linearly between \
+     steps; damping per posture d_i = 2 zeta_i sqrt(k_i M_ii(q_cmd)) unless given explicitly";
+
 impl Trial {
     /// The ground truth: joint stiffness, per posture the true Kx at the unloaded posture (series
-    /// compliance, with gravity's stiffness for a robot with inertials) and the secant Kx a fit of this load set returns, the protocol, the noise model and the
-    /// joints' friction and backlash.
+    /// compliance, with gravity's stiffness for a robot with inertials) and the secant Kx a fit of
+    /// this load set returns, the protocol, the noise model, the joints' friction and backlash, and
+    /// the servo model of a dynamic trial (whose settled samples are the same static equilibrium, so
+    /// the same Kx are its truth).
     pub fn ground_truth(&self) -> Result<GroundTruth> {
         let mut postures = Vec::with_capacity(self.postures.len());
         for (i, q) in self.postures.iter().enumerate() {
@@ -52,10 +64,17 @@ impl Trial {
             hold_s: p.hold_s,
             zero_s: p.zero_s,
             move_s: p.move_s,
-            physics: "exact static equilibrium K(q - q_cmd) = J(q)^T F at every sample; with joint \
-                      friction or backlash each joint's deflection q - q_cmd follows it through a play \
-                      operator"
-                .to_string(),
+            physics: match &self.servo {
+                None => "exact static equilibrium K(q - q_cmd) = J(q)^T F at every sample; with joint \
+                         friction or backlash each joint's deflection q - q_cmd follows it through a \
+                         play operator"
+                    .to_string(),
+                Some(_) => "simulated in time: joint position servos on the rigid-body dynamics (see \
+                            `dynamics`), started at rest; a settled sample is the static equilibrium \
+                            K(q - q_cmd) + g(q) - g(q_cmd) = J(q)^T F, a sample after a ramp or a move \
+                            lags it; moves follow the self-motion with a quintic time profile"
+                    .to_string(),
+            },
         };
         let noise = NoiseTruth {
             sensors: c.sensors.clone(),
@@ -78,7 +97,17 @@ impl Trial {
             protocol: Some(protocol),
             noise: Some(noise),
             joints: Some(joints),
-            dynamics: None,
+            dynamics: self.servo.as_ref().map(|servo| DynamicsTruth {
+                servo: SERVO_MODEL.to_string(),
+                damping_ratio: servo.damping_ratio.clone(),
+                damping_nms_per_rad: servo
+                    .damping_nms_per_rad
+                    .iter()
+                    .map(|d| d.iter().copied().collect())
+                    .collect(),
+                step_s: servo.step_s(),
+                shortest_period_s: servo.shortest_period_s,
+            }),
         })
     }
 
