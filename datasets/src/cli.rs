@@ -7,7 +7,7 @@ use std::time::Duration;
 use clap::{Args, Parser, Subcommand};
 use nullstiff_model::RobotDescription;
 
-use crate::config::{ProtocolPreset, TrialConfig, TrialOverrides};
+use crate::config::{ProtocolPreset, TrialConfig, TrialOverrides, TrialPreset};
 use crate::error::Result;
 use crate::publish::ros2::{Ros2PublishOptions, publish_ros2};
 use crate::publish::{PublishOptions, publish};
@@ -158,15 +158,32 @@ fn protocol_preset(text: &str) -> std::result::Result<ProtocolPreset, String> {
     text.parse().map_err(|e: crate::DatasetsError| e.to_string())
 }
 
+/// A `--preset` flag: one of the trial preset names.
+fn trial_preset(text: &str) -> std::result::Result<String, String> {
+    TrialPreset::named(text)
+        .map(|p| p.name.to_string())
+        .map_err(|e| e.to_string())
+}
+
+/// The robot when neither `--robot` nor a trial preset names one.
+const DEFAULT_ROBOT: &str = "sia10f-planar";
+
 /// What defines a trial.
 #[derive(Debug, Args)]
 pub struct TrialArgs {
-    /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML).
-    #[arg(long, default_value = "sia10f-planar")]
-    pub robot: String,
+    /// Robot preset (mrr-r1, sia10f-planar, sia10f, iiwa14) or robot file (TOML or URDF); default
+    /// sia10f-planar, or the trial preset's robot.
+    #[arg(long)]
+    pub robot: Option<String>,
     /// Trial configuration (TOML); flags override it.
     #[arg(long)]
     pub config: Option<PathBuf>,
+    /// A committed trial configuration instead of --config: `dynamic-iiwa14` (the 7-DOF iiwa14's
+    /// position servos with inertia, damping and gravity; ±30 N, 0.5 s ramps, 2 s holds) or
+    /// `dynamic-iiwa14-paper` (the same with the paper's one-sided loads). Its robot unless --robot
+    /// is given; flags override it.
+    #[arg(long, value_parser = trial_preset, conflicts_with = "config")]
+    pub preset: Option<String>,
     /// Number of null-space postures.
     #[arg(long)]
     pub postures: Option<usize>,
@@ -189,7 +206,6 @@ pub struct TrialArgs {
 impl TrialArgs {
     /// Plans the trial these arguments describe.
     pub fn plan(&self) -> Result<(Trial, RobotDescription)> {
-        let source = RobotDescription::read(&self.robot)?;
         let overrides = TrialOverrides {
             postures: self.postures,
             seed: self.seed,
@@ -197,7 +213,17 @@ impl TrialArgs {
             protocol: self.protocol,
             ideal: self.ideal,
         };
-        let config = TrialConfig::from_config(self.config.as_deref(), &overrides)?;
+        let (robot, config) = match &self.preset {
+            Some(name) => {
+                let preset = TrialPreset::named(name)?;
+                (preset.robot, preset.config(&overrides)?)
+            }
+            None => (
+                DEFAULT_ROBOT,
+                TrialConfig::from_config(self.config.as_deref(), &overrides)?,
+            ),
+        };
+        let source = RobotDescription::read(self.robot.as_deref().unwrap_or(robot))?;
         Ok((Trial::plan(source.robot().clone(), config)?, source))
     }
 }
@@ -327,6 +353,46 @@ mod tests {
         let e = publish_args(&["--protocol", "sideways"]).unwrap_err();
         assert_eq!(e.exit_code(), 2);
         assert!(e.to_string().contains("sideways"), "{e}");
+    }
+
+    #[test]
+    fn a_trial_preset_brings_its_robot_and_its_configuration() {
+        let trial_args = |extra: &[&str]| -> TrialArgs {
+            let args = ["datasets", "generate", "--out", "x.mcap"].iter().chain(extra);
+            match Cli::try_parse_from(args).map(|c| c.command) {
+                Ok(Command::Generate { trial, .. }) => trial,
+                other => panic!("{extra:?} did not parse: {other:?}"),
+            }
+        };
+        let (trial, source) = trial_args(&["--preset", "dynamic-iiwa14-paper", "--postures", "1"])
+            .plan()
+            .unwrap();
+        assert_eq!(source.robot().name, "iiwa14");
+        assert!(trial.is_dynamic());
+        assert_eq!(trial.config().protocol.preset, ProtocolPreset::Paper);
+        assert_eq!(trial.postures().len(), 1);
+        // --robot still wins, and a robot without inertials cannot take a dynamic preset.
+        let e = trial_args(&["--preset", "dynamic-iiwa14", "--robot", "sia10f"])
+            .plan()
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("inertials"), "{e}");
+        // Without a preset the default robot and the quasi-static mode, as before.
+        let args = trial_args(&["--ideal", "--postures", "1"]);
+        assert_eq!(args.robot, None);
+        let (trial, source) = args.plan().unwrap();
+        assert_eq!(source.robot().name, "sia10f-planar");
+        assert!(!trial.is_dynamic());
+        for bad in [
+            &["--preset", "dynamic-ur5"][..],
+            &["--preset", "dynamic-iiwa14", "--config", "c.toml"],
+        ] {
+            let args = ["datasets", "generate", "--out", "x.mcap"].iter().chain(bad);
+            let e = Cli::try_parse_from(args).unwrap_err();
+            assert_eq!(e.exit_code(), 2, "{bad:?}: {e}");
+        }
+        let e = publish_args(&["--preset", "nope"]).unwrap_err().to_string();
+        assert!(e.contains("dynamic-iiwa14-paper"), "{e}");
     }
 
     #[test]

@@ -233,13 +233,69 @@ pub struct TrialOverrides {
     pub ideal: bool,
 }
 
+/// A committed trial configuration, selectable by name (`datasets generate --preset NAME`), with the
+/// robot it is made for. The files are in `datasets/presets/`, built into the binary.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct TrialPreset {
+    /// The name on the command line.
+    pub name: &'static str,
+    /// The robot preset it is made for (`--robot` overrides it).
+    pub robot: &'static str,
+    /// What it is, in a few words.
+    pub about: &'static str,
+    /// The configuration, as TOML.
+    pub toml: &'static str,
+}
+
+/// The committed trial presets.
+pub const TRIAL_PRESETS: [TrialPreset; 2] = [
+    TrialPreset {
+        name: "dynamic-iiwa14",
+        robot: "iiwa14",
+        about: "7-DOF position servos with inertia, damping and gravity; 4 postures, ±30 N, 0.5 s ramps, 2 s holds",
+        toml: include_str!("../presets/dynamic-iiwa14.toml"),
+    },
+    TrialPreset {
+        name: "dynamic-iiwa14-paper",
+        robot: "iiwa14",
+        about: "as dynamic-iiwa14 with the paper's one-sided loads, +30 N along x, y and z",
+        toml: include_str!("../presets/dynamic-iiwa14-paper.toml"),
+    },
+];
+
+impl TrialPreset {
+    /// The preset called `name`.
+    pub fn named(name: &str) -> Result<&'static Self> {
+        TRIAL_PRESETS.iter().find(|p| p.name == name).ok_or_else(|| {
+            let names: Vec<&str> = TRIAL_PRESETS.iter().map(|p| p.name).collect();
+            DatasetsError::Config(format!(
+                "unknown trial preset `{name}`; expected one of {}",
+                names.join(", ")
+            ))
+        })
+    }
+
+    /// Its configuration with `overrides` applied.
+    pub fn config(&self, overrides: &TrialOverrides) -> Result<TrialConfig> {
+        let config = TrialConfig::from_toml(self.toml)
+            .map_err(|e| DatasetsError::Config(format!("trial preset `{}`: {e}", self.name)))?;
+        Ok(config.with_overrides(overrides))
+    }
+}
+
 impl TrialConfig {
     /// The configuration in the TOML file at `path` (the defaults without one), with `overrides` applied.
     pub fn from_config(path: Option<&Path>, overrides: &TrialOverrides) -> Result<Self> {
-        let mut config = match path {
+        let config = match path {
             Some(path) => Self::from_toml(&std::fs::read_to_string(path).map_err(io_error(path))?)?,
             None => Self::default(),
         };
+        Ok(config.with_overrides(overrides))
+    }
+
+    /// This configuration with the values given beside it applied.
+    pub fn with_overrides(self, overrides: &TrialOverrides) -> Self {
+        let mut config = self;
         if let Some(n) = overrides.postures {
             config.postures = n;
         }
@@ -255,7 +311,7 @@ impl TrialConfig {
         if overrides.ideal {
             config = config.ideal();
         }
-        Ok(config)
+        config
     }
 
     /// Parses a TOML configuration; absent fields keep their defaults.
@@ -550,6 +606,31 @@ mod tests {
             ..TrialConfig::default()
         };
         assert!(c.validate().is_ok());
+    }
+
+    #[test]
+    fn the_trial_presets_read_and_are_dynamic() {
+        for preset in TRIAL_PRESETS {
+            let c = preset.config(&TrialOverrides::default()).unwrap();
+            c.validate().unwrap();
+            assert!(c.dynamics.is_some(), "{}", preset.name);
+            assert_eq!(
+                (c.protocol.ramp_s, c.protocol.hold_s, c.protocol.force_n),
+                (0.5, 2.0, 30.0)
+            );
+            assert_eq!(TrialPreset::named(preset.name).unwrap(), &preset);
+        }
+        assert_eq!(
+            TrialPreset::named("dynamic-iiwa14-paper")
+                .unwrap()
+                .config(&TrialOverrides::default())
+                .unwrap()
+                .protocol
+                .preset,
+            ProtocolPreset::Paper
+        );
+        let e = TrialPreset::named("static").unwrap_err().to_string();
+        assert!(e.contains("static") && e.contains("dynamic-iiwa14"), "{e}");
     }
 
     #[test]

@@ -7,7 +7,7 @@
 //!
 //! Displacements come from the exact static equilibrium K(q − q_cmd) = J(q)ᵀF at every sample, not
 //! from C·F, so the loaded (CCT) effects are in the data; or, with a `[dynamics]` section
-//! ([`Dynamics`]), from the arm's motion as joint position servos with
+//! ([`Dynamics`], the [`TRIAL_PRESETS`]), from the arm's motion as joint position servos with
 //! inertia, damping and gravity, integrated in time ([`Motion`]), whose settled samples are that
 //! same equilibrium. Optional rig effects: AR(1) noise on the tracker and the F/T, joint friction and
 //! backlash as play operators on the joints' deflections (quasi-static mode), and one-sided
@@ -34,7 +34,7 @@ pub mod write;
 
 pub use config::{
     Clock, DEFAULT_DAMPING_RATIO, Dynamics, EncoderSide, Load, Protocol, ProtocolPreset, Rates, Sensors,
-    TrialConfig, TrialOverrides,
+    TRIAL_PRESETS, TrialConfig, TrialOverrides, TrialPreset,
 };
 pub use error::{DatasetsError, Result};
 // What `write_trial` takes, so its callers need not depend on the model crate.

@@ -348,3 +348,87 @@ fn a_fit_of_noise_free_plateaus_returns_the_secant_truth_of_each_protocol() {
         }
     }
 }
+
+#[test]
+fn a_dynamic_preset_from_the_binary_lags_after_each_ramp_and_settles_onto_the_static_truth() {
+    let path = std::env::temp_dir().join(format!("nullstiff-dynamic-{}.mcap", std::process::id()));
+    let output = std::process::Command::new(env!("CARGO_BIN_EXE_datasets"))
+        .args([
+            "generate",
+            "--preset",
+            "dynamic-iiwa14-paper",
+            "--postures",
+            "1",
+            "--ideal",
+        ])
+        .arg("--out")
+        .arg(&path)
+        .output()
+        .unwrap();
+    assert!(
+        output.status.success(),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    let bytes = std::fs::read(&path).unwrap();
+    std::fs::remove_file(&path).unwrap();
+    let d = decode(&bytes);
+    let dynamics = d
+        .truth
+        .dynamics
+        .as_ref()
+        .expect("a dynamic trial's truth has its servo model");
+    assert_eq!(dynamics.damping_nms_per_rad.len(), 1);
+    assert_eq!(dynamics.damping_nms_per_rad[0].len(), 7);
+    assert!(dynamics.damping_nms_per_rad[0].iter().all(|&d| d > 0.0));
+    assert_eq!(dynamics.damping_ratio, vec![0.5; 7]);
+    assert!(dynamics.step_s > 0.0 && dynamics.step_s <= dynamics.shortest_period_s / 20.0);
+    assert!(dynamics.servo.contains("position servo"), "{}", dynamics.servo);
+    let protocol = d.truth.protocol.as_ref().unwrap();
+    assert!(protocol.physics.contains("servos"), "{}", protocol.physics);
+    assert!(
+        d.attachments.iter().any(|a| a.ends_with("iiwa14.urdf")),
+        "{:?}",
+        d.attachments
+    );
+
+    // Settled, the holds are the static equilibrium: the paper's loads fit to its secant truth.
+    let overrides = nullstiff_datasets::TrialOverrides {
+        postures: Some(1),
+        ideal: true,
+        ..Default::default()
+    };
+    let config = nullstiff_datasets::TrialPreset::named("dynamic-iiwa14-paper")
+        .unwrap()
+        .config(&overrides)
+        .unwrap();
+    let holds = holds(&d, &config);
+    assert_eq!(holds.len(), 3);
+    let (forces, dx): (Vec<_>, Vec<_>) = holds
+        .iter()
+        .map(|(_, f, dx)| (task_part(&Vector3::from(*f), 3), task_part(dx, 3)))
+        .unzip();
+    let design = LoadDesign::new(&forces);
+    let kx_fit = invert_spd(&design.compliance(&design.fit(&forces, &dx).unwrap()), "C").unwrap();
+    let rows = d.truth.postures[0].kx_secant_n_per_m.as_ref().unwrap();
+    let kx_truth = DMatrix::from_fn(3, 3, |r, c| rows[r][c]);
+    let error = (&kx_fit - &kx_truth).norm() / kx_truth.norm();
+    assert!(error < 1e-6, "settled Kx is {error:e} off the static secant");
+    // Each hold's first sample is short of the settled displacement: the servos lag the ramp.
+    let p = &config.protocol;
+    let ns = |s: f64| (s * 1e9) as u64;
+    let loads = d
+        .events
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.2 != "zero" && e.2 != "move");
+    for ((i, (t, _, label, _)), (_, _, settled)) in loads.zip(&holds) {
+        let reference = mean_position(&d, d.events[i - 1].0 + ns(0.2 * p.zero_s), *t);
+        let start = mean_position(&d, t + ns(p.ramp_s), t + ns(p.ramp_s + 0.001)) - reference;
+        let short = 1.0 - start.dot(settled) / settled.norm_squared();
+        assert!(
+            (0.005..0.05).contains(&short),
+            "{label}: the hold starts {short:.4} short"
+        );
+    }
+}
