@@ -21,9 +21,9 @@ use nalgebra::DVector;
 
 pub use self::align::{Aligned, JointRows, Streams, align_rows, align_streams, nearest_rows};
 use self::plateaus::span_of;
-#[cfg(test)]
-pub(crate) use self::plateaus::unsettled_posture_of_samples;
 pub use self::plateaus::{posture_of_events, posture_of_samples};
+#[cfg(test)]
+pub(crate) use self::plateaus::{unsettled_posture_of_events, unsettled_posture_of_samples};
 pub use self::postures::{
     DEFAULT_POSTURE_TOLERANCE_RAD, DeflectionScan, Deflections, EventWindow, Stationary, TrialEvents,
     automatic_thresholds, event_postures, joint_step, largest_deflection, motion_threshold,

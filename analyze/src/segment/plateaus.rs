@@ -83,6 +83,20 @@ pub(crate) fn unsettled_posture_of_samples(a: &Aligned, span: Span) -> Result<Op
     Ok((!segment.plateaus.is_empty()).then_some(segment))
 }
 
+/// [`posture_of_events`] as it was without the settling test.
+#[cfg(test)]
+pub(crate) fn unsettled_posture_of_events(
+    index: usize,
+    windows: &[EventWindow],
+    a: &Aligned,
+) -> Result<PostureSegment> {
+    let spans: Vec<(String, Span)> = windows
+        .iter()
+        .map(|w| (w.label.clone(), span_of(&a.t_ns, w.from_ns, w.to_ns)))
+        .collect();
+    posture_settled_or_not(index, &spans, a, MeanJoints::Aligned, false)
+}
+
 fn posture_settled_or_not(
     index: usize,
     windows: &[(String, Span)],

@@ -19,7 +19,9 @@
 //!   results, exactly. Otherwise the transient lasts to the first start from which the statistic
 //!   stays below [`Z_STOP`] for 0.1 s of starts (an under-damped mode's phase can hide it from one),
 //!   and [`GUARD`] decay times of the τ that fitted it best are dropped beyond it. At most
-//!   half a plateau is dropped; one still moving there is used from its middle, with a warning.
+//!   half a plateau is dropped; one still moving there is used from its middle, with a warning. The
+//!   end of a hold whose start showed a transient is tested the same way, backwards: there the
+//!   unloading ramp has begun (the hold ends at 97 % of the force) and the servo lags it again.
 //! - **What is left.** A transient below the stopping threshold, decayed over the guard, still biases
 //!   the mean by at most `Z_STOP · SE(A) · exp(−guard/τ) · mean(exp(−k/τ))`. That bound is added to
 //!   the variance of the plateau's mean ([`Settling::drift_m`], a standard deviation per axis), not
@@ -220,8 +222,10 @@ impl<'a> Settler<'a> {
         series
     }
 
-    /// Settles `span` (a hold of load `load`, or a zero plateau) whose plateau began at row `from`;
-    /// the test runs from the span's start, and moves it later only. Returns the span used.
+    /// Settles `span` (a hold of load `load`, or a zero plateau) whose plateau began at row `from`:
+    /// the test runs from the span's start and moves it later only; a hold's end, where the unloading
+    /// ramp has begun and the servo lags it again, is tested the same way backwards from its last
+    /// sample and moved earlier only. Returns the span used.
     pub(super) fn settle(&self, span: Span, from: usize, load: Option<usize>) -> (Span, Settling) {
         let whole = Settling::untested(self.a, from, span.start);
         let Some(noise) = &self.noise else {
@@ -233,88 +237,130 @@ impl<'a> Settler<'a> {
             return (span, whole);
         }
         let dt_s = seconds(self.a, series.rows[0], series.rows[n - 1]) / (n - 1) as f64;
-        let last_start = n / 2;
-        let taus: Vec<f64> = TAU_S
-            .iter()
-            .map(|t| t / dt_s.max(f64::MIN_POSITIVE))
-            .filter(|&t| t.is_finite() && t * TAU_SPAN <= (n - last_start) as f64)
-            .collect();
-        if taus.is_empty() {
+        let head = cut(&series.values, noise, dt_s);
+        let start = head.map_or(0, |c| c.samples);
+        // The servo that lags the unloading ramp's start lagged the loading ramp's end the more (its
+        // lag had built over the whole ramp): a hold's end is tested only where its start showed a
+        // transient. Friction sticking at the unloading ramp's start is a play in force, not a decay
+        // in time, and stays out of it.
+        let tail = match (load, head) {
+            (Some(_), Some(_)) => {
+                let reversed: Vec<[f64; 3]> = series.values[start..].iter().rev().copied().collect();
+                cut(&reversed, noise, dt_s)
+            }
+            _ => None,
+        };
+        if head.is_none() {
             return (span, whole);
         }
-        let fits: Vec<Vec<Vec<DecayFit>>> = (0..3)
-            .map(|axis| {
-                let y: Vec<f64> = series.values.iter().map(|v| v[axis]).collect();
-                let (phi, variance) = noise[axis];
-                taus.iter()
-                    .map(|&tau| decay_fits(&y, phi, variance, tau, last_start))
-                    .collect()
-            })
-            .collect();
-        // The largest statistic at start s, and the decay time of it.
-        let strongest = |s: usize| -> (f64, usize) {
-            let mut best = (0.0, 0);
-            for axis in &fits {
-                for (k, tau) in axis.iter().enumerate() {
-                    let z = tau[s].z();
-                    if z > best.0 {
-                        best = (z, k);
-                    }
-                }
-            }
-            best
-        };
-        if strongest(0).0 < Z_DETECT {
-            return (span, whole);
-        }
-        // Over once no start within the next STOP_WINDOW_S shows it: an oscillation's phase can hide
-        // it from one start, not from a period of them.
-        let window = (STOP_WINDOW_S / dt_s).ceil().max(1.0) as usize;
-        let mut quiet = vec![0usize; last_start + 2];
-        for s in (0..=last_start).rev() {
-            quiet[s] = if strongest(s).0 < Z_STOP {
-                quiet[s + 1] + 1
-            } else {
-                0
-            };
-        }
-        let ended = (1..=last_start).find(|&s| quiet[s] > window.min(last_start - s));
-        let (start, settled, drift_m) = match ended {
-            Some(end) => {
-                let k = strongest(end - 1).1;
-                let start = (end + (GUARD * taus[k]).ceil() as usize).min(last_start);
-                // The largest transient the test lets pass at `end`, decayed to `start`, as it biases
-                // the mean from there.
-                let decay = (-((start - end) as f64) / taus[k]).exp();
-                let drift = Vector3::from_fn(|axis, _| {
-                    let at_end = &fits[axis][k][end];
-                    Z_STOP * at_end.stderr * decay * fits[axis][k][start].mean_decay
-                });
-                (start, true, drift)
-            }
-            None => {
-                // Still moving at its middle: what the fit there says is left, with its uncertainty.
-                let k = strongest(last_start).1;
-                let drift = Vector3::from_fn(|axis, _| {
-                    let fit = &fits[axis][k][last_start];
-                    (fit.amplitude.abs() + Z_STOP * fit.stderr) * fit.mean_decay
-                });
-                (last_start, false, drift)
-            }
-        };
+        let end = tail.map_or(span.end, |c| series.rows[n - c.samples]);
         let row = series.rows[start];
+        let drift = |c: Option<Cut>| c.map_or(Vector3::zeros(), |c| c.drift_m);
+        let (d0, d1) = (drift(head), drift(tail));
         (
-            Span {
-                start: row,
-                end: span.end,
-            },
+            Span { start: row, end },
             Settling {
                 after_s: seconds(self.a, from, row),
-                drift_m,
-                settled,
+                // The two ends' transients are independent bounds: their variances add.
+                drift_m: Vector3::from_fn(|axis, _| d0[axis].hypot(d1[axis])),
+                settled: head.is_none_or(|c| c.settled) && tail.is_none_or(|c| c.settled),
             },
         )
     }
+}
+
+/// Where a transient at the start of a series ends ([`cut`]).
+#[derive(Debug, Clone, Copy)]
+struct Cut {
+    /// Samples dropped from the start.
+    samples: usize,
+    /// Whether it ended within the first half.
+    settled: bool,
+    /// The bound of what is left of it on the mean of the rest, per axis (m, a standard deviation).
+    drift_m: Vector3<f64>,
+}
+
+/// The transient at the start of `values` (tracker samples `dt_s` apart, residuals per base axis) under
+/// `noise` (per axis: AR(1) coefficient, stationary variance), if the test finds one (see the module).
+fn cut(values: &[[f64; 3]], noise: &[(f64, f64); 3], dt_s: f64) -> Option<Cut> {
+    let n = values.len();
+    if n < MIN_SAMPLES {
+        return None;
+    }
+    let last_start = n / 2;
+    let taus: Vec<f64> = TAU_S
+        .iter()
+        .map(|t| t / dt_s.max(f64::MIN_POSITIVE))
+        .filter(|&t| t.is_finite() && t * TAU_SPAN <= (n - last_start) as f64)
+        .collect();
+    if taus.is_empty() {
+        return None;
+    }
+    let fits: Vec<Vec<Vec<DecayFit>>> = (0..3)
+        .map(|axis| {
+            let y: Vec<f64> = values.iter().map(|v| v[axis]).collect();
+            let (phi, variance) = noise[axis];
+            taus.iter()
+                .map(|&tau| decay_fits(&y, phi, variance, tau, last_start))
+                .collect()
+        })
+        .collect();
+    // The largest statistic at start s, and the decay time of it.
+    let strongest = |s: usize| -> (f64, usize) {
+        let mut best = (0.0, 0);
+        for axis in &fits {
+            for (k, tau) in axis.iter().enumerate() {
+                let z = tau[s].z();
+                if z > best.0 {
+                    best = (z, k);
+                }
+            }
+        }
+        best
+    };
+    if strongest(0).0 < Z_DETECT {
+        return None;
+    }
+    // Over once no start within the next STOP_WINDOW_S shows it: an oscillation's phase can hide it
+    // from one start, not from a period of them.
+    let window = (STOP_WINDOW_S / dt_s).ceil().max(1.0) as usize;
+    let mut quiet = vec![0usize; last_start + 2];
+    for s in (0..=last_start).rev() {
+        quiet[s] = if strongest(s).0 < Z_STOP {
+            quiet[s + 1] + 1
+        } else {
+            0
+        };
+    }
+    let cut = match (1..=last_start).find(|&s| quiet[s] > window.min(last_start - s)) {
+        Some(end) => {
+            let k = strongest(end - 1).1;
+            let start = (end + (GUARD * taus[k]).ceil() as usize).min(last_start);
+            // The largest transient the test lets pass at `end`, decayed to `start`, as it biases the
+            // mean from there.
+            let decay = (-((start - end) as f64) / taus[k]).exp();
+            Cut {
+                samples: start,
+                settled: true,
+                drift_m: Vector3::from_fn(|axis, _| {
+                    Z_STOP * fits[axis][k][end].stderr * decay * fits[axis][k][start].mean_decay
+                }),
+            }
+        }
+        None => {
+            // Still moving at its middle: what the fit there says is left, with its uncertainty.
+            let k = strongest(last_start).1;
+            Cut {
+                samples: last_start,
+                settled: false,
+                drift_m: Vector3::from_fn(|axis, _| {
+                    let fit = &fits[axis][k][last_start];
+                    (fit.amplitude.abs() + Z_STOP * fit.stderr) * fit.mean_decay
+                }),
+            }
+        }
+    };
+    Some(cut)
 }
 
 /// The force at stamp `t_ns`, interpolated between the wrench samples either side: the mean of those
@@ -513,8 +559,9 @@ mod tests {
         };
         let settler = Settler::new(&a, &[load], &[zero]);
         let (span, settling) = settler.settle(hold, hold.start, Some(0));
-        assert_eq!(span.end, hold.end);
         assert!(((span.start - hold.start) as f64 * 1e-3 - settling.after_s).abs() < 1e-9);
+        // The end moves only for a transient there.
+        assert!(span.end == hold.end || !settling.settled, "{span:?}");
         settling
     }
 
