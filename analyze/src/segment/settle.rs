@@ -296,15 +296,25 @@ fn cut(values: &[[f64; 3]], noise: &[(f64, f64); 3], dt_s: f64) -> Option<Cut> {
     if taus.is_empty() {
         return None;
     }
-    let fits: Vec<Vec<Vec<DecayFit>>> = (0..3)
-        .map(|axis| {
-            let y: Vec<f64> = values.iter().map(|v| v[axis]).collect();
-            let (phi, variance) = noise[axis];
-            taus.iter()
-                .map(|&tau| decay_fits(&y, phi, variance, tau, last_start))
-                .collect()
-        })
-        .collect();
+    let columns: [Vec<f64>; 3] = std::array::from_fn(|axis| values.iter().map(|v| v[axis]).collect());
+    let fits_to = |last: usize| -> Vec<Vec<Vec<DecayFit>>> {
+        columns
+            .iter()
+            .zip(noise)
+            .map(|(y, &(phi, variance))| {
+                taus.iter()
+                    .map(|&tau| decay_fits(y, phi, variance, tau, last))
+                    .collect()
+            })
+            .collect()
+    };
+    // Most plateaus have no transient: their first start alone is fitted.
+    let first = fits_to(0);
+    let detected = first.iter().flatten().any(|fits| fits[0].z() >= Z_DETECT);
+    if !detected {
+        return None;
+    }
+    let fits = fits_to(last_start);
     // The largest statistic at start s, and the decay time of it.
     let strongest = |s: usize| -> (f64, usize) {
         let mut best = (0.0, 0);
@@ -318,9 +328,6 @@ fn cut(values: &[[f64; 3]], noise: &[(f64, f64); 3], dt_s: f64) -> Option<Cut> {
         }
         best
     };
-    if strongest(0).0 < Z_DETECT {
-        return None;
-    }
     // Over once no start within the next STOP_WINDOW_S shows it: an oscillation's phase can hide it
     // from one start, not from a period of them.
     let window = (STOP_WINDOW_S / dt_s).ceil().max(1.0) as usize;
