@@ -17,7 +17,7 @@ use crate::compare::{
     predict_series, relative_error, series_warning, weighting_warning,
 };
 use crate::error::{AnalyzeError, Result};
-use crate::fit::{PostureFit, fit_posture, task_components};
+use crate::fit::{Hysteresis, HysteresisCause, PostureFit, Z95, fit_posture, task_components};
 use crate::read::{
     PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, read_recording,
 };
@@ -240,33 +240,36 @@ pub fn posture_warnings(p: &PostureFit) -> Vec<String> {
     if p.r2 < 0.99 {
         warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
     }
-    let wide: Vec<String> = p
+    let wide: Vec<&Hysteresis> = p
         .hysteresis
         .iter()
         .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
-        .map(|h| {
-            format!(
-                "{} {:.1} % (loop {:.1} µm, set {:.1} µm)",
-                h.label,
-                100.0 * h.loop_fraction,
-                1e6 * h.loop_width_m,
-                1e6 * h.set_m
-            )
-        })
         .collect();
     if !wide.is_empty() {
+        let loops: Vec<String> = wide
+            .iter()
+            .map(|h| {
+                let set = if h.set_measured {
+                    format!("set {:.1} ± {:.1} µm", 1e6 * h.set_m, 1e6 * h.set_stderr_m)
+                } else {
+                    "no zero plateau after it".to_string()
+                };
+                format!(
+                    "{} {:.1} % (loop {:.1} µm, {set}; {})",
+                    h.label,
+                    100.0 * h.loop_fraction,
+                    1e6 * h.loop_width_m,
+                    h.cause
+                )
+            })
+            .collect();
         warnings.push(format!(
             "posture {}: the loading and unloading ramps are apart by more than {:.0} % of the \
-             displacement: {}. Cause: joint friction or backlash; the secant Kx from the holds is \
-             stiffer than the elastic Kx from the loop's mid-line{}",
+             displacement: {}. {}",
             p.index,
             100.0 * LOOP_WARNING_FRACTION,
-            wide.join(", "),
-            if p.kx_elastic.is_some() {
-                " (kx_elastic)"
-            } else {
-                ", which these ramps are too short to give"
-            }
+            loops.join(", "),
+            hysteresis_cause(p, &wide)
         ));
     }
     if p.load_condition > 10.0 {
@@ -276,6 +279,53 @@ pub fn posture_warnings(p: &PostureFit) -> Vec<String> {
         ));
     }
     warnings
+}
+
+/// What the loops of `wide` say about their cause, and what follows for the secant and elastic Kx:
+/// only what the data show.
+fn hysteresis_cause(p: &PostureFit, wide: &[&Hysteresis]) -> String {
+    let has = |cause| wide.iter().any(|h| h.cause == cause);
+    if has(HysteresisCause::FrictionOrBacklash) {
+        let stiffer = match (&p.kx_elastic, &p.kx_elastic_stderr) {
+            (Some(elastic), Some(elastic_se)) => {
+                let names = ["xx", "yy", "zz"];
+                let elements: Vec<String> = (0..elastic.nrows().min(3))
+                    .filter(|&i| {
+                        let se = (elastic_se[(i, i)].powi(2) + p.kx_stderr[(i, i)].powi(2)).sqrt();
+                        p.kx[(i, i)] - elastic[(i, i)] > Z95 * se
+                    })
+                    .map(|i| format!("kx {}", names[i]))
+                    .collect();
+                if elements.is_empty() {
+                    "the elastic Kx from the loops' mid-line (kx_elastic) differs from the secant Kx of the \
+                     holds beyond their intervals"
+                        .to_string()
+                } else {
+                    format!(
+                        "the secant Kx of the holds is stiffer than the elastic Kx from the loops' mid-line \
+                         (kx_elastic) in {}, beyond both intervals; the identification uses the elastic one",
+                        elements.join(", ")
+                    )
+                }
+            }
+            _ => "the loops' mid-line does not give an elastic Kx that differs from the secant beyond its \
+                  interval, so the secant stands"
+                .to_string(),
+        };
+        format!(
+            "Cause: joint friction or backlash, for the zero plateau after a load keeps a set of about half \
+             the loop; {stiffer}"
+        )
+    } else if wide.iter().all(|h| h.cause == HysteresisCause::RateDependent) {
+        "Cause: rate-dependent (viscous damping or servo lag): the loops close, with no set after \
+         unloading above the noise; the settled holds give the static Kx"
+            .to_string()
+    } else {
+        "The data cannot tell friction or backlash from a rate-dependent loop (viscous damping or servo \
+         lag): the set after unloading is neither clearly zero nor clearly half the loop, or was not \
+         measured; the secant Kx of the holds is given as measured"
+            .to_string()
+    }
 }
 
 /// Whether a file's ground truth fits the robot it is analysed with: one stiffness per joint, and

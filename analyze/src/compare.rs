@@ -69,11 +69,37 @@ impl PostureRows {
     }
 }
 
+/// The elastic compliance of a posture whose secant friction or backlash stiffens, where its loops
+/// give one, with its covariance and standard errors: the identification takes it instead of the
+/// secant of the holds.
+pub fn elastic_compliance(fit: &PostureFit) -> Option<(DMatrix<f64>, &DMatrix<f64>, DMatrix<f64>)> {
+    let (Some(kx), Some(cov)) = (&fit.kx_elastic, &fit.elastic_compliance_covariance) else {
+        return None;
+    };
+    let c = invert_spd(kx, "elastic Kx").ok()?;
+    let m = c.nrows();
+    let design = LoadDesign::secant(m);
+    (fit.friction_detected() && cov.nrows() == design.compliance_unknowns()).then(|| {
+        let se = DMatrix::from_fn(m, m, |i, j| {
+            let k = design.compliance_index(i, j);
+            cov[(k, k)].max(0.0).sqrt()
+        });
+        (c, cov, se)
+    })
+}
+
 /// The identification rows of one posture.
 pub fn posture_rows(robot: &Robot, fit: &PostureFit) -> Result<PostureRows> {
     let j = robot.kinematics(&fit.q)?.jacobian();
     let (m, n) = j.shape();
-    let c = &fit.compliance_m_per_n;
+    let (c, covariance, se) = elastic_compliance(fit).unwrap_or_else(|| {
+        (
+            fit.compliance_m_per_n.clone(),
+            &fit.compliance_covariance,
+            fit.compliance_stderr.clone(),
+        )
+    });
+    let c = &c;
     if c.shape() != (m, m) {
         return Err(nullstiff_model::ModelError::DimensionMismatch {
             what: "fitted compliance rows",
@@ -96,10 +122,9 @@ pub fn posture_rows(robot: &Robot, fit: &PostureFit) -> Result<PostureRows> {
         }
     }
     let floor = (COMPLIANCE_FLOOR_REL * c.amax()).max(f64::MIN_POSITIVE);
-    let (l, weighting) = match covariance_factor(&fit.compliance_covariance, u, floor) {
+    let (l, weighting) = match covariance_factor(covariance, u, floor) {
         Ok(l) => (l, Weighting::Covariance),
         Err(why) => {
-            let se = &fit.compliance_stderr;
             let sd = DVector::from_fn(u, |row, _| {
                 let (r, s) = entry_of(m, row);
                 se.get((r, s))
@@ -190,8 +215,20 @@ pub fn identify(robot: &Robot, fits: &[PostureFit]) -> Result<(JointStiffness, V
         .collect::<Result<Vec<_>>>()?;
     let series = identify_rows(robot, &rows.iter().collect::<Vec<_>>())?;
     let js = identify_loaded(robot, fits, &rows, &series)?;
+    let elastic: Vec<String> = fits
+        .iter()
+        .filter(|f| elastic_compliance(f).is_some())
+        .map(|f| f.index.to_string())
+        .collect();
     let warnings = weighting_warning(&rows)
         .into_iter()
+        .chain((!elastic.is_empty()).then(|| {
+            format!(
+                "posture {}: friction or backlash stiffens the secant Kx of the holds, so the \
+                 identification takes the elastic Kx from the loops' mid-line there",
+                elastic.join(", ")
+            )
+        }))
         .chain(bound_warning(robot, &js))
         .chain(series_warning(robot, &series, &js))
         .collect();

@@ -388,3 +388,74 @@ fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
         );
     }
 }
+
+/// A 7-DOF arm with Coulomb friction of 0.5 N·m in every joint, ±30 N and the default 0.5 s ramps:
+/// every posture's loops are named friction, and the identification that takes the elastic Kx where
+/// it differs from the secant is closer to the frictionless truth than the one from the secants. Many
+/// joints carry under 4 N·m here and stick for much of each ramp, so neither reaches 3 % at every
+/// joint; the figures are printed for the journal.
+#[test]
+fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx() {
+    let mut config = TrialConfig {
+        joint_friction_nm: vec![0.5; 7],
+        postures: 5,
+        ..TrialConfig::default()
+    };
+    config.protocol.force_n = 30.0;
+    let (path, trial) = trial_file("friction-iiwa14", "iiwa14", config, keep);
+    let c = identified(&path);
+    for p in &c.postures {
+        assert!(
+            p.fit.friction_detected(),
+            "posture {}: {:?}",
+            p.fit.index,
+            p.fit.hysteresis
+        );
+        let truth = p.kx_true.as_ref().unwrap();
+        let secant = (&p.fit.kx - truth).norm() / truth.norm();
+        let elastic = p
+            .fit
+            .kx_elastic
+            .as_ref()
+            .map(|e| (e - truth).norm() / truth.norm());
+        eprintln!(
+            "posture {}: secant {:.1} %, elastic {}",
+            p.fit.index,
+            100.0 * secant,
+            elastic.map_or("not given".into(), |e| format!("{:.1} %", 100.0 * e))
+        );
+    }
+    assert!(
+        c.warnings.iter().any(|w| w.contains("elastic Kx")),
+        "{:?}",
+        c.warnings
+    );
+    let robot = trial.robot();
+    let k_true = robot.nominal_joint_stiffness.clone().unwrap();
+    let fits: Vec<_> = c.postures.iter().map(|p| p.fit.clone()).collect();
+    let secants: Vec<_> = fits
+        .iter()
+        .cloned()
+        .map(|mut f| {
+            f.kx_elastic = None;
+            f.elastic_compliance_covariance = None;
+            f
+        })
+        .collect();
+    let worst = |fits: &[nullstiff_analyze::fit::PostureFit]| {
+        let (js, _) = nullstiff_analyze::compare::identify(robot, fits).unwrap();
+        (0..k_true.len())
+            .filter(|&i| {
+                !js.is_at_bound(i) && js.stderr[i].zip(js.values[i]).is_some_and(|(s, v)| s / v < 0.05)
+            })
+            .map(|i| (js.values[i].unwrap() / k_true[i] - 1.0).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let (elastic, secant) = (worst(&fits), worst(&secants));
+    eprintln!(
+        "worst observed joint: {:.1} % from the elastic Kx, {:.1} % from the secants",
+        100.0 * elastic,
+        100.0 * secant
+    );
+    assert!(elastic < secant && elastic < 0.08, "{elastic} vs {secant}");
+}

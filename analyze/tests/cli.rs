@@ -104,7 +104,7 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert_eq!(p["kx_stderr"][1].as_array().unwrap().len(), 2);
         assert!(p["samples"].as_u64().unwrap() > 100);
         // The keys of issue 14: the loads used, what Kx is, the intervals' method, the effective
-        // samples, the hysteresis per load, the elastic Kx where the ramps allow it.
+        // samples, the hysteresis per load with its cause, the elastic Kx only where friction makes it differ.
         assert_eq!(
             p["protocol"]["loads"],
             serde_json::json!(["x+", "x-", "y+", "y-"])
@@ -116,11 +116,12 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert!(effective > 10.0 && effective <= p["samples"].as_f64().unwrap());
         let hysteresis = p["hysteresis"].as_array().unwrap();
         assert_eq!(hysteresis.len(), 4);
-        for key in ["set_m", "loop_width_m", "loop_fraction"] {
+        for key in ["set_m", "set_stderr_m", "loop_width_m", "loop_width_stderr_m", "loop_fraction"] {
             assert!(hysteresis[0][key].is_f64(), "{key}");
         }
-        assert_eq!(p["kx_elastic"].as_array().unwrap().len(), 2);
-        assert_eq!(p["kx_elastic_stderr"].as_array().unwrap().len(), 2);
+        // No friction in this trial: no loop to explain, so no elastic Kx beside the secant.
+        assert_eq!(hysteresis[0]["cause"], "no_loop");
+        assert!(p["kx_elastic"].is_null() && p["kx_elastic_stderr"].is_null());
         assert_eq!(p["even_order"].as_array().unwrap().len(), 2);
         assert_eq!(p["file"], file.as_str());
     }

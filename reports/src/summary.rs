@@ -382,9 +382,14 @@ fn hysteresis(input: &ReportInput) -> Option<Section> {
                 vec![
                     p.fit.index.to_string(),
                     h.label.clone(),
-                    num(h.set_m * 1e6),
+                    if h.set_measured {
+                        format!("{} ± {}", num(h.set_m * 1e6), num(Z95 * h.set_stderr_m * 1e6))
+                    } else {
+                        "not measured".to_string()
+                    },
                     num(h.loop_width_m * 1e6),
                     num(h.loop_fraction * 100.0),
+                    h.cause.to_string(),
                 ]
             })
         })
@@ -411,12 +416,16 @@ fn hysteresis(input: &ReportInput) -> Option<Section> {
         .collect();
     Some(Section {
         id: "hysteresis",
-        title: "Hysteresis: friction and backlash".into(),
+        title: "Hysteresis: friction, backlash and lag".into(),
         paragraphs: vec![
             "Joint friction and backlash make the loading ramp lag and the unloading ramp lead the elastic \
              line: the ramps run a loop width apart at equal force, and the zero plateau after a load keeps \
-             a set. The holds then give a secant Kx stiffer than the elastic one; the mid-line of the loop \
-             gives the elastic Kx. Loops wider than 5 % of the displacement are warned about."
+             a set of about half the loop. The holds then give a secant Kx stiffer than the elastic one, \
+             which the mid-line of the loop gives; it is shown only where it differs from the secant \
+             beyond both intervals. A loop that closes, with no set above the noise, is rate-dependent \
+             (viscous damping, a servo catching up with the ramp): the settled holds give the static Kx. \
+             Where the set admits both, the cause is left undecided. Loops wider than 5 % of the \
+             displacement are warned about."
                 .into(),
         ],
         tables: vec![
@@ -425,9 +434,10 @@ fn hysteresis(input: &ReportInput) -> Option<Section> {
                 headers: [
                     "posture",
                     "load",
-                    "set (µm)",
+                    "set ± 1.96 σ (µm)",
                     "loop width (µm)",
                     "loop (% of displacement)",
+                    "cause",
                 ]
                 .map(String::from)
                 .to_vec(),

@@ -156,6 +156,10 @@ pub struct PostureFit {
     /// Its standard errors (N/m).
     #[serde(with = "row_major", default)]
     pub kx_elastic_stderr: Option<DMatrix<f64>>,
+    /// Covariance of the elastic compliance's unique entries (m²/N²), ordered as
+    /// `compliance_covariance`; present with `kx_elastic`.
+    #[serde(with = "row_major", default)]
+    pub elastic_compliance_covariance: Option<DMatrix<f64>>,
     /// The even-order (loaded, CCT) part of the displacement along each direction loaded both ways.
     #[serde(default)]
     pub even_order: Vec<EvenOrder>,
@@ -197,17 +201,72 @@ pub struct LoadProtocol {
     pub kx_is: String,
 }
 
-/// Hysteresis of one load: what friction or backlash leaves behind.
+impl PostureFit {
+    /// Whether a load of this posture left a set that friction or backlash explains: its secant is
+    /// then stiffer than the elastic stiffness.
+    pub fn friction_detected(&self) -> bool {
+        self.hysteresis
+            .iter()
+            .any(|h| h.cause == HysteresisCause::FrictionOrBacklash)
+    }
+}
+
+/// Hysteresis of one load: the loop its ramps trace and the set it leaves, with what causes them as
+/// far as the data can tell.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct Hysteresis {
     /// Load label.
     pub label: String,
     /// Set left on the zero plateau after unloading, along the load's displacement (m).
     pub set_m: f64,
+    /// Standard error of `set_m` under the posture's noise model (m); 0 without one.
+    #[serde(default)]
+    pub set_stderr_m: f64,
+    /// Whether a zero plateau after the load was there to measure the set on.
+    #[serde(default = "yes")]
+    pub set_measured: bool,
     /// Widest gap between the loading and the unloading ramp at equal force, along the displacement (m).
     pub loop_width_m: f64,
+    /// Standard error of `loop_width_m` (m).
+    #[serde(default)]
+    pub loop_width_stderr_m: f64,
     /// `loop_width_m` as a fraction of the hold's displacement.
     pub loop_fraction: f64,
+    /// What the loop and the set say about its cause.
+    #[serde(default)]
+    pub cause: HysteresisCause,
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// The cause of a load's hysteresis that its data support.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum HysteresisCause {
+    /// The loop is within its noise: nothing to explain.
+    #[default]
+    NoLoop,
+    /// A loop that closes, with no set after unloading: the response lags the load (viscous damping,
+    /// a servo still settling), and the settled holds give the static stiffness.
+    RateDependent,
+    /// A set above the noise after unloading: joint friction or backlash, a play on the deflection
+    /// that stiffens the secant.
+    FrictionOrBacklash,
+    /// A loop whose set is neither clearly zero nor clearly a play's, or could not be measured.
+    Undecided,
+}
+
+impl fmt::Display for HysteresisCause {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::NoLoop => "no loop",
+            Self::RateDependent => "rate-dependent (viscous or servo lag)",
+            Self::FrictionOrBacklash => "friction or backlash",
+            Self::Undecided => "undecided",
+        })
+    }
 }
 
 /// The even-order part of the displacement along one direction loaded both ways: half the sum of the

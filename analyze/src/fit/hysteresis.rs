@@ -1,4 +1,4 @@
-//! Hysteresis of a load from its ramps: joint friction (a play on each joint's deflection) and backlash
+//! Hysteresis of a load from its ramps, and what causes it: joint friction (a play on each joint's deflection) and backlash
 //! make the loading ramp lag the elastic line and the unloading ramp lead it by the same amount once the
 //! joints slide, so the two ramps run parallel, a loop width apart, and their mid-line is the elastic
 //! response. The middle half of the load is used: near zero and near the hold the joints stick.
@@ -8,9 +8,14 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use super::TaskAxes;
 use super::noise::{NoiseModel, variance_factor};
 use crate::segment::{Aligned, Span};
+use nullstiff_schemas::results::HysteresisCause;
 
-/// The share of the load, from below and from above, over which the ramps are compared.
-const MIDDLE: (f64, f64) = (0.25, 0.75);
+/// The shares of the load over which the loading and the unloading ramp are compared: the later half
+/// of each. A joint sticks at the start of a ramp until its frictionless deflection has moved by up
+/// to twice its play, which for a joint carrying little of the load is much of the ramp; late in the
+/// ramp every joint that will slide has.
+const LOADING: (f64, f64) = (0.45, 0.95);
+const UNLOADING: (f64, f64) = (0.05, 0.55);
 
 /// Fewest samples of each ramp inside the middle of the load.
 const MIN_SAMPLES: usize = 5;
@@ -111,6 +116,46 @@ fn tracker_samples_of<const M: usize>(a: &Aligned, span: Span, axes: TaskAxes<'_
     out
 }
 
+/// Standard errors beyond which a loop or a set is taken as there.
+const SIGNIFICANT_SE: f64 = 3.0;
+
+/// The share of the hold's displacement below which a loop or a set is taken as none at all, so that
+/// noise-free data (standard errors of zero) do not call rounding a loop.
+const NEGLIGIBLE_FRACTION: f64 = 1e-3;
+
+/// A play (friction or backlash) of radius ρ traces a loop 2ρ wide and leaves a set of ρ: half its
+/// width. A set below this share of the loop is not a play's.
+const PLAY_SET_SHARE: f64 = 0.2;
+
+/// The cause of a load's hysteresis its loop and set support. A play leaves a set of half its loop
+/// after unloading; a rate-dependent loop (damping, a servo still catching up with the ramp) closes
+/// once the arm has settled. Where the set's interval admits both, or there is no zero plateau after
+/// the load to measure it on, the data cannot tell them apart.
+pub(super) fn cause_of(
+    set_m: Option<(f64, f64)>,
+    loop_width_m: f64,
+    loop_width_stderr_m: f64,
+    hold_m: f64,
+) -> HysteresisCause {
+    let floor = NEGLIGIBLE_FRACTION * hold_m;
+    let width = loop_width_m.abs();
+    if width <= (SIGNIFICANT_SE * loop_width_stderr_m).max(floor) {
+        return HysteresisCause::NoLoop;
+    }
+    let Some((set, set_se)) = set_m else {
+        return HysteresisCause::Undecided;
+    };
+    let play_set = PLAY_SET_SHARE * width;
+    let set_is_there = set.abs() > (SIGNIFICANT_SE * set_se).max(floor);
+    if set_is_there && set.abs() >= play_set {
+        HysteresisCause::FrictionOrBacklash
+    } else if !set_is_there && set.abs() + 2.0 * set_se < play_set {
+        HysteresisCause::RateDependent
+    } else {
+        HysteresisCause::Undecided
+    }
+}
+
 /// The loop of one load as measured on its ramps.
 pub(super) struct RampLoop {
     /// Unit vector of the load's force.
@@ -119,6 +164,8 @@ pub(super) struct RampLoop {
     pub direction: DVector<f64>,
     /// Gap between the unloading and the loading ramp at equal force, along `direction` (m).
     pub loop_width_m: f64,
+    /// Variance of `loop_width_m` (m²).
+    pub loop_width_variance: f64,
     /// Slope of the mid-line, displacement per newton along `unit` (m/N): C·unit.
     pub slope: DVector<f64>,
     /// Variance of each slope component (m²/N²).
@@ -146,11 +193,12 @@ impl RampLoop {
         }
         let unit = &load.force_n / magnitude;
         let direction = &load.displacement_m / hold_m;
-        let (lo, hi) = (MIDDLE.0 * magnitude, MIDDLE.1 * magnitude);
+
         let mut rows: Vec<(f64, f64, DVector<f64>)> = Vec::new();
         let mut counts = [0usize; 2];
         let mut df = DVector::zeros(unit.len());
-        for (branch, ramp, h) in [(0, up, -0.5), (1, down, 0.5)] {
+        for (branch, ramp, h, (lo, hi)) in [(0, up, -0.5, LOADING), (1, down, 0.5, UNLOADING)] {
+            let (lo, hi) = (lo * magnitude, hi * magnitude);
             for (x, f) in ramp.iter() {
                 for (d, (f, before)) in df.iter_mut().zip(f.iter().zip(f_before_n.iter())) {
                     *d = f - before;
@@ -175,6 +223,7 @@ impl RampLoop {
         let mut slope = DVector::zeros(m);
         let mut slope_variance = DVector::zeros(m);
         let mut gap = DVector::zeros(m);
+        let mut gap_variance = DVector::zeros(m);
         let n = rows.len();
         for axis in 0..m {
             let mut xty = Vector3::zeros();
@@ -190,14 +239,67 @@ impl RampLoop {
             let factor = noise.map_or(1.0, |model| variance_factor(n / 2, model.phi[axis]));
             slope[axis] = beta[1];
             gap[axis] = beta[2];
-            slope_variance[axis] = rss / (n.saturating_sub(3).max(1)) as f64 * inv[(1, 1)] * factor;
+            // At least the noise the plateaus show: a ramp whose lines fit better than the sensor's noise
+            // would otherwise outweigh the others by chance.
+            let residual_variance = (rss / (n.saturating_sub(3).max(1)) as f64)
+                .max(noise.map_or(0.0, |model| model.variance[axis]))
+                * factor;
+            slope_variance[axis] = residual_variance * inv[(1, 1)];
+            gap_variance[axis] = residual_variance * inv[(2, 2)];
         }
         Some(Self {
             loop_width_m: gap.dot(&direction),
+            // The axes' noise is taken as independent here: the width is a check, not an estimate.
+            loop_width_variance: gap_variance.dot(&direction.component_mul(&direction)),
             unit,
             direction,
             slope,
             slope_variance,
         })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_set_of_half_the_loop_is_a_play_and_a_closed_loop_is_rate_dependent() {
+        let hold = 1e-3;
+        // A play of 20 µm: a loop of 40 µm, a set of 20 µm, noise of 1 µm.
+        assert_eq!(
+            cause_of(Some((20e-6, 1e-6)), 40e-6, 2e-6, hold),
+            HysteresisCause::FrictionOrBacklash
+        );
+        // The same loop closing after unloading.
+        assert_eq!(
+            cause_of(Some((0.5e-6, 1e-6)), 40e-6, 2e-6, hold),
+            HysteresisCause::RateDependent
+        );
+        // A set within noise, whose interval still reaches a play's.
+        assert_eq!(
+            cause_of(Some((2e-6, 4e-6)), 40e-6, 2e-6, hold),
+            HysteresisCause::Undecided
+        );
+        // A set above noise but far below a play's: a residue, not friction.
+        assert_eq!(
+            cause_of(Some((4e-6, 1e-6)), 40e-6, 2e-6, hold),
+            HysteresisCause::Undecided
+        );
+        assert_eq!(cause_of(None, 40e-6, 2e-6, hold), HysteresisCause::Undecided);
+        // A loop within its noise.
+        assert_eq!(
+            cause_of(Some((20e-6, 1e-6)), 5e-6, 2e-6, hold),
+            HysteresisCause::NoLoop
+        );
+        // Noise-free data: rounding is no loop, an exact play is one.
+        assert_eq!(
+            cause_of(Some((0.0, 0.0)), 1e-12, 0.0, hold),
+            HysteresisCause::NoLoop
+        );
+        assert_eq!(
+            cause_of(Some((20e-6, 0.0)), 40e-6, 0.0, hold),
+            HysteresisCause::FrictionOrBacklash
+        );
     }
 }

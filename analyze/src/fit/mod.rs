@@ -11,13 +11,15 @@ use crate::error::{AnalyzeError, Result};
 use crate::segment::{Aligned, PostureSegment, Span};
 
 /// Two-sided 95 % normal quantile.
-const Z95: f64 = 1.959_963_984_540_054;
+pub const Z95: f64 = 1.959_963_984_540_054;
 
 /// Loads whose smallest singular value is below this fraction of the largest do not span the task: a
 /// direction pushed with less than 1 % of the largest load is not loaded.
 const SPAN_RATIO: f64 = 0.01;
 
-pub use nullstiff_schemas::results::{EvenOrder, Hysteresis, LoadPoint, LoadProtocol, LoadSides, PostureFit};
+pub use nullstiff_schemas::results::{
+    EvenOrder, Hysteresis, HysteresisCause, LoadPoint, LoadProtocol, LoadSides, PostureFit,
+};
 
 /// Position rows of the task; rotation axes cannot be fitted from a force and a tracked position.
 pub fn task_components(robot: &Robot) -> Result<Vec<usize>> {
@@ -39,7 +41,7 @@ pub mod noise;
 #[cfg(test)]
 pub(crate) mod simulate;
 
-use hysteresis::{RampLoop, TrackerSamples, tracker_samples};
+use hysteresis::{RampLoop, TrackerSamples, cause_of, tracker_samples};
 use noise::NoiseModel;
 
 /// How the intervals are computed, as the output says it.
@@ -300,8 +302,16 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
             .map(|&(h, _, _)| model.effective_samples(stats[h].tracker.len()))
             .sum()
     });
-    let (hysteresis, kx_elastic, kx_elastic_stderr) =
-        elastic(a, segment, &stats, &layout, &loads, axes, noise.as_ref());
+    let (hysteresis, elastic_kx) = elastic(
+        a,
+        segment,
+        &stats,
+        &layout,
+        &loads,
+        axes,
+        noise.as_ref(),
+        (&kx, &kx_stderr),
+    );
     Ok(PostureFit {
         index: segment.index,
         q: segment.q_rad.clone(),
@@ -321,8 +331,9 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         effective_samples,
         interval_method: INTERVAL_METHOD.to_string(),
         hysteresis,
-        kx_elastic,
-        kx_elastic_stderr,
+        kx_elastic: elastic_kx.as_ref().map(|e| e.kx.clone()),
+        kx_elastic_stderr: elastic_kx.as_ref().map(|e| e.stderr.clone()),
+        elastic_compliance_covariance: elastic_kx.map(|e| e.compliance_covariance),
         even_order,
     })
 }
@@ -546,9 +557,17 @@ fn protocol_of(
     }
 }
 
-/// Hysteresis of every load whose ramps allow it, and the elastic Kx from the loops' mid-lines.
-type Elastic = (Vec<Hysteresis>, Option<DMatrix<f64>>, Option<DMatrix<f64>>);
+/// The elastic Kx from the loops' mid-lines.
+struct ElasticKx {
+    kx: DMatrix<f64>,
+    stderr: DMatrix<f64>,
+    /// Of the elastic compliance's unique entries.
+    compliance_covariance: DMatrix<f64>,
+}
 
+/// Hysteresis of every load whose ramps allow it with its cause, and the elastic Kx where a play
+/// makes it differ from the `secant` (with `secant_stderr`).
+#[allow(clippy::too_many_arguments)]
 fn elastic(
     a: &Aligned,
     segment: &PostureSegment,
@@ -557,7 +576,8 @@ fn elastic(
     loads: &[LoadPoint],
     axes: TaskAxes<'_>,
     noise: Option<&NoiseModel>,
-) -> Elastic {
+    (secant, secant_stderr): (&DMatrix<f64>, &DMatrix<f64>),
+) -> (Vec<Hysteresis>, Option<ElasticKx>) {
     let m = loads.first().map_or(0, |l| l.force_n.len());
     let mut hysteresis = Vec::new();
     let mut slopes: Vec<RampLoop> = Vec::new();
@@ -583,24 +603,46 @@ fn elastic(
         let Some(measured) = RampLoop::measure(&up, &down, x_before, f_before, load, noise) else {
             continue;
         };
-        let set_m = after.map_or(0.0, |k| (&stats[k].x_m - x_before).dot(&measured.direction));
+        let d = &measured.direction;
+        let set = after.map(|k| {
+            let set_m = (&stats[k].x_m - x_before).dot(d);
+            let variance = noise.map_or(0.0, |model| {
+                let cov = model.mean_covariance(stats[k].tracker.len())
+                    + model.mean_covariance(stats[before].tracker.len());
+                (d.transpose() * cov * d)[(0, 0)]
+            });
+            (set_m, variance.max(0.0).sqrt())
+        });
         let hold_m = load.displacement_m.norm();
+        let loop_width_stderr_m = measured.loop_width_variance.max(0.0).sqrt();
         hysteresis.push(Hysteresis {
             label: p.label.clone(),
-            set_m,
+            set_m: set.map_or(0.0, |s| s.0),
+            set_stderr_m: set.map_or(0.0, |s| s.1),
+            set_measured: set.is_some(),
             loop_width_m: measured.loop_width_m,
+            loop_width_stderr_m,
             loop_fraction: if hold_m > 0.0 {
                 measured.loop_width_m / hold_m
             } else {
                 0.0
             },
+            cause: cause_of(set, measured.loop_width_m, loop_width_stderr_m, hold_m),
         });
         slopes.push(measured);
+    }
+    // Only a play makes the secant a biased estimate of the elastic stiffness; a rate-dependent loop's
+    // mid-line is no elastic line, and the settled holds already give the static stiffness.
+    if !hysteresis
+        .iter()
+        .any(|h| h.cause == HysteresisCause::FrictionOrBacklash)
+    {
+        return (hysteresis, None);
     }
     let design = LoadDesign::secant(m);
     let units: Vec<DVector<f64>> = slopes.iter().map(|s| s.unit.clone()).collect();
     if slopes.len() < m || !design.has_full_rank(&units) {
-        return (hysteresis, None, None);
+        return (hysteresis, None);
     }
     // Weighted least squares of the slopes C·u_k, each weighted by its variance.
     let a_mat = design.matrix(&units);
@@ -616,15 +658,31 @@ fn elastic(
     );
     let w_a = DMatrix::from_fn(a_mat.nrows(), a_mat.ncols(), |r, c| a_mat[(r, c)] * w[r]);
     let Some(normal_inv) = (a_mat.transpose() * &w_a).try_inverse() else {
-        return (hysteresis, None, None);
+        return (hysteresis, None);
     };
     let theta = &normal_inv * (w_a.transpose() * &y);
     let c = design.compliance(&theta);
     let Ok(kx) = invert_spd(&c, "elastic compliance") else {
-        return (hysteresis, None, None);
+        return (hysteresis, None);
     };
     let stderr = kx_stderr_of(&kx, &normal_inv, &design);
-    (hysteresis, Some(kx), Some(stderr))
+    // Given only where its interval says it differs from the secant: elsewhere the secant, from the
+    // holds' many more samples, is the better-defined estimate of the same stiffness.
+    let differs = (0..m).any(|i| {
+        let combined = (stderr[(i, i)].powi(2) + secant_stderr[(i, i)].powi(2)).sqrt();
+        (secant[(i, i)] - kx[(i, i)]).abs() > Z95 * combined
+    });
+    if !differs {
+        return (hysteresis, None);
+    }
+    (
+        hysteresis,
+        Some(ElasticKx {
+            kx,
+            stderr,
+            compliance_covariance: normal_inv,
+        }),
+    )
 }
 
 fn direction_name(v: &DVector<f64>, components: &[usize], names: &[&str; 3]) -> String {

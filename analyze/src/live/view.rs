@@ -449,10 +449,11 @@ impl Lines {
                 for h in &p.fit.hysteresis {
                     writeln!(
                         out,
-                        "  hysteresis {}: loop {:.1} µm ({:.1} %)",
+                        "  hysteresis {}: loop {:.1} µm ({:.1} %), {}",
                         h.label,
                         h.loop_width_m * 1e6,
-                        h.loop_fraction * 100.0
+                        h.loop_fraction * 100.0,
+                        h.cause
                     )?;
                 }
             }
