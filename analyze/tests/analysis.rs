@@ -459,3 +459,43 @@ fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx()
     );
     assert!(elastic < secant && elastic < 0.08, "{elastic} vs {secant}");
 }
+
+/// The paper's one-sided loads on a 7-DOF arm with gravity: the identification with the loaded model
+/// finds every observed joint within 3 % under the default noise, and says which model it used; series
+/// compliance alone is biased by the loads' geometric stiffness, and the warning names the joints.
+#[test]
+fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent() {
+    let mut config = TrialConfig {
+        postures: 5,
+        ..TrialConfig::default()
+    };
+    config.protocol.preset = nullstiff_datasets::ProtocolPreset::Paper;
+    let (path, trial) = trial_file("one-sided-iiwa14", "iiwa14", config, keep);
+    let c = identified(&path);
+    let js = &c.joint_stiffness;
+    let id = js.identifiability.as_ref().unwrap();
+    assert_eq!(
+        id.model,
+        nullstiff_analyze::compare::IdentificationModel::LoadedWithGravity
+    );
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    let mut observed = 0;
+    for i in 0..k_true.len() {
+        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
+            continue;
+        };
+        if js.is_at_bound(i) || se / v > 0.05 {
+            continue;
+        }
+        observed += 1;
+        let rel = v / k_true[i] - 1.0;
+        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
+        assert!(rel.abs() < 0.03, "joint {i}: {v} vs {}", k_true[i]);
+    }
+    assert!(observed >= 5, "{observed} joints observed");
+    assert!(
+        c.warnings.iter().any(|w| w.contains("series compliance alone")),
+        "{:?}",
+        c.warnings
+    );
+}

@@ -116,7 +116,13 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert!(effective > 10.0 && effective <= p["samples"].as_f64().unwrap());
         let hysteresis = p["hysteresis"].as_array().unwrap();
         assert_eq!(hysteresis.len(), 4);
-        for key in ["set_m", "set_stderr_m", "loop_width_m", "loop_width_stderr_m", "loop_fraction"] {
+        for key in [
+            "set_m",
+            "set_stderr_m",
+            "loop_width_m",
+            "loop_width_stderr_m",
+            "loop_fraction",
+        ] {
             assert!(hysteresis[0][key].is_f64(), "{key}");
         }
         // No friction in this trial: no loop to explain, so no elastic Kx beside the secant.
