@@ -21,6 +21,7 @@ use crate::fit::{Hysteresis, HysteresisCause, PostureFit, Z95, fit_posture, task
 use crate::read::{
     PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, read_recording,
 };
+use crate::robot::RobotSpec;
 use crate::segment::{
     Aligned, MeanJoints, PostureSegment, SegmentOptions, Span, align, align_rows, posture_of_events,
     posture_of_samples, segment,
@@ -34,20 +35,20 @@ pub const LOOP_WARNING_FRACTION: f64 = 0.05;
 pub struct AnalysisOptions {
     /// `--topic ROLE=NAME` mapping.
     pub topics: TopicMap,
-    /// `--robot`: overrides the robot the file describes.
-    pub robot: Option<String>,
+    /// `--robot` (and `--tip`): overrides the robot the file describes.
+    pub robot: Option<RobotSpec>,
     /// Segmentation thresholds.
     pub segment: SegmentOptions,
 }
 
 /// The robot of a recording: `--robot` if given, else the description attached to the file, else the
 /// preset its trial metadata names.
-pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
+pub fn robot_for(rec: &Recording, flag: Option<&RobotSpec>) -> Result<Robot> {
     robot_of(&rec.path, &rec.extras, flag)
 }
 
 /// [`robot_for`] from a file's metadata and attachments.
-fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot> {
+fn robot_of(path: &str, extras: &FileExtras, flag: Option<&RobotSpec>) -> Result<Robot> {
     if let Some(spec) = flag {
         return crate::robot::load_robot(spec);
     }
@@ -61,7 +62,7 @@ fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot
         return Ok(description.into_robot());
     }
     match extras.trial().map(|t| t.robot_preset).filter(|p| !p.is_empty()) {
-        Some(preset) => crate::robot::load_robot(&preset),
+        Some(preset) => crate::robot::load_robot(&preset.into()),
         None => Err(AnalyzeError::NoRobot {
             path: path.to_string(),
         }),
@@ -86,7 +87,7 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
 /// file must be read whole.
 pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Option<(FileFit, Robot)>> {
     let path = stream.path().to_string();
-    let robot = robot_of(&path, stream.extras(), opts.robot.as_deref())?;
+    let robot = robot_of(&path, stream.extras(), opts.robot.as_ref())?;
     let components = task_components(&robot)?;
     let (segmentation, how) = match stream.has_events() && !opts.segment.ignore_events {
         true => (StreamSegmentation::Events, "events"),
@@ -152,7 +153,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
 
 /// [`fit_file`] on a recording already read.
 pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
-    let robot = robot_for(rec, opts.robot.as_deref())?;
+    let robot = robot_for(rec, opts.robot.as_ref())?;
     let components = task_components(&robot)?;
     let (aligned, mut warnings) = align(rec, &robot)?;
     let (segments, how) = segment(rec, &aligned, &opts.segment)?;

@@ -14,7 +14,7 @@ use nullstiff_analyze::live::{self, LiveOptions, LiveOutput};
 use nullstiff_analyze::paper::{self, PaperOptions};
 use nullstiff_analyze::predict::{self, PredictOptions};
 use nullstiff_analyze::read::TopicMap;
-use nullstiff_analyze::robot::parse_numbers;
+use nullstiff_analyze::robot::{RobotSpec, parse_numbers};
 use nullstiff_analyze::segment::SegmentOptions;
 use nullstiff_analyze::{Result, report};
 use nullstiff_model::StiffnessMap;
@@ -65,6 +65,9 @@ pub(crate) struct LiveArgs {
     /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file.
     #[arg(long)]
     pub(crate) robot: Option<String>,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// Analysis configuration (TOML): `robot`, `kxd`.
     #[arg(long)]
     pub(crate) config: Option<PathBuf>,
@@ -103,6 +106,9 @@ pub(crate) struct InputArgs {
     /// Robot preset or robot file; overrides the robot the file describes.
     #[arg(long)]
     pub(crate) robot: Option<String>,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// Segmentation.
     #[command(flatten)]
     pub(crate) segment: SegmentArgs,
@@ -215,6 +221,9 @@ pub(crate) struct PredictArgs {
     /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML).
     #[arg(long)]
     pub(crate) robot: String,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// Joint coordinates, comma separated (rad).
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) q: String,
@@ -238,6 +247,9 @@ pub(crate) struct OptimizeArgs {
     /// Robot preset or robot file.
     #[arg(long)]
     pub(crate) robot: String,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// Desired TCP stiffness: `k1,k2` (diagonal) or rows `a,b;c,d` (N/m).
     #[arg(long)]
     pub(crate) kxd: String,
@@ -267,6 +279,9 @@ pub(crate) struct BatchArgs {
     /// Robot preset or robot file for every file.
     #[arg(long)]
     pub(crate) robot: Option<String>,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
 }
 
 /// `--map` values.
@@ -287,6 +302,13 @@ impl From<MapArg> for StiffnessMap {
     }
 }
 
+fn robot_spec(robot: Option<String>, tip: &Option<String>) -> Option<RobotSpec> {
+    robot.map(|spec| RobotSpec {
+        spec,
+        tip_link: tip.clone(),
+    })
+}
+
 fn vector(flag: &'static str, text: &str) -> Result<DVector<f64>> {
     parse_numbers(flag, text).map(DVector::from_vec)
 }
@@ -299,7 +321,7 @@ impl InputArgs {
     fn overrides(&self, joint_stiffness: Option<&str>, kxd: Option<&str>) -> Result<Overrides> {
         Ok(Overrides {
             topics: TopicMap::parse(&self.topics)?,
-            robot: self.robot.clone(),
+            robot: robot_spec(self.robot.clone(), &self.tip),
             joint_stiffness: optional_vector("--joint-stiffness", joint_stiffness)?,
             kxd: kxd.map(parse_kxd).transpose()?,
             segment: (&self.segment).into(),
@@ -347,7 +369,10 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let opts = PredictOptions {
                 q: vector("--q", &a.q)?,
                 joint_stiffness: optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?,
-                robot: a.robot,
+                robot: RobotSpec {
+                    spec: a.robot,
+                    tip_link: a.tip,
+                },
                 task: a.task,
                 map: a.map.into(),
                 json: a.json,
@@ -359,7 +384,10 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 q0: vector("--q0", &a.q0)?,
                 kxd: parse_kxd(&a.kxd)?,
                 joint_stiffness: optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?,
-                robot: a.robot,
+                robot: RobotSpec {
+                    spec: a.robot,
+                    tip_link: a.tip,
+                },
                 json: a.json,
             };
             commands::optimize(&opts, out)
@@ -367,7 +395,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         Command::Batch(a) => {
             let overrides = Overrides {
                 topics: TopicMap::parse(&a.topics)?,
-                robot: a.robot,
+                robot: robot_spec(a.robot, &a.tip),
                 ..Overrides::default()
             };
             commands::batch(
@@ -397,7 +425,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         Command::Live(a) => {
             use std::io::IsTerminal;
             let overrides = Overrides {
-                robot: a.robot,
+                robot: robot_spec(a.robot, &a.tip),
                 kxd: a.kxd.as_deref().map(parse_kxd).transpose()?,
                 segment: (&a.segment).into(),
                 ..Overrides::default()

@@ -18,7 +18,7 @@ use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
 use crate::fit::PostureFit;
 use crate::read::TopicMap;
-use crate::robot::{load_robot, parse_numbers};
+use crate::robot::{RobotSpec, load_robot, parse_numbers};
 use crate::segment::SegmentOptions;
 
 /// An analysis configuration file (TOML): `robot`, `[topics]`, `kxd`, `joint_stiffness`.
@@ -27,6 +27,8 @@ use crate::segment::SegmentOptions;
 pub struct AnalysisConfig {
     /// Robot preset or file.
     pub robot: Option<String>,
+    /// The tip link of a bare URDF `robot` with several leaves.
+    pub tip_link: Option<String>,
     /// Role → topic.
     #[serde(default)]
     pub topics: BTreeMap<String, String>,
@@ -49,6 +51,14 @@ impl AnalysisConfig {
         toml::from_str(&text).map_err(|e| AnalyzeError::Config(e.to_string()))
     }
 
+    /// The file's `robot` with its `tip_link`.
+    pub(crate) fn robot_spec(&self) -> Option<RobotSpec> {
+        self.robot.clone().map(|spec| RobotSpec {
+            spec,
+            tip_link: self.tip_link.clone(),
+        })
+    }
+
     pub(crate) fn kxd(&self) -> Result<Option<DMatrix<f64>>> {
         self.kxd
             .clone()
@@ -62,8 +72,8 @@ impl AnalysisConfig {
 pub struct Overrides {
     /// Role → topic (`--topic ROLE=NAME`).
     pub topics: TopicMap,
-    /// Robot preset or robot file (`--robot`).
-    pub robot: Option<String>,
+    /// Robot preset or robot file (`--robot`, with `--tip`).
+    pub robot: Option<RobotSpec>,
     /// Joint stiffness (N·m/rad, `--joint-stiffness`).
     pub joint_stiffness: Option<DVector<f64>>,
     /// Desired TCP stiffness (N/m, `--kxd`).
@@ -77,7 +87,7 @@ impl AnalysisOptions {
     pub fn from_config(config: &AnalysisConfig, overrides: &Overrides) -> Result<Self> {
         Ok(Self {
             topics: overrides.topics.clone().with_defaults(&config.topics)?,
-            robot: overrides.robot.clone().or_else(|| config.robot.clone()),
+            robot: overrides.robot.clone().or_else(|| config.robot_spec()),
             segment: overrides.segment,
         })
     }
@@ -245,8 +255,8 @@ impl BatchOptions {
 /// Options of [`optimize`].
 #[derive(Debug, Clone)]
 pub struct OptimizeOptions {
-    /// Robot preset or robot file.
-    pub robot: String,
+    /// Robot preset or robot file, with the tip of a bare URDF.
+    pub robot: RobotSpec,
     /// Desired TCP stiffness (N/m).
     pub kxd: DMatrix<f64>,
     /// Start posture (rad); its TCP point fixes the self-motion manifold.

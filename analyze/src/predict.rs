@@ -8,13 +8,13 @@ use nullstiff_schemas::results::row_major;
 use serde::Serialize;
 
 use crate::error::Result;
-use crate::robot::load_robot;
+use crate::robot::{RobotSpec, load_robot};
 
 /// Options of [`predict`] and [`run`].
 #[derive(Debug, Clone)]
 pub struct PredictOptions {
-    /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML).
-    pub robot: String,
+    /// Robot preset (mrr-r1, sia10f-planar, sia10f, iiwa14), robot file (TOML) or bare URDF with its tip.
+    pub robot: RobotSpec,
     /// Joint coordinates (rad).
     pub q: DVector<f64>,
     /// Diagonal joint stiffness (N·m/rad); the robot's nominal one when `None`.

@@ -1,12 +1,14 @@
 //! Resolving `--robot PRESET|FILE` and parsing number lists from flags.
 
+pub use nullstiff_model::RobotSpec;
 use nullstiff_model::{Robot, RobotDescription};
 
 use crate::error::{AnalyzeError, Result};
 
-/// A preset name or a path to a robot file (TOML); see [`RobotDescription::read`].
-pub fn load_robot(spec: &str) -> Result<Robot> {
-    Ok(RobotDescription::read(spec)?.into_robot())
+/// A preset name, a path to a robot file (TOML) or a bare URDF with its tip; see
+/// [`RobotDescription::read_spec`].
+pub fn load_robot(spec: &RobotSpec) -> Result<Robot> {
+    Ok(RobotDescription::read_spec(spec)?.into_robot())
 }
 
 /// Parses `1.0,2.5,-3` into numbers.

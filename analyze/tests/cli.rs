@@ -240,3 +240,55 @@ fn live_refuses_what_it_cannot_work_with_before_it_subscribes() {
     let (status, _) = code(&["live", "--robot", "sia10f-planar"]);
     assert_eq!(status, Some(2), "--rig is required");
 }
+
+/// A bare URDF as `--robot`: with several leaf links the error lists them and asks for `--tip`;
+/// with `--tip` the chain to that link is the robot.
+#[test]
+fn a_bare_urdf_with_several_leaves_takes_its_tip_from_the_flag() {
+    let path = format!(
+        "{}/two-leaves-{}.urdf",
+        env!("CARGO_TARGET_TMPDIR"),
+        std::process::id()
+    );
+    std::fs::write(
+        &path,
+        r#"<robot name="two">
+            <link name="base"/><link name="a"/><link name="l1"/><link name="l2"/><link name="tool"/>
+            <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 1 0"/>
+              <origin xyz="0 0 0.2"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+              <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 0 1"/>
+              <origin xyz="0.4 0 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j3" type="fixed"><parent link="l2"/><child link="tool"/><origin xyz="0.3 0 0"/></joint>
+          </robot>"#,
+    )
+    .unwrap();
+    let predict = |tip: Option<&str>| {
+        let mut args = vec![
+            "predict",
+            "--robot",
+            &path,
+            "--task",
+            "xy",
+            "--q",
+            "0.1,0.8",
+            "--joint-stiffness",
+            "100,100",
+        ];
+        if let Some(tip) = tip {
+            args.extend(["--tip", tip]);
+        }
+        analyze(&args)
+    };
+    let (ok, _, err) = predict(None);
+    assert!(
+        !ok && err.contains("leaf links (a, tool)") && err.contains("--tip"),
+        "{err}"
+    );
+    let (ok, stdout, err) = predict(Some("tool"));
+    assert!(ok, "{err}");
+    assert!(stdout.contains("Kx"), "{stdout}");
+    let (ok, _, err) = predict(Some("c"));
+    assert!(!ok && err.contains("`c`"), "{err}");
+}

@@ -54,6 +54,37 @@ pub struct RobotDescription {
     files: Vec<DescriptionFile>,
 }
 
+/// What `--robot` and `--tip` name: a preset, a robot file or a bare URDF, and for a bare URDF with
+/// several leaf links the one that is the tip.
+#[derive(Debug, Clone, PartialEq, Eq, Default)]
+pub struct RobotSpec {
+    /// A preset name or a path.
+    pub spec: String,
+    /// The tip link of a bare URDF.
+    pub tip_link: Option<String>,
+}
+
+impl From<&str> for RobotSpec {
+    fn from(spec: &str) -> Self {
+        spec.to_string().into()
+    }
+}
+
+impl From<String> for RobotSpec {
+    fn from(spec: String) -> Self {
+        Self { spec, tip_link: None }
+    }
+}
+
+impl std::fmt::Display for RobotSpec {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match &self.tip_link {
+            Some(tip) => write!(f, "{} (tip {tip})", self.spec),
+            None => f.write_str(&self.spec),
+        }
+    }
+}
+
 impl RobotDescription {
     /// A built-in preset (`mrr-r1`, `sia10f-planar`, `sia10f`): its robot file, named `<preset>.toml`,
     /// and its URDF, if it has one.
@@ -85,6 +116,11 @@ impl RobotDescription {
     /// This is the model crate's one function that reads files.
     pub fn read(spec: &str) -> Result<Self> {
         Self::read_with_tip(spec, None)
+    }
+
+    /// [`read_with_tip`](Self::read_with_tip) of a `--robot` spec with its `--tip`.
+    pub fn read_spec(spec: &RobotSpec) -> Result<Self> {
+        Self::read_with_tip(&spec.spec, spec.tip_link.as_deref())
     }
 
     /// [`read`](Self::read), where `spec` may also be a bare URDF (by its `.urdf` name or by its
@@ -177,8 +213,8 @@ impl RobotDescription {
                     [leaf] => leaf.to_string(),
                     _ => {
                         return Err(ModelError::RobotFile(format!(
-                            "the URDF has {} leaf links ({}): name the tip in a robot file (`[chain] type = \"urdf\"`, \
-                             `tip_link`)",
+                            "the URDF has {} leaf links ({}): name the tip with `--tip LINK`, or in a robot file \
+                             (`[chain] type = \"urdf\"`, `tip_link`)",
                             leaves.len(),
                             names(&leaves)
                         )));

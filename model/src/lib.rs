@@ -45,7 +45,7 @@ mod robot;
 mod selfmotion;
 mod stiffness;
 
-pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDescription};
+pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDescription, RobotSpec};
 pub use dynamics::{BodyInertia, DEFAULT_GRAVITY_M_S2};
 pub use error::{ModelError, Result};
 pub use file::{ChainSpec, IIWA14_URDF, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};

@@ -23,7 +23,7 @@ use self::view::{Lines, Screen, View};
 use crate::analysis::check_kxd;
 use crate::commands::{AnalysisConfig, Overrides};
 use crate::error::{AnalyzeError, Result};
-use crate::robot::load_robot;
+use crate::robot::{RobotSpec, load_robot};
 use crate::segment::SegmentOptions;
 
 /// How often the terminal UI is redrawn.
@@ -50,8 +50,8 @@ pub enum LiveOutput {
 pub struct LiveOptions {
     /// Rig namespace of the services (`nullstiff/<rig>/...`).
     pub rig: String,
-    /// Robot preset or robot file.
-    pub robot: String,
+    /// Robot preset or robot file, with the tip of a bare URDF.
+    pub robot: RobotSpec,
     /// Segmentation thresholds.
     pub segment: SegmentOptions,
     /// Desired TCP stiffness for the null-space optimum (N/m).
@@ -82,7 +82,7 @@ impl LiveOptions {
         let robot = overrides
             .robot
             .clone()
-            .or_else(|| file.robot.clone())
+            .or_else(|| file.robot_spec())
             .ok_or(AnalyzeError::LiveNeedsRobot)?;
         let kxd = match &overrides.kxd {
             Some(k) => Some(k.clone()),
