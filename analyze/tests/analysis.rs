@@ -499,3 +499,78 @@ fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent(
         c.warnings
     );
 }
+
+/// A dynamic trial's config: the 7-DOF arm as position servos with damping ratio `zeta`.
+fn dynamic_config(preset: &str, zeta: f64) -> TrialConfig {
+    let mut config = nullstiff_datasets::TrialPreset::named(preset)
+        .unwrap()
+        .config(&Default::default())
+        .unwrap();
+    config.postures = 3;
+    config.dynamics.as_mut().unwrap().damping_ratio = Some(vec![zeta]);
+    config
+}
+
+/// Servo damping strong enough for the reference rigs' 11–16 % loops: the loops close with no set,
+/// so they are named rate-dependent, not friction, and no elastic Kx is claimed.
+#[test]
+fn viscous_loops_of_a_moving_arm_are_named_rate_dependent() {
+    let (path, _) = trial_file(
+        "viscous-iiwa14",
+        "iiwa14",
+        dynamic_config("dynamic-iiwa14", 1.5),
+        keep,
+    );
+    let (fit, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
+    let mut wide = 0;
+    for p in &fit.postures {
+        assert!(!p.friction_detected(), "posture {}: {:?}", p.index, p.hysteresis);
+        assert!(p.kx_elastic.is_none());
+        for h in &p.hysteresis {
+            if h.loop_fraction > 0.05 {
+                wide += 1;
+                assert_eq!(
+                    h.cause,
+                    nullstiff_analyze::fit::HysteresisCause::RateDependent,
+                    "{h:?}"
+                );
+            }
+        }
+    }
+    assert!(wide > 0, "no loop above 5 %");
+    assert!(
+        fit.warnings.iter().any(|w| w.contains("rate-dependent"))
+            && !fit.warnings.iter().any(|w| w.contains("friction or backlash,")),
+        "{:?}",
+        fit.warnings
+    );
+}
+
+/// The paper's one-sided loads on the moving 7-DOF arm: the loaded identification finds every
+/// observed joint within 3 %.
+#[test]
+fn one_sided_loads_on_a_moving_7dof_arm_identify_every_observed_joint_within_3_percent() {
+    let (path, trial) = trial_file(
+        "dynamic-one-sided",
+        "iiwa14",
+        dynamic_config("dynamic-iiwa14-paper", 0.5),
+        keep,
+    );
+    let c = identified(&path);
+    let js = &c.joint_stiffness;
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    let mut observed = 0;
+    for i in 0..k_true.len() {
+        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
+            continue;
+        };
+        if js.is_at_bound(i) || se / v > 0.05 {
+            continue;
+        }
+        observed += 1;
+        let rel = v / k_true[i] - 1.0;
+        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
+        assert!(rel.abs() < 0.03, "joint {i}: {v} vs {}", k_true[i]);
+    }
+    assert!(observed >= 4, "{observed} joints observed");
+}
