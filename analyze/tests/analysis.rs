@@ -460,6 +460,30 @@ fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx()
     assert!(elastic < secant && elastic < 0.08, "{elastic} vs {secant}");
 }
 
+/// Every joint the postures observe (not at the bound, relative standard error under 5 %), at least
+/// `min_observed` of them, identified within `tolerance` of `k_true`.
+fn assert_observed_joints_within(
+    js: &nullstiff_analyze::compare::JointStiffness,
+    k_true: &nalgebra::DVector<f64>,
+    tolerance: f64,
+    min_observed: usize,
+) {
+    let mut observed = 0;
+    for i in 0..k_true.len() {
+        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
+            continue;
+        };
+        if js.is_at_bound(i) || se / v > 0.05 {
+            continue;
+        }
+        observed += 1;
+        let rel = v / k_true[i] - 1.0;
+        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
+        assert!(rel.abs() < tolerance, "joint {i}: {v} vs {}", k_true[i]);
+    }
+    assert!(observed >= min_observed, "{observed} joints observed");
+}
+
 /// The paper's one-sided loads on a 7-DOF arm with gravity: the identification with the loaded model
 /// finds every observed joint within 3 % under the default noise, and says which model it used; series
 /// compliance alone is biased by the loads' geometric stiffness, and the warning names the joints.
@@ -479,20 +503,7 @@ fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent(
         nullstiff_analyze::compare::IdentificationModel::LoadedWithGravity
     );
     let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
-    let mut observed = 0;
-    for i in 0..k_true.len() {
-        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
-            continue;
-        };
-        if js.is_at_bound(i) || se / v > 0.05 {
-            continue;
-        }
-        observed += 1;
-        let rel = v / k_true[i] - 1.0;
-        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
-        assert!(rel.abs() < 0.03, "joint {i}: {v} vs {}", k_true[i]);
-    }
-    assert!(observed >= 5, "{observed} joints observed");
+    assert_observed_joints_within(js, &k_true, 0.03, 5);
     assert!(
         c.warnings.iter().any(|w| w.contains("series compliance alone")),
         "{:?}",
@@ -559,20 +570,7 @@ fn one_sided_loads_on_a_moving_7dof_arm_identify_every_observed_joint_within_3_p
     let c = identified(&path);
     let js = &c.joint_stiffness;
     let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
-    let mut observed = 0;
-    for i in 0..k_true.len() {
-        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
-            continue;
-        };
-        if js.is_at_bound(i) || se / v > 0.05 {
-            continue;
-        }
-        observed += 1;
-        let rel = v / k_true[i] - 1.0;
-        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
-        assert!(rel.abs() < 0.03, "joint {i}: {v} vs {}", k_true[i]);
-    }
-    assert!(observed >= 4, "{observed} joints observed");
+    assert_observed_joints_within(js, &k_true, 0.03, 4);
 }
 
 /// Issue 31, item 7: at 80 N a soft arm's link-side joints move by 0.025 rad under load, more than the
