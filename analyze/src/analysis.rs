@@ -17,11 +17,12 @@ use crate::compare::{
     predict_series, relative_error, series_warning, weighting_warning,
 };
 use crate::error::{AnalyzeError, Result};
-use crate::fit::{PostureFit, fit_posture, task_components};
+use crate::fit::{Hysteresis, HysteresisCause, PostureFit, Z95, fit_posture, task_components};
 use crate::read::{
     PostureStream, PostureWindows, Recording, StreamSegmentation, Streamed, TopicMap, align, read_recording,
     segment,
 };
+use crate::robot::RobotSpec;
 use crate::segment::{
     Aligned, MeanJoints, PostureSegment, SegmentOptions, Span, align_rows, posture_of_events,
     posture_of_samples,
@@ -35,20 +36,20 @@ pub const LOOP_WARNING_FRACTION: f64 = 0.05;
 pub struct AnalysisOptions {
     /// `--topic ROLE=NAME` mapping.
     pub topics: TopicMap,
-    /// `--robot`: overrides the robot the file describes.
-    pub robot: Option<String>,
+    /// `--robot` (and `--tip`): overrides the robot the file describes.
+    pub robot: Option<RobotSpec>,
     /// Segmentation thresholds.
     pub segment: SegmentOptions,
 }
 
 /// The robot of a recording: `--robot` if given, else the description attached to the file, else the
 /// preset its trial metadata names.
-pub fn robot_for(rec: &Recording, flag: Option<&str>) -> Result<Robot> {
+pub fn robot_for(rec: &Recording, flag: Option<&RobotSpec>) -> Result<Robot> {
     robot_of(&rec.path, &rec.extras, flag)
 }
 
 /// [`robot_for`] from a file's metadata and attachments.
-fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot> {
+fn robot_of(path: &str, extras: &FileExtras, flag: Option<&RobotSpec>) -> Result<Robot> {
     if let Some(spec) = flag {
         return crate::robot::load_robot(spec);
     }
@@ -62,7 +63,7 @@ fn robot_of(path: &str, extras: &FileExtras, flag: Option<&str>) -> Result<Robot
         return Ok(description.into_robot());
     }
     match extras.trial().map(|t| t.robot_preset).filter(|p| !p.is_empty()) {
-        Some(preset) => crate::robot::load_robot(&preset),
+        Some(preset) => crate::robot::load_robot(&preset.into()),
         None => Err(AnalyzeError::NoRobot {
             path: path.to_string(),
         }),
@@ -87,7 +88,7 @@ pub fn fit_file(path: &Path, opts: &AnalysisOptions) -> Result<(FileFit, Robot)>
 /// file must be read whole.
 pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Option<(FileFit, Robot)>> {
     let path = stream.path().to_string();
-    let robot = robot_of(&path, stream.extras(), opts.robot.as_deref())?;
+    let robot = robot_of(&path, stream.extras(), opts.robot.as_ref())?;
     let components = task_components(&robot)?;
     let (segmentation, how) = match stream.has_events() && !opts.segment.ignore_events {
         true => (StreamSegmentation::Events, "events"),
@@ -156,7 +157,7 @@ pub fn fit_streamed(stream: PostureStream, opts: &AnalysisOptions) -> Result<Opt
 
 /// [`fit_file`] on a recording already read.
 pub fn fit_recording(rec: &Recording, opts: &AnalysisOptions) -> Result<(FileFit, Robot)> {
-    let robot = robot_for(rec, opts.robot.as_deref())?;
+    let robot = robot_for(rec, opts.robot.as_ref())?;
     let components = task_components(&robot)?;
     let (aligned, mut warnings) = align(rec, &robot)?;
     let (segments, how) = segment(rec, &aligned, &opts.segment)?;
@@ -245,33 +246,36 @@ pub fn posture_warnings(p: &PostureFit) -> Vec<String> {
     if p.r2 < 0.99 {
         warnings.push(format!("posture {}: poor fit, R² = {:.4}", p.index, p.r2));
     }
-    let wide: Vec<String> = p
+    let wide: Vec<&Hysteresis> = p
         .hysteresis
         .iter()
         .filter(|h| h.loop_fraction > LOOP_WARNING_FRACTION)
-        .map(|h| {
-            format!(
-                "{} {:.1} % (loop {:.1} µm, set {:.1} µm)",
-                h.label,
-                100.0 * h.loop_fraction,
-                1e6 * h.loop_width_m,
-                1e6 * h.set_m
-            )
-        })
         .collect();
     if !wide.is_empty() {
+        let loops: Vec<String> = wide
+            .iter()
+            .map(|h| {
+                let set = if h.set_measured {
+                    format!("set {:.1} ± {:.1} µm", 1e6 * h.set_m, 1e6 * h.set_stderr_m)
+                } else {
+                    "no zero plateau after it".to_string()
+                };
+                format!(
+                    "{} {:.1} % (loop {:.1} µm, {set}; {})",
+                    h.label,
+                    100.0 * h.loop_fraction,
+                    1e6 * h.loop_width_m,
+                    h.cause
+                )
+            })
+            .collect();
         warnings.push(format!(
             "posture {}: the loading and unloading ramps are apart by more than {:.0} % of the \
-             displacement: {}. Cause: joint friction or backlash; the secant Kx from the holds is \
-             stiffer than the elastic Kx from the loop's mid-line{}",
+             displacement: {}. {}",
             p.index,
             100.0 * LOOP_WARNING_FRACTION,
-            wide.join(", "),
-            if p.kx_elastic.is_some() {
-                " (kx_elastic)"
-            } else {
-                ", which these ramps are too short to give"
-            }
+            loops.join(", "),
+            hysteresis_cause(p, &wide)
         ));
     }
     if p.load_condition > 10.0 {
@@ -281,6 +285,53 @@ pub fn posture_warnings(p: &PostureFit) -> Vec<String> {
         ));
     }
     warnings
+}
+
+/// What the loops of `wide` say about their cause, and what follows for the secant and elastic Kx:
+/// only what the data show.
+fn hysteresis_cause(p: &PostureFit, wide: &[&Hysteresis]) -> String {
+    let has = |cause| wide.iter().any(|h| h.cause == cause);
+    if has(HysteresisCause::FrictionOrBacklash) {
+        let stiffer = match (&p.kx_elastic, &p.kx_elastic_stderr) {
+            (Some(elastic), Some(elastic_se)) => {
+                let names = ["xx", "yy", "zz"];
+                let elements: Vec<String> = (0..elastic.nrows().min(3))
+                    .filter(|&i| {
+                        let se = (elastic_se[(i, i)].powi(2) + p.kx_stderr[(i, i)].powi(2)).sqrt();
+                        p.kx[(i, i)] - elastic[(i, i)] > Z95 * se
+                    })
+                    .map(|i| format!("kx {}", names[i]))
+                    .collect();
+                if elements.is_empty() {
+                    "the elastic Kx from the loops' mid-line (kx_elastic) differs from the secant Kx of the \
+                     holds beyond their intervals"
+                        .to_string()
+                } else {
+                    format!(
+                        "the secant Kx of the holds is stiffer than the elastic Kx from the loops' mid-line \
+                         (kx_elastic) in {}, beyond both intervals; the identification uses the elastic one",
+                        elements.join(", ")
+                    )
+                }
+            }
+            _ => "the loops' mid-line does not give an elastic Kx that differs from the secant beyond its \
+                  interval, so the secant stands"
+                .to_string(),
+        };
+        format!(
+            "Cause: joint friction or backlash, for the zero plateau after a load keeps a set of about half \
+             the loop; {stiffer}"
+        )
+    } else if wide.iter().all(|h| h.cause == HysteresisCause::RateDependent) {
+        "Cause: rate-dependent (viscous damping or servo lag): the loops close, with no set after \
+         unloading above the noise; the settled holds give the static Kx"
+            .to_string()
+    } else {
+        "The data cannot tell friction or backlash from a rate-dependent loop (viscous damping or servo \
+         lag): the set after unloading is neither clearly zero nor clearly half the loop, or was not \
+         measured; the secant Kx of the holds is given as measured"
+            .to_string()
+    }
 }
 
 /// Whether a file's ground truth fits the robot it is analysed with: one stiffness per joint, and

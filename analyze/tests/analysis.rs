@@ -389,6 +389,190 @@ fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
     }
 }
 
+/// A 7-DOF arm with Coulomb friction of 0.5 N·m in every joint, ±30 N and the default 0.5 s ramps:
+/// every posture's loops are named friction, and the identification that takes the elastic Kx where
+/// it differs from the secant is closer to the frictionless truth than the one from the secants. Many
+/// joints carry under 4 N·m here and stick for much of each ramp, so neither reaches 3 % at every
+/// joint; the figures are printed for the journal.
+#[test]
+fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx() {
+    let mut config = TrialConfig {
+        joint_friction_nm: vec![0.5; 7],
+        postures: 5,
+        ..TrialConfig::default()
+    };
+    config.protocol.force_n = 30.0;
+    let (path, trial) = trial_file("friction-iiwa14", "iiwa14", config, keep);
+    let c = identified(&path);
+    for p in &c.postures {
+        assert!(
+            p.fit.friction_detected(),
+            "posture {}: {:?}",
+            p.fit.index,
+            p.fit.hysteresis
+        );
+        let truth = p.kx_true.as_ref().unwrap();
+        let secant = (&p.fit.kx - truth).norm() / truth.norm();
+        let elastic = p
+            .fit
+            .kx_elastic
+            .as_ref()
+            .map(|e| (e - truth).norm() / truth.norm());
+        eprintln!(
+            "posture {}: secant {:.1} %, elastic {}",
+            p.fit.index,
+            100.0 * secant,
+            elastic.map_or("not given".into(), |e| format!("{:.1} %", 100.0 * e))
+        );
+    }
+    assert!(
+        c.warnings.iter().any(|w| w.contains("elastic Kx")),
+        "{:?}",
+        c.warnings
+    );
+    let robot = trial.robot();
+    let k_true = robot.nominal_joint_stiffness.clone().unwrap();
+    let fits: Vec<_> = c.postures.iter().map(|p| p.fit.clone()).collect();
+    let secants: Vec<_> = fits
+        .iter()
+        .cloned()
+        .map(|mut f| {
+            f.kx_elastic = None;
+            f.elastic_compliance_covariance = None;
+            f
+        })
+        .collect();
+    let worst = |fits: &[nullstiff_analyze::fit::PostureFit]| {
+        let (js, _) = nullstiff_analyze::compare::identify(robot, fits).unwrap();
+        (0..k_true.len())
+            .filter(|&i| {
+                !js.is_at_bound(i) && js.stderr[i].zip(js.values[i]).is_some_and(|(s, v)| s / v < 0.05)
+            })
+            .map(|i| (js.values[i].unwrap() / k_true[i] - 1.0).abs())
+            .fold(0.0f64, f64::max)
+    };
+    let (elastic, secant) = (worst(&fits), worst(&secants));
+    eprintln!(
+        "worst observed joint: {:.1} % from the elastic Kx, {:.1} % from the secants",
+        100.0 * elastic,
+        100.0 * secant
+    );
+    assert!(elastic < secant && elastic < 0.08, "{elastic} vs {secant}");
+}
+
+/// Every joint the postures observe (not at the bound, relative standard error under 5 %), at least
+/// `min_observed` of them, identified within `tolerance` of `k_true`.
+fn assert_observed_joints_within(
+    js: &nullstiff_analyze::compare::JointStiffness,
+    k_true: &nalgebra::DVector<f64>,
+    tolerance: f64,
+    min_observed: usize,
+) {
+    let mut observed = 0;
+    for i in 0..k_true.len() {
+        let (Some(v), Some(se)) = (js.values[i], js.stderr[i]) else {
+            continue;
+        };
+        if js.is_at_bound(i) || se / v > 0.05 {
+            continue;
+        }
+        observed += 1;
+        let rel = v / k_true[i] - 1.0;
+        eprintln!("joint {i}: {:+.2} % (se {:.2} %)", 100.0 * rel, 100.0 * se / v);
+        assert!(rel.abs() < tolerance, "joint {i}: {v} vs {}", k_true[i]);
+    }
+    assert!(observed >= min_observed, "{observed} joints observed");
+}
+
+/// The paper's one-sided loads on a 7-DOF arm with gravity: the identification with the loaded model
+/// finds every observed joint within 3 % under the default noise, and says which model it used; series
+/// compliance alone is biased by the loads' geometric stiffness, and the warning names the joints.
+#[test]
+fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent() {
+    let mut config = TrialConfig {
+        postures: 5,
+        ..TrialConfig::default()
+    };
+    config.protocol.preset = nullstiff_datasets::ProtocolPreset::Paper;
+    let (path, trial) = trial_file("one-sided-iiwa14", "iiwa14", config, keep);
+    let c = identified(&path);
+    let js = &c.joint_stiffness;
+    let id = js.identifiability.as_ref().unwrap();
+    assert_eq!(
+        id.model,
+        nullstiff_analyze::compare::IdentificationModel::LoadedWithGravity
+    );
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    assert_observed_joints_within(js, &k_true, 0.03, 5);
+    assert!(
+        c.warnings.iter().any(|w| w.contains("series compliance alone")),
+        "{:?}",
+        c.warnings
+    );
+}
+
+/// A dynamic trial's config: the 7-DOF arm as position servos with damping ratio `zeta`.
+fn dynamic_config(preset: &str, zeta: f64) -> TrialConfig {
+    let mut config = nullstiff_datasets::TrialPreset::named(preset)
+        .unwrap()
+        .config(&Default::default())
+        .unwrap();
+    config.postures = 3;
+    config.dynamics.as_mut().unwrap().damping_ratio = Some(vec![zeta]);
+    config
+}
+
+/// Servo damping strong enough for the reference rigs' 11–16 % loops: the loops close with no set,
+/// so they are named rate-dependent, not friction, and no elastic Kx is claimed.
+#[test]
+fn viscous_loops_of_a_moving_arm_are_named_rate_dependent() {
+    let (path, _) = trial_file(
+        "viscous-iiwa14",
+        "iiwa14",
+        dynamic_config("dynamic-iiwa14", 1.5),
+        keep,
+    );
+    let (fit, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
+    let mut wide = 0;
+    for p in &fit.postures {
+        assert!(!p.friction_detected(), "posture {}: {:?}", p.index, p.hysteresis);
+        assert!(p.kx_elastic.is_none());
+        for h in &p.hysteresis {
+            if h.loop_fraction > 0.05 {
+                wide += 1;
+                assert_eq!(
+                    h.cause,
+                    nullstiff_analyze::fit::HysteresisCause::RateDependent,
+                    "{h:?}"
+                );
+            }
+        }
+    }
+    assert!(wide > 0, "no loop above 5 %");
+    assert!(
+        fit.warnings.iter().any(|w| w.contains("rate-dependent"))
+            && !fit.warnings.iter().any(|w| w.contains("friction or backlash,")),
+        "{:?}",
+        fit.warnings
+    );
+}
+
+/// The paper's one-sided loads on the moving 7-DOF arm: the loaded identification finds every
+/// observed joint within 3 %.
+#[test]
+fn one_sided_loads_on_a_moving_7dof_arm_identify_every_observed_joint_within_3_percent() {
+    let (path, trial) = trial_file(
+        "dynamic-one-sided",
+        "iiwa14",
+        dynamic_config("dynamic-iiwa14-paper", 0.5),
+        keep,
+    );
+    let c = identified(&path);
+    let js = &c.joint_stiffness;
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    assert_observed_joints_within(js, &k_true, 0.03, 4);
+}
+
 /// Issue 31, item 7: at 80 N a soft arm's link-side joints move by 0.025 rad under load, more than the
 /// 0.01 rad posture tolerance automatic segmentation used to fix, which then split every posture at
 /// its holds and found none with loads. The tolerance now follows the deflections the data show, in

@@ -104,7 +104,7 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert_eq!(p["kx_stderr"][1].as_array().unwrap().len(), 2);
         assert!(p["samples"].as_u64().unwrap() > 100);
         // The keys of issue 14: the loads used, what Kx is, the intervals' method, the effective
-        // samples, the hysteresis per load, the elastic Kx where the ramps allow it.
+        // samples, the hysteresis per load with its cause, the elastic Kx only where friction makes it differ.
         assert_eq!(
             p["protocol"]["loads"],
             serde_json::json!(["x+", "x-", "y+", "y-"])
@@ -116,11 +116,18 @@ fn fit_and_compare_give_the_documented_json_shapes() {
         assert!(effective > 10.0 && effective <= p["samples"].as_f64().unwrap());
         let hysteresis = p["hysteresis"].as_array().unwrap();
         assert_eq!(hysteresis.len(), 4);
-        for key in ["set_m", "loop_width_m", "loop_fraction"] {
+        for key in [
+            "set_m",
+            "set_stderr_m",
+            "loop_width_m",
+            "loop_width_stderr_m",
+            "loop_fraction",
+        ] {
             assert!(hysteresis[0][key].is_f64(), "{key}");
         }
-        assert_eq!(p["kx_elastic"].as_array().unwrap().len(), 2);
-        assert_eq!(p["kx_elastic_stderr"].as_array().unwrap().len(), 2);
+        // No friction in this trial: no loop to explain, so no elastic Kx beside the secant.
+        assert_eq!(hysteresis[0]["cause"], "no_loop");
+        assert!(p["kx_elastic"].is_null() && p["kx_elastic_stderr"].is_null());
         assert_eq!(p["even_order"].as_array().unwrap().len(), 2);
         assert_eq!(p["file"], file.as_str());
     }
@@ -232,4 +239,56 @@ fn live_refuses_what_it_cannot_work_with_before_it_subscribes() {
     }
     let (status, _) = code(&["live", "--robot", "sia10f-planar"]);
     assert_eq!(status, Some(2), "--rig is required");
+}
+
+/// A bare URDF as `--robot`: with several leaf links the error lists them and asks for `--tip`;
+/// with `--tip` the chain to that link is the robot.
+#[test]
+fn a_bare_urdf_with_several_leaves_takes_its_tip_from_the_flag() {
+    let path = format!(
+        "{}/two-leaves-{}.urdf",
+        env!("CARGO_TARGET_TMPDIR"),
+        std::process::id()
+    );
+    std::fs::write(
+        &path,
+        r#"<robot name="two">
+            <link name="base"/><link name="a"/><link name="l1"/><link name="l2"/><link name="tool"/>
+            <joint name="ja" type="revolute"><parent link="base"/><child link="a"/><axis xyz="0 1 0"/>
+              <origin xyz="0 0 0.2"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+            <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/><axis xyz="0 0 1"/>
+              <limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j2" type="revolute"><parent link="l1"/><child link="l2"/><axis xyz="0 0 1"/>
+              <origin xyz="0.4 0 0"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+            <joint name="j3" type="fixed"><parent link="l2"/><child link="tool"/><origin xyz="0.3 0 0"/></joint>
+          </robot>"#,
+    )
+    .unwrap();
+    let predict = |tip: Option<&str>| {
+        let mut args = vec![
+            "predict",
+            "--robot",
+            &path,
+            "--task",
+            "xy",
+            "--q",
+            "0.1,0.8",
+            "--joint-stiffness",
+            "100,100",
+        ];
+        if let Some(tip) = tip {
+            args.extend(["--tip", tip]);
+        }
+        analyze(&args)
+    };
+    let (ok, _, err) = predict(None);
+    assert!(
+        !ok && err.contains("leaf links (a, tool)") && err.contains("--tip"),
+        "{err}"
+    );
+    let (ok, stdout, err) = predict(Some("tool"));
+    assert!(ok, "{err}");
+    assert!(stdout.contains("Kx"), "{stdout}");
+    let (ok, _, err) = predict(Some("c"));
+    assert!(!ok && err.contains("`c`"), "{err}");
 }
