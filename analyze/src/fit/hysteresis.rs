@@ -127,6 +127,11 @@ const NEGLIGIBLE_FRACTION: f64 = 1e-3;
 /// width. A set below this share of the loop is not a play's.
 const PLAY_SET_SHARE: f64 = 0.2;
 
+/// A loop whose set is surely below this share of its width has closed, whether or not the noise
+/// can see the set: what is left is a slow mode's last settling, a quarter of the smallest set a play
+/// would leave.
+const CLOSED_SET_SHARE: f64 = 0.05;
+
 /// The cause of a load's hysteresis its loop and set support. A play leaves a set of half its loop
 /// after unloading; a rate-dependent loop (damping, a servo still catching up with the ramp) closes
 /// once the arm has settled. Where the set's interval admits both, or there is no zero plateau after
@@ -149,7 +154,9 @@ pub(super) fn cause_of(
     let set_is_there = set.abs() > (SIGNIFICANT_SE * set_se).max(floor);
     if set_is_there && set.abs() >= play_set {
         HysteresisCause::FrictionOrBacklash
-    } else if !set_is_there && set.abs() + 2.0 * set_se < play_set {
+    } else if set.abs() + 2.0 * set_se < play_set
+        && (!set_is_there || set.abs() + 2.0 * set_se < CLOSED_SET_SHARE * width)
+    {
         HysteresisCause::RateDependent
     } else {
         HysteresisCause::Undecided
@@ -281,10 +288,15 @@ mod tests {
             cause_of(Some((2e-6, 4e-6)), 40e-6, 2e-6, hold),
             HysteresisCause::Undecided
         );
-        // A set above noise but far below a play's: a residue, not friction.
+        // A set above noise, below a play's but a tenth of the loop: a residue of either.
         assert_eq!(
             cause_of(Some((4e-6, 1e-6)), 40e-6, 2e-6, hold),
             HysteresisCause::Undecided
+        );
+        // A set above noise but surely under 5 % of the loop: the loop has closed.
+        assert_eq!(
+            cause_of(Some((1.6e-6, 0.5e-6)), 100e-6, 2e-6, hold),
+            HysteresisCause::RateDependent
         );
         assert_eq!(cause_of(None, 40e-6, 2e-6, hold), HysteresisCause::Undecided);
         // A loop within its noise.
