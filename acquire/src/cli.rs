@@ -15,6 +15,7 @@ use nullstiff_acquire::recover::recover;
 use nullstiff_acquire::ros2::{QosChoice, Ros2Flags, Ros2Options, parse_qos, run_bridge};
 use nullstiff_acquire::stop::StopFlag;
 use nullstiff_acquire::{AcquireError, Result, seconds};
+use nullstiff_model::RobotSpec;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::Compression;
 
@@ -132,6 +133,9 @@ pub(crate) struct RecordArgs {
     /// Robot preset (mrr-r1, sia10f-planar, sia10f) or robot file (TOML); attached to the file.
     #[arg(long)]
     pub(crate) robot: Option<String>,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// Who runs the trial.
     #[arg(long)]
     pub(crate) operator: Option<String>,
@@ -144,8 +148,8 @@ pub(crate) struct RecordArgs {
     /// Further trial metadata, KEY=VALUE (repeatable).
     #[arg(long = "meta", value_parser = parse_key_value)]
     pub(crate) meta: Vec<(String, String)>,
-    /// Config file (TOML: rig, operator, robot, notes, date, topics, [rates], [metadata]); flags override
-    /// it.
+    /// Config file (TOML: rig, operator, robot, tip_link, notes, date, topics, [rates], [metadata]);
+    /// flags override it.
     #[arg(long)]
     pub(crate) config: Option<PathBuf>,
     /// Stop when the recording reaches this size (bytes; suffixes K, M, G, KiB, MiB, GiB).
@@ -298,6 +302,9 @@ pub(crate) struct Ros2Args {
     /// Robot preset or robot file whose joint names the joint states are mapped onto.
     #[arg(long)]
     pub(crate) robot: Option<String>,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK", requires = "robot")]
+    pub(crate) tip: Option<String>,
     /// DRIVER_NAME=ROBOT_NAME, comma-separated or repeated, e.g. `group_1/joint_1=joint_1`;
     /// `NAME=-` drops a joint the robot does not have.
     #[arg(long = "joint-map", value_name = "FROM=TO")]
@@ -311,7 +318,7 @@ pub(crate) struct Ros2Args {
     /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
     #[arg(long)]
     pub(crate) domain_id: Option<u16>,
-    /// TOML file with rig, robot, qos, peers, domain_id, tf, [topics] and [joint_map].
+    /// TOML file with rig, robot, tip_link, qos, peers, domain_id, tf, [topics] and [joint_map].
     #[arg(long)]
     pub(crate) config: Option<PathBuf>,
     /// Stop after this many seconds.
@@ -337,7 +344,7 @@ impl Ros2Args {
                 rig: self.rig.clone(),
                 topics: self.topics.clone(),
                 tf: self.tf.clone(),
-                robot: self.robot.clone(),
+                robot: RobotSpec::given(self.robot.clone(), self.tip.clone()),
                 joint_map: self.joint_map.clone(),
                 qos: self.qos,
                 peers: self.peers.clone(),
@@ -402,7 +409,7 @@ impl RecordArgs {
             rig: self.rig.clone(),
             duration_s: self.duration,
             topics: self.topics.clone(),
-            robot: self.robot.clone(),
+            robot: RobotSpec::given(self.robot.clone(), self.tip.clone()),
             operator: self.operator.clone(),
             notes: self.notes.clone(),
             date: self.date.clone(),

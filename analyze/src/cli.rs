@@ -303,13 +303,6 @@ impl From<MapArg> for StiffnessMap {
     }
 }
 
-fn robot_spec(robot: Option<String>, tip: &Option<String>) -> Option<RobotSpec> {
-    robot.map(|spec| RobotSpec {
-        spec,
-        tip_link: tip.clone(),
-    })
-}
-
 fn vector(flag: &'static str, text: &str) -> Result<DVector<f64>> {
     parse_numbers(flag, text).map(DVector::from_vec)
 }
@@ -322,7 +315,7 @@ impl InputArgs {
     fn overrides(&self, joint_stiffness: Option<&str>, kxd: Option<&str>) -> Result<Overrides> {
         Ok(Overrides {
             topics: TopicMap::parse(&self.topics)?,
-            robot: robot_spec(self.robot.clone(), &self.tip),
+            robot: RobotSpec::given(self.robot.clone(), self.tip.clone()),
             joint_stiffness: optional_vector("--joint-stiffness", joint_stiffness)?,
             kxd: kxd.map(parse_kxd).transpose()?,
             segment: (&self.segment).into(),
@@ -396,7 +389,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         Command::Batch(a) => {
             let overrides = Overrides {
                 topics: TopicMap::parse(&a.topics)?,
-                robot: robot_spec(a.robot, &a.tip),
+                robot: RobotSpec::given(a.robot, a.tip),
                 ..Overrides::default()
             };
             commands::batch(
@@ -426,7 +419,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         Command::Live(a) => {
             use std::io::IsTerminal;
             let overrides = Overrides {
-                robot: robot_spec(a.robot, &a.tip),
+                robot: RobotSpec::given(a.robot, a.tip),
                 kxd: a.kxd.as_deref().map(parse_kxd).transpose()?,
                 segment: (&a.segment).into(),
                 ..Overrides::default()

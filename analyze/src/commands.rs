@@ -53,10 +53,7 @@ impl AnalysisConfig {
 
     /// The file's `robot` with its `tip_link`.
     pub(crate) fn robot_spec(&self) -> Option<RobotSpec> {
-        self.robot.clone().map(|spec| RobotSpec {
-            spec,
-            tip_link: self.tip_link.clone(),
-        })
+        RobotSpec::given(self.robot.clone(), self.tip_link.clone())
     }
 
     pub(crate) fn kxd(&self) -> Result<Option<DMatrix<f64>>> {

@@ -76,6 +76,14 @@ impl From<String> for RobotSpec {
     }
 }
 
+impl RobotSpec {
+    /// `spec` with its tip link, if a robot is given at all (a flag or a config file's `robot` and
+    /// `tip_link`).
+    pub fn given(spec: Option<String>, tip_link: Option<String>) -> Option<Self> {
+        spec.map(|spec| Self { spec, tip_link })
+    }
+}
+
 impl std::fmt::Display for RobotSpec {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match &self.tip_link {

@@ -16,7 +16,7 @@ use serde::Deserialize;
 
 use crate::error::{AcquireError, Result, io_error};
 use crate::seconds;
-use nullstiff_model::{DescriptionFile, RobotDescription};
+use nullstiff_model::{DescriptionFile, RobotDescription, RobotSpec};
 
 /// How the status is shown while recording.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -211,16 +211,18 @@ impl RecordOptions {
         opts.status = flags.status;
         opts.status_interval = seconds("status-interval", flags.status_interval_s)?;
 
-        let robot = flags.robot.or(config.robot);
+        let robot = flags
+            .robot
+            .or_else(|| RobotSpec::given(config.robot.clone(), config.tip_link.clone()));
         if let Some(spec) = &robot {
-            opts.sink.robot = RobotDescription::read(spec)?.files().to_vec();
+            opts.sink.robot = RobotDescription::read_spec(spec)?.files().to_vec();
         }
         let trial = &mut opts.sink.trial;
         trial.extra = config.metadata;
         trial.extra.extend(flags.meta);
         trial.rig = rig;
         trial.operator = flags.operator.or(config.operator).unwrap_or_default();
-        trial.robot_preset = robot.unwrap_or_default();
+        trial.robot_preset = robot.map(|r| r.spec).unwrap_or_default();
         trial.notes = flags.notes.or(config.notes).unwrap_or_default();
         trial.date = flags.date.or(config.date).unwrap_or_else(utc_now_iso8601);
         Ok(opts)
@@ -237,6 +239,8 @@ pub struct RecordConfig {
     pub operator: Option<String>,
     /// Robot preset or file.
     pub robot: Option<String>,
+    /// The tip link of a bare URDF `robot` with several leaves.
+    pub tip_link: Option<String>,
     /// Notes.
     pub notes: Option<String>,
     /// Date.
@@ -274,8 +278,8 @@ pub struct RecordFlags {
     pub duration_s: Option<f64>,
     /// Roles to record.
     pub topics: Option<Vec<Role>>,
-    /// Robot preset or robot file.
-    pub robot: Option<String>,
+    /// Robot preset, robot file or bare URDF, with its tip link.
+    pub robot: Option<RobotSpec>,
     /// Who runs the trial.
     pub operator: Option<String>,
     /// Free text about the trial.
@@ -468,6 +472,57 @@ mod tests {
         assert_eq!(opts.rate_hz(Role::Events), 50.0);
         // 2 s at 7 kHz and at 50 Hz, each with the buffer margin.
         assert_eq!(opts.effective_queue_capacity(), 14_016 + 116);
+    }
+
+    /// A bare URDF with two leaves records with the config file's `tip_link`, and the files attached
+    /// describe the chain to that link; without it the error names the leaves.
+    #[test]
+    fn a_bare_urdf_robot_records_with_its_tip_link() {
+        let dir = tempfile::tempdir().unwrap();
+        let urdf = dir.path().join("two.urdf");
+        std::fs::write(
+            &urdf,
+            r#"<robot name="two">
+                <link name="base"/><link name="a"/><link name="l1"/><link name="tool"/>
+                <joint name="ja" type="revolute"><parent link="base"/><child link="a"/>
+                  <axis xyz="0 1 0"/><limit lower="-1" upper="1" effort="1" velocity="1"/></joint>
+                <joint name="j1" type="revolute"><parent link="base"/><child link="l1"/>
+                  <axis xyz="0 0 1"/><limit lower="-3" upper="3" effort="1" velocity="1"/></joint>
+                <joint name="j2" type="fixed"><parent link="l1"/><child link="tool"/>
+                  <origin xyz="0.3 0 0"/></joint>
+              </robot>"#,
+        )
+        .unwrap();
+        let config = dir.path().join("rig.toml");
+        let with_tip = |tip: &str| {
+            std::fs::write(
+                &config,
+                format!("robot = {:?}\n{tip}", urdf.display().to_string()),
+            )
+            .unwrap();
+            RecordOptions::from_config(Some(&config), RecordFlags::new("x.mcap"))
+        };
+        let err = with_tip("").unwrap_err().to_string();
+        assert!(err.contains("leaf links (a, tool)"), "{err}");
+        let opts = with_tip("tip_link = \"tool\"\n").unwrap();
+        let attached = RobotDescription::from_files(opts.sink.robot.clone())
+            .unwrap()
+            .unwrap();
+        let joints: Vec<_> = attached
+            .robot()
+            .joints()
+            .iter()
+            .map(|j| j.name.as_str())
+            .collect();
+        assert_eq!(joints, ["j1"]);
+        // The flag overrides the file's tip.
+        let mut flags = RecordFlags::new("x.mcap");
+        flags.robot = RobotSpec::given(Some(urdf.display().to_string()), Some("a".into()));
+        let opts = RecordOptions::from_config(None, flags).unwrap();
+        let attached = RobotDescription::from_files(opts.sink.robot.clone())
+            .unwrap()
+            .unwrap();
+        assert_eq!(attached.robot().joints()[0].name, "ja");
     }
 
     #[test]

@@ -6,7 +6,7 @@ use std::net::IpAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
-use nullstiff_model::RobotDescription;
+use nullstiff_model::{RobotDescription, RobotSpec};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::dds::{Discovery, Reliability, parse_peer, parse_tf};
 use serde::Deserialize;
@@ -68,8 +68,8 @@ pub struct Ros2Flags {
     pub topics: Vec<String>,
     /// `PARENT:CHILD`.
     pub tf: Option<String>,
-    /// Robot preset or robot file.
-    pub robot: Option<String>,
+    /// Robot preset, robot file or bare URDF, with its tip link.
+    pub robot: Option<RobotSpec>,
     /// `DRIVER_NAME=ROBOT_NAME` entries.
     pub joint_map: Vec<String>,
     /// Reader QoS.
@@ -94,6 +94,8 @@ pub struct Ros2Config {
     pub rig: Option<String>,
     /// Robot preset or file.
     pub robot: Option<String>,
+    /// The tip link of a bare URDF `robot` with several leaves.
+    pub tip_link: Option<String>,
     /// `role = "topic"`, as `analyze --config` reads it.
     #[serde(default)]
     pub topics: BTreeMap<String, String>,
@@ -178,9 +180,12 @@ impl Ros2Options {
                 .map_err(|e| AcquireError::Config(format!("--topic: {e}")))?;
         }
 
-        let robot = match flags.robot.or(config.robot) {
+        let robot = flags
+            .robot
+            .or_else(|| RobotSpec::given(config.robot.clone(), config.tip_link.clone()));
+        let robot = match robot {
             Some(spec) => Some(
-                RobotDescription::read(&spec)?
+                RobotDescription::read_spec(&spec)?
                     .robot()
                     .joints()
                     .iter()
