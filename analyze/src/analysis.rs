@@ -13,8 +13,8 @@ use nullstiff_schemas::results::row_major::RowMajor;
 pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
 
 use crate::compare::{
-    JointStiffness, bound_warning, identify_loaded, identify_rows, leave_one_out, posture_rows, predict_cct,
-    predict_series, relative_error, series_warning, weighting_warning,
+    JointStiffness, bound_warning, identify_from_rows, leave_one_out, posture_rows, predict_cct,
+    predict_series, relative_error, weighting_warning,
 };
 use crate::error::{AnalyzeError, Result};
 use crate::fit::{Hysteresis, HysteresisCause, PostureFit, Z95, fit_posture, task_components};
@@ -309,13 +309,13 @@ fn hysteresis_cause(p: &PostureFit, wide: &[&Hysteresis]) -> String {
                 } else {
                     format!(
                         "the secant Kx of the holds is stiffer than the elastic Kx from the loops' mid-line \
-                         (kx_elastic) in {}, beyond both intervals; the identification uses the elastic one",
+                         (kx_elastic) in {}, beyond both intervals; the identification fits a play per joint",
                         elements.join(", ")
                     )
                 }
             }
             _ => "the loops' mid-line does not give an elastic Kx that differs from the secant beyond its \
-                  interval, so the secant stands"
+                  interval; the identification fits a play per joint"
                 .to_string(),
         };
         format!(
@@ -511,10 +511,9 @@ pub fn compare_fits(
     warnings.extend(weighting_warning(&rows));
     let joint_stiffness = match source {
         StiffnessSource::Identified => {
-            let series = identify_rows(&robot, &rows.iter().collect::<Vec<_>>())?;
-            let loaded = identify_loaded(&robot, &all, &rows, &series)?;
-            warnings.extend(series_warning(&robot, &series, &loaded));
-            loaded
+            let (js, model_warnings) = identify_from_rows(&robot, &all, &rows)?;
+            warnings.extend(model_warnings);
+            js
         }
         StiffnessSource::Nominal(Some(k)) => {
             nullstiff_model::check_joint_stiffness(k, robot.dof())?;

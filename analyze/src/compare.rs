@@ -7,6 +7,7 @@
 //! in every prediction.
 
 mod nnls;
+mod play;
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{LoadDesign, Robot, invert_spd, static_equilibrium};
@@ -213,26 +214,103 @@ pub fn identify(robot: &Robot, fits: &[PostureFit]) -> Result<(JointStiffness, V
         .iter()
         .map(|f| posture_rows(robot, f))
         .collect::<Result<Vec<_>>>()?;
-    let series = identify_rows(robot, &rows.iter().collect::<Vec<_>>())?;
-    let js = identify_loaded(robot, fits, &rows, &series)?;
-    let elastic: Vec<String> = fits
-        .iter()
-        .filter(|f| elastic_compliance(f).is_some())
-        .map(|f| f.index.to_string())
-        .collect();
+    let (js, warnings) = identify_from_rows(robot, fits, &rows)?;
     let warnings = weighting_warning(&rows)
         .into_iter()
-        .chain((!elastic.is_empty()).then(|| {
-            format!(
-                "posture {}: friction or backlash stiffens the secant Kx of the holds, so the \
-                 identification takes the elastic Kx from the loops' mid-line there",
-                elastic.join(", ")
-            )
-        }))
         .chain(bound_warning(robot, &js))
-        .chain(series_warning(robot, &series, &js))
+        .chain(warnings)
         .collect();
     Ok((js, warnings))
+}
+
+/// [`identify`] from the rows of `fits`, with the warnings of the models it takes (friction's and the
+/// loads'), not those of the rows' weighting or the bound, which a comparison gives for any source.
+pub fn identify_from_rows(
+    robot: &Robot,
+    fits: &[PostureFit],
+    rows: &[PostureRows],
+) -> Result<(JointStiffness, Vec<String>)> {
+    let series = identify_rows(robot, &rows.iter().collect::<Vec<_>>())?;
+    let loaded = identify_loaded(robot, fits, rows, &series)?;
+    let loaded_warning = series_warning(robot, &series, &loaded);
+    let (js, friction_warning) = identify_friction(robot, fits, loaded);
+    Ok((js, friction_warning.into_iter().chain(loaded_warning).collect()))
+}
+
+/// Where friction or backlash was found at some posture, the identification with a play per joint
+/// ([`play::identify_with_play`]) from `loaded`, and the warning that says what was done: the play
+/// model, or, where it cannot be fitted, the elastic Kx of the loops' mid-line.
+fn identify_friction(
+    robot: &Robot,
+    fits: &[PostureFit],
+    loaded: JointStiffness,
+) -> (JointStiffness, Option<String>) {
+    let found: Vec<String> = fits
+        .iter()
+        .filter(|f| f.friction_detected())
+        .map(|f| f.index.to_string())
+        .collect();
+    if found.is_empty() {
+        return (loaded, None);
+    }
+    let name = |i: usize| {
+        robot
+            .joints()
+            .get(i)
+            .map_or_else(|| format!("joint {i}"), |j| j.name.clone())
+    };
+    let found = found.join(", ");
+    match play::identify_with_play(robot, fits, &loaded) {
+        Ok(fit) => {
+            let plays: Vec<String> = fit
+                .stiffness
+                .identifiability
+                .iter()
+                .flat_map(|id| id.play_rad.iter().enumerate())
+                .filter_map(|(i, r)| r.map(|r| format!("{} {:.2e}", name(i), r)))
+                .collect();
+            let mut text = format!(
+                "friction or backlash at posture {found}: the joint stiffness is identified with a play \
+                 per joint, fitted to every load's unloading step (play radius, rad: {})",
+                plays.join(", ")
+            );
+            if !fit.stuck.is_empty() {
+                let stuck: Vec<String> = fit.stuck.iter().map(|&i| name(i)).collect();
+                text.push_str(&format!(
+                    "; {} never slid under these loads, so {} the secants', which friction stiffens",
+                    stuck.join(", "),
+                    if stuck.len() == 1 {
+                        "its stiffness is"
+                    } else {
+                        "their stiffnesses are"
+                    }
+                ));
+            }
+            (fit.stiffness, Some(text))
+        }
+        Err(e) => {
+            let elastic: Vec<String> = fits
+                .iter()
+                .filter(|f| elastic_compliance(f).is_some())
+                .map(|f| f.index.to_string())
+                .collect();
+            let used = if elastic.is_empty() {
+                "the secants, which friction stiffens, are used".to_string()
+            } else {
+                format!(
+                    "the elastic Kx from the loops' mid-line is used at posture {}",
+                    elastic.join(", ")
+                )
+            };
+            (
+                loaded,
+                Some(format!(
+                    "friction or backlash at posture {found}, but a play per joint could not be fitted \
+                     ({e}): {used}"
+                )),
+            )
+        }
+    }
 }
 
 /// Iterations of the loaded identification, and the relative change of every compliance below which
@@ -361,6 +439,29 @@ pub fn identify_rows(robot: &Robot, rows: &[&PostureRows]) -> Result<JointStiffn
         b.rows_mut(at, r.b.len()).copy_from(&r.b);
         at += r.b.len();
     }
+    let solved = solve_nonnegative(&a, &b, n)?;
+    Ok(solved.joint_stiffness(robot, IdentificationModel::Series))
+}
+
+/// A whitened non-negative least-squares solution, with what the intervals need.
+pub(crate) struct Solved {
+    /// The minimiser, every entry ≥ 0.
+    pub(crate) x: DVector<f64>,
+    /// The unknowns off the bound, in order.
+    pub(crate) free: Vec<usize>,
+    /// Covariance of the free unknowns (ordered as `free`).
+    pub(crate) covariance: DMatrix<f64>,
+    rank: usize,
+    condition: f64,
+}
+
+/// Solves the whitened system A x ≈ b with x ≥ 0, its first `joints` unknowns the joint compliances.
+///
+/// Rank and condition are those of the column-normalised design; a column of round-off (a tool-spin
+/// joint whose axis passes through the TCP gives 1e-17 m/rad, not 0) counts as unobserved, since NNLS
+/// would fit the noise with a compliance of 1e24.
+pub(crate) fn solve_nonnegative(a: &DMatrix<f64>, b: &DVector<f64>, joints: usize) -> Result<Solved> {
+    let n = a.ncols();
     let norms: Vec<f64> = a.column_iter().map(|c| c.norm()).collect();
     let max_norm = norms.iter().copied().fold(0.0, f64::max);
     let observed: Vec<bool> = norms.iter().map(|&v| v > 1e-9 * max_norm && v > 0.0).collect();
@@ -383,76 +484,82 @@ pub fn identify_rows(robot: &Robot, rows: &[&PostureRows]) -> Result<JointStiffn
     } else {
         f64::INFINITY
     };
-    // Dependent columns leave some compliances undetermined: NNLS would pick one of many minimisers
-    // and report the others at the bound, which would read as "rigid" rather than "unknown".
+    let unidentifiable = |rank| AnalyzeError::Unidentifiable {
+        rank,
+        joints,
+        condition,
+    };
+    // Dependent columns leave some unknowns undetermined: NNLS would pick one of many minimisers and
+    // report the others at the bound, which would read as "rigid" rather than "unknown".
     if rank < observed_count || observed_count == 0 {
-        return Err(AnalyzeError::Unidentifiable {
-            rank,
-            joints: n,
-            condition,
-        });
+        return Err(unidentifiable(rank));
     }
-    // An unobserved column is round-off (a tool-spin joint whose axis passes through the TCP gives
-    // 1e-17 m/rad, not 0): NNLS would fit the noise with a compliance of 1e24.
     let a = DMatrix::from_fn(a.nrows(), n, |r, c| if observed[c] { a[(r, c)] } else { 0.0 });
-    let solution = nnls::nnls(&a, &b).map_err(|e| AnalyzeError::Identification(e.to_string()))?;
+    let solution = nnls::nnls(&a, b).map_err(|e| AnalyzeError::Identification(e.to_string()))?;
     let free: Vec<usize> = (0..n)
         .filter(|&i| solution.passive[i] && solution.x[i] > 0.0)
         .collect();
     if free.is_empty() {
-        return Err(AnalyzeError::Unidentifiable {
-            rank: 0,
-            joints: n,
-            condition,
-        });
+        return Err(unidentifiable(0));
     }
-    // Covariance of the free compliances, (A_Pᵀ A_P)⁻¹ for whitened rows. It is inflated by the
-    // reduced χ² when the data scatter more than their covariances claim (misfit of the model), and
-    // not shrunk below them when they scatter less.
+    // Covariance of the free unknowns, (A_Pᵀ A_P)⁻¹ for whitened rows. It is inflated by the reduced
+    // χ² when the data scatter more than their covariances claim (misfit of the model), and not
+    // shrunk below them when they scatter less.
     let sub = DMatrix::from_fn(a.nrows(), free.len(), |r, k| a[(r, free[k])]);
-    let residual = &b - &a * &solution.x;
+    let residual = b - &a * &solution.x;
     let dof = a.nrows().saturating_sub(free.len());
     let chi2 = if dof > 0 {
         residual.norm_squared() / dof as f64
     } else {
         1.0
     };
-    let inv = (sub.transpose() * &sub)
+    let covariance = (sub.transpose() * &sub)
         .try_inverse()
-        .ok_or(AnalyzeError::Unidentifiable {
-            rank,
-            joints: n,
-            condition,
-        })?
+        .ok_or_else(|| unidentifiable(rank))?
         * chi2.max(1.0);
-    let names: Vec<String> = robot.joints().iter().map(|j| j.name.clone()).collect();
-    let mut values = vec![None; n];
-    let mut stderr = vec![None; n];
-    let mut rel = vec![f64::INFINITY; n];
-    for (k, &i) in free.iter().enumerate() {
-        let c = solution.x[i];
-        let se_c = inv[(k, k)].max(0.0).sqrt();
-        values[i] = Some(1.0 / c);
-        stderr[i] = Some(se_c / (c * c));
-        rel[i] = se_c / c;
-    }
-    let poorly = (0..n)
-        .filter(|&i| rel[i].is_nan() || rel[i] > POORLY_OBSERVED_REL_STDERR)
-        .map(|i| names.get(i).cloned().unwrap_or_else(|| format!("joint {i}")))
-        .collect();
-    Ok(JointStiffness {
-        at_bound: (0..n).filter(|i| values[*i].is_none()).collect(),
-        values,
-        stderr,
-        source: StiffnessOrigin::Identified,
-        identifiability: Some(Identifiability {
-            rank,
-            condition,
-            relative_stderr: rel,
-            poorly_observed: poorly,
-            model: IdentificationModel::Series,
-        }),
+    Ok(Solved {
+        x: solution.x,
+        free,
+        covariance,
+        rank,
+        condition,
     })
+}
+
+impl Solved {
+    /// The joint stiffness of the first `robot.dof()` unknowns (the compliances).
+    pub(crate) fn joint_stiffness(&self, robot: &Robot, model: IdentificationModel) -> JointStiffness {
+        let n = robot.dof();
+        let names: Vec<String> = robot.joints().iter().map(|j| j.name.clone()).collect();
+        let mut values = vec![None; n];
+        let mut stderr = vec![None; n];
+        let mut rel = vec![f64::INFINITY; n];
+        for (k, &i) in self.free.iter().enumerate().filter(|(_, i)| **i < n) {
+            let c = self.x[i];
+            let se_c = self.covariance[(k, k)].max(0.0).sqrt();
+            values[i] = Some(1.0 / c);
+            stderr[i] = Some(se_c / (c * c));
+            rel[i] = se_c / c;
+        }
+        let poorly = (0..n)
+            .filter(|&i| rel[i].is_nan() || rel[i] > POORLY_OBSERVED_REL_STDERR)
+            .map(|i| names.get(i).cloned().unwrap_or_else(|| format!("joint {i}")))
+            .collect();
+        JointStiffness {
+            at_bound: (0..n).filter(|i| values[*i].is_none()).collect(),
+            values,
+            stderr,
+            source: StiffnessOrigin::Identified,
+            identifiability: Some(Identifiability {
+                rank: self.rank,
+                condition: self.condition,
+                relative_stderr: rel,
+                poorly_observed: poorly,
+                model,
+                play_rad: Vec::new(),
+            }),
+        }
+    }
 }
 
 /// Leave-one-posture-out validation: for each posture, the Kx predicted (series compliance) by the

@@ -390,20 +390,24 @@ fn joint_friction_is_measured_and_the_elastic_estimate_is_within_3_percent() {
 }
 
 /// A 7-DOF arm with Coulomb friction of 0.5 N·m in every joint, ±30 N and the default 0.5 s ramps:
-/// every posture's loops are named friction, and the identification that takes the elastic Kx where
-/// it differs from the secant is closer to the frictionless truth than the one from the secants. Many
-/// joints carry under 4 N·m here and stick for much of each ramp, so neither reaches 3 % at every
-/// joint; the figures are printed for the journal.
+/// every posture's loops are named friction, and the identification with a play per joint, fitted to
+/// the unloading steps, finds every observed joint within 3 % and its play radius τ_c/k within 10 %.
+/// Its Kx at each posture is within 3 % of the frictionless truth, where the secant is up to 23 % off
+/// and the mid-line's elastic Kx up to 7 % (many joints carry under 4 N·m and stick through much of
+/// each ramp, so no model-free estimate gets there).
 #[test]
-fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx() {
+fn friction_on_a_7dof_arm_is_named_and_a_play_per_joint_identifies_it() {
+    let friction_nm = 0.5;
     let mut config = TrialConfig {
-        joint_friction_nm: vec![0.5; 7],
+        joint_friction_nm: vec![friction_nm; 7],
         postures: 5,
         ..TrialConfig::default()
     };
     config.protocol.force_n = 30.0;
     let (path, trial) = trial_file("friction-iiwa14", "iiwa14", config, keep);
     let c = identified(&path);
+    let relative =
+        |a: &nalgebra::DMatrix<f64>, truth: &nalgebra::DMatrix<f64>| (a - truth).norm() / truth.norm();
     for p in &c.postures {
         assert!(
             p.fit.friction_detected(),
@@ -412,52 +416,53 @@ fn friction_on_a_7dof_arm_is_named_and_the_identification_takes_the_elastic_kx()
             p.fit.hysteresis
         );
         let truth = p.kx_true.as_ref().unwrap();
-        let secant = (&p.fit.kx - truth).norm() / truth.norm();
-        let elastic = p
-            .fit
-            .kx_elastic
-            .as_ref()
-            .map(|e| (e - truth).norm() / truth.norm());
+        let (secant, model) = (relative(&p.fit.kx, truth), relative(&p.kx_predicted, truth));
+        let elastic = p.fit.kx_elastic.as_ref().map(|e| relative(e, truth));
         eprintln!(
-            "posture {}: secant {:.1} %, elastic {}",
+            "posture {}: secant {:.1} %, elastic {}, play model {:.2} %",
             p.fit.index,
             100.0 * secant,
-            elastic.map_or("not given".into(), |e| format!("{:.1} %", 100.0 * e))
+            elastic.map_or("not given".into(), |e| format!("{:.1} %", 100.0 * e)),
+            100.0 * model
         );
+        assert!(
+            model < 0.03,
+            "posture {}: the play model's Kx is {model} off",
+            p.fit.index
+        );
+        if let Some(e) = elastic {
+            assert!(
+                e < secant,
+                "posture {}: elastic {e}, secant {secant}",
+                p.fit.index
+            );
+        }
     }
     assert!(
-        c.warnings.iter().any(|w| w.contains("elastic Kx")),
+        c.warnings.iter().any(|w| w.contains("play per joint")),
         "{:?}",
         c.warnings
     );
-    let robot = trial.robot();
-    let k_true = robot.nominal_joint_stiffness.clone().unwrap();
-    let fits: Vec<_> = c.postures.iter().map(|p| p.fit.clone()).collect();
-    let secants: Vec<_> = fits
-        .iter()
-        .cloned()
-        .map(|mut f| {
-            f.kx_elastic = None;
-            f.elastic_compliance_covariance = None;
-            f
-        })
-        .collect();
-    let worst = |fits: &[nullstiff_analyze::fit::PostureFit]| {
-        let (js, _) = nullstiff_analyze::compare::identify(robot, fits).unwrap();
-        (0..k_true.len())
-            .filter(|&i| {
-                !js.is_at_bound(i) && js.stderr[i].zip(js.values[i]).is_some_and(|(s, v)| s / v < 0.05)
-            })
-            .map(|i| (js.values[i].unwrap() / k_true[i] - 1.0).abs())
-            .fold(0.0f64, f64::max)
-    };
-    let (elastic, secant) = (worst(&fits), worst(&secants));
-    eprintln!(
-        "worst observed joint: {:.1} % from the elastic Kx, {:.1} % from the secants",
-        100.0 * elastic,
-        100.0 * secant
+    let js = &c.joint_stiffness;
+    let id = js.identifiability.as_ref().unwrap();
+    assert_eq!(
+        id.model,
+        nullstiff_analyze::compare::IdentificationModel::LoadedWithPlay
     );
-    assert!(elastic < secant && elastic < 0.08, "{elastic} vs {secant}");
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    assert_observed_joints_within(js, &k_true, 0.03, 5);
+    let mut plays = 0;
+    for (i, rho) in id.play_rad.iter().enumerate() {
+        let Some(rho) = rho else { continue };
+        let truth = friction_nm / k_true[i];
+        eprintln!("joint {i}: play {rho:.3e} rad against {truth:.3e}");
+        assert!(
+            (rho / truth - 1.0).abs() < 0.1,
+            "joint {i}: play {rho} against {truth}"
+        );
+        plays += 1;
+    }
+    assert!(plays >= 5, "{:?}", id.play_rad);
 }
 
 /// Every joint the postures observe (not at the bound, relative standard error under 5 %), at least
@@ -496,6 +501,7 @@ fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent(
     config.protocol.preset = nullstiff_datasets::ProtocolPreset::Paper;
     let (path, trial) = trial_file("one-sided-iiwa14", "iiwa14", config, keep);
     let c = identified(&path);
+    assert!(c.postures.iter().all(|p| !p.fit.friction_detected()));
     let js = &c.joint_stiffness;
     let id = js.identifiability.as_ref().unwrap();
     assert_eq!(
@@ -509,6 +515,30 @@ fn one_sided_loads_on_a_7dof_arm_identify_every_observed_joint_within_3_percent(
         "{:?}",
         c.warnings
     );
+}
+
+/// The paper's one-sided loads with 0.5 N·m of Coulomb friction in every joint: the play model, on
+/// unloading steps corrected for the loads' geometric stiffness, still finds every observed joint
+/// within 3 %.
+#[test]
+fn one_sided_loads_with_friction_on_a_7dof_arm_identify_every_observed_joint_within_3_percent() {
+    let mut config = TrialConfig {
+        postures: 5,
+        joint_friction_nm: vec![0.5; 7],
+        ..TrialConfig::default()
+    };
+    config.protocol.preset = nullstiff_datasets::ProtocolPreset::Paper;
+    let (path, trial) = trial_file("one-sided-friction-iiwa14", "iiwa14", config, keep);
+    let c = identified(&path);
+    let js = &c.joint_stiffness;
+    eprintln!("{:?}\n{:?}", c.warnings, js);
+    let id = js.identifiability.as_ref().unwrap();
+    assert_eq!(
+        id.model,
+        nullstiff_analyze::compare::IdentificationModel::LoadedWithPlay
+    );
+    let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+    assert_observed_joints_within(js, &k_true, 0.03, 5);
 }
 
 /// A dynamic trial's config: the 7-DOF arm as position servos with damping ratio `zeta`.

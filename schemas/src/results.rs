@@ -243,6 +243,14 @@ pub struct Hysteresis {
     /// What the loop and the set say about its cause.
     #[serde(default)]
     pub cause: HysteresisCause,
+    /// The unloading step, the hold's mean less the zero plateau's after it, per task coordinate (m):
+    /// whatever the history, a joint's play of radius ρ takes 2ρ off its elastic deflection's part of
+    /// it, so the identification fits the plays on it. `None` without a zero plateau after the load.
+    #[serde(with = "row_major", default, skip_serializing_if = "Option::is_none")]
+    pub unloading_step_m: Option<DVector<f64>>,
+    /// Standard errors of `unloading_step_m` under the posture's noise model (m).
+    #[serde(with = "row_major", default, skip_serializing_if = "Option::is_none")]
+    pub unloading_step_stderr_m: Option<DVector<f64>>,
 }
 
 fn yes() -> bool {
@@ -387,6 +395,10 @@ pub struct Identifiability {
     /// identified by series compliance.
     #[serde(default)]
     pub model: IdentificationModel,
+    /// Each joint's play radius ρ = τ_c/k + b/2 (rad), with the play model: `null` for a joint that
+    /// never slid under these loads. Empty otherwise.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub play_rad: Vec<Option<f64>>,
 }
 
 /// What the identification fits the joint compliances cᵢ = 1/kᵢ with.
@@ -402,6 +414,11 @@ pub enum IdentificationModel {
     Loaded,
     /// [`Loaded`](Self::Loaded), and gravity's stiffness ∂g/∂q of a robot with link inertials.
     LoadedWithGravity,
+    /// Series compliance with a play per joint (Coulomb friction or backlash), fitted to every load's
+    /// unloading step where friction was found: each joint's part of a step is its elastic deflection
+    /// less the play's width 2ρ, or nothing where it stayed stuck. The steps are corrected for the
+    /// loads' geometric stiffness and gravity's first, as in [`Loaded`](Self::Loaded).
+    LoadedWithPlay,
 }
 
 impl fmt::Display for IdentificationModel {
@@ -411,6 +428,10 @@ impl fmt::Display for IdentificationModel {
             Self::Loaded => "series compliance with the loads' geometric stiffness (CCT)",
             Self::LoadedWithGravity => {
                 "series compliance with the loads' geometric stiffness (CCT) and gravity's (∂g/∂q)"
+            }
+            Self::LoadedWithPlay => {
+                "series compliance with a play per joint (friction or backlash), the loads' geometric \
+                 stiffness and gravity's"
             }
         })
     }

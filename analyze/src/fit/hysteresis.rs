@@ -152,7 +152,10 @@ pub(super) fn cause_of(
     };
     let play_set = PLAY_SET_SHARE * width;
     let set_is_there = set.abs() > (SIGNIFICANT_SE * set_se).max(floor);
-    if set_is_there && set.abs() >= play_set {
+    // A play lags both ways: the unloading ramp runs above the loading one, and the joint stays
+    // deflected the way the load pushed it. A loop or set of the other sign (a tracker that leads the
+    // force, a drift) is no play.
+    if set_is_there && set >= play_set && loop_width_m > 0.0 {
         HysteresisCause::FrictionOrBacklash
     } else if set.abs() + 2.0 * set_se < play_set
         && (!set_is_there || set.abs() + 2.0 * set_se < CLOSED_SET_SHARE * width)
@@ -286,6 +289,15 @@ mod tests {
         // A set within noise, whose interval still reaches a play's.
         assert_eq!(
             cause_of(Some((2e-6, 4e-6)), 40e-6, 2e-6, hold),
+            HysteresisCause::Undecided
+        );
+        // A loop and a set of the wrong sign for a play: a tracker that leads the force, a drift.
+        assert_eq!(
+            cause_of(Some((-1.8e-6, 0.5e-6)), -5e-6, 1.5e-6, hold),
+            HysteresisCause::Undecided
+        );
+        assert_eq!(
+            cause_of(Some((-20e-6, 1e-6)), 40e-6, 2e-6, hold),
             HysteresisCause::Undecided
         );
         // A set above noise, below a play's but a tenth of the loop: a residue of either.

@@ -599,7 +599,7 @@ fn elastic(
     let m = loads.first().map_or(0, |l| l.force_n.len());
     let mut hysteresis = Vec::new();
     let mut slopes: Vec<RampLoop> = Vec::new();
-    for ((p, load), &(_, before, after)) in segment.plateaus.iter().zip(loads).zip(layout) {
+    for ((p, load), &(hold, before, after)) in segment.plateaus.iter().zip(loads).zip(layout) {
         let up = tracker_samples(
             a,
             Span {
@@ -631,6 +631,18 @@ fn elastic(
             });
             (set_m, variance.max(0.0).sqrt())
         });
+        let unloading = after.map(|k| {
+            let step = &stats[hold].x_m - &stats[k].x_m;
+            let stderr = match noise {
+                Some(model) => {
+                    let cov = model.mean_covariance(stats[hold].tracker.len())
+                        + model.mean_covariance(stats[k].tracker.len());
+                    DVector::from_fn(step.len(), |i, _| cov[(i, i)].max(0.0).sqrt())
+                }
+                None => DVector::zeros(step.len()),
+            };
+            (step, stderr)
+        });
         let hold_m = load.displacement_m.norm();
         let loop_width_stderr_m = measured.loop_width_variance.max(0.0).sqrt();
         hysteresis.push(Hysteresis {
@@ -646,6 +658,8 @@ fn elastic(
                 0.0
             },
             cause: cause_of(set, measured.loop_width_m, loop_width_stderr_m, hold_m),
+            unloading_step_stderr_m: unloading.as_ref().map(|u| u.1.clone()),
+            unloading_step_m: unloading.map(|u| u.0),
         });
         slopes.push(measured);
     }

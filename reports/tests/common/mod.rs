@@ -222,6 +222,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     relative_stderr: vec![0.03 / 1.02; robot.dof()],
                     poorly_observed: Vec::new(),
                     model: IdentificationModel::Loaded,
+                    play_rad: Vec::new(),
                 }),
                 at_bound: Vec::new(),
             },
