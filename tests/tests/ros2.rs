@@ -90,7 +90,9 @@ fn finish(
     );
     // Per topic, since the bridge's own notes add to the events: a total would be reached while
     // the last samples of another topic are still on their way. Where some are lost on purpose,
-    // everything that will arrive has arrived once the counts stop growing for a second or so.
+    // everything that will arrive has arrived once the counts stop growing for 3 s: a reliable
+    // writer repairs a datagram the loaded loopback dropped only after its next heartbeat, so a
+    // shorter pause (0.9 s, once) stopped the recorder one sample short.
     let (mut last, mut still) = (BTreeMap::new(), 0);
     loop {
         let status = recorder.wait_status(WATCHDOG, |_| true)?;
@@ -106,7 +108,7 @@ fn finish(
         } else {
             0
         };
-        if all || still >= 3 {
+        if all || still >= 10 {
             break;
         }
         last = received;
