@@ -12,6 +12,7 @@ use nullstiff_analyze::commands::{
 };
 use nullstiff_analyze::live::{self, LiveOptions, LiveOutput};
 use nullstiff_analyze::paper::{self, PaperOptions};
+use nullstiff_analyze::plan::{self, PlanCriterion, PlanOptions, PlanTiming};
 use nullstiff_analyze::predict::{self, PredictOptions};
 use nullstiff_analyze::read::TopicMap;
 use nullstiff_analyze::robot::{RobotSpec, parse_numbers};
@@ -45,6 +46,8 @@ pub(crate) enum Command {
     Predict(PredictArgs),
     /// The null-space optimum posture for a desired Kxd.
     Optimize(OptimizeArgs),
+    /// The postures and loads that identify the joint stiffness best, against an even spread.
+    Plan(PlanArgs),
     /// One summary table over many files: one row per (file, posture).
     Batch(BatchArgs),
     /// Reproduce the seed paper's MRR-R1 study: Fig. 8a, 8b and 9, and the convergence steps.
@@ -242,6 +245,74 @@ pub(crate) struct PredictArgs {
     pub(crate) json: bool,
 }
 
+/// `analyze plan`.
+#[derive(Debug, Args)]
+pub(crate) struct PlanArgs {
+    /// Robot preset or robot file.
+    #[arg(long)]
+    pub(crate) robot: String,
+    /// The tip link of a bare URDF `--robot` with several leaf links.
+    #[arg(long, value_name = "LINK")]
+    pub(crate) tip: Option<String>,
+    /// The TCP point, `x,y` or `x,y,z` (m, base frame); the start posture's when omitted.
+    #[arg(long, allow_hyphen_values = true)]
+    pub(crate) at: Option<String>,
+    /// TOML file with `q = [...]` (rad): the start posture, whose TCP orientation the plan keeps.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) orientation_from: Option<PathBuf>,
+    /// Postures to plan.
+    #[arg(long, default_value_t = 3)]
+    pub(crate) postures: usize,
+    /// Loads at every posture, comma separated: x+, x-, y+, y-, z+, z-.
+    #[arg(long, default_value = "x+,x-,y+,y-", allow_hyphen_values = true)]
+    pub(crate) loads: String,
+    /// Load magnitude (N).
+    #[arg(long, default_value_t = 40.0)]
+    pub(crate) force: f64,
+    /// What the postures are chosen for.
+    #[arg(long, value_enum, default_value = "d-optimal")]
+    pub(crate) criterion: CriterionArg,
+    /// Hold per load (s).
+    #[arg(long, default_value_t = 2.0)]
+    pub(crate) hold_s: f64,
+    /// Each ramp (s).
+    #[arg(long, default_value_t = 0.5)]
+    pub(crate) ramp_s: f64,
+    /// Each zero plateau (s).
+    #[arg(long, default_value_t = 1.0)]
+    pub(crate) zero_s: f64,
+    /// Tracker rate (Hz).
+    #[arg(long, default_value_t = 250.0)]
+    pub(crate) tracker_hz: f64,
+    /// Tracker noise, standard deviation per axis (m).
+    #[arg(long, default_value_t = 5e-6)]
+    pub(crate) tracker_noise: f64,
+    /// AR(1) coefficient of the tracker noise per sample.
+    #[arg(long, default_value_t = 0.0)]
+    pub(crate) tracker_ar1: f64,
+    /// Smallest joint-space distance between two planned postures (rad).
+    #[arg(long, default_value_t = 0.2)]
+    pub(crate) min_separation: f64,
+    /// Joint stiffness the errors are predicted for (N·m/rad); the robot's nominal one when omitted.
+    #[arg(long)]
+    pub(crate) joint_stiffness: Option<String>,
+    /// Write the plan (TOML) for `datasets generate --plan` and `acquire run`.
+    #[arg(long)]
+    pub(crate) out: Option<PathBuf>,
+    /// Print JSON instead of text.
+    #[arg(long)]
+    pub(crate) json: bool,
+}
+
+/// `--criterion`.
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub(crate) enum CriterionArg {
+    /// The largest determinant of the joint compliances' information matrix.
+    DOptimal,
+    /// The smallest average variance of the predicted Kx along the self-motion.
+    IOptimal,
+}
+
 /// `analyze optimize`.
 #[derive(Debug, Args)]
 pub(crate) struct OptimizeArgs {
@@ -358,6 +429,32 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.output.into(),
             )?;
             commands::compare(&opts, out)
+        }
+        Command::Plan(a) => {
+            let mut opts = PlanOptions::new(RobotSpec {
+                spec: a.robot,
+                tip_link: a.tip.clone(),
+            });
+            opts.at_m = a.at.as_deref().map(|t| parse_numbers("--at", t)).transpose()?;
+            opts.q0_rad = a.orientation_from.as_deref().map(plan::read_q0).transpose()?;
+            opts.postures = a.postures;
+            opts.loads = a.loads.split(',').map(|l| l.trim().to_string()).collect();
+            opts.force_n = a.force;
+            opts.criterion = match a.criterion {
+                CriterionArg::DOptimal => PlanCriterion::DOptimal,
+                CriterionArg::IOptimal => PlanCriterion::IOptimal,
+            };
+            opts.timing = PlanTiming {
+                hold_s: a.hold_s,
+                ramp_s: a.ramp_s,
+                zero_s: a.zero_s,
+                tracker_hz: a.tracker_hz,
+                tracker_noise_m: a.tracker_noise,
+                tracker_noise_ar1: a.tracker_ar1,
+            };
+            opts.min_separation_rad = a.min_separation;
+            opts.joint_stiffness = optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?;
+            plan::run(&opts, a.out.as_deref(), a.json, out)
         }
         Command::Predict(a) => {
             let opts = PredictOptions {

@@ -27,6 +27,7 @@ pub mod fit;
 pub mod live;
 pub mod noise;
 pub mod paper;
+pub mod plan;
 pub mod predict;
 pub mod read;
 pub mod report;

@@ -669,3 +669,76 @@ fn issue_31_the_posture_tolerance_follows_the_deflections_of_a_soft_arm_at_80_n(
     }
     assert_eq!(streamed.postures, whole.postures);
 }
+
+/// `analyze plan` on the planar arm: trials simulated at the planned postures identify the worst
+/// joint better than at the even spread of as many postures, and the predicted relative standard
+/// errors match the Monte-Carlo scatter of the identified stiffness within 25 % (pooled over the
+/// joints of each set).
+#[test]
+fn a_d_optimal_plan_identifies_the_joints_better_than_an_even_spread_as_predicted() {
+    use nullstiff_analyze::plan::{PlanOptions, plan};
+    // Two postures: the fewer there are, the more their choice matters.
+    let mut opts = PlanOptions::new("sia10f-planar".into());
+    opts.postures = 2;
+    let report = plan(&opts).unwrap();
+    eprintln!(
+        "plan {:?}\neven {:?}\nratio {:.2}",
+        report.predicted, report.baseline.joint_relative_stderr, report.worst_joint_ratio
+    );
+    let planned = report.plan(None);
+    let mut even = planned.clone();
+    even.postures = report.baseline.postures.clone();
+    let seeds = 1..=20u64;
+    let mut worst_rms = Vec::new();
+    for (name, plan, predicted) in [
+        ("planned", &planned, &report.predicted.joint_relative_stderr),
+        ("even", &even, &report.baseline.joint_relative_stderr),
+    ] {
+        let n = predicted.len();
+        let mut errors: Vec<Vec<f64>> = vec![Vec::new(); n];
+        for seed in seeds.clone() {
+            let config = TrialConfig {
+                seed,
+                ..TrialConfig::default()
+            }
+            .with_plan(plan);
+            let (path, trial) = trial_file(&format!("plan-{name}-{seed}"), "sia10f-planar", config, keep);
+            let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
+            let js = identified(&path).joint_stiffness;
+            std::fs::remove_file(&path).unwrap();
+            for i in 0..n {
+                errors[i].push(js.values[i].unwrap() / k_true[i] - 1.0);
+            }
+        }
+        let mut ratio_sq = 0.0;
+        let mut worst: f64 = 0.0;
+        for i in 0..n {
+            let rms = (errors[i].iter().map(|e| e * e).sum::<f64>() / errors[i].len() as f64).sqrt();
+            let mean = errors[i].iter().sum::<f64>() / errors[i].len() as f64;
+            let sd = (errors[i].iter().map(|e| (e - mean).powi(2)).sum::<f64>()
+                / (errors[i].len() - 1) as f64)
+                .sqrt();
+            let p = predicted[i].unwrap();
+            eprintln!(
+                "{name} joint {i}: sd {:.3} %, predicted {:.3} %, rms {:.3} %",
+                100.0 * sd,
+                100.0 * p,
+                100.0 * rms
+            );
+            ratio_sq += (sd / p).powi(2) / n as f64;
+            worst = worst.max(rms);
+        }
+        let ratio = ratio_sq.sqrt();
+        assert!(
+            (ratio - 1.0).abs() < 0.25,
+            "{name}: empirical over predicted {ratio:.2}"
+        );
+        worst_rms.push(worst);
+    }
+    assert!(
+        worst_rms[0] < worst_rms[1],
+        "worst joint's RMS error: planned {:.3e}, even {:.3e}",
+        worst_rms[0],
+        worst_rms[1]
+    );
+}

@@ -292,3 +292,54 @@ fn a_bare_urdf_with_several_leaves_takes_its_tip_from_the_flag() {
     let (ok, _, err) = predict(Some("c"));
     assert!(!ok && err.contains("`c`"), "{err}");
 }
+
+/// `analyze plan --json --out`: the keys labs script against, and a plan file that is never written
+/// over; a bad load is a usage-free error (exit 1) that names it.
+#[test]
+fn plan_prints_its_postures_beside_the_even_spread_and_writes_the_plan_file() {
+    let path = format!("{}/plan-{}.toml", env!("CARGO_TARGET_TMPDIR"), std::process::id());
+    let _ = std::fs::remove_file(&path);
+    let args = [
+        "plan",
+        "--robot",
+        "sia10f-planar",
+        "--postures",
+        "3",
+        "--loads",
+        "x+,x-,y+,y-",
+        "--json",
+        "--out",
+        &path,
+    ];
+    let (ok, stdout, err) = analyze(&args);
+    assert!(ok, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(json["postures"].as_array().unwrap().len(), 3);
+    assert_eq!(json["postures"][0]["q"].as_array().unwrap().len(), 3);
+    assert!(json["postures"][0]["coordinate"].is_f64());
+    assert_eq!(json["loads"].as_array().unwrap().len(), 4);
+    assert_eq!(
+        json["predicted"]["joint_relative_stderr"]
+            .as_array()
+            .unwrap()
+            .len(),
+        3
+    );
+    assert_eq!(json["baseline"]["postures"].as_array().unwrap().len(), 3);
+    assert!(json["baseline"]["joint_relative_stderr"][2].is_f64());
+    let plan = std::fs::read_to_string(&path).unwrap();
+    assert!(
+        plan.contains("criterion = \"d-optimal\"") && plan.contains("[[postures]]"),
+        "{plan}"
+    );
+    let (ok, _, err) = analyze(&args);
+    assert!(!ok && err.contains("exists already"), "{err}");
+    assert_eq!(
+        std::fs::read_to_string(&path).unwrap(),
+        plan,
+        "the plan file is unchanged"
+    );
+    let out = output(&["plan", "--robot", "sia10f-planar", "--loads", "q+"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&out.stderr).contains("`q+`"));
+}

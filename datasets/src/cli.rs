@@ -201,6 +201,10 @@ pub struct TrialArgs {
     /// No sensor noise and perfect clocks.
     #[arg(long)]
     pub ideal: bool,
+    /// A plan (`analyze plan --out plan.toml`): its postures, loads and timing; its robot unless
+    /// --robot is given.
+    #[arg(long, conflicts_with_all = ["postures", "preset"])]
+    pub plan: Option<PathBuf>,
 }
 
 impl TrialArgs {
@@ -213,17 +217,25 @@ impl TrialArgs {
             protocol: self.protocol,
             ideal: self.ideal,
         };
-        let (robot, config) = match &self.preset {
+        let (robot, mut config) = match &self.preset {
             Some(name) => {
                 let preset = TrialPreset::named(name)?;
-                (preset.robot, preset.config(&overrides)?)
+                (preset.robot.to_string(), preset.config(&overrides)?)
             }
             None => (
-                DEFAULT_ROBOT,
+                DEFAULT_ROBOT.to_string(),
                 TrialConfig::from_config(self.config.as_deref(), &overrides)?,
             ),
         };
-        let source = RobotDescription::read(self.robot.as_deref().unwrap_or(robot))?;
+        let robot = match &self.plan {
+            Some(path) => {
+                let plan = TrialConfig::read_plan(path)?;
+                config = config.with_plan(&plan);
+                plan.robot
+            }
+            None => robot,
+        };
+        let source = RobotDescription::read(self.robot.as_deref().unwrap_or(&robot))?;
         Ok((Trial::plan(source.robot().clone(), config)?, source))
     }
 }

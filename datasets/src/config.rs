@@ -9,6 +9,7 @@ use crate::error::{DatasetsError, Result, io_error};
 // The sensor, clock and rate models are written into the ground truth as they are configured: one
 // type for both, kept beside the ground truth in schemas.
 pub use nullstiff_schemas::metadata::{Clock, EncoderSide, Rates, Sensors};
+use nullstiff_schemas::plan::Plan;
 
 /// Everything that defines a synthetic trial besides the robot.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -312,6 +313,31 @@ impl TrialConfig {
             config = config.ideal();
         }
         config
+    }
+
+    /// This configuration running `plan` (`analyze plan --out`): its postures, its loads and their
+    /// timing. The sensors stay this configuration's: a plan assumes noise, a rig has its own.
+    pub fn with_plan(mut self, plan: &Plan) -> Self {
+        self.explicit_postures = Some(plan.postures.iter().map(|p| p.q.clone()).collect());
+        self.postures = plan.postures.len();
+        self.protocol.loads = plan
+            .loads
+            .iter()
+            .map(|l| Load {
+                label: l.label.clone(),
+                force_n: l.force_n,
+            })
+            .collect();
+        self.protocol.hold_s = plan.timing.hold_s;
+        self.protocol.ramp_s = plan.timing.ramp_s;
+        self.protocol.zero_s = plan.timing.zero_s;
+        self
+    }
+
+    /// Reads a plan file (TOML, `analyze plan --out`).
+    pub fn read_plan(path: &Path) -> Result<Plan> {
+        let text = std::fs::read_to_string(path).map_err(io_error(path))?;
+        toml::from_str(&text).map_err(|e| DatasetsError::Config(format!("{}: {e}", path.display())))
     }
 
     /// Parses a TOML configuration; absent fields keep their defaults.

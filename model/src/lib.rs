@@ -43,6 +43,7 @@ mod nullspace;
 pub mod paper;
 mod robot;
 mod selfmotion;
+pub mod spread;
 mod stiffness;
 
 pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDescription, RobotSpec};

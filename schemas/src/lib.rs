@@ -93,6 +93,7 @@ pub mod file;
 pub mod layout;
 pub mod live;
 pub mod metadata;
+pub mod plan;
 pub mod records;
 pub mod results;
 mod role;
