@@ -505,13 +505,7 @@ fn write_matrix(out: &mut dyn Write, title: &str, m: &DMatrix<f64>, se: Option<&
 pub fn optimize(opts: &OptimizeOptions, out: &mut dyn Write) -> Result<()> {
     let robot = load_robot(&opts.robot)?;
     robot.check_q(&opts.q0)?;
-    let k = match &opts.joint_stiffness {
-        Some(k) => k.clone(),
-        None => robot
-            .nominal_joint_stiffness
-            .clone()
-            .ok_or(AnalyzeError::NoJointStiffness)?,
-    };
+    let k = crate::robot::given_or_nominal(&robot, opts.joint_stiffness.as_ref())?;
     let report = optimum(&robot, &opts.q0, &opts.kxd, &k)?;
     if opts.json {
         write_json(out, &report)?;

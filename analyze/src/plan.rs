@@ -13,10 +13,9 @@
 use std::path::Path;
 
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3};
-use nullstiff_model::spread::{default_q0, self_motion_curve, spread_picks};
+use nullstiff_model::spread::{acceptable, default_q0, self_motion_curve, spread_picks};
 use nullstiff_model::{
-    PinvOptions, Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, pinv,
-    self_motion_coordinate,
+    Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, self_motion_coordinate,
 };
 pub use nullstiff_schemas::plan::{
     Plan, PlanBaseline, PlanCriterion, PlanPrediction, PlanReport, PlanTiming, PlannedLoad, PlannedPosture,
@@ -344,14 +343,22 @@ fn choose(
     set
 }
 
-/// The predicted relative standard errors of the joint stiffness and the condition of the set.
-fn predict(set: &[usize], candidates: &[Candidate], c: &DVector<f64>) -> PlanPrediction {
+/// The predicted relative standard errors of the joint stiffness and the condition of the set, over
+/// the joints some candidate identifies (the others are `None`, not a variance of round-off).
+fn predict(
+    set: &[usize],
+    candidates: &[Candidate],
+    c: &DVector<f64>,
+    identifiable: &[bool],
+) -> PlanPrediction {
     let n = c.len();
     let mut m = DMatrix::zeros(n, n);
     for &i in set {
         m += &candidates[i].information;
     }
-    let observed: Vec<usize> = (0..n).filter(|&i| m[(i, i)] > 0.0 && c[i] > 0.0).collect();
+    let observed: Vec<usize> = (0..n)
+        .filter(|&i| identifiable[i] && m[(i, i)] > 0.0 && c[i] > 0.0)
+        .collect();
     let sub = DMatrix::from_fn(observed.len(), observed.len(), |a, b| {
         m[(observed[a], observed[b])]
     });
@@ -403,13 +410,7 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
     if opts.postures == 0 {
         return Err(AnalyzeError::Config("--postures: at least 1".into()));
     }
-    let k = match &opts.joint_stiffness {
-        Some(k) => k.clone(),
-        None => robot
-            .nominal_joint_stiffness
-            .clone()
-            .ok_or(AnalyzeError::NoJointStiffness)?,
-    };
+    let k = crate::robot::given_or_nominal(robot, opts.joint_stiffness.as_ref())?;
     nullstiff_model::check_joint_stiffness(&k, n)?;
     let c = k.map(|v| 1.0 / v);
     let t = &opts.timing;
@@ -451,17 +452,7 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
         None => q0,
     };
     let curve = self_motion_curve(robot, &start)?;
-    let condition = |q: &DVector<f64>| {
-        robot
-            .kinematics(q)
-            .ok()
-            .and_then(|s| pinv(&s.jacobian(), &PinvOptions::default()).ok())
-            .map_or(f64::INFINITY, |p| p.condition())
-    };
-    let good: Vec<bool> = curve
-        .iter()
-        .map(|q| robot.within_limits(q) && condition(q) <= opts.max_jacobian_condition)
-        .collect();
+    let good = acceptable(robot, &curve, opts.max_jacobian_condition);
     let variance = displacement_variance(t);
     let mut arc = 0.0;
     let mut candidates = Vec::new();
@@ -525,8 +516,8 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
         .into_iter()
         .filter_map(|p| index_of_point[p])
         .collect();
-    let predicted = predict(&chosen, &candidates, &c);
-    let even = predict(&baseline, &candidates, &c);
+    let predicted = predict(&chosen, &candidates, &c, &identifiable);
+    let even = predict(&baseline, &candidates, &c, &identifiable);
     if predicted.condition > MAX_PLAN_CONDITION {
         warnings.push(format!(
             "the planned postures' information matrix has condition {:.0} (above {MAX_PLAN_CONDITION:.0}): \

@@ -1,5 +1,6 @@
-//! Resolving `--robot PRESET|FILE` and parsing number lists from flags.
+//! `--robot PRESET|FILE`, the joint stiffness given or nominal, and number lists from flags.
 
+use nalgebra::DVector;
 pub use nullstiff_model::RobotSpec;
 use nullstiff_model::{Robot, RobotDescription};
 
@@ -9,6 +10,17 @@ use crate::error::{AnalyzeError, Result};
 /// [`RobotDescription::read_spec`].
 pub fn load_robot(spec: &RobotSpec) -> Result<Robot> {
     Ok(RobotDescription::read_spec(spec)?.into_robot())
+}
+
+/// The joint stiffness given, else the robot's nominal one (N·m/rad).
+pub fn given_or_nominal(robot: &Robot, given: Option<&DVector<f64>>) -> Result<DVector<f64>> {
+    match given {
+        Some(k) => Ok(k.clone()),
+        None => robot
+            .nominal_joint_stiffness
+            .clone()
+            .ok_or(AnalyzeError::NoJointStiffness),
+    }
 }
 
 /// Parses `1.0,2.5,-3` into numbers.

@@ -100,7 +100,8 @@ pub struct SelfMotionCurve {
     pub closed: bool,
 }
 
-fn wrapped_distance(robot: &Robot, a: &DVector<f64>, b: &DVector<f64>) -> f64 {
+/// The joint-space distance of `a` and `b`, each revolute joint's difference wrapped to (−π, π].
+pub(crate) fn wrapped_distance(robot: &Robot, a: &DVector<f64>, b: &DVector<f64>) -> f64 {
     robot
         .joints()
         .iter()

@@ -5,8 +5,9 @@
 use nalgebra::DVector;
 
 use crate::error::Result;
-use crate::robot::{JointKind, Robot};
-use crate::selfmotion::{SelfMotionOptions, continue_self_motion};
+use crate::linalg::{PinvOptions, pinv};
+use crate::robot::Robot;
+use crate::selfmotion::{SelfMotionOptions, continue_self_motion, wrapped_distance};
 
 /// A default reference posture for a robot: known good ones for the presets.
 pub fn default_q0(robot: &Robot) -> DVector<f64> {
@@ -16,6 +17,22 @@ pub fn default_q0(robot: &Robot) -> DVector<f64> {
         "sia10f" => DVector::from_vec(vec![0.0, 0.7, 0.0, -1.3, 0.0, 0.9, 0.0]),
         _ => DVector::from_fn(robot.dof(), |i, _| if i % 2 == 0 { 0.3 } else { 0.9 }),
     }
+}
+
+/// Which points of `curve` a trial may use: within the joint limits, and J's condition number
+/// σ_max/σ_min at most `max_condition`.
+pub fn acceptable(robot: &Robot, curve: &[DVector<f64>], max_condition: f64) -> Vec<bool> {
+    let condition = |q: &DVector<f64>| -> f64 {
+        robot
+            .kinematics(q)
+            .ok()
+            .and_then(|s| pinv(&s.jacobian(), &PinvOptions::default()).ok())
+            .map_or(f64::INFINITY, |p| p.condition())
+    };
+    curve
+        .iter()
+        .map(|q| robot.within_limits(q) && condition(q) <= max_condition)
+        .collect()
 }
 
 /// The smallest joint-space distance between two of `postures` (∞ for fewer than two).
@@ -110,23 +127,7 @@ fn one_period(robot: &Robot, curve: Vec<DVector<f64>>, step_rad: f64) -> Vec<DVe
     let Some(first) = curve.first() else {
         return curve;
     };
-    let distance = |q: &DVector<f64>| {
-        robot
-            .joints()
-            .iter()
-            .zip(q.iter().zip(first.iter()))
-            .map(|(joint, (a, b))| {
-                let d = a - b;
-                let d = if joint.kind == JointKind::Revolute {
-                    (d + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
-                } else {
-                    d
-                };
-                d * d
-            })
-            .sum::<f64>()
-            .sqrt()
-    };
+    let distance = |q: &DVector<f64>| wrapped_distance(robot, q, first);
     let Some(left) = curve.iter().position(|q| distance(q) > 10.0 * step_rad) else {
         return curve;
     };

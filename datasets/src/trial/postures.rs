@@ -2,9 +2,9 @@
 //! self-motion path between consecutive ones.
 
 use nalgebra::DVector;
-use nullstiff_model::spread::{acceptable_runs, self_motion_curve, spread_picks};
+use nullstiff_model::Robot;
+use nullstiff_model::spread::{acceptable, acceptable_runs, self_motion_curve, spread_picks};
 pub use nullstiff_model::spread::{default_q0, smallest_separation};
-use nullstiff_model::{PinvOptions, Robot, pinv};
 
 use crate::config::TrialConfig;
 use crate::error::{DatasetsError, Result};
@@ -65,17 +65,7 @@ pub fn choose_postures(
     min_separation_rad: f64,
 ) -> Result<PosturePlan> {
     let curve = self_motion_curve(robot, q0)?;
-    let condition = |q: &DVector<f64>| -> f64 {
-        robot
-            .kinematics(q)
-            .ok()
-            .and_then(|s| pinv(&s.jacobian(), &PinvOptions::default()).ok())
-            .map_or(f64::INFINITY, |p| p.condition())
-    };
-    let good: Vec<bool> = curve
-        .iter()
-        .map(|q| condition(q) <= max_condition && robot.within_limits(q))
-        .collect();
+    let good = acceptable(robot, &curve, max_condition);
     let found = good.iter().filter(|&&g| g).count();
     if found < count {
         return Err(DatasetsError::TooFewPostures {
@@ -112,6 +102,7 @@ mod tests {
     use super::*;
     use crate::trial::Trial;
     use crate::trial::testing::robot;
+    use nullstiff_model::{PinvOptions, pinv};
 
     fn check_spread(robot: &Robot, count: usize) {
         let q0 = default_q0(robot);
