@@ -12,11 +12,14 @@ use nullstiff_acquire::netft::{
 use nullstiff_acquire::record::options::{parse_key_value, parse_rate, parse_size};
 use nullstiff_acquire::record::{RecordFlags, RecordOptions, StatusMode, record};
 use nullstiff_acquire::recover::recover;
+use nullstiff_acquire::ros2::joints::JointMapping;
 use nullstiff_acquire::ros2::{QosChoice, Ros2Flags, Ros2Options, parse_qos, run_bridge};
+use nullstiff_acquire::run::{LoadAdvance, RunOptions, run_plan};
 use nullstiff_acquire::stop::StopFlag;
 use nullstiff_acquire::{AcquireError, Result, seconds};
 use nullstiff_model::RobotSpec;
 use nullstiff_schemas::Role;
+use nullstiff_schemas::dds::{Discovery, parse_peer};
 use nullstiff_schemas::file::Compression;
 
 /// Records a rig's iceoryx2 services into MCAP files, marks trial events, salvages broken recordings.
@@ -100,6 +103,13 @@ pub(crate) enum Command {
     /// under a dedicated user where others must not re-zero it. The rate the gateway reports must be
     /// within 0.1 to 100000 Hz, or the tare is cancelled.
     Tare(TareArgs),
+    /// Drive the robot through a plan over ROS 2 (`analyze plan --out`): FollowJointTrajectory goals
+    /// along the self-motion, trial events for the recorder, a prompt for each load.
+    ///
+    /// Nothing is sent before the robot's joint names and every planned point are checked against the
+    /// plan's robot. Ctrl-C or SIGTERM cancels the running goal. A rejected or aborted goal, a joint out
+    /// of tolerance or joint states that stop arriving stop the run (exit 1) with an event saying why.
+    Run(Box<RunArgs>),
     /// Salvage a truncated or damaged recording into a valid, indexed file.
     Recover {
         /// The broken recording.
@@ -113,6 +123,96 @@ pub(crate) enum Command {
         #[arg(long)]
         json: bool,
     },
+}
+
+/// How `acquire run` moves on from a load.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub(crate) enum LoadsArg {
+    /// When the operator presses Enter.
+    Enter,
+    /// After the plan's ramps and the hold (`--hold-s`, else the plan's).
+    Timed,
+}
+
+/// `acquire run`.
+#[derive(Debug, clap::Args)]
+pub(crate) struct RunArgs {
+    /// The plan file (`analyze plan --out plan.toml`).
+    pub(crate) plan: PathBuf,
+    /// Rig namespace of the events service.
+    #[arg(long, default_value = "sim")]
+    pub(crate) rig: String,
+    /// The joint trajectory controller: its `<CONTROLLER>/follow_joint_trajectory` action.
+    #[arg(long, default_value = "/joint_trajectory_controller")]
+    pub(crate) controller: String,
+    /// How the controller's requests and replies travel: fastdds or cyclonedds (its rmw).
+    #[arg(long, default_value = "fastdds", value_parser = str::parse::<nullstiff_schemas::dds::RequestReply>)]
+    pub(crate) rmw: nullstiff_schemas::dds::RequestReply,
+    /// The driver's joint-state topic.
+    #[arg(long, default_value = "/joint_states")]
+    pub(crate) joint_states: String,
+    /// DRIVER_NAME=ROBOT_NAME, as for `acquire ros2`.
+    #[arg(long = "joint-map", value_name = "FROM=TO")]
+    pub(crate) joint_map: Vec<String>,
+    /// How each load ends: on Enter, or timed.
+    #[arg(long, value_enum, default_value = "enter")]
+    pub(crate) loads: LoadsArg,
+    /// The hold of a timed load (s; default: the plan's).
+    #[arg(long)]
+    pub(crate) hold_s: Option<f64>,
+    /// Fastest joint speed of a move (rad/s).
+    #[arg(long, default_value_t = 0.2)]
+    pub(crate) max_speed: f64,
+    /// How far a held joint may be from the planned posture (rad).
+    #[arg(long, default_value_t = 0.05)]
+    pub(crate) tolerance: f64,
+    /// Joint states older than this many seconds stop the run.
+    #[arg(long, default_value_t = 1.0)]
+    pub(crate) stale_s: f64,
+    /// Static unicast peer (this host's addresses).
+    #[arg(long = "peer", value_name = "ADDR")]
+    pub(crate) peers: Vec<String>,
+    /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
+    #[arg(long)]
+    pub(crate) domain_id: Option<u16>,
+}
+
+impl RunArgs {
+    fn options(&self) -> Result<RunOptions> {
+        let peers = self
+            .peers
+            .iter()
+            .map(|p| parse_peer(p).map_err(|e| AcquireError::Config(format!("--peer {e}"))))
+            .collect::<Result<Vec<_>>>()?;
+        let discovery = Discovery::from_env(|v| std::env::var(v).ok(), self.domain_id, peers)?;
+        let action = format!(
+            "{}/follow_joint_trajectory",
+            self.controller.trim_end_matches('/')
+        );
+        let mut opts = RunOptions::new(&self.plan, &self.rig, &action, discovery);
+        opts.request_reply = self.rmw;
+        opts.joint_states_topic.clone_from(&self.joint_states);
+        opts.joint_renames = JointMapping::parse_renames(&self.joint_map)?;
+        let positive = |flag: &str, v: f64| {
+            if v.is_finite() && v > 0.0 {
+                Ok(v)
+            } else {
+                Err(AcquireError::Config(format!(
+                    "--{flag} {v}: must be a positive number"
+                )))
+            }
+        };
+        opts.loads = match self.loads {
+            LoadsArg::Enter => LoadAdvance::Enter,
+            LoadsArg::Timed => LoadAdvance::Timed {
+                hold_s: self.hold_s.map(|h| positive("hold-s", h)).transpose()?,
+            },
+        };
+        opts.max_speed_rad_per_s = positive("max-speed", self.max_speed)?;
+        opts.tolerance_rad = positive("tolerance", self.tolerance)?;
+        opts.stale_after = seconds("stale-s", positive("stale-s", self.stale_s)?)?;
+        Ok(opts)
+    }
 }
 
 /// `acquire record`.
@@ -482,6 +582,12 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             wait: seconds("wait", args.wait)?,
         })?
         .print(out, args.json),
+        Command::Run(args) => {
+            let opts = args.options()?;
+            let stop = StopFlag::new();
+            stop.stop_on_signals()?;
+            run_plan(&opts, &stop)?.print(out)
+        }
         Command::Recover {
             input,
             output,

@@ -153,6 +153,9 @@ pub enum AcquireError {
         /// The library's error.
         message: String,
     },
+    /// `acquire run` stopped: the robot, its controller or the operator ended the trial.
+    #[error("run stopped: {0}")]
+    Run(String),
     /// A worker thread stopped by panicking (a bug, never outside data).
     #[error("the {thread} thread panicked")]
     ThreadPanicked {

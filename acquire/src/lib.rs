@@ -10,6 +10,7 @@
 //! * [`netft::run_gateway`]: `acquire netft`, an ATI Net F/T sensor's RDT stream onto the wrench service.
 //! * [`netft::tare()`]: `acquire tare`, asks a running `acquire netft` to tare from its next N samples.
 //! * [`ros2::run_bridge`]: `acquire ros2`, ROS 2 topics (DDS, no ROS install) onto the rig's services.
+//! * [`run::run_plan`]: `acquire run`, the robot driven through a plan over ROS 2.
 //! * [`recover::recover`]: `acquire recover`, a truncated or damaged file into a valid, indexed one.
 //! * [`record::stats`]: the counters behind the status line, the stats topic and the
 //!   `nullstiff.recorder_summary` record.
@@ -45,6 +46,7 @@ pub mod netft;
 pub mod record;
 pub mod recover;
 pub mod ros2;
+pub mod run;
 pub mod stop;
 
 pub use error::{AcquireError, Result};

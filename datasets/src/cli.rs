@@ -9,11 +9,12 @@ use nullstiff_model::RobotDescription;
 
 use crate::config::{ProtocolPreset, TrialConfig, TrialOverrides, TrialPreset};
 use crate::error::Result;
+use crate::publish::controller::{ControllerOptions, serve_controller};
 use crate::publish::ros2::{Ros2PublishOptions, publish_ros2};
 use crate::publish::{PublishOptions, publish};
 use crate::trial::Trial;
 use crate::write::{generate_file, write_samples};
-use nullstiff_schemas::dds::{Discovery, Reliability};
+use nullstiff_schemas::dds::{Discovery, Reliability, RequestReply};
 
 /// Synthetic stiffness trials from the model, with ground truth.
 #[derive(Debug, Parser)]
@@ -64,7 +65,7 @@ pub enum Command {
         restart_pause: Duration,
         /// Publish as ROS 2 topics over DDS instead of on iceoryx2.
         #[command(flatten)]
-        ros2: Ros2Args,
+        ros2: Box<Ros2Args>,
     },
     /// Regenerate the committed sample trials into a folder.
     Samples {
@@ -107,6 +108,20 @@ pub struct Ros2Args {
     /// ROS 2 domain id (default: ROS_DOMAIN_ID, else 0).
     #[arg(long, requires = "ros2")]
     pub domain_id: Option<u16>,
+    /// Be a robot under this joint trajectory controller: serve its
+    /// `<CONTROLLER>/follow_joint_trajectory` action and move the arm along each goal, until stopped.
+    #[arg(long, value_name = "CONTROLLER", requires = "ros2")]
+    pub controller: Option<String>,
+    /// How the controller's requests and replies travel: fastdds or cyclonedds.
+    #[arg(long, default_value = "fastdds", value_parser = str::parse::<RequestReply>, requires = "controller")]
+    pub rmw: RequestReply,
+    /// When the controller's arm is loaded: `on-request`, when a trial event on the rig's events
+    /// service asks for a load (as `acquire run` does), or `never`.
+    #[arg(long, default_value = "on-request", value_parser = ["on-request", "never"], requires = "controller")]
+    pub loads: String,
+    /// The controller's joint speed limit (rad/s): faster goals are rejected.
+    #[arg(long, default_value_t = 1.0, requires = "controller")]
+    pub max_speed: f64,
 }
 
 impl Ros2Args {
@@ -137,6 +152,17 @@ impl Ros2Args {
         options.drop_every = self.drop_every;
         options.corrupt_every = self.corrupt_every;
         Ok(options)
+    }
+
+    /// The simulated controller these flags ask for, if any.
+    pub fn controller(&self) -> Option<ControllerOptions> {
+        let controller = self.controller.as_ref()?;
+        Some(ControllerOptions {
+            action: format!("{}/follow_joint_trajectory", controller.trim_end_matches('/')),
+            request_reply: self.rmw,
+            loads_on_request: self.loads == "on-request",
+            max_speed_rad_per_s: self.max_speed,
+        })
     }
 }
 
@@ -270,7 +296,10 @@ pub fn run(cli: Cli, stop: &AtomicBool) -> Result<()> {
                 restart_after,
                 restart_pause,
             };
-            let written = if ros2.ros2 {
+            let written = if let Some(controller) = ros2.controller() {
+                let ros = ros2.options()?;
+                serve_controller(&trial, &opts, &ros, &controller, stop)?
+            } else if ros2.ros2 {
                 let ros = ros2.options()?;
                 eprintln!(
                     "publishing {:.1} s of trial as ROS 2 topics at speed {speed}",

@@ -337,7 +337,7 @@ impl TrialConfig {
     /// Reads a plan file (TOML, `analyze plan --out`).
     pub fn read_plan(path: &Path) -> Result<Plan> {
         let text = std::fs::read_to_string(path).map_err(io_error(path))?;
-        toml::from_str(&text).map_err(|e| DatasetsError::Config(format!("{}: {e}", path.display())))
+        Plan::parse(&text).map_err(|e| DatasetsError::Config(format!("{}: {e}", path.display())))
     }
 
     /// Parses a TOML configuration; absent fields keep their defaults.

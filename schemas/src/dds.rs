@@ -14,6 +14,13 @@
 //! [`crate::ros::decode`] reads it. Decoding is therefore ours, not the DDS library's, so a payload that
 //! does not decode is an error value to count and skip, never a failure inside the DDS stack.
 //!
+//! # Actions and services
+//!
+//! [`RosNode`] is a ros2-client node on a participant of the same [`Discovery`], for the
+//! `FollowJointTrajectory` action and MotoROS2's services. Requests and replies are mapped as the
+//! other side's DDS does it ([`RequestReply`]): Fast DDS (the default `rmw` of Humble and Jazzy) and
+//! Cyclone DDS differ on the wire.
+//!
 //! # Discovery
 //!
 //! [`Discovery::from_env`] reads `ROS_DOMAIN_ID`, `ROS_LOCALHOST_ONLY` (Humble) and
@@ -452,4 +459,140 @@ mod tests {
             message
         );
     }
+}
+
+/// How a ROS 2 request and its reply travel: as the other side's `rmw` maps them.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum RequestReply {
+    /// `rmw_fastrtps`: the request's identity in the sample's related-sample identity.
+    #[default]
+    FastDds,
+    /// `rmw_cyclonedds`: the request's identity as a header in front of the payload.
+    CycloneDds,
+}
+
+impl RequestReply {
+    /// ros2-client's name for the mapping.
+    pub fn mapping(self) -> ros2_client::ServiceMapping {
+        match self {
+            Self::FastDds => ros2_client::ServiceMapping::Enhanced,
+            Self::CycloneDds => ros2_client::ServiceMapping::Cyclone,
+        }
+    }
+}
+
+impl std::str::FromStr for RequestReply {
+    type Err = String;
+
+    fn from_str(text: &str) -> std::result::Result<Self, String> {
+        match text {
+            "fastdds" | "fastrtps" | "rmw_fastrtps_cpp" => Ok(Self::FastDds),
+            "cyclonedds" | "rmw_cyclonedds_cpp" => Ok(Self::CycloneDds),
+            _ => Err(format!("{text}: expected fastdds or cyclonedds")),
+        }
+    }
+}
+
+/// A ROS 2 node whose spinner (the ROS graph, so that a client can wait for its server) runs on a
+/// thread of its own until the node is dropped.
+pub struct RosNode {
+    /// The node.
+    pub node: ros2_client::Node,
+    context: ros2_client::Context,
+}
+
+impl RosNode {
+    /// The node's participant, for plain DDS readers and writers beside its actions.
+    pub fn participant(&self) -> DomainParticipant {
+        self.context.domain_participant()
+    }
+}
+
+impl std::fmt::Debug for RosNode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RosNode").finish_non_exhaustive()
+    }
+}
+
+fn ros2_error(operation: impl Into<String>, e: impl std::fmt::Debug) -> SchemaError {
+    SchemaError::Dds {
+        operation: operation.into(),
+        message: format!("{e:?}"),
+    }
+}
+
+impl Discovery {
+    /// A ROS 2 node `/nullstiff/<name>` on a participant of these settings.
+    pub fn ros_node(&self, name: &str) -> Result<RosNode> {
+        let context = ros2_client::Context::from_domain_participant(self.participant()?)
+            .map_err(|e| ros2_error("create a ROS 2 context", e))?;
+        let node_name = ros2_client::NodeName::new("/nullstiff", name)
+            .map_err(|e| ros2_error(format!("name a node {name}"), e))?;
+        let mut node = context
+            .new_node(node_name, ros2_client::NodeOptions::new().enable_rosout(false))
+            .map_err(|e| ros2_error("create a ROS 2 node", e))?;
+        let spinner = node
+            .spinner()
+            .map_err(|e| ros2_error("start the node's spinner", e))?;
+        std::thread::Builder::new()
+            .name("ros2-spinner".into())
+            .spawn(move || futures::executor::block_on(spinner.spin()))
+            .map_err(|e| ros2_error("start the spinner thread", e))?;
+        Ok(RosNode { node, context })
+    }
+}
+
+/// A ROS 2 name (`/joint_trajectory_controller/follow_joint_trajectory`) as ros2-client takes it.
+pub fn ros_name(name: &str) -> Result<ros2_client::Name> {
+    topic_name(name)?;
+    let absolute = format!("/{}", name.trim_start_matches('/'));
+    let (namespace, base) = absolute.rsplit_once('/').unwrap_or(("", &absolute));
+    let namespace = if namespace.is_empty() { "/" } else { namespace };
+    ros2_client::Name::new(namespace, base).map_err(|e| SchemaError::BadRosName {
+        name: name.to_owned(),
+        why: format!("{e:?}"),
+    })
+}
+
+/// The QoS of ROS 2's services (`rmw_qos_profile_services_default`): reliable, volatile, keep last 10.
+pub fn service_qos() -> QosPolicies {
+    qos(Reliability::Reliable, 10)
+}
+
+/// An action's status topic (`rmw_qos_profile_action_status_default`): reliable, transient local,
+/// keep last 1.
+pub fn action_status_qos() -> QosPolicies {
+    QosPolicyBuilder::new()
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+        .reliable(rustdds::Duration::from_millis(100))
+        .build()
+}
+
+/// The QoS of an action client, as rclcpp's defaults.
+pub fn action_client_qos() -> ros2_client::action::ActionClientQosPolicies {
+    ros2_client::action::ActionClientQosPolicies {
+        goal_service: (&service_qos()).into(),
+        result_service: (&service_qos()).into(),
+        cancel_service: (&service_qos()).into(),
+        feedback_subscription: (&service_qos()).into(),
+        status_subscription: (&action_status_qos()).into(),
+    }
+}
+
+/// The QoS of an action server, as rclcpp's defaults.
+pub fn action_server_qos() -> ros2_client::action::ActionServerQosPolicies {
+    ros2_client::action::ActionServerQosPolicies {
+        goal_service: (&service_qos()).into(),
+        result_service: (&service_qos()).into(),
+        cancel_service: (&service_qos()).into(),
+        feedback_publisher: (&service_qos()).into(),
+        status_publisher: (&action_status_qos()).into(),
+    }
+}
+
+/// The `FollowJointTrajectory` action type.
+pub fn follow_joint_trajectory_type() -> ros2_client::ActionTypeName {
+    let (package, name) = crate::trajectory::FOLLOW_JOINT_TRAJECTORY;
+    ros2_client::ActionTypeName::new(package, name)
 }

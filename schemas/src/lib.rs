@@ -30,6 +30,8 @@
 //!   `nalgebra` values written row-major by [`results::row_major`].
 //! * [`control`]: the request-response payloads that control a running rig gateway (the Net F/T
 //!   tare on [`netft_control_service_name`] `nullstiff/<rig>/netft/control`).
+//! * [`trajectory`]: `control_msgs/action/FollowJointTrajectory` and its `trajectory_msgs`, the
+//!   goals `acquire run` sends a robot's controller.
 //! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
 //!
 //! # Sequence numbers and stamps
@@ -100,6 +102,7 @@ mod role;
 pub mod ros;
 pub mod schema;
 pub mod service;
+pub mod trajectory;
 
 pub use error::{Result, SchemaError};
 pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX, netft_control_service_name, parse_role_topic};

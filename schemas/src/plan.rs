@@ -84,6 +84,47 @@ pub struct Plan {
     pub timing: PlanTiming,
 }
 
+impl Plan {
+    /// A plan file's contents, checked: at least one posture, every posture with as many finite joint
+    /// values, finite loads and timing. The error says what is wrong, with the key where there is one.
+    pub fn parse(text: &str) -> Result<Self, String> {
+        let plan: Self = toml::from_str(text).map_err(|e| e.to_string())?;
+        let n = plan
+            .postures
+            .first()
+            .map(|p| p.q.len())
+            .ok_or("the plan has no posture")?;
+        for (i, posture) in plan.postures.iter().enumerate() {
+            if posture.q.len() != n {
+                return Err(format!(
+                    "postures[{i}] has {} joints, postures[0] {n}",
+                    posture.q.len()
+                ));
+            }
+            if !posture
+                .q
+                .iter()
+                .chain([&posture.coordinate])
+                .all(|v| v.is_finite())
+            {
+                return Err(format!("postures[{i}] has a value that is not a finite number"));
+            }
+        }
+        for (i, load) in plan.loads.iter().enumerate() {
+            if !load.force_n.iter().all(|f| f.is_finite() && f.abs() <= 1e5) {
+                return Err(format!("loads[{i}].force_n must be finite and within 100 kN"));
+            }
+        }
+        let t = &plan.timing;
+        for (key, value) in [("hold_s", t.hold_s), ("ramp_s", t.ramp_s), ("zero_s", t.zero_s)] {
+            if !(value.is_finite() && value > 0.0 && value <= 3600.0) {
+                return Err(format!("timing.{key} = {value} is not within (0, 3600] s"));
+            }
+        }
+        Ok(plan)
+    }
+}
+
 /// The predicted relative standard errors of the joint stiffness for one posture set.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct PlanPrediction {
@@ -140,6 +181,45 @@ impl PlanReport {
             loads: self.loads.clone(),
             postures: self.postures.clone(),
             timing: self.timing,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const PLAN: &str = r#"
+robot = "sia10f-planar"
+criterion = "d-optimal"
+loads = [{ label = "x+", force_n = [40.0, 0.0, 0.0] }]
+postures = [{ q = [0.1, 0.2, 0.3], coordinate = 0.5 }, { q = [0.2, 0.3, 0.4], coordinate = 1.0 }]
+timing = { hold_s = 3.0, ramp_s = 1.0, zero_s = 2.0, tracker_hz = 250.0, tracker_noise_m = 5e-6, tracker_noise_ar1 = 0.0 }
+"#;
+
+    #[test]
+    fn a_plan_file_parses_and_every_inconsistency_is_named() {
+        let plan = Plan::parse(PLAN).unwrap();
+        assert_eq!(plan.postures.len(), 2);
+        let bad = [
+            (
+                PLAN.replace("[0.2, 0.3, 0.4]", "[0.2, 0.3]"),
+                "postures[1] has 2 joints",
+            ),
+            (
+                PLAN.replace("[40.0, 0.0, 0.0]", "[1e9, 0.0, 0.0]"),
+                "loads[0].force_n",
+            ),
+            (PLAN.replace("hold_s = 3.0", "hold_s = -1.0"), "timing.hold_s"),
+            (
+                PLAN.replace("coordinate = 0.5", "coordinate = nan"),
+                "postures[0] has a value",
+            ),
+            (PLAN.replace("robot =", "robots ="), "unknown field"),
+        ];
+        for (text, why) in bad {
+            let e = Plan::parse(&text).unwrap_err();
+            assert!(e.contains(why), "{e}");
         }
     }
 }

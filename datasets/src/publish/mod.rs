@@ -2,6 +2,7 @@
 //! ([`ros2`]). Both go through one pacing loop ([`publish_through`]): speed, the wait for
 //! subscribers and a simulated driver restart behave the same on either.
 
+pub mod controller;
 pub mod ros2;
 
 use std::sync::atomic::{AtomicBool, Ordering};

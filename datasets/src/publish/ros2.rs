@@ -117,7 +117,7 @@ impl Writer {
     }
 }
 
-struct RosPorts<'a> {
+pub(super) struct RosPorts<'a> {
     // Field order: the writers before the participant that owns them.
     writers: BTreeMap<Role, Writer>,
     options: &'a Ros2PublishOptions,
@@ -132,7 +132,7 @@ fn dds_error(operation: impl Into<String>, e: impl std::fmt::Display) -> Dataset
 }
 
 impl<'a> RosPorts<'a> {
-    fn open(options: &'a Ros2PublishOptions) -> Result<Self> {
+    pub(super) fn open(options: &'a Ros2PublishOptions) -> Result<Self> {
         let participant = options.discovery.participant()?;
         let qos = dds::qos(options.reliability, WRITER_DEPTH);
         let publisher = participant

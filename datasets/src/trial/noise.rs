@@ -16,6 +16,23 @@ use crate::error::Result;
 impl Trial {
     /// All samples of the trial, merged in receive (log-time) order.
     pub fn samples(&self) -> SampleStream<'_> {
+        let drift = self.drift();
+        let generators = self.generators();
+        let mut events = self.events();
+        events.reverse();
+        SampleStream {
+            trial: self,
+            generators,
+            heads: vec![None; 3],
+            events,
+            drift,
+            started: false,
+            motion: self.motion(),
+        }
+    }
+
+    /// The joint state, wrench and tracker streams with their rates, clocks, seeds and noise.
+    pub(crate) fn generators(&self) -> Vec<StreamGen> {
         let c = &self.config;
         let make = |role: StreamRole, rate_hz: f64, offset_ns: i64, stream_id: u64| StreamGen {
             role,
@@ -35,11 +52,7 @@ impl Trial {
                 StreamRole::TcpPose => Ar1::new(c.sensors.tracker_noise_m, c.sensors.tracker_noise_ar1),
             },
         };
-        let mut bias_rng = ChaCha8Rng::seed_from_u64(c.seed);
-        bias_rng.set_stream(100);
-        let force_drift = random_direction(&mut bias_rng) * c.sensors.force_drift_n_per_s;
-        let tracker_drift = random_direction(&mut bias_rng) * c.sensors.tracker_drift_m_per_s;
-        let generators = vec![
+        vec![
             make(
                 StreamRole::JointState,
                 c.rates.joint_state_hz,
@@ -53,18 +66,19 @@ impl Trial {
                 c.clock.tracker_offset_ns,
                 3,
             ),
-        ];
-        let mut events = self.events();
-        events.reverse();
-        SampleStream {
-            trial: self,
-            generators,
-            heads: vec![None; 3],
-            events,
-            force_drift,
-            tracker_drift,
-            started: false,
-            motion: self.motion(),
+        ]
+    }
+
+    /// The sensors' drifts, in directions drawn from the seed.
+    pub(crate) fn drift(&self) -> Drift {
+        let c = &self.config;
+        let mut bias_rng = ChaCha8Rng::seed_from_u64(c.seed);
+        bias_rng.set_stream(100);
+        let force = random_direction(&mut bias_rng) * c.sensors.force_drift_n_per_s;
+        let tracker = random_direction(&mut bias_rng) * c.sensors.tracker_drift_m_per_s;
+        Drift {
+            force_n_per_s: force,
+            tracker_m_per_s: tracker,
         }
     }
 }
@@ -90,7 +104,7 @@ enum StreamRole {
 }
 
 #[derive(Debug, Clone)]
-struct StreamGen {
+pub(crate) struct StreamGen {
     role: StreamRole,
     period_ns: f64,
     index: u64,
@@ -104,8 +118,116 @@ struct StreamGen {
 
 impl StreamGen {
     /// The true time of the generator's next sample (ns).
-    fn next_t_ns(&self) -> u64 {
+    pub(crate) fn next_t_ns(&self) -> u64 {
         (self.index as f64 * self.period_ns).round() as u64
+    }
+
+    /// Takes the next sample's true time (ns) and sequence number.
+    pub(crate) fn advance(&mut self) -> (u64, u64) {
+        let t = self.next_t_ns();
+        self.index += 1;
+        self.sequence += 1;
+        (t, self.sequence - 1)
+    }
+}
+
+/// The sensors' slow drifts: a force offset and a tracker offset growing with time.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Drift {
+    pub(crate) force_n_per_s: Vector3<f64>,
+    pub(crate) tracker_m_per_s: Vector3<f64>,
+}
+
+impl StreamGen {
+    /// What this stream's sensor measures at true time `t` (ns) under the commanded posture and
+    /// force, with its noise; `link_posture` gives the arm's posture there, asked only by the streams
+    /// that see it.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn measure(
+        &mut self,
+        trial: &Trial,
+        t: u64,
+        stamp: u64,
+        sequence: u64,
+        q_cmd: &DVector<f64>,
+        force: [f64; 3],
+        drift: &Drift,
+        link_posture: impl FnOnce() -> Result<DVector<f64>>,
+    ) -> Result<Sample> {
+        let c = &trial.config;
+        let ts = t as f64 * 1e-9;
+        let normal = |rng: &mut ChaCha8Rng, sd: f64| {
+            if sd > 0.0 {
+                Normal::new(0.0, sd).map(|d| d.sample(rng)).unwrap_or(0.0)
+            } else {
+                0.0
+            }
+        };
+        let sample = match self.role {
+            StreamRole::JointState => {
+                let q_link = link_posture()?;
+                let measured = match c.sensors.encoder_side {
+                    EncoderSide::Link => &q_link,
+                    EncoderSide::Motor => q_cmd,
+                };
+                let res = c.sensors.encoder_resolution_rad;
+                let position: Vec<f64> = measured
+                    .iter()
+                    .map(|&v| {
+                        let v = v + normal(&mut self.rng, c.sensors.encoder_noise_rad);
+                        if res > 0.0 { (v / res).round() * res } else { v }
+                    })
+                    .collect();
+                let effort: Vec<f64> = trial
+                    .k_joint
+                    .component_mul(&(&q_link - q_cmd))
+                    .iter()
+                    .copied()
+                    .collect();
+                let names: Vec<&str> = trial.joint_names.iter().map(String::as_str).collect();
+                let side = match c.sensors.encoder_side {
+                    EncoderSide::Link => PositionSide::Link,
+                    EncoderSide::Motor => PositionSide::Motor,
+                };
+                Sample::JointState(JointStateSample::new(
+                    stamp,
+                    sequence,
+                    side,
+                    &names,
+                    &position,
+                    None,
+                    Some(&effort),
+                )?)
+            }
+            StreamRole::Wrench => {
+                let f = Vector3::from(force) + drift.force_n_per_s * ts;
+                let n = self.noise.next(&mut self.rng);
+                let measured = [f.x + n[0], f.y + n[1], f.z + n[2]];
+                let st = c.sensors.torque_noise_nm;
+                let torque = [
+                    normal(&mut self.rng, st),
+                    normal(&mut self.rng, st),
+                    normal(&mut self.rng, st),
+                ];
+                Sample::Wrench(WrenchSample::new(stamp, sequence, BASE_FRAME, measured, torque)?)
+            }
+            StreamRole::TcpPose => {
+                let q_link = link_posture()?;
+                let pose = trial.robot.kinematics(&q_link)?.base_from_tcp;
+                let p = pose.translation.vector + drift.tracker_m_per_s * ts;
+                let n = self.noise.next(&mut self.rng);
+                let position = [p.x + n[0], p.y + n[1], p.z + n[2]];
+                let r = pose.rotation.coords;
+                Sample::TcpPose(TcpPoseSample::new(
+                    stamp,
+                    sequence,
+                    BASE_FRAME,
+                    position,
+                    [r.x, r.y, r.z, r.w],
+                )?)
+            }
+        };
+        Ok(sample)
     }
 }
 
@@ -204,8 +326,7 @@ pub struct SampleStream<'a> {
     generators: Vec<StreamGen>,
     heads: Vec<Option<(u64, Sample)>>,
     events: Vec<(u64, TrialEventSample)>,
-    force_drift: Vector3<f64>,
-    tracker_drift: Vector3<f64>,
+    drift: Drift,
     started: bool,
     /// The simulated arm of a dynamic trial.
     motion: Option<Motion<'a>>,
@@ -242,13 +363,10 @@ impl<'a> SampleStream<'a> {
         let duration = trial.duration_ns();
         let gen_ = &mut self.generators[g];
         loop {
-            let t = gen_.next_t_ns();
-            if t >= duration {
+            if gen_.next_t_ns() >= duration {
                 return Ok(None);
             }
-            gen_.index += 1;
-            let sequence = gen_.sequence;
-            gen_.sequence += 1;
+            let (t, sequence) = gen_.advance();
             if c.clock.dropout_probability > 0.0 && gen_.rng.random::<f64>() < c.clock.dropout_probability {
                 gen_.noise.skip(&mut gen_.rng);
                 continue;
@@ -274,78 +392,11 @@ impl<'a> SampleStream<'a> {
             let Some((q_cmd, force)) = trial.state_at(t) else {
                 return Ok(None);
             };
-            let ts = t as f64 * 1e-9;
-            let normal = |rng: &mut ChaCha8Rng, sd: f64| {
-                if sd > 0.0 {
-                    Normal::new(0.0, sd).map(|d| d.sample(rng)).unwrap_or(0.0)
-                } else {
-                    0.0
-                }
-            };
-            let sample = match gen_.role {
-                StreamRole::JointState => {
-                    let q_link = link_posture(trial, &mut self.motion, t, &q_cmd, force)?;
-                    let measured = match c.sensors.encoder_side {
-                        EncoderSide::Link => &q_link,
-                        EncoderSide::Motor => &q_cmd,
-                    };
-                    let res = c.sensors.encoder_resolution_rad;
-                    let position: Vec<f64> = measured
-                        .iter()
-                        .map(|&v| {
-                            let v = v + normal(&mut gen_.rng, c.sensors.encoder_noise_rad);
-                            if res > 0.0 { (v / res).round() * res } else { v }
-                        })
-                        .collect();
-                    let effort: Vec<f64> = trial
-                        .k_joint
-                        .component_mul(&(&q_link - &q_cmd))
-                        .iter()
-                        .copied()
-                        .collect();
-                    let names: Vec<&str> = trial.joint_names.iter().map(String::as_str).collect();
-                    let side = match c.sensors.encoder_side {
-                        EncoderSide::Link => PositionSide::Link,
-                        EncoderSide::Motor => PositionSide::Motor,
-                    };
-                    Sample::JointState(JointStateSample::new(
-                        stamp,
-                        sequence,
-                        side,
-                        &names,
-                        &position,
-                        None,
-                        Some(&effort),
-                    )?)
-                }
-                StreamRole::Wrench => {
-                    let f = Vector3::from(force) + self.force_drift * ts;
-                    let n = gen_.noise.next(&mut gen_.rng);
-                    let measured = [f.x + n[0], f.y + n[1], f.z + n[2]];
-                    let st = c.sensors.torque_noise_nm;
-                    let torque = [
-                        normal(&mut gen_.rng, st),
-                        normal(&mut gen_.rng, st),
-                        normal(&mut gen_.rng, st),
-                    ];
-                    Sample::Wrench(WrenchSample::new(stamp, sequence, BASE_FRAME, measured, torque)?)
-                }
-                StreamRole::TcpPose => {
-                    let q_link = link_posture(trial, &mut self.motion, t, &q_cmd, force)?;
-                    let pose = trial.robot.kinematics(&q_link)?.base_from_tcp;
-                    let p = pose.translation.vector + self.tracker_drift * ts;
-                    let n = gen_.noise.next(&mut gen_.rng);
-                    let position = [p.x + n[0], p.y + n[1], p.z + n[2]];
-                    let r = pose.rotation.coords;
-                    Sample::TcpPose(TcpPoseSample::new(
-                        stamp,
-                        sequence,
-                        BASE_FRAME,
-                        position,
-                        [r.x, r.y, r.z, r.w],
-                    )?)
-                }
-            };
+            let drift = self.drift;
+            let motion = &mut self.motion;
+            let sample = gen_.measure(trial, t, stamp, sequence, &q_cmd, force, &drift, || {
+                link_posture(trial, motion, t, &q_cmd, force)
+            })?;
             return Ok(Some((log, sample)));
         }
     }

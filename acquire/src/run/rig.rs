@@ -1,0 +1,342 @@
+//! What `acquire run` talks to: the robot's joint states over DDS (by the driver's names, mapped onto
+//! the robot's as `acquire ros2` maps them), the controller's `FollowJointTrajectory` action, and the
+//! rig's events service, where the trial events go for `acquire record`, `analyze live` and the
+//! simulated operator.
+
+use std::time::{Duration, Instant};
+
+use iceoryx2::port::publisher::Publisher;
+use iceoryx2::prelude::{NodeBuilder, ipc};
+use iceoryx2::service::port_factory::PortFactory as _;
+use nalgebra::DVector;
+use nullstiff_schemas::dds::{self, CdrBytes, CdrBytesAdapter, Reliability, RequestReply, RosNode};
+use nullstiff_schemas::live::{FixedString, TrialEventSample};
+use nullstiff_schemas::ros::{self, JointState, RosMessage};
+use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
+use nullstiff_schemas::trajectory::{
+    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, JointTrajectory,
+    JointTrajectoryPoint, RosDuration,
+};
+use nullstiff_schemas::{Role, live::now_ns};
+use ros2_client::action::{ActionClient, GoalId};
+use ros2_client::action_msgs::GoalStatusEnum;
+use ros2_client::service::RmwRequestId;
+use rustdds::TopicKind;
+use rustdds::no_key::SimpleDataReader;
+
+use super::path::TimedPath;
+use crate::error::{AcquireError, Result, ipc_error};
+use crate::ros2::joints::{JointMapper, JointMapping};
+
+fn dds_error(operation: impl Into<String>, e: impl std::fmt::Debug) -> AcquireError {
+    AcquireError::Dds {
+        operation: operation.into(),
+        message: format!("{e:?}"),
+    }
+}
+
+/// The robot's latest joint positions, in the robot's order, and when they came.
+pub(crate) struct JointWatch {
+    reader: SimpleDataReader<CdrBytes, CdrBytesAdapter>,
+    mapper: JointMapper,
+    /// The driver's names, as the first message gave them.
+    pub(crate) driver_names: Vec<String>,
+    pub(crate) latest: Option<(Instant, DVector<f64>)>,
+    topic: String,
+}
+
+impl JointWatch {
+    pub(crate) fn open(node: &RosNode, topic: &str, mapping: JointMapping) -> Result<Self> {
+        let participant = node.participant();
+        let qos = dds::qos(Reliability::BestEffort, 64);
+        let dds_topic = participant
+            .create_topic(
+                dds::topic_name(topic)?,
+                dds::type_name(JointState::SCHEMA_NAME)?,
+                &qos,
+                TopicKind::NoKey,
+            )
+            .map_err(|e| dds_error(format!("create topic {topic}"), e))?;
+        let subscriber = participant
+            .create_subscriber(&qos)
+            .map_err(|e| dds_error("create a subscriber", e))?;
+        // Best effort matches a reliable driver as well as a best-effort one.
+        let reader = subscriber
+            .create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(&dds_topic, Some(qos))
+            .map_err(|e| dds_error(format!("create a reader on {topic}"), e))?;
+        Ok(Self {
+            reader,
+            mapper: JointMapper::new(mapping)?,
+            driver_names: Vec::new(),
+            latest: None,
+            topic: topic.to_owned(),
+        })
+    }
+
+    /// Takes what arrived; a payload that does not decode or map is an error naming the topic.
+    pub(crate) fn poll(&mut self) -> Result<()> {
+        self.reader.drain_read_notifications();
+        loop {
+            let change = match self.reader.try_take_one() {
+                Ok(Some(change)) => change,
+                Ok(None) => return Ok(()),
+                Err(e) => return Err(dds_error(format!("read {}", self.topic), e)),
+            };
+            let bytes = change.into_value();
+            let msg: JointState = ros::decode(&bytes.0)?;
+            let sample = self.mapper.map(&msg, 0)?;
+            let positions = sample.positions_rad()?;
+            if !positions.iter().all(|v| v.is_finite()) {
+                return Err(AcquireError::Run(format!(
+                    "{}: a joint position is not a finite number",
+                    self.topic
+                )));
+            }
+            if self.driver_names.is_empty() {
+                self.driver_names = msg.name.clone();
+            }
+            self.latest = Some((Instant::now(), DVector::from_column_slice(positions)));
+        }
+    }
+
+    /// The latest positions, or an error if none came within `stale`.
+    pub(crate) fn fresh(&self, stale: Duration) -> Result<&DVector<f64>> {
+        match &self.latest {
+            Some((at, q)) if at.elapsed() <= stale => Ok(q),
+            Some((at, _)) => Err(AcquireError::Run(format!(
+                "joint states on {} stopped arriving {:.1} s ago",
+                self.topic,
+                at.elapsed().as_secs_f64()
+            ))),
+            None => Err(AcquireError::Run(format!(
+                "no joint states on {} within {:.1} s: is the robot driver running (and on this \
+                 ROS_DOMAIN_ID)?",
+                self.topic,
+                stale.as_secs_f64()
+            ))),
+        }
+    }
+}
+
+/// The trial events of the run, on the rig's events service.
+pub(crate) struct Events {
+    publisher: Publisher<ipc::Service, TrialEventSample, ()>,
+    service:
+        iceoryx2::service::port_factory::publish_subscribe::PortFactory<ipc::Service, TrialEventSample, ()>,
+    sequence: u64,
+    _node: iceoryx2::node::Node<ipc::Service>,
+}
+
+impl Events {
+    pub(crate) fn open(rig: &str) -> Result<Self> {
+        let node = NodeBuilder::new()
+            .create::<ipc::Service>()
+            .map_err(|e| ipc_error("create node", e))?;
+        let mut settings = ServiceSettings::for_role(Role::Events);
+        settings.publisher_max_block = Some(Duration::from_secs(1));
+        let service = open_service::<_, TrialEventSample>(&node, rig, &settings)?;
+        let publisher = create_publisher(&service, &settings)?;
+        Ok(Self {
+            publisher,
+            service,
+            sequence: 0,
+            _node: node,
+        })
+    }
+
+    /// Subscribers of the events service (the recorder, live viewers, a simulated operator).
+    pub(crate) fn subscribers(&self) -> usize {
+        self.service.dynamic_config().number_of_subscribers()
+    }
+
+    /// Publishes one event, stamped now.
+    pub(crate) fn send(&mut self, posture: i32, label: &str, force_n: [f64; 3], note: &str) -> Result<()> {
+        let mut event = TrialEventSample {
+            stamp_ns: now_ns(),
+            sequence: self.sequence,
+            posture_index: posture,
+            commanded_force_n: force_n,
+            frame_id: FixedString::new("base_link")?,
+            ..TrialEventSample::default()
+        };
+        event.load_step = FixedString::truncated(label);
+        event.note = FixedString::truncated(note);
+        self.sequence += 1;
+        self.publisher
+            .send_copy(event)
+            .map_err(|e| ipc_error("send a trial event", e))?;
+        Ok(())
+    }
+}
+
+type TrajectoryClient =
+    ActionClient<FollowJointTrajectoryGoal, FollowJointTrajectoryResult, FollowJointTrajectoryFeedback>;
+
+/// How a goal stands.
+pub(crate) enum GoalState {
+    /// Still moving.
+    Running,
+    /// Done, with the controller's status and result.
+    Done(GoalStatusEnum, FollowJointTrajectoryResult),
+}
+
+/// A goal sent and accepted.
+pub(crate) struct RunningGoal {
+    id: GoalId,
+    result_request: RmwRequestId,
+}
+
+/// The controller's `FollowJointTrajectory` action.
+pub(crate) struct Controller {
+    client: TrajectoryClient,
+    pub(crate) action: String,
+}
+
+/// How long a controller may take to accept or reject a goal.
+const GOAL_RESPONSE_TIMEOUT: Duration = Duration::from_secs(5);
+
+impl Controller {
+    pub(crate) fn open(node: &mut RosNode, action: &str, mapping: RequestReply) -> Result<Self> {
+        let client = node
+            .node
+            .create_action_client(
+                mapping.mapping(),
+                &dds::ros_name(action)?,
+                &dds::follow_joint_trajectory_type(),
+                dds::action_client_qos(),
+            )
+            .map_err(|e| dds_error(format!("create an action client for {action}"), e))?;
+        Ok(Self {
+            client,
+            action: action.to_owned(),
+        })
+    }
+
+    /// Waits until the action's goal and result services are matched, at most `timeout`.
+    pub(crate) fn wait_for_server(&self, node: &RosNode, timeout: Duration) -> Result<()> {
+        let (tx, rx) = futures::channel::oneshot::channel::<()>();
+        std::thread::spawn(move || {
+            std::thread::sleep(timeout);
+            let _ = tx.send(());
+        });
+        let matched = futures::executor::block_on(async {
+            let goal = self.client.goal_client().wait_for_service(&node.node);
+            let result = self.client.result_client().wait_for_service(&node.node);
+            let both = async {
+                goal.await;
+                result.await;
+            };
+            futures::pin_mut!(both);
+            matches!(
+                futures::future::select(both, rx).await,
+                futures::future::Either::Left(_)
+            )
+        });
+        if matched {
+            // A match is seen on our side first: give the server's side a moment to see ours.
+            std::thread::sleep(Duration::from_millis(500));
+            Ok(())
+        } else {
+            Err(AcquireError::Run(format!(
+                "no FollowJointTrajectory server at {} after {:.0} s: is the controller active, and \
+                 is --controller (or --rmw) right?",
+                self.action,
+                timeout.as_secs_f64()
+            )))
+        }
+    }
+
+    /// Sends `path` for the controller's joints `names`; waits for it to be accepted.
+    pub(crate) fn send(&self, names: &[String], path: &TimedPath) -> Result<RunningGoal> {
+        let goal = FollowJointTrajectoryGoal {
+            trajectory: JointTrajectory {
+                joint_names: names.to_vec(),
+                points: path
+                    .points
+                    .iter()
+                    .zip(&path.due_s)
+                    .skip(1)
+                    .map(|(q, &t)| JointTrajectoryPoint {
+                        positions: q.iter().copied().collect(),
+                        time_from_start: RosDuration::from_secs_f64(t),
+                        ..JointTrajectoryPoint::default()
+                    })
+                    .collect(),
+                ..JointTrajectory::default()
+            },
+            goal_time_tolerance: RosDuration::from_secs_f64(1.0),
+            ..FollowJointTrajectoryGoal::default()
+        };
+        let (request, id) = self
+            .client
+            .send_goal(goal)
+            .map_err(|e| dds_error(format!("send a goal to {}", self.action), e))?;
+        let started = Instant::now();
+        let response = loop {
+            if let Some(response) = self
+                .client
+                .receive_goal_response(request)
+                .map_err(|e| dds_error("receive the goal response", e))?
+            {
+                break response;
+            }
+            if started.elapsed() > GOAL_RESPONSE_TIMEOUT {
+                return Err(AcquireError::Run(format!(
+                    "{} did not answer the goal within {:.0} s",
+                    self.action,
+                    GOAL_RESPONSE_TIMEOUT.as_secs_f64()
+                )));
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        };
+        if !response.accepted {
+            return Err(AcquireError::Run(format!(
+                "{} rejected the goal (see the controller's log for why)",
+                self.action
+            )));
+        }
+        let result_request = self
+            .client
+            .request_result(id)
+            .map_err(|e| dds_error("ask for the goal's result", e))?;
+        Ok(RunningGoal { id, result_request })
+    }
+
+    /// Whether the goal has ended.
+    pub(crate) fn poll(&self, goal: &RunningGoal) -> Result<GoalState> {
+        Ok(
+            match self
+                .client
+                .receive_result(goal.result_request)
+                .map_err(|e| dds_error("receive the goal's result", e))?
+            {
+                Some((status, result)) => GoalState::Done(status, result),
+                None => GoalState::Running,
+            },
+        )
+    }
+
+    /// Asks the controller to cancel the goal and waits briefly for its answer.
+    pub(crate) fn cancel(&self, goal: &RunningGoal) -> Result<()> {
+        let request = self
+            .client
+            .cancel_goal(goal.id)
+            .map_err(|e| dds_error("cancel the goal", e))?;
+        let started = Instant::now();
+        while started.elapsed() < Duration::from_secs(2) {
+            if self
+                .client
+                .receive_cancel_response(request)
+                .map_err(|e| dds_error("receive the cancel response", e))?
+                .is_some()
+            {
+                return Ok(());
+            }
+            std::thread::sleep(Duration::from_millis(5));
+        }
+        Err(AcquireError::Run(format!(
+            "{} did not confirm the cancel: stop the robot at the pendant",
+            self.action
+        )))
+    }
+}

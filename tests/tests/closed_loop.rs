@@ -1,0 +1,298 @@
+//! A trial that runs itself: `analyze plan` → `acquire run` driving the simulated controller
+//! (`datasets publish --ros2 --controller`, which applies each load the run asks for) over real DDS on
+//! loopback, while `acquire ros2` bridges its topics and `acquire record` records → `analyze compare
+//! --identify`. And the run's safety stops: joint names that do not match, Ctrl-C/SIGTERM during a
+//! move, joint states that stop arriving.
+//!
+//! Each test has its own ROS 2 domain, `ROS_LOCALHOST_ONLY=1` and the static peer 127.0.0.1, as the
+//! bridge's tests do.
+
+use std::path::Path;
+use std::time::Duration;
+
+use anyhow::{Context, Result, ensure};
+use nullstiff_e2e::{Proc, bin, messages_by_topic, rig, start_recorder};
+
+const WATCHDOG: Duration = Duration::from_secs(240);
+const ENV: [(&str, &str); 1] = [("ROS_LOCALHOST_ONLY", "1")];
+const ROBOT: &str = "sia10f-planar";
+const CONTROLLER: &str = "/arm_controller";
+
+/// `analyze plan` of two postures with short holds into `dir/plan.toml`.
+fn plan(dir: &Path) -> Result<std::path::PathBuf> {
+    let path = dir.join("plan.toml");
+    let out = std::process::Command::new(bin("analyze")?)
+        .args([
+            "plan",
+            "--robot",
+            ROBOT,
+            "--at",
+            "0.55,0.25",
+            "--postures",
+            "2",
+            "--loads",
+            "x+,y+",
+        ])
+        .args(["--hold-s", "1.2", "--ramp-s", "0.3", "--zero-s", "0.8", "--out"])
+        .arg(&path)
+        .output()?;
+    ensure!(
+        out.status.success(),
+        "plan: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    Ok(path)
+}
+
+/// The simulated controller, started when it says so.
+fn start_controller(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc> {
+    let (domain, plan) = (domain.to_string(), plan.to_string_lossy().into_owned());
+    let mut args = vec![
+        "publish",
+        "--robot",
+        ROBOT,
+        "--plan",
+        &plan,
+        "--rig",
+        rig,
+        "--ros2",
+        "--domain-id",
+        &domain,
+        "--peer",
+        "127.0.0.1",
+        "--controller",
+        CONTROLLER,
+    ];
+    args.extend_from_slice(extra);
+    let mut proc = Proc::spawn_with_env(&bin("datasets")?, &args, &ENV)?;
+    proc.wait_line(Duration::from_secs(60), |l| {
+        l.starts_with("simulated controller:")
+    })?;
+    Ok(proc)
+}
+
+/// `acquire run` of the plan with timed loads.
+fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc> {
+    let (domain, plan) = (domain.to_string(), plan.to_string_lossy().into_owned());
+    let mut args = vec![
+        "run",
+        &plan,
+        "--rig",
+        rig,
+        "--controller",
+        CONTROLLER,
+        "--domain-id",
+        &domain,
+        "--peer",
+        "127.0.0.1",
+        "--loads",
+        "timed",
+        "--max-speed",
+        "1.0",
+    ];
+    args.extend_from_slice(extra);
+    Proc::spawn_with_env(&bin("acquire")?, &args, &ENV)
+}
+
+#[test]
+fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (rig, domain) = (rig("closed-loop"), 71);
+    let plan = plan(dir.path())?;
+    let controller = start_controller(&rig, domain, &plan, &[])?;
+    let domain_text = domain.to_string();
+    let mut bridge = Proc::spawn_with_env(
+        &bin("acquire")?,
+        &[
+            "ros2",
+            "--rig",
+            &rig,
+            "--robot",
+            ROBOT,
+            "--domain-id",
+            &domain_text,
+            "--peer",
+            "127.0.0.1",
+        ],
+        &ENV,
+    )?;
+    bridge.wait_line(Duration::from_secs(60), |l| l.starts_with("ros2: ROS 2 domain"))?;
+    let out = dir.path().join("run.mcap");
+    let recorder = start_recorder(&out, &rig, &["--robot", ROBOT])?;
+    let run = start_run(&rig, domain, &plan, &[])?;
+    let (status, stdout, stderr) = run.wait(WATCHDOG)?;
+    ensure!(status.success(), "run failed:\n{stdout}\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("ran 2 postures with 4 loads"), "{stdout}");
+    // The last zero plateau is over when the run ends; the bridge forwards what is in flight.
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.signal("INT")?;
+    let (status, _, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+    bridge.signal("INT")?;
+    controller.signal("TERM")?;
+    let (_, _, controller_log) = controller.wait(WATCHDOG)?;
+    ensure!(
+        controller_log
+            .iter()
+            .filter(|l| l.starts_with("following a goal"))
+            .count()
+            == 2,
+        "{}",
+        controller_log.join("\n")
+    );
+
+    let bytes = std::fs::read(&out)?;
+    let events = messages_by_topic(&bytes)?
+        .remove("/trial/events")
+        .context("no events recorded")?;
+    let moves = events
+        .iter()
+        .filter(|m| String::from_utf8_lossy(&m.data).contains("self-motion to posture"))
+        .count();
+    ensure!(moves == 2, "{moves} move events");
+
+    let compared = std::process::Command::new(bin("analyze")?)
+        .args(["compare", "--robot", ROBOT, "--identify", "--json"])
+        .arg(&out)
+        .output()?;
+    ensure!(
+        compared.status.success(),
+        "compare: {}",
+        String::from_utf8_lossy(&compared.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&compared.stdout)?;
+    let postures = json["postures"].as_array().context("postures")?;
+    ensure!(postures.len() == 2, "{} postures found", postures.len());
+    let plan_text = std::fs::read_to_string(&plan)?;
+    let planned = nullstiff_schemas::plan::Plan::parse(&plan_text).map_err(anyhow::Error::msg)?;
+    for (fit, want) in postures.iter().zip(&planned.postures) {
+        let q: Vec<f64> = serde_json::from_value(fit["q"].clone())?;
+        let off = q
+            .iter()
+            .zip(&want.q)
+            .map(|(a, b)| (a - b).abs())
+            .fold(0.0, f64::max);
+        // The joints read on the link side deflect under load: within a milliradian of the plan.
+        ensure!(
+            off < 1e-3,
+            "posture {q:?} is {off} rad from the plan's {:?}",
+            want.q
+        );
+    }
+    // The simulated arm has the preset's nominal joint stiffness.
+    let nominal = nullstiff_model::Robot::preset(ROBOT)?
+        .nominal_joint_stiffness
+        .context("nominal stiffness")?;
+    let identified: Vec<f64> = serde_json::from_value(json["joint_stiffness"]["values"].clone())?;
+    for (k, truth) in identified.iter().zip(nominal.iter()) {
+        ensure!(
+            (k / truth - 1.0).abs() < 0.02,
+            "identified {identified:?}, nominal {nominal:?}"
+        );
+    }
+    Ok(())
+}
+
+#[test]
+fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_silent_joints() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (rig, domain) = (rig("closed-loop-safety"), 72);
+    let plan = plan(dir.path())?;
+    // A MotoROS2-style driver: `group_1/joint_1`, … are not the robot's names.
+    let controller = start_controller(&rig, domain, &plan, &["--joint-prefix", "group_1/"])?;
+    let (status, _, stderr) = start_run(&rig, domain, &plan, &[])?.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains("joint names do not match")),
+        "{}",
+        stderr.join("\n")
+    );
+
+    let robot = nullstiff_model::Robot::preset(ROBOT)?;
+    let map = robot
+        .joints()
+        .iter()
+        .map(|j| format!("group_1/{0}={0}", j.name))
+        .collect::<Vec<_>>()
+        .join(",");
+    // SIGTERM while the arm moves to the second posture: the goal is cancelled.
+    let mut run = start_run(&rig, domain, &plan, &["--joint-map", &map])?;
+    run.wait_line(WATCHDOG, |l| l.starts_with("posture 1: moving"))?;
+    std::thread::sleep(Duration::from_millis(300));
+    run.signal("TERM")?;
+    let (status, _, stderr) = run.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains("stopped by sigterm")),
+        "{}",
+        stderr.join("\n")
+    );
+
+    // The driver dies during a load: the run stops within its staleness limit.
+    let mut run = start_run(&rig, domain, &plan, &["--joint-map", &map, "--hold-s", "30"])?;
+    run.wait_line(WATCHDOG, |l| l.contains("apply +40 N along x"))?;
+    controller.signal("KILL")?;
+    let (_, _, controller_log) = controller.wait(WATCHDOG)?;
+    let started = std::time::Instant::now();
+    let (status, _, stderr) = run.wait(Duration::from_secs(20))?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains("stopped arriving")),
+        "{}",
+        stderr.join("\n")
+    );
+    ensure!(
+        started.elapsed() < Duration::from_secs(10),
+        "stopped after {:?}",
+        started.elapsed()
+    );
+    // Two runs moved; the first, with the wrong names, sent nothing. The second's cancel was taken.
+    let goals = controller_log
+        .iter()
+        .filter(|l| l.starts_with("following a goal"))
+        .count();
+    ensure!(goals == 3, "{goals} goals:\n{}", controller_log.join("\n"));
+    ensure!(
+        controller_log.iter().any(|l| l.contains("cancelled the goal")),
+        "{}",
+        controller_log.join("\n")
+    );
+    Ok(())
+}
+
+#[test]
+fn a_plan_outside_the_joint_limits_is_refused_before_any_connection() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    // The SIA10F's URDF has limits (the planar chain's joints have none).
+    let robot = nullstiff_model::Robot::preset("sia10f")?;
+    let mut beyond = vec![0.0; robot.dof()];
+    beyond[1] = robot.joints()[1].upper + 0.1;
+    let plan = nullstiff_schemas::plan::Plan {
+        robot: "sia10f".into(),
+        tip_link: None,
+        criterion: nullstiff_schemas::plan::PlanCriterion::DOptimal,
+        loads: Vec::new(),
+        postures: [vec![0.0; robot.dof()], beyond]
+            .into_iter()
+            .map(|q| nullstiff_schemas::plan::PlannedPosture { q, coordinate: 0.0 })
+            .collect(),
+        timing: nullstiff_schemas::plan::PlanTiming {
+            hold_s: 1.0,
+            ramp_s: 1.0,
+            zero_s: 1.0,
+            tracker_hz: 250.0,
+            tracker_noise_m: 5e-6,
+            tracker_noise_ar1: 0.0,
+        },
+    };
+    let path = dir.path().join("plan.toml");
+    std::fs::write(&path, toml::to_string(&plan)?)?;
+    let (status, _, stderr) = start_run(&rig("closed-loop-limits"), 73, &path, &[])?.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    let all = stderr.join("\n");
+    ensure!(
+        all.contains("posture 1 of the plan") && all.contains("nothing was sent"),
+        "{all}"
+    );
+    Ok(())
+}
