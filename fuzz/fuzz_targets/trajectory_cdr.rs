@@ -1,0 +1,16 @@
+//! What a FollowJointTrajectory peer sends, as CDR: a goal (the simulated controller's input) and a
+//! result and feedback (`acquire run`'s), in either byte order.
+#![no_main]
+
+use byteorder::{BigEndian, LittleEndian};
+use libfuzzer_sys::fuzz_target;
+use nullstiff_schemas::trajectory::{
+    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
+};
+
+fuzz_target!(|bytes: &[u8]| {
+    let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryGoal, LittleEndian>(bytes);
+    let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryGoal, BigEndian>(bytes);
+    let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryResult, LittleEndian>(bytes);
+    let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryFeedback, LittleEndian>(bytes);
+});
