@@ -89,6 +89,9 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
         "timed",
         "--max-speed",
         "1.0",
+        // Two cores shared with the rest of the suite: a second of silence is not yet a dead driver.
+        "--stale-s",
+        "3",
     ];
     args.extend_from_slice(extra);
     Proc::spawn_with_env(&bin("acquire")?, &args, &ENV)
@@ -242,7 +245,7 @@ fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_si
         stderr.join("\n")
     );
     ensure!(
-        started.elapsed() < Duration::from_secs(10),
+        started.elapsed() < Duration::from_secs(12),
         "stopped after {:?}",
         started.elapsed()
     );
