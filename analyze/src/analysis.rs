@@ -10,7 +10,9 @@ use nullstiff_model::{
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::metadata::{GROUND_TRUTH_RECORD, GroundTruth, RECORDER_SUMMARY_RECORD};
 use nullstiff_schemas::results::row_major::RowMajor;
-pub use nullstiff_schemas::results::{ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum};
+pub use nullstiff_schemas::results::{
+    ComparedPosture, Comparison, CriterionOptimum, FileFit, Optimum, VerifiedOptimum,
+};
 
 use crate::compare::{
     JointStiffness, bound_warning, identify_from_rows, leave_one_out, posture_rows, predict_cct,
@@ -672,6 +674,104 @@ pub fn optimum(
     Ok(Optimum {
         kxd: kxd.clone(),
         optima,
+        verified: None,
+    })
+}
+
+/// The optimum of `analysis` measured by the first posture of the recording `path` (made at the
+/// optimum, after the postures the joint stiffness was identified from): the measured Kx against the
+/// prediction there, each with its interval.
+///
+/// The prediction is the loaded (CCT) model's for the recording's loads, the series one where they do
+/// not determine it. Its standard errors propagate the covariance of the identified compliances by
+/// the delta method, ∂Kx/∂cᵢ = −Kx Jᵢ Jᵢᵀ Kx.
+pub fn verify_optimum(analysis: &Analysis, path: &Path, opts: &AnalysisOptions) -> Result<VerifiedOptimum> {
+    let robot = &analysis.robot;
+    let c = &analysis.comparison;
+    let optimum = c.optimum.as_ref().ok_or_else(|| AnalyzeError::Verify {
+        file: path.display().to_string(),
+        why: "no optimum to verify: give --kxd".into(),
+    })?;
+    let (file, _) = fit_file(path, opts)?;
+    let fit = file.postures.first().ok_or_else(|| AnalyzeError::Verify {
+        file: path.display().to_string(),
+        why: "the recording has no posture".into(),
+    })?;
+    let target = optimum
+        .optima
+        .iter()
+        .find(|o| o.criterion == "mismatch")
+        .or(optimum.optima.first())
+        .map(|o| o.q.clone())
+        .unwrap_or_else(|| fit.q.clone());
+    if target.len() != fit.q.len() {
+        return Err(AnalyzeError::Verify {
+            file: path.display().to_string(),
+            why: format!(
+                "its posture has {} joints, the robot {}",
+                fit.q.len(),
+                target.len()
+            ),
+        });
+    }
+    let compliances = c.joint_stiffness.compliances();
+    let k_model = c.joint_stiffness.finite_stiffness();
+    let forces: Vec<DVector<f64>> = fit.loads.iter().map(|l| l.force_n.clone()).collect();
+    let series = predict_series(robot, &fit.q, &compliances)?;
+    let predicted = predict_cct(robot, &fit.q, &k_model, &forces)?.unwrap_or_else(|| series.clone());
+    let j = robot.kinematics(&fit.q)?.jacobian();
+    let n = robot.dof();
+    let derivative: Vec<DMatrix<f64>> = (0..n)
+        .map(|i| {
+            let column = j.column(i);
+            -(&series * column * column.transpose() * &series)
+        })
+        .collect();
+    let covariance = c
+        .joint_stiffness
+        .compliance_covariance
+        .clone()
+        .unwrap_or_else(|| {
+            // Nominal or older results: the joints' standard errors, taken as independent.
+            DMatrix::from_fn(n, n, |a, b| {
+                match (
+                    a == b,
+                    c.joint_stiffness.values.get(a),
+                    c.joint_stiffness.stderr.get(a),
+                ) {
+                    (true, Some(Some(k)), Some(Some(se))) => (se / (k * k)).powi(2),
+                    _ => 0.0,
+                }
+            })
+        });
+    let mut variance = DMatrix::zeros(series.nrows(), series.ncols());
+    for a in 0..n {
+        for b in 0..n {
+            if covariance[(a, b)] != 0.0 {
+                variance += derivative[a].component_mul(&derivative[b]) * covariance[(a, b)];
+            }
+        }
+    }
+    let predicted_stderr = variance.map(f64::sqrt);
+    let within = |a: &DMatrix<f64>, b: &DMatrix<f64>, se: &DMatrix<f64>| {
+        a.iter()
+            .zip(b.iter())
+            .zip(se.iter())
+            .all(|((a, b), se)| (a - b).abs() <= Z95 * se)
+    };
+    let combined = fit.kx_stderr.zip_map(&predicted_stderr, |a, b| a.hypot(b));
+    Ok(VerifiedOptimum {
+        file: file.file.clone(),
+        distance_rad: (&fit.q - &target).amax(),
+        q: fit.q.clone(),
+        error_rel: relative_error(&fit.kx, &predicted),
+        kxd_error_rel: relative_error(&fit.kx, &optimum.kxd),
+        prediction_within_interval: within(&fit.kx, &predicted, &combined),
+        kxd_within_interval: within(&optimum.kxd, &fit.kx, &fit.kx_stderr),
+        kx_predicted: predicted,
+        kx_predicted_stderr: predicted_stderr,
+        kx_measured: fit.kx.clone(),
+        kx_measured_stderr: fit.kx_stderr.clone(),
     })
 }
 

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use nalgebra::DVector;
+use nullstiff_analyze::analysis::AnalysisOptions;
 use nullstiff_analyze::commands::{
     self, BatchOptions, CompareOptions, FitOptions, OptimizeOptions, OutputOptions, Overrides, ReportOptions,
     parse_kxd,
@@ -17,7 +18,7 @@ use nullstiff_analyze::predict::{self, PredictOptions};
 use nullstiff_analyze::read::TopicMap;
 use nullstiff_analyze::robot::{RobotSpec, parse_numbers};
 use nullstiff_analyze::segment::SegmentOptions;
-use nullstiff_analyze::{Result, report};
+use nullstiff_analyze::{AnalyzeError, Result, report};
 use nullstiff_model::StiffnessMap;
 
 /// Analyse stiffness trials and the stiffness model.
@@ -182,6 +183,10 @@ pub(crate) struct CompareArgs {
     /// Desired TCP stiffness for the null-space optimum: `k1,k2` (diagonal) or rows `a,b;c,d` (N/m).
     #[arg(long)]
     pub(crate) kxd: Option<String>,
+    /// A recording made at the optimum (`acquire run` of `analyze plan --optimum-of`): its measured
+    /// Kx against the prediction there, each with its interval.
+    #[arg(long, value_name = "FILE", requires = "kxd")]
+    pub(crate) verify: Option<PathBuf>,
     /// Output.
     #[command(flatten)]
     pub(crate) output: OutputArgs,
@@ -217,6 +222,9 @@ pub(crate) struct ReportArgs {
     /// Desired TCP stiffness for the optimum: `k1,k2` or rows `a,b;c,d` (N/m); default: the mean measured Kx.
     #[arg(long)]
     pub(crate) kxd: Option<String>,
+    /// A recording made at the optimum: the report's "Verified optimum" section.
+    #[arg(long, value_name = "FILE", requires = "kxd")]
+    pub(crate) verify: Option<PathBuf>,
 }
 
 /// `analyze predict`.
@@ -257,6 +265,13 @@ pub(crate) struct PlanArgs {
     /// The TCP point, `x,y` or `x,y,z` (m, base frame); the start posture's when omitted.
     #[arg(long, allow_hyphen_values = true)]
     pub(crate) at: Option<String>,
+    /// Plan one posture instead: the null-space optimum for `--kxd`, with the joint stiffness
+    /// identified from these recordings, on the self-motion of their first posture (repeatable).
+    #[arg(long, value_name = "FILE", requires = "kxd")]
+    pub(crate) optimum_of: Vec<PathBuf>,
+    /// Desired TCP stiffness of `--optimum-of`: `k1,k2` (diagonal) or rows `a,b;c,d` (N/m).
+    #[arg(long)]
+    pub(crate) kxd: Option<String>,
     /// TOML file with `q = [...]` (rad): the start posture, whose TCP orientation the plan keeps.
     #[arg(long, value_name = "FILE")]
     pub(crate) orientation_from: Option<PathBuf>,
@@ -421,13 +436,14 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             let overrides = a
                 .input
                 .overrides(a.joint_stiffness.as_deref(), a.kxd.as_deref())?;
-            let opts = CompareOptions::from_config(
+            let mut opts = CompareOptions::from_config(
                 a.input.files,
                 a.input.config.as_deref(),
                 &overrides,
                 a.identify,
                 a.output.into(),
             )?;
+            opts.verify = a.verify;
             commands::compare(&opts, out)
         }
         Command::Plan(a) => {
@@ -454,6 +470,25 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
             };
             opts.min_separation_rad = a.min_separation;
             opts.joint_stiffness = optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?;
+            if let Some(kxd) = a.kxd.as_deref().filter(|_| !a.optimum_of.is_empty()) {
+                let analysis = AnalysisOptions {
+                    robot: Some(opts.robot.clone()),
+                    ..AnalysisOptions::default()
+                };
+                let verify = plan::optimum_plan(&opts, &a.optimum_of, &analysis, &parse_kxd(kxd)?)?;
+                let path = a
+                    .out
+                    .as_deref()
+                    .ok_or_else(|| AnalyzeError::Config("--optimum-of writes a plan: give --out".into()))?;
+                plan::write_plan(&verify, path)?;
+                writeln!(
+                    out,
+                    "wrote {} (the optimum q = {:?})",
+                    path.display(),
+                    verify.postures[0].q
+                )?;
+                return Ok(());
+            }
             plan::run(&opts, a.out.as_deref(), a.json, out)
         }
         Command::Predict(a) => {
@@ -503,7 +538,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
         ),
         Command::Report(a) => {
             let overrides = a.input.overrides(None, a.kxd.as_deref())?;
-            let opts = ReportOptions::from_config(
+            let mut opts = ReportOptions::from_config(
                 a.input.files,
                 a.input.config.as_deref(),
                 &overrides,
@@ -511,6 +546,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.out,
                 a.force,
             )?;
+            opts.verify = a.verify;
             report::run(&opts, out)
         }
         Command::Live(a) => {

@@ -12,7 +12,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::analysis::{
     AnalysisOptions, Comparison, FileFit, StiffnessSource, check_kxd, compare_files, fit_file, optimum,
-    true_kx,
+    true_kx, verify_optimum,
 };
 use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
@@ -140,6 +140,8 @@ pub struct CompareOptions {
     pub stiffness: StiffnessSource,
     /// Desired TCP stiffness for the null-space optimum (N/m).
     pub kxd: Option<DMatrix<f64>>,
+    /// A recording made at the optimum, to measure it (`--verify`).
+    pub verify: Option<PathBuf>,
     /// Output.
     pub output: OutputOptions,
 }
@@ -173,6 +175,7 @@ impl CompareOptions {
                 Some(k) => Some(k.clone()),
                 None => config.kxd()?,
             },
+            verify: None,
             output,
         })
     }
@@ -194,6 +197,8 @@ pub struct ReportOptions {
     pub identify: bool,
     /// Desired TCP stiffness for the optimum (N/m); the mean measured Kx when `None`.
     pub kxd: Option<DMatrix<f64>>,
+    /// A recording made at the optimum, to measure it (`--verify`).
+    pub verify: Option<PathBuf>,
 }
 
 impl ReportOptions {
@@ -217,6 +222,7 @@ impl ReportOptions {
                 Some(k) => Some(k.clone()),
                 None => config.kxd()?,
             },
+            verify: None,
         })
     }
 }
@@ -405,7 +411,13 @@ pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
 /// `analyze compare`.
 pub fn compare(opts: &CompareOptions, out: &mut dyn Write) -> Result<()> {
     let paths: Vec<&Path> = opts.files.iter().map(PathBuf::as_path).collect();
-    let analysis = compare_files(&paths, &opts.analysis, &opts.stiffness, opts.kxd.as_ref())?;
+    let mut analysis = compare_files(&paths, &opts.analysis, &opts.stiffness, opts.kxd.as_ref())?;
+    if let Some(path) = &opts.verify {
+        let verified = verify_optimum(&analysis, path, &opts.analysis)?;
+        if let Some(o) = analysis.comparison.optimum.as_mut() {
+            o.verified = Some(verified);
+        }
+    }
     let comparison = &analysis.comparison;
     write_tables(&opts.output, fit_table(&analysis.files, Some(comparison))?)?;
     if opts.output.json {
@@ -773,6 +785,7 @@ mod tests {
                 values: vec![Some(1.0e4), None],
                 stderr: vec![Some(10.0), None],
                 at_bound: vec![1],
+                compliance_covariance: None,
                 ..JointStiffness::default()
             },
             ..Comparison::default()

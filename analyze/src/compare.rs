@@ -545,7 +545,14 @@ impl Solved {
             .filter(|&i| rel[i].is_nan() || rel[i] > POORLY_OBSERVED_REL_STDERR)
             .map(|i| names.get(i).cloned().unwrap_or_else(|| format!("joint {i}")))
             .collect();
+        let mut covariance = DMatrix::zeros(n, n);
+        for (a, &i) in self.free.iter().enumerate().filter(|(_, i)| **i < n) {
+            for (b, &j) in self.free.iter().enumerate().filter(|(_, j)| **j < n) {
+                covariance[(i, j)] = self.covariance[(a, b)];
+            }
+        }
         JointStiffness {
+            compliance_covariance: Some(covariance),
             at_bound: (0..n).filter(|i| values[*i].is_none()).collect(),
             values,
             stderr,

@@ -130,6 +130,14 @@ pub enum AnalyzeError {
         /// Posture index.
         posture: usize,
     },
+    /// The recording given to verify the optimum cannot verify it.
+    #[error("{file}: cannot verify the optimum: {why}")]
+    Verify {
+        /// The recording.
+        file: String,
+        /// Why.
+        why: String,
+    },
     /// The joint compliances cannot be identified from these postures.
     #[error(
         "joint stiffness is not identifiable from these postures: rank {rank} for {joints} joints (condition {condition:.3e}); add postures that move the poorly observed joints"

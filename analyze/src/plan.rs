@@ -10,7 +10,7 @@
 //! that maximises det M (D-optimal) or minimises the average relative variance of the Kx predicted
 //! along the self-motion (I-optimal): greedily, then by exchanges until no swap improves it.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3};
 use nullstiff_model::spread::{acceptable, default_q0, self_motion_curve, spread_picks};
@@ -266,7 +266,8 @@ fn score(criterion: PlanCriterion, set: &[usize], candidates: &[Candidate], ridg
         m += &candidates[i].information;
     }
     match criterion {
-        PlanCriterion::DOptimal => log_det(&m),
+        // An optimum plan is no choice among candidates; were it asked, the D-optimal one stands in.
+        PlanCriterion::DOptimal | PlanCriterion::Optimum => log_det(&m),
         PlanCriterion::IOptimal => {
             let Some(inv) = m.try_inverse() else {
                 return f64::NEG_INFINITY;
@@ -592,6 +593,46 @@ pub fn render(report: &PlanReport, robot: &Robot) -> String {
         out.push_str(&format!("warning: {w}\n"));
     }
     out
+}
+
+/// The plan that measures the null-space optimum: its one posture is the optimum for `kxd` (the
+/// mismatch criterion's) on the self-motion of the first posture of `files`, with the joint stiffness
+/// identified from them; its loads and timing are `opts`'.
+pub fn optimum_plan(
+    opts: &PlanOptions,
+    files: &[PathBuf],
+    analysis: &crate::analysis::AnalysisOptions,
+    kxd: &DMatrix<f64>,
+) -> Result<Plan> {
+    let paths: Vec<&Path> = files.iter().map(PathBuf::as_path).collect();
+    let result = crate::analysis::compare_files(
+        &paths,
+        analysis,
+        &crate::analysis::StiffnessSource::Identified,
+        Some(kxd),
+    )?;
+    let optimum = result
+        .comparison
+        .optimum
+        .as_ref()
+        .and_then(|o| o.optima.iter().find(|c| c.criterion == "mismatch"))
+        .ok_or(AnalyzeError::NoFiles)?;
+    let loads = opts
+        .loads
+        .iter()
+        .map(|l| load_of(l, opts.force_n))
+        .collect::<Result<Vec<_>>>()?;
+    Ok(Plan {
+        robot: opts.robot.spec.clone(),
+        tip_link: opts.robot.tip_link.clone(),
+        criterion: PlanCriterion::Optimum,
+        loads,
+        postures: vec![PlannedPosture {
+            q: optimum.q.iter().copied().collect(),
+            coordinate: optimum.self_motion_coordinate.unwrap_or(0.0),
+        }],
+        timing: opts.timing,
+    })
 }
 
 /// `analyze plan`: plans, prints the report (text or JSON) to `out`, and writes the plan to `plan_out`.

@@ -104,6 +104,12 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
     if optimum.is_some() {
         analysis.comparison.optimum = optimum;
     }
+    if let Some(path) = &opts.verify {
+        let verified = crate::analysis::verify_optimum(&analysis, path, &opts.analysis)?;
+        if let Some(o) = analysis.comparison.optimum.as_mut() {
+            o.verified = Some(verified);
+        }
+    }
     let robot = analysis.robot.clone();
     let input = report_input(analysis);
     let files = nullstiff_reports::render(&input, &robot, &opts.out)?;

@@ -115,6 +115,9 @@ pub(crate) fn sections(input: &ReportInput) -> Vec<Section> {
     if let Some(o) = optimum(input) {
         out.push(o);
     }
+    if let Some(v) = verified(input) {
+        out.push(v);
+    }
     out
 }
 
@@ -572,6 +575,102 @@ fn optimum(input: &ReportInput) -> Option<Section> {
     })
 }
 
+/// The optimum measured: Kxd, the prediction at the measured posture and the measurement, each with
+/// its interval, and whether they agree.
+fn verified(input: &ReportInput) -> Option<Section> {
+    let o = input.comparison.optimum.as_ref()?;
+    let v = o.verified.as_ref()?;
+    let interval = |kx: &nalgebra::DMatrix<f64>, se: &nalgebra::DMatrix<f64>| {
+        let rows: Vec<String> = (0..kx.nrows())
+            .map(|r| {
+                (0..kx.ncols())
+                    .map(|c| format!("{} ± {}", num(kx[(r, c)]), num(1.96 * se[(r, c)])))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            })
+            .collect();
+        format!("[{}]", rows.join("; "))
+    };
+    let yes = |b: bool| if b { "yes" } else { "no" }.to_string();
+    Some(Section {
+        id: "verified-optimum",
+        title: "Verified optimum".into(),
+        paragraphs: vec![format!(
+            "{} was recorded at the optimum, {} rad from the planned posture. The prediction uses the \
+             identified joint stiffness; its interval propagates the covariance of the identified \
+             compliances. Intervals are 95 %.",
+            v.file,
+            num(v.distance_rad)
+        )],
+        tables: vec![Table {
+            caption: String::new(),
+            headers: ["", "Kx (N/m)"].map(String::from).to_vec(),
+            rows: vec![
+                vec!["Kxd".into(), matrix(&o.kxd)],
+                vec![
+                    "predicted at the measured posture".into(),
+                    interval(&v.kx_predicted, &v.kx_predicted_stderr),
+                ],
+                vec!["measured".into(), interval(&v.kx_measured, &v.kx_measured_stderr)],
+                vec![
+                    "measured vs predicted".into(),
+                    format!("{} %", num(100.0 * v.error_rel)),
+                ],
+                vec![
+                    "prediction within the intervals".into(),
+                    yes(v.prediction_within_interval),
+                ],
+                vec![
+                    "measured vs Kxd".into(),
+                    format!("{} %", num(100.0 * v.kxd_error_rel)),
+                ],
+                vec![
+                    "Kxd within the measured interval".into(),
+                    yes(v.kxd_within_interval),
+                ],
+            ],
+        }],
+        ..Section::default()
+    })
+}
+
+#[cfg(test)]
+mod verified_tests {
+    use super::*;
+    use nalgebra::dmatrix;
+    use nullstiff_schemas::results::{Optimum, VerifiedOptimum};
+
+    #[test]
+    fn the_verified_optimum_shows_kxd_the_prediction_and_the_measurement_with_their_intervals() {
+        let mut input = ReportInput::default();
+        assert!(verified(&input).is_none());
+        input.comparison.optimum = Some(Optimum {
+            kxd: dmatrix![2.0e5, 0.0; 0.0, 1.0e5],
+            verified: Some(VerifiedOptimum {
+                file: "verify.mcap".into(),
+                kx_predicted: dmatrix![290738.0, 27089.0; 27089.0, 70586.0],
+                kx_predicted_stderr: dmatrix![400.0, 80.0; 80.0, 34.0],
+                kx_measured: dmatrix![290271.0, 26786.0; 26786.0, 70490.0],
+                kx_measured_stderr: dmatrix![492.0, 110.0; 110.0, 37.0],
+                error_rel: 0.0021,
+                prediction_within_interval: false,
+                ..VerifiedOptimum::default()
+            }),
+            ..Optimum::default()
+        });
+        let section = verified(&input).unwrap_or_default();
+        assert_eq!(section.title, "Verified optimum");
+        let rows = &section.tables[0].rows;
+        assert!(
+            rows[1][1].contains("290738") && rows[1][1].contains('±'),
+            "{rows:?}"
+        );
+        assert!(rows[2][1].contains("290271"), "{rows:?}");
+        assert_eq!(rows[3][1], format!("{} %", num(0.21)));
+        assert_eq!(rows[4][1], "no");
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -607,6 +706,7 @@ mod tests {
             values: vec![Some(1.0e4), None],
             stderr: vec![None, None],
             at_bound: vec![1],
+            compliance_covariance: None,
             ..JointStiffness::default()
         };
         input

@@ -14,6 +14,9 @@ pub enum PlanCriterion {
     /// The smallest average variance of the predicted Kx along the self-motion, relative to its size:
     /// what the null-space optimum relies on.
     IOptimal,
+    /// One posture: the null-space optimum for a Kxd from an earlier trial's identification, to
+    /// measure it (`analyze plan --optimum-of`).
+    Optimum,
 }
 
 impl PlanCriterion {
@@ -22,6 +25,7 @@ impl PlanCriterion {
         match self {
             Self::DOptimal => "d-optimal",
             Self::IOptimal => "i-optimal",
+            Self::Optimum => "optimum",
         }
     }
 }

@@ -478,6 +478,10 @@ pub struct JointStiffness {
     /// [`JointStiffness::finite_stiffness`]).
     #[serde(default)]
     pub at_bound: Vec<usize>,
+    /// For identified stiffness: the covariance of the joint compliances cᵢ = 1/kᵢ (rad²/(N·m)²), zero
+    /// for joints at the bound; what a prediction's interval propagates.
+    #[serde(with = "row_major", default, skip_serializing_if = "Option::is_none")]
+    pub compliance_covariance: Option<DMatrix<f64>>,
 }
 
 /// A joint at the bound cᵢ = 0 is rigid; where a model needs a finite stiffness (the loaded equilibrium,
@@ -494,6 +498,7 @@ impl JointStiffness {
             source: StiffnessOrigin::Nominal,
             identifiability: None,
             at_bound: Vec::new(),
+            compliance_covariance: None,
         }
     }
 
@@ -560,6 +565,41 @@ pub struct Optimum {
     pub kxd: DMatrix<f64>,
     /// One optimum per criterion.
     pub optima: Vec<CriterionOptimum>,
+    /// The optimum measured: a recording made at it (`--verify FILE`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verified: Option<VerifiedOptimum>,
+}
+
+/// The optimum measured, against what the identification predicts there.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct VerifiedOptimum {
+    /// The recording at the optimum.
+    pub file: String,
+    /// The posture measured (rad).
+    #[serde(with = "row_major")]
+    pub q: DVector<f64>,
+    /// Its largest joint distance from the mismatch criterion's optimum (rad).
+    pub distance_rad: f64,
+    /// Kx the identified joint stiffness predicts at the measured posture, for its loads (N/m).
+    #[serde(with = "row_major")]
+    pub kx_predicted: DMatrix<f64>,
+    /// Standard errors of that prediction, propagated from the identified stiffness's (N/m).
+    #[serde(with = "row_major")]
+    pub kx_predicted_stderr: DMatrix<f64>,
+    /// Kx measured there (N/m).
+    #[serde(with = "row_major")]
+    pub kx_measured: DMatrix<f64>,
+    /// Its standard errors (N/m).
+    #[serde(with = "row_major")]
+    pub kx_measured_stderr: DMatrix<f64>,
+    /// ‖measured − predicted‖ / ‖predicted‖ (Frobenius).
+    pub error_rel: f64,
+    /// ‖measured − Kxd‖ / ‖Kxd‖.
+    pub kxd_error_rel: f64,
+    /// Every entry of the measured Kx within 1.96 combined standard errors of the prediction.
+    pub prediction_within_interval: bool,
+    /// Every entry of Kxd within 1.96 standard errors of the measured Kx.
+    pub kxd_within_interval: bool,
 }
 
 /// Measured against predicted over all files.

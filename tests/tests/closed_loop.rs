@@ -17,6 +17,8 @@ const WATCHDOG: Duration = Duration::from_secs(240);
 const ENV: [(&str, &str); 1] = [("ROS_LOCALHOST_ONLY", "1")];
 const ROBOT: &str = "sia10f-planar";
 const CONTROLLER: &str = "/arm_controller";
+/// A desired TCP stiffness the planar arm's self-motion can approach (N/m).
+const KXD: &str = "200000,100000";
 
 /// `analyze plan` of two postures with short holds into `dir/plan.toml`.
 fn plan(dir: &Path) -> Result<std::path::PathBuf> {
@@ -131,6 +133,35 @@ fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints
     recorder.signal("INT")?;
     let (status, _, stderr) = recorder.wait(WATCHDOG)?;
     ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
+
+    // The optimum for Kxd, planned from the trial's identification, driven to and measured.
+    let verify_plan = dir.path().join("verify.toml");
+    let planned = std::process::Command::new(bin("analyze")?)
+        .args(["plan", "--robot", ROBOT, "--optimum-of"])
+        .arg(&out)
+        .args([
+            "--kxd", KXD, "--loads", "x+,y+", "--hold-s", "1.2", "--ramp-s", "0.3", "--zero-s", "0.8",
+        ])
+        .arg("--out")
+        .arg(&verify_plan)
+        .output()?;
+    ensure!(
+        planned.status.success(),
+        "{}",
+        String::from_utf8_lossy(&planned.stderr)
+    );
+    let verify_out = dir.path().join("verify.mcap");
+    let recorder = start_recorder(&verify_out, &rig, &["--robot", ROBOT])?;
+    let (status, stdout, stderr) = start_run(&rig, domain, &verify_plan, &[])?.wait(WATCHDOG)?;
+    ensure!(
+        status.success(),
+        "verify run failed:\n{stdout}\n{}",
+        stderr.join("\n")
+    );
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.signal("INT")?;
+    let (status, _, stderr) = recorder.wait(WATCHDOG)?;
+    ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
     bridge.signal("INT")?;
     controller.signal("TERM")?;
     let (_, _, controller_log) = controller.wait(WATCHDOG)?;
@@ -139,7 +170,7 @@ fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints
             .iter()
             .filter(|l| l.starts_with("following a goal"))
             .count()
-            == 2,
+            == 3,
         "{}",
         controller_log.join("\n")
     );
@@ -193,6 +224,55 @@ fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints
             "identified {identified:?}, nominal {nominal:?}"
         );
     }
+
+    // The target: the Kx measured at the optimum within 1 % of its prediction.
+    let verified = std::process::Command::new(bin("analyze")?)
+        .args([
+            "compare",
+            "--robot",
+            ROBOT,
+            "--identify",
+            "--json",
+            "--kxd",
+            KXD,
+            "--verify",
+        ])
+        .arg(&verify_out)
+        .arg(&out)
+        .output()?;
+    ensure!(
+        verified.status.success(),
+        "{}",
+        String::from_utf8_lossy(&verified.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&verified.stdout)?;
+    let v = &json["optimum"]["verified"];
+    eprintln!("verified optimum: {v}");
+    let error = v["error_rel"].as_f64().context("error_rel")?;
+    ensure!(
+        error < 0.01,
+        "measured {} against predicted {}: {error}",
+        v["kx_measured"],
+        v["kx_predicted"]
+    );
+    ensure!(v["distance_rad"].as_f64().is_some_and(|d| d < 1e-3), "{v}");
+    // The identification's postures alone: the verify recording is not among them.
+    ensure!(json["postures"].as_array().map(Vec::len) == Some(2), "{json}");
+    let report_dir = dir.path().join("report");
+    let report = std::process::Command::new(bin("analyze")?)
+        .args(["report", "--robot", ROBOT, "--kxd", KXD, "--verify"])
+        .arg(&verify_out)
+        .arg("--out")
+        .arg(&report_dir)
+        .arg(&out)
+        .output()?;
+    ensure!(
+        report.status.success(),
+        "{}",
+        String::from_utf8_lossy(&report.stderr)
+    );
+    let html = std::fs::read_to_string(report_dir.join("report.html"))?;
+    ensure!(html.contains("Verified optimum"), "no Verified optimum section");
     Ok(())
 }
 

@@ -225,8 +225,13 @@ pub fn build_sample(preset: &str) -> ReportInput {
                     play_rad: Vec::new(),
                 }),
                 at_bound: Vec::new(),
+                compliance_covariance: None,
             },
-            optimum: Some(Optimum { kxd, optima }),
+            optimum: Some(Optimum {
+                kxd,
+                optima,
+                verified: None,
+            }),
             robot: preset.into(),
             task: robot.task().name(),
             warnings: vec![format!(
