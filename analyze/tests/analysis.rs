@@ -742,3 +742,68 @@ fn a_d_optimal_plan_identifies_the_joints_better_than_an_even_spread_as_predicte
         worst_rms[1]
     );
 }
+
+/// The optimum measured, as `analyze plan --optimum-of` and `compare --verify` do it: identify from a
+/// planned trial, simulate a trial at its optimum, and set the Kx fitted there against the prediction.
+/// The printed 95 % intervals (the measurement's and the prediction's, propagated from the identified
+/// compliances' covariance) must hold that often, and the target (within 1 %) on every seed.
+#[test]
+fn the_kx_measured_at_the_optimum_falls_within_its_propagated_interval_as_often_as_claimed() {
+    use nalgebra::dmatrix;
+    use nullstiff_analyze::analysis::verify_optimum;
+    use nullstiff_analyze::plan::{PlanOptions, optimum_plan, plan};
+    let mut opts = PlanOptions::new("sia10f-planar".into());
+    opts.postures = 2;
+    let planned = plan(&opts).unwrap().plan(None);
+    let kxd = dmatrix![2.0e5, 0.0; 0.0, 1.0e5];
+    let analysis = AnalysisOptions::default();
+    let (mut inside, mut count, mut worst, mut z_sq) = (0, 0, 0.0f64, 0.0);
+    for seed in 1..=16u64 {
+        let config = TrialConfig {
+            seed,
+            ..TrialConfig::default()
+        }
+        .with_plan(&planned);
+        let (trial, _) = trial_file(&format!("verify-trial-{seed}"), "sia10f-planar", config, keep);
+        let optimum = optimum_plan(&opts, std::slice::from_ref(&trial), &analysis, &kxd).unwrap();
+        let config = TrialConfig {
+            seed: seed + 1000,
+            ..TrialConfig::default()
+        }
+        .with_plan(&optimum);
+        let (at_optimum, _) = trial_file(&format!("verify-optimum-{seed}"), "sia10f-planar", config, keep);
+        let compared = compare_files(&[&trial], &analysis, &StiffnessSource::Identified, Some(&kxd)).unwrap();
+        let v = verify_optimum(&compared, &at_optimum, &analysis).unwrap();
+        std::fs::remove_file(&trial).unwrap();
+        std::fs::remove_file(&at_optimum).unwrap();
+        for (r, c) in [(0, 0), (0, 1), (1, 1)] {
+            let se = v.kx_measured_stderr[(r, c)].hypot(v.kx_predicted_stderr[(r, c)]);
+            let z = (v.kx_measured[(r, c)] - v.kx_predicted[(r, c)]) / se;
+            inside += usize::from(z.abs() <= 1.96);
+            z_sq += z * z;
+            count += 1;
+        }
+        assert!(
+            v.distance_rad < 1e-3,
+            "seed {seed}: measured {} rad off the optimum",
+            v.distance_rad
+        );
+        worst = worst.max(v.error_rel);
+    }
+    let coverage = inside as f64 / count as f64;
+    eprintln!(
+        "coverage {coverage:.3} of {count} entries, rms z {:.2}; worst error {:.3} %",
+        (z_sq / count as f64).sqrt(),
+        100.0 * worst
+    );
+    assert!(
+        worst < 0.01,
+        "the measured Kx is {:.3} % off its prediction",
+        100.0 * worst
+    );
+    assert!(
+        coverage >= 0.85,
+        "95 % intervals hold for {:.1} % of the entries",
+        100.0 * coverage
+    );
+}
