@@ -142,9 +142,14 @@ pub(crate) struct RunArgs {
     /// Rig namespace of the events service.
     #[arg(long, default_value = "sim")]
     pub(crate) rig: String,
-    /// The joint trajectory controller: its `<CONTROLLER>/follow_joint_trajectory` action.
-    #[arg(long, default_value = "/joint_trajectory_controller")]
-    pub(crate) controller: String,
+    /// The joint trajectory controller: its `<CONTROLLER>/follow_joint_trajectory` action (default
+    /// /joint_trajectory_controller, ros2_control's).
+    #[arg(long, conflicts_with = "motoros2")]
+    pub(crate) controller: Option<String>,
+    /// The robot is a Yaskawa under MotoROS2: `/start_traj_mode` first, then its
+    /// `/follow_joint_trajectory` action.
+    #[arg(long)]
+    pub(crate) motoros2: bool,
     /// How the controller's requests and replies travel: fastdds or cyclonedds (its rmw).
     #[arg(long, default_value = "fastdds", value_parser = str::parse::<nullstiff_schemas::dds::RequestReply>)]
     pub(crate) rmw: nullstiff_schemas::dds::RequestReply,
@@ -185,12 +190,15 @@ impl RunArgs {
             .map(|p| parse_peer(p).map_err(|e| AcquireError::Config(format!("--peer {e}"))))
             .collect::<Result<Vec<_>>>()?;
         let discovery = Discovery::from_env(|v| std::env::var(v).ok(), self.domain_id, peers)?;
-        let action = format!(
-            "{}/follow_joint_trajectory",
-            self.controller.trim_end_matches('/')
-        );
+        let controller = match (&self.controller, self.motoros2) {
+            (_, true) => "",
+            (Some(c), false) => c.trim_end_matches('/'),
+            (None, false) => "/joint_trajectory_controller",
+        };
+        let action = format!("{controller}/follow_joint_trajectory");
         let mut opts = RunOptions::new(&self.plan, &self.rig, &action, discovery);
         opts.request_reply = self.rmw;
+        opts.motoros2 = self.motoros2;
         opts.joint_states_topic.clone_from(&self.joint_states);
         opts.joint_renames = JointMapping::parse_renames(&self.joint_map)?;
         let positive = |flag: &str, v: f64| {

@@ -112,15 +112,19 @@ pub struct Ros2Args {
     /// `<CONTROLLER>/follow_joint_trajectory` action and move the arm along each goal, until stopped.
     #[arg(long, value_name = "CONTROLLER", requires = "ros2")]
     pub controller: Option<String>,
+    /// Be a Yaskawa under MotoROS2: serve `/start_traj_mode` and `/follow_joint_trajectory`, and take
+    /// goals only in trajectory mode (MotoROS2 names joints `group_1/joint_1`: see --joint-prefix).
+    #[arg(long, requires = "ros2", conflicts_with = "controller")]
+    pub motoros2: bool,
     /// How the controller's requests and replies travel: fastdds or cyclonedds.
-    #[arg(long, default_value = "fastdds", value_parser = str::parse::<RequestReply>, requires = "controller")]
+    #[arg(long, default_value = "fastdds", value_parser = str::parse::<RequestReply>, requires = "ros2")]
     pub rmw: RequestReply,
     /// When the controller's arm is loaded: `on-request`, when a trial event on the rig's events
     /// service asks for a load (as `acquire run` does), or `never`.
-    #[arg(long, default_value = "on-request", value_parser = ["on-request", "never"], requires = "controller")]
+    #[arg(long, default_value = "on-request", value_parser = ["on-request", "never"], requires = "ros2")]
     pub loads: String,
     /// The controller's joint speed limit (rad/s): faster goals are rejected.
-    #[arg(long, default_value_t = 1.0, requires = "controller")]
+    #[arg(long, default_value_t = 1.0, requires = "ros2")]
     pub max_speed: f64,
 }
 
@@ -156,9 +160,14 @@ impl Ros2Args {
 
     /// The simulated controller these flags ask for, if any.
     pub fn controller(&self) -> Option<ControllerOptions> {
-        let controller = self.controller.as_ref()?;
+        let controller = match (&self.controller, self.motoros2) {
+            (_, true) => "",
+            (Some(c), false) => c.trim_end_matches('/'),
+            (None, false) => return None,
+        };
         Some(ControllerOptions {
-            action: format!("{}/follow_joint_trajectory", controller.trim_end_matches('/')),
+            motoros2: self.motoros2,
+            action: format!("{controller}/follow_joint_trajectory"),
             request_reply: self.rmw,
             loads_on_request: self.loads == "on-request",
             max_speed_rad_per_s: self.max_speed,

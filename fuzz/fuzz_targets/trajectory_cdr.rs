@@ -1,11 +1,12 @@
 //! What a FollowJointTrajectory peer sends, as CDR: a goal (the simulated controller's input) and a
-//! result and feedback (`acquire run`'s), in either byte order.
+//! result, feedback and MotoROS2's `start_traj_mode` answer (`acquire run`'s), in either byte order.
 #![no_main]
 
 use byteorder::{BigEndian, LittleEndian};
 use libfuzzer_sys::fuzz_target;
 use nullstiff_schemas::trajectory::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
+    StartTrajModeResponse,
 };
 
 fuzz_target!(|bytes: &[u8]| {
@@ -13,4 +14,5 @@ fuzz_target!(|bytes: &[u8]| {
     let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryGoal, BigEndian>(bytes);
     let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryResult, LittleEndian>(bytes);
     let _ = cdr_encoding::from_bytes::<FollowJointTrajectoryFeedback, LittleEndian>(bytes);
+    let _ = cdr_encoding::from_bytes::<StartTrajModeResponse, LittleEndian>(bytes);
 });

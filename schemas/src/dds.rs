@@ -591,6 +591,12 @@ pub fn action_server_qos() -> ros2_client::action::ActionServerQosPolicies {
     }
 }
 
+/// MotoROS2's `StartTrajMode` service type.
+pub fn start_traj_mode_type() -> ros2_client::ServiceTypeName {
+    let (package, name) = crate::trajectory::START_TRAJ_MODE;
+    ros2_client::ServiceTypeName::new(package, name)
+}
+
 /// The `FollowJointTrajectory` action type.
 pub fn follow_joint_trajectory_type() -> ros2_client::ActionTypeName {
     let (package, name) = crate::trajectory::FOLLOW_JOINT_TRAJECTORY;

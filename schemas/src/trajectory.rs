@@ -216,6 +216,36 @@ pub struct FollowJointTrajectoryFeedback {
     pub multi_dof_error: MultiDofJointTrajectoryPoint,
 }
 
+/// `motoros2_interfaces/srv/StartTrajMode`'s request: empty, so it has the one member ROS 2 gives an
+/// empty structure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct StartTrajModeRequest {
+    /// Always 0.
+    pub structure_needs_at_least_one_member: u8,
+}
+
+/// `motoros2_interfaces/msg/MotionReadyEnum`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+pub struct MotionReadyEnum {
+    /// [`MOTION_READY`], or why not (an alarm, the pendant, an e-stop, ...).
+    pub value: i32,
+}
+
+/// MotoROS2 is ready for trajectories.
+pub const MOTION_READY: i32 = 1;
+
+/// `motoros2_interfaces/srv/StartTrajMode`'s response.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct StartTrajModeResponse {
+    /// Whether it is ready.
+    pub result_code: MotionReadyEnum,
+    /// Why, for people.
+    pub message: String,
+}
+
+/// MotoROS2's service that puts the controller in trajectory mode.
+pub const START_TRAJ_MODE: (&str, &str) = ("motoros2_interfaces", "StartTrajMode");
+
 /// The ROS 2 action type.
 pub const FOLLOW_JOINT_TRAJECTORY: (&str, &str) = ("control_msgs", "FollowJointTrajectory");
 /// The ROS 2 type of a bare trajectory topic (`--topic-only`).
@@ -228,6 +258,8 @@ mod message {
     impl ros2_client::Message for FollowJointTrajectoryGoal {}
     impl ros2_client::Message for FollowJointTrajectoryResult {}
     impl ros2_client::Message for FollowJointTrajectoryFeedback {}
+    impl ros2_client::Message for StartTrajModeRequest {}
+    impl ros2_client::Message for StartTrajModeResponse {}
 }
 
 #[cfg(test)]
@@ -241,6 +273,19 @@ mod tests {
         assert!((d.as_secs_f64() + 1.25).abs() < 1e-12);
         assert_eq!(RosDuration::from_secs_f64(f64::NAN), RosDuration::default());
         assert_eq!(RosDuration::from_secs_f64(1e30).sec, i32::MAX);
+    }
+
+    #[test]
+    fn motoros2s_start_traj_mode_is_one_byte_out_and_a_code_and_message_back() {
+        let request = cdr_encoding::to_vec::<_, byteorder::LittleEndian>(&StartTrajModeRequest::default());
+        assert_eq!(request.unwrap(), [0]);
+        let mut bytes = MOTION_READY.to_le_bytes().to_vec();
+        bytes.extend(6u32.to_le_bytes());
+        bytes.extend(b"ready\0");
+        let (response, _): (StartTrajModeResponse, _) =
+            cdr_encoding::from_bytes::<_, byteorder::LittleEndian>(&bytes).unwrap();
+        assert_eq!(response.result_code.value, MOTION_READY);
+        assert_eq!(response.message, "ready");
     }
 
     #[test]

@@ -62,9 +62,10 @@ fn start_controller(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Resu
         &domain,
         "--peer",
         "127.0.0.1",
-        "--controller",
-        CONTROLLER,
     ];
+    if !extra.contains(&"--motoros2") {
+        args.extend(["--controller", CONTROLLER]);
+    }
     args.extend_from_slice(extra);
     let mut proc = Proc::spawn_with_env(&bin("datasets")?, &args, &ENV)?;
     proc.wait_line(Duration::from_secs(60), |l| {
@@ -81,8 +82,6 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
         &plan,
         "--rig",
         rig,
-        "--controller",
-        CONTROLLER,
         "--domain-id",
         &domain,
         "--peer",
@@ -95,6 +94,9 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
         "--stale-s",
         "3",
     ];
+    if !extra.contains(&"--motoros2") && !extra.contains(&"--controller") {
+        args.extend(["--controller", CONTROLLER]);
+    }
     args.extend_from_slice(extra);
     Proc::spawn_with_env(&bin("acquire")?, &args, &ENV)
 }
@@ -277,13 +279,15 @@ fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints
 }
 
 #[test]
-fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_silent_joints() -> Result<()> {
+fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_rejected_goal_a_signal_or_silent_joints()
+-> Result<()> {
     let dir = tempfile::tempdir()?;
     let (rig, domain) = (rig("closed-loop-safety"), 72);
     let plan = plan(dir.path())?;
-    // A MotoROS2-style driver: `group_1/joint_1`, … are not the robot's names.
-    let controller = start_controller(&rig, domain, &plan, &["--joint-prefix", "group_1/"])?;
-    let (status, _, stderr) = start_run(&rig, domain, &plan, &[])?.wait(WATCHDOG)?;
+    // A simulated MotoROS2: `group_1/joint_1`, … are not the robot's names, and goals are taken only
+    // in trajectory mode.
+    let controller = start_controller(&rig, domain, &plan, &["--joint-prefix", "group_1/", "--motoros2"])?;
+    let (status, _, stderr) = start_run(&rig, domain, &plan, &["--motoros2"])?.wait(WATCHDOG)?;
     ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
     ensure!(
         stderr.iter().any(|l| l.contains("joint names do not match")),
@@ -298,8 +302,18 @@ fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_si
         .map(|j| format!("group_1/{0}={0}", j.name))
         .collect::<Vec<_>>()
         .join(",");
+    // The same action without trajectory mode: MotoROS2 rejects the goal, and the run stops.
+    let (status, _, stderr) =
+        start_run(&rig, domain, &plan, &["--controller", "/", "--joint-map", &map])?.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    ensure!(
+        stderr.iter().any(|l| l.contains("rejected the goal")),
+        "{}",
+        stderr.join("\n")
+    );
+
     // SIGTERM while the arm moves to the second posture: the goal is cancelled.
-    let mut run = start_run(&rig, domain, &plan, &["--joint-map", &map])?;
+    let mut run = start_run(&rig, domain, &plan, &["--motoros2", "--joint-map", &map])?;
     run.wait_line(WATCHDOG, |l| l.starts_with("posture 1: moving"))?;
     std::thread::sleep(Duration::from_millis(300));
     run.signal("TERM")?;
@@ -312,7 +326,12 @@ fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_si
     );
 
     // The driver dies during a load: the run stops within its staleness limit.
-    let mut run = start_run(&rig, domain, &plan, &["--joint-map", &map, "--hold-s", "30"])?;
+    let mut run = start_run(
+        &rig,
+        domain,
+        &plan,
+        &["--motoros2", "--joint-map", &map, "--hold-s", "30"],
+    )?;
     run.wait_line(WATCHDOG, |l| l.contains("apply +40 N along x"))?;
     controller.signal("KILL")?;
     let (_, _, controller_log) = controller.wait(WATCHDOG)?;
@@ -330,6 +349,16 @@ fn a_run_sends_nothing_to_unknown_joints_and_stops_with_exit_1_on_a_signal_or_si
         started.elapsed()
     );
     // Two runs moved; the first, with the wrong names, sent nothing. The second's cancel was taken.
+    // MotoROS2 was put in trajectory mode by the two runs that moved, not by the one that sent nothing.
+    let modes = controller_log
+        .iter()
+        .filter(|l| l.contains("trajectory mode started"))
+        .count();
+    ensure!(
+        modes == 2,
+        "{modes} trajectory modes:\n{}",
+        controller_log.join("\n")
+    );
     let goals = controller_log
         .iter()
         .filter(|l| l.starts_with("following a goal"))

@@ -73,6 +73,8 @@ pub struct RunOptions {
     pub settle_s: f64,
     /// How long to wait for the controller.
     pub wait_for_server: Duration,
+    /// The controller is MotoROS2: put it in trajectory mode (`/start_traj_mode`) before the first goal.
+    pub motoros2: bool,
 }
 
 impl RunOptions {
@@ -92,6 +94,7 @@ impl RunOptions {
             stale_after: Duration::from_secs(1),
             settle_s: 0.5,
             wait_for_server: Duration::from_secs(20),
+            motoros2: false,
         }
     }
 }
@@ -337,6 +340,10 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
         let points = along_self_motion(&robot, &pair[0], &pair[1])?;
         check_limits(&robot, &points, &format!("the move to posture {}", i + 1))?;
         paths.push(timed(points, options.max_speed_rad_per_s));
+    }
+    if options.motoros2 {
+        rig::start_traj_mode(&mut node, options.request_reply, options.wait_for_server)?;
+        eprintln!("MotoROS2 is in trajectory mode");
     }
     run.controller.wait_for_server(&node, options.wait_for_server)?;
     if run.events.subscribers() == 0 {

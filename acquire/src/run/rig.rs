@@ -15,7 +15,7 @@ use nullstiff_schemas::ros::{self, JointState, RosMessage};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
 use nullstiff_schemas::trajectory::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, JointTrajectory,
-    JointTrajectoryPoint, RosDuration,
+    JointTrajectoryPoint, MOTION_READY, RosDuration, StartTrajModeRequest, StartTrajModeResponse,
 };
 use nullstiff_schemas::{Role, live::now_ns};
 use ros2_client::action::{ActionClient, GoalId};
@@ -169,6 +169,71 @@ impl Events {
     }
 }
 
+/// Whether `future` finishes within `timeout`; a service found is then given a moment, since a match
+/// is seen on our side before the server's side sees ours.
+fn within(timeout: Duration, future: impl std::future::Future<Output = ()>) -> bool {
+    let (tx, rx) = futures::channel::oneshot::channel::<()>();
+    std::thread::spawn(move || {
+        std::thread::sleep(timeout);
+        let _ = tx.send(());
+    });
+    let done = futures::executor::block_on(async {
+        futures::pin_mut!(future);
+        matches!(
+            futures::future::select(future, rx).await,
+            futures::future::Either::Left(_)
+        )
+    });
+    if done {
+        std::thread::sleep(Duration::from_millis(500));
+    }
+    done
+}
+
+/// Puts MotoROS2 in trajectory mode (`/start_traj_mode`), as it needs before it takes a goal.
+pub(crate) fn start_traj_mode(node: &mut RosNode, mapping: RequestReply, timeout: Duration) -> Result<()> {
+    let name = "/start_traj_mode";
+    let qos = ros2_client::QosProfile::from(&dds::service_qos());
+    let client: ros2_client::Client<StartTrajModeRequest, StartTrajModeResponse> = node
+        .node
+        .create_client(
+            mapping.mapping(),
+            &dds::ros_name(name)?,
+            &dds::start_traj_mode_type(),
+            qos.clone(),
+            qos,
+        )
+        .map_err(|e| dds_error(format!("create a client for {name}"), e))?;
+    if !within(timeout, client.wait_for_service(&node.node)) {
+        return Err(AcquireError::Run(format!(
+            "no MotoROS2 {name} service after {:.0} s: is MotoROS2 running, with its micro-ROS agent?",
+            timeout.as_secs_f64()
+        )));
+    }
+    let request = client
+        .send_request(StartTrajModeRequest::default())
+        .map_err(|e| dds_error(format!("call {name}"), e))?;
+    let started = Instant::now();
+    while started.elapsed() < GOAL_RESPONSE_TIMEOUT {
+        match client
+            .receive_response()
+            .map_err(|e| dds_error(format!("receive {name}'s response"), e))?
+        {
+            Some((id, response)) if id == request => {
+                return match response.result_code.value {
+                    MOTION_READY => Ok(()),
+                    code => Err(AcquireError::Run(format!(
+                        "MotoROS2 is not ready for trajectories (code {code}): {}",
+                        response.message
+                    ))),
+                };
+            }
+            _ => std::thread::sleep(Duration::from_millis(5)),
+        }
+    }
+    Err(AcquireError::Run(format!("{name} did not answer within 5 s")))
+}
+
 type TrajectoryClient =
     ActionClient<FollowJointTrajectoryGoal, FollowJointTrajectoryResult, FollowJointTrajectoryFeedback>;
 
@@ -214,27 +279,11 @@ impl Controller {
 
     /// Waits until the action's goal and result services are matched, at most `timeout`.
     pub(crate) fn wait_for_server(&self, node: &RosNode, timeout: Duration) -> Result<()> {
-        let (tx, rx) = futures::channel::oneshot::channel::<()>();
-        std::thread::spawn(move || {
-            std::thread::sleep(timeout);
-            let _ = tx.send(());
-        });
-        let matched = futures::executor::block_on(async {
-            let goal = self.client.goal_client().wait_for_service(&node.node);
-            let result = self.client.result_client().wait_for_service(&node.node);
-            let both = async {
-                goal.await;
-                result.await;
-            };
-            futures::pin_mut!(both);
-            matches!(
-                futures::future::select(both, rx).await,
-                futures::future::Either::Left(_)
-            )
-        });
-        if matched {
-            // A match is seen on our side first: give the server's side a moment to see ours.
-            std::thread::sleep(Duration::from_millis(500));
+        let both = async {
+            self.client.goal_client().wait_for_service(&node.node).await;
+            self.client.result_client().wait_for_service(&node.node).await;
+        };
+        if within(timeout, both) {
             Ok(())
         } else {
             Err(AcquireError::Run(format!(

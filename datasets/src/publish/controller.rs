@@ -23,7 +23,7 @@ use nullstiff_schemas::live::TrialEventSample;
 use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_service};
 use nullstiff_schemas::trajectory::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, INVALID_GOAL,
-    INVALID_JOINTS, SUCCESSFUL,
+    INVALID_JOINTS, MOTION_READY, MotionReadyEnum, SUCCESSFUL, StartTrajModeRequest, StartTrajModeResponse,
 };
 use ros2_client::action::{ActionServer, GetResultResponse, GoalId, SendGoalResponse};
 use ros2_client::action_msgs::{
@@ -49,6 +49,8 @@ pub struct ControllerOptions {
     pub loads_on_request: bool,
     /// Fastest joint speed a goal may ask for (rad/s).
     pub max_speed_rad_per_s: f64,
+    /// Behave as MotoROS2: serve `/start_traj_mode`, and reject goals until it was called.
+    pub motoros2: bool,
 }
 
 /// (true time ns, commanded posture), in time order.
@@ -107,6 +109,8 @@ struct LoadCycle {
 struct Rig<'a> {
     trial: &'a Trial,
     options: &'a ControllerOptions,
+    /// MotoROS2 takes goals only in trajectory mode.
+    traj_mode_started: bool,
     /// The controller's joint names (the driver's, prefix included), in the robot's order.
     joint_names: Vec<String>,
     /// Where the arm is held when no goal moves it.
@@ -161,6 +165,12 @@ impl Rig<'_> {
         t: u64,
         q_now: &DVector<f64>,
     ) -> std::result::Result<Knots, (i32, String)> {
+        if !self.traj_mode_started {
+            return Err((
+                INVALID_GOAL,
+                "not in trajectory mode: call /start_traj_mode".into(),
+            ));
+        }
         let robot = self.trial.robot();
         let n = robot.dof();
         let names = &goal.trajectory.joint_names;
@@ -300,6 +310,21 @@ pub fn serve_controller(
             dds::action_server_qos(),
         )
         .map_err(|e| ros2_error("create the action server", e))?;
+    let qos = ros2_client::QosProfile::from(&dds::service_qos());
+    let traj_mode: Option<ros2_client::Server<StartTrajModeRequest, StartTrajModeResponse>> =
+        match options.motoros2 {
+            true => Some(
+                node.create_server(
+                    options.request_reply.mapping(),
+                    &dds::ros_name("/start_traj_mode")?,
+                    &dds::start_traj_mode_type(),
+                    qos.clone(),
+                    qos,
+                )
+                .map_err(|e| ros2_error("create the start_traj_mode server", e))?,
+            ),
+            false => None,
+        };
     let requests = match options.loads_on_request {
         true => Some(LoadRequests::open(&opts.rig)?),
         false => None,
@@ -313,6 +338,7 @@ pub fn serve_controller(
     let mut rig = Rig {
         trial,
         options,
+        traj_mode_started: !options.motoros2,
         joint_names: trial
             .robot()
             .joints()
@@ -338,6 +364,24 @@ pub fn serve_controller(
     let t0 = Instant::now();
     while !stop.load(Ordering::Relaxed) {
         let now = u64::try_from(t0.elapsed().as_nanos()).unwrap_or(u64::MAX);
+        if let Some(traj_mode) = &traj_mode {
+            while let Some((request, _)) = traj_mode
+                .receive_request()
+                .map_err(|e| ros2_error("receive a start_traj_mode request", e))?
+            {
+                rig.traj_mode_started = true;
+                eprintln!("trajectory mode started");
+                traj_mode
+                    .send_response(
+                        request,
+                        StartTrajModeResponse {
+                            result_code: MotionReadyEnum { value: MOTION_READY },
+                            message: "ready".into(),
+                        },
+                    )
+                    .map_err(|e| ros2_error("answer start_traj_mode", e))?;
+            }
+        }
         serve_goals(&mut server, &mut rig, now)?;
         if let Some(requests) = &requests {
             for force_n in requests.requested()? {
