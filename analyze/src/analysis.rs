@@ -727,23 +727,12 @@ pub fn verify_optimum(analysis: &Analysis, path: &Path, opts: &AnalysisOptions) 
             -(&series * column * column.transpose() * &series)
         })
         .collect();
+    // Identified stiffness carries its covariance; a nominal one is taken as exact.
     let covariance = c
         .joint_stiffness
         .compliance_covariance
         .clone()
-        .unwrap_or_else(|| {
-            // Nominal or older results: the joints' standard errors, taken as independent.
-            DMatrix::from_fn(n, n, |a, b| {
-                match (
-                    a == b,
-                    c.joint_stiffness.values.get(a),
-                    c.joint_stiffness.stderr.get(a),
-                ) {
-                    (true, Some(Some(k)), Some(Some(se))) => (se / (k * k)).powi(2),
-                    _ => 0.0,
-                }
-            })
-        });
+        .unwrap_or_else(|| DMatrix::zeros(n, n));
     let mut variance = DMatrix::zeros(series.nrows(), series.ncols());
     for a in 0..n {
         for b in 0..n {

@@ -105,7 +105,7 @@ pub fn timed(points: Vec<DVector<f64>>, max_speed_rad_per_s: f64) -> TimedPath {
 pub fn check_limits(robot: &Robot, points: &[DVector<f64>], what: &str) -> Result<()> {
     for q in points {
         for (joint, &v) in robot.joints().iter().zip(q.iter()) {
-            if !(joint.lower..=joint.upper).contains(&v) {
+            if !joint.within_limits(v) {
                 return Err(AcquireError::Run(format!(
                     "{what}: {} = {v:.4} rad is outside its limits [{}, {}]; nothing was sent",
                     joint.name, joint.lower, joint.upper

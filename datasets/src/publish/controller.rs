@@ -35,7 +35,7 @@ use ros2_client::service::RmwRequestId;
 use super::Outlet;
 use super::ros2::{Ros2PublishOptions, RosPorts};
 use crate::error::{DatasetsError, Result};
-use crate::trial::Trial;
+use crate::trial::{Trial, seconds_ns};
 use crate::write::Written;
 
 /// How the simulated controller behaves.
@@ -121,10 +121,6 @@ struct Rig<'a> {
     hold_ns: u64,
 }
 
-fn seconds_ns(s: f64) -> u64 {
-    (s.max(0.0) * 1e9).round() as u64
-}
-
 impl Rig<'_> {
     fn command_at(&self, t: u64) -> DVector<f64> {
         match &self.goal {
@@ -201,7 +197,7 @@ impl Rig<'_> {
             }
             let q = DVector::from_iterator(n, order.iter().map(|i| point.positions[i.unwrap_or(0)]));
             for (joint, &v) in robot.joints().iter().zip(q.iter()) {
-                if !(joint.lower..=joint.upper).contains(&v) {
+                if !joint.within_limits(v) {
                     return Err((
                         INVALID_GOAL,
                         format!(

@@ -22,6 +22,7 @@ use crate::error::{DatasetsError, Result};
 pub use dynamics::Motion;
 pub use noise::{Sample, SampleStream};
 pub use postures::{PosturePlan, choose_postures, default_q0, smallest_separation};
+pub(crate) use protocol::seconds_ns;
 pub use protocol::{default_loads, preset_loads, task_force};
 
 use dynamics::Servo;

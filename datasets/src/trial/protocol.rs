@@ -25,7 +25,8 @@ pub(super) struct Phase {
     pub(super) kind: PhaseKind,
 }
 
-pub(super) fn seconds_ns(s: f64) -> u64 {
+/// Seconds as whole nanoseconds (a negative time is 0).
+pub(crate) fn seconds_ns(s: f64) -> u64 {
     (s * 1e9).round() as u64
 }
 
