@@ -14,7 +14,7 @@ use nullstiff_acquire::record::{RecordFlags, RecordOptions, StatusMode, record};
 use nullstiff_acquire::recover::recover;
 use nullstiff_acquire::ros2::joints::JointMapping;
 use nullstiff_acquire::ros2::{QosChoice, Ros2Flags, Ros2Options, parse_qos, run_bridge};
-use nullstiff_acquire::run::{LoadAdvance, RunOptions, run_plan};
+use nullstiff_acquire::run::{LoadAdvance, RunOptions, TrajectoryInput, run_plan};
 use nullstiff_acquire::stop::StopFlag;
 use nullstiff_acquire::{AcquireError, Result, seconds};
 use nullstiff_model::RobotSpec;
@@ -150,6 +150,10 @@ pub(crate) struct RunArgs {
     /// `/follow_joint_trajectory` action.
     #[arg(long)]
     pub(crate) motoros2: bool,
+    /// Send each move as `trajectory_msgs/JointTrajectory` on the controller's `<CONTROLLER>/joint_trajectory`
+    /// topic instead of the action; a move is over when the joints have settled at its end.
+    #[arg(long, conflicts_with = "motoros2")]
+    pub(crate) topic_only: bool,
     /// How the controller's requests and replies travel: fastdds or cyclonedds (its rmw).
     #[arg(long, default_value = "fastdds", value_parser = str::parse::<nullstiff_schemas::dds::RequestReply>)]
     pub(crate) rmw: nullstiff_schemas::dds::RequestReply,
@@ -192,11 +196,11 @@ impl RunArgs {
         let discovery = Discovery::from_env(|v| std::env::var(v).ok(), self.domain_id, peers)?;
         let controller = match (&self.controller, self.motoros2) {
             (_, true) => "",
-            (Some(c), false) => c.trim_end_matches('/'),
+            (Some(c), false) => c.as_str(),
             (None, false) => "/joint_trajectory_controller",
         };
-        let action = format!("{controller}/follow_joint_trajectory");
-        let mut opts = RunOptions::new(&self.plan, &self.rig, &action, discovery);
+        let input = TrajectoryInput::of_controller(controller, self.topic_only);
+        let mut opts = RunOptions::new(&self.plan, &self.rig, input, discovery);
         opts.request_reply = self.rmw;
         opts.motoros2 = self.motoros2;
         opts.joint_states_topic.clone_from(&self.joint_states);

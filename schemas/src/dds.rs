@@ -597,6 +597,12 @@ pub fn start_traj_mode_type() -> ros2_client::ServiceTypeName {
     ros2_client::ServiceTypeName::new(package, name)
 }
 
+/// The `JointTrajectory` message type of a controller's trajectory topic.
+pub fn joint_trajectory_type() -> ros2_client::MessageTypeName {
+    let (package, name) = crate::trajectory::JOINT_TRAJECTORY;
+    ros2_client::MessageTypeName::new(package, name)
+}
+
 /// The `FollowJointTrajectory` action type.
 pub fn follow_joint_trajectory_type() -> ros2_client::ActionTypeName {
     let (package, name) = crate::trajectory::FOLLOW_JOINT_TRAJECTORY;

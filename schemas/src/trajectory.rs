@@ -248,13 +248,14 @@ pub const START_TRAJ_MODE: (&str, &str) = ("motoros2_interfaces", "StartTrajMode
 
 /// The ROS 2 action type.
 pub const FOLLOW_JOINT_TRAJECTORY: (&str, &str) = ("control_msgs", "FollowJointTrajectory");
-/// The ROS 2 type of a bare trajectory topic (`--topic-only`).
-pub const JOINT_TRAJECTORY_TYPE: &str = "trajectory_msgs/msg/JointTrajectory";
+/// The message of a controller's bare trajectory topic (`~/joint_trajectory`, `--topic-only`).
+pub const JOINT_TRAJECTORY: (&str, &str) = ("trajectory_msgs", "JointTrajectory");
 
 #[cfg(feature = "dds")]
 mod message {
     use super::*;
 
+    impl ros2_client::Message for JointTrajectory {}
     impl ros2_client::Message for FollowJointTrajectoryGoal {}
     impl ros2_client::Message for FollowJointTrajectoryResult {}
     impl ros2_client::Message for FollowJointTrajectoryFeedback {}

@@ -408,3 +408,36 @@ fn a_plan_outside_the_joint_limits_is_refused_before_any_connection() -> Result<
     );
     Ok(())
 }
+
+#[test]
+fn a_controller_that_takes_trajectories_on_its_topic_is_driven_through_the_plan_and_held_on_sigterm()
+-> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (rig, domain) = (rig("closed-loop-topic"), 77);
+    let plan = plan(dir.path())?;
+    let controller = start_controller(&rig, domain, &plan, &[])?;
+    let short = ["--topic-only", "--hold-s", "0.3"];
+    let (status, stdout, stderr) = start_run(&rig, domain, &plan, &short)?.wait(WATCHDOG)?;
+    ensure!(status.success(), "run failed:\n{stdout}\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("ran 2 postures with 4 loads"), "{stdout}");
+
+    // SIGTERM while the arm moves back to the first posture: an empty trajectory holds it.
+    let mut run = start_run(&rig, domain, &plan, &short)?;
+    run.wait_line(WATCHDOG, |l| l.starts_with("posture 0: moving"))?;
+    std::thread::sleep(Duration::from_millis(200));
+    run.signal("TERM")?;
+    let (status, _, stderr) = run.wait(WATCHDOG)?;
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    controller.signal("INT")?;
+    let (_, _, log) = controller.wait(WATCHDOG)?;
+    let count = |prefix: &str| log.iter().filter(|l| l.starts_with(prefix)).count();
+    // One trajectory per move of the first run (the first, from where the arm stands, included) and
+    // one of the second; no action goal.
+    ensure!(
+        count("following a trajectory of") == 3 && count("following a goal") == 0,
+        "{}",
+        log.join("\n")
+    );
+    ensure!(count("an empty trajectory: holding") == 1, "{}", log.join("\n"));
+    Ok(())
+}

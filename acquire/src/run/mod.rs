@@ -44,6 +44,27 @@ pub enum LoadAdvance {
     Enter,
 }
 
+/// Where the run sends its trajectories.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TrajectoryInput {
+    /// A `FollowJointTrajectory` action (`/joint_trajectory_controller/follow_joint_trajectory`).
+    Action(String),
+    /// A `trajectory_msgs/JointTrajectory` topic (`/joint_trajectory_controller/joint_trajectory`):
+    /// no result, so a move is over when the joints have settled at its end.
+    Topic(String),
+}
+
+impl TrajectoryInput {
+    /// The controller's action, or with `topic_only` its trajectory topic, as ros2_control names them.
+    pub fn of_controller(controller: &str, topic_only: bool) -> Self {
+        let controller = controller.trim_end_matches('/');
+        match topic_only {
+            false => Self::Action(format!("{controller}/follow_joint_trajectory")),
+            true => Self::Topic(format!("{controller}/joint_trajectory")),
+        }
+    }
+}
+
 /// Everything `acquire run` needs.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -53,8 +74,8 @@ pub struct RunOptions {
     pub rig: String,
     /// Domain, discovery range and peers.
     pub discovery: Discovery,
-    /// The action (`/joint_trajectory_controller/follow_joint_trajectory`).
-    pub action: String,
+    /// Where the trajectories go.
+    pub controller: TrajectoryInput,
     /// How requests and replies travel.
     pub request_reply: RequestReply,
     /// The driver's joint-state topic.
@@ -79,12 +100,17 @@ pub struct RunOptions {
 
 impl RunOptions {
     /// Defaults for a plan on a rig, with the ROS 2 environment's discovery.
-    pub fn new(plan_path: impl Into<PathBuf>, rig: &str, action: &str, discovery: Discovery) -> Self {
+    pub fn new(
+        plan_path: impl Into<PathBuf>,
+        rig: &str,
+        controller: TrajectoryInput,
+        discovery: Discovery,
+    ) -> Self {
         Self {
             plan_path: plan_path.into(),
             rig: rig.to_owned(),
             discovery,
-            action: action.to_owned(),
+            controller,
             request_reply: RequestReply::default(),
             joint_states_topic: "/joint_states".into(),
             joint_renames: Default::default(),
@@ -223,7 +249,7 @@ impl Run<'_> {
             (status, result) => {
                 return Err(AcquireError::Run(format!(
                     "{} ended the goal {status:?}: {} {}",
-                    self.controller.action,
+                    self.controller.name,
                     result.code_name(),
                     result.error_string
                 )));
@@ -245,9 +271,11 @@ impl Run<'_> {
                 return Ok(());
             }
             if started.elapsed() > Duration::from_secs(30) {
-                return Err(AcquireError::Run(
-                    "the joints did not settle at the end of the move within 30 s".into(),
-                ));
+                return Err(AcquireError::Run(format!(
+                    "the joints did not settle at the end of the move within 30 s: did {} take the \
+                     trajectory? (its log says why not)",
+                    self.controller.name
+                )));
             }
             std::thread::sleep(Duration::from_millis(10));
         }
@@ -305,7 +333,10 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
         renames: options.joint_renames.clone(),
     };
     let joints = JointWatch::open(&node, &options.joint_states_topic, mapping)?;
-    let controller = Controller::open(&mut node, &options.action, options.request_reply)?;
+    let controller = match &options.controller {
+        TrajectoryInput::Action(action) => Controller::open(&mut node, action, options.request_reply)?,
+        TrajectoryInput::Topic(topic) => Controller::open_topic(&mut node, topic)?,
+    };
     let events = Events::open(&options.rig)?;
     let mut run = Run {
         options,

@@ -245,16 +245,30 @@ pub(crate) enum GoalState {
     Done(GoalStatusEnum, FollowJointTrajectoryResult),
 }
 
-/// A goal sent and accepted.
-pub(crate) struct RunningGoal {
-    id: GoalId,
-    result_request: RmwRequestId,
+/// A trajectory sent and, for an action, accepted.
+pub(crate) enum RunningGoal {
+    /// An action goal and its result request.
+    Action {
+        id: GoalId,
+        result_request: RmwRequestId,
+    },
+    /// A trajectory on the topic: it has no result, only the time it is due to end.
+    Topic { due: Instant },
 }
 
-/// The controller's `FollowJointTrajectory` action.
+/// How the controller takes trajectories.
+enum Link {
+    /// Its `FollowJointTrajectory` action.
+    Action(Box<TrajectoryClient>),
+    /// Its `~/joint_trajectory` topic (`--topic-only`).
+    Topic(Box<ros2_client::Publisher<JointTrajectory>>),
+}
+
+/// The controller, by its action or its trajectory topic.
 pub(crate) struct Controller {
-    client: TrajectoryClient,
-    pub(crate) action: String,
+    link: Link,
+    /// The action's or the topic's name, for messages.
+    pub(crate) name: String,
 }
 
 /// How long a controller may take to accept or reject a goal.
@@ -272,58 +286,94 @@ impl Controller {
             )
             .map_err(|e| dds_error(format!("create an action client for {action}"), e))?;
         Ok(Self {
-            client,
-            action: action.to_owned(),
+            link: Link::Action(Box::new(client)),
+            name: action.to_owned(),
         })
     }
 
-    /// Waits until the action's goal and result services are matched, at most `timeout`.
-    pub(crate) fn wait_for_server(&self, node: &RosNode, timeout: Duration) -> Result<()> {
-        let both = async {
-            self.client.goal_client().wait_for_service(&node.node).await;
-            self.client.result_client().wait_for_service(&node.node).await;
-        };
-        if within(timeout, both) {
-            Ok(())
-        } else {
-            Err(AcquireError::Run(format!(
-                "no FollowJointTrajectory server at {} after {:.0} s: is the controller active, and \
-                 is --controller (or --rmw) right?",
-                self.action,
-                timeout.as_secs_f64()
-            )))
-        }
+    /// A controller that takes `trajectory_msgs/JointTrajectory` on `topic`, as ros2_control's joint
+    /// trajectory controller does on `~/joint_trajectory`.
+    pub(crate) fn open_topic(node: &mut RosNode, topic: &str) -> Result<Self> {
+        let qos = ros2_client::QosProfile::from(&dds::qos(Reliability::Reliable, 10));
+        let dds_topic = node
+            .node
+            .create_topic(&dds::ros_name(topic)?, dds::joint_trajectory_type(), &qos)
+            .map_err(|e| dds_error(format!("create topic {topic}"), e))?;
+        let publisher = node
+            .node
+            .create_publisher(&dds_topic, None)
+            .map_err(|e| dds_error(format!("create a publisher on {topic}"), e))?;
+        Ok(Self {
+            link: Link::Topic(Box::new(publisher)),
+            name: topic.to_owned(),
+        })
     }
 
-    /// Sends `path` for the controller's joints `names`; waits for it to be accepted.
+    /// Waits until the action's goal and result services, or the topic's subscriber, are matched,
+    /// at most `timeout`.
+    pub(crate) fn wait_for_server(&self, node: &RosNode, timeout: Duration) -> Result<()> {
+        let matched = match &self.link {
+            Link::Action(client) => within(timeout, async {
+                client.goal_client().wait_for_service(&node.node).await;
+                client.result_client().wait_for_service(&node.node).await;
+            }),
+            Link::Topic(publisher) => within(timeout, publisher.wait_for_subscription(&node.node)),
+        };
+        if matched {
+            return Ok(());
+        }
+        let what = match self.link {
+            Link::Action(_) => "FollowJointTrajectory server",
+            Link::Topic(_) => "subscriber of the trajectory topic",
+        };
+        Err(AcquireError::Run(format!(
+            "no {what} at {} after {:.0} s: is the controller active, and is --controller (or --rmw) \
+             right?",
+            self.name,
+            timeout.as_secs_f64()
+        )))
+    }
+
+    /// Sends `path` for the controller's joints `names`; an action goal is waited on until accepted.
     pub(crate) fn send(&self, names: &[String], path: &TimedPath) -> Result<RunningGoal> {
+        let trajectory = JointTrajectory {
+            joint_names: names.to_vec(),
+            points: path
+                .points
+                .iter()
+                .zip(&path.due_s)
+                .skip(1)
+                .map(|(q, &t)| JointTrajectoryPoint {
+                    positions: q.iter().copied().collect(),
+                    time_from_start: RosDuration::from_secs_f64(t),
+                    ..JointTrajectoryPoint::default()
+                })
+                .collect(),
+            ..JointTrajectory::default()
+        };
+        let client = match &self.link {
+            Link::Action(client) => client,
+            Link::Topic(publisher) => {
+                publisher
+                    .publish(trajectory)
+                    .map_err(|e| dds_error(format!("publish on {}", self.name), e))?;
+                let duration_s = path.due_s.last().copied().unwrap_or(0.0);
+                return Ok(RunningGoal::Topic {
+                    due: Instant::now() + Duration::from_secs_f64(duration_s),
+                });
+            }
+        };
         let goal = FollowJointTrajectoryGoal {
-            trajectory: JointTrajectory {
-                joint_names: names.to_vec(),
-                points: path
-                    .points
-                    .iter()
-                    .zip(&path.due_s)
-                    .skip(1)
-                    .map(|(q, &t)| JointTrajectoryPoint {
-                        positions: q.iter().copied().collect(),
-                        time_from_start: RosDuration::from_secs_f64(t),
-                        ..JointTrajectoryPoint::default()
-                    })
-                    .collect(),
-                ..JointTrajectory::default()
-            },
+            trajectory,
             goal_time_tolerance: RosDuration::from_secs_f64(1.0),
             ..FollowJointTrajectoryGoal::default()
         };
-        let (request, id) = self
-            .client
+        let (request, id) = client
             .send_goal(goal)
-            .map_err(|e| dds_error(format!("send a goal to {}", self.action), e))?;
+            .map_err(|e| dds_error(format!("send a goal to {}", self.name), e))?;
         let started = Instant::now();
         let response = loop {
-            if let Some(response) = self
-                .client
+            if let Some(response) = client
                 .receive_goal_response(request)
                 .map_err(|e| dds_error("receive the goal response", e))?
             {
@@ -332,7 +382,7 @@ impl Controller {
             if started.elapsed() > GOAL_RESPONSE_TIMEOUT {
                 return Err(AcquireError::Run(format!(
                     "{} did not answer the goal within {:.0} s",
-                    self.action,
+                    self.name,
                     GOAL_RESPONSE_TIMEOUT.as_secs_f64()
                 )));
             }
@@ -341,40 +391,51 @@ impl Controller {
         if !response.accepted {
             return Err(AcquireError::Run(format!(
                 "{} rejected the goal (see the controller's log for why)",
-                self.action
+                self.name
             )));
         }
-        let result_request = self
-            .client
+        let result_request = client
             .request_result(id)
             .map_err(|e| dds_error("ask for the goal's result", e))?;
-        Ok(RunningGoal { id, result_request })
+        Ok(RunningGoal::Action { id, result_request })
     }
 
-    /// Whether the goal has ended.
+    /// Whether the goal has ended; a topic's trajectory ends when it is due, the joints' settling
+    /// tells whether it was followed.
     pub(crate) fn poll(&self, goal: &RunningGoal) -> Result<GoalState> {
-        Ok(
-            match self
-                .client
-                .receive_result(goal.result_request)
+        Ok(match (&self.link, goal) {
+            (Link::Action(client), RunningGoal::Action { result_request, .. }) => match client
+                .receive_result(*result_request)
                 .map_err(|e| dds_error("receive the goal's result", e))?
             {
                 Some((status, result)) => GoalState::Done(status, result),
                 None => GoalState::Running,
             },
-        )
+            (_, RunningGoal::Topic { due }) if Instant::now() >= *due => {
+                GoalState::Done(GoalStatusEnum::Succeeded, FollowJointTrajectoryResult::default())
+            }
+            _ => GoalState::Running,
+        })
     }
 
-    /// Asks the controller to cancel the goal and waits briefly for its answer.
+    /// Stops the robot where it is: cancels the action goal and waits briefly for the answer, or
+    /// sends the topic an empty trajectory, which makes the controller hold its position.
     pub(crate) fn cancel(&self, goal: &RunningGoal) -> Result<()> {
-        let request = self
-            .client
-            .cancel_goal(goal.id)
+        let (client, id) = match (&self.link, goal) {
+            (Link::Action(client), RunningGoal::Action { id, .. }) => (client, *id),
+            (Link::Topic(publisher), _) => {
+                return publisher
+                    .publish(JointTrajectory::default())
+                    .map_err(|e| dds_error(format!("publish on {}", self.name), e));
+            }
+            (Link::Action(_), RunningGoal::Topic { .. }) => return Ok(()),
+        };
+        let request = client
+            .cancel_goal(id)
             .map_err(|e| dds_error("cancel the goal", e))?;
         let started = Instant::now();
         while started.elapsed() < Duration::from_secs(2) {
-            if self
-                .client
+            if client
                 .receive_cancel_response(request)
                 .map_err(|e| dds_error("receive the cancel response", e))?
                 .is_some()
@@ -385,7 +446,7 @@ impl Controller {
         }
         Err(AcquireError::Run(format!(
             "{} did not confirm the cancel: stop the robot at the pendant",
-            self.action
+            self.name
         )))
     }
 }

@@ -9,7 +9,8 @@
 //!
 //! Like ros2_control's controller it rejects a goal whose joints are not its own, whose positions
 //! leave the joint limits or whose speed exceeds the limit, preempts a running goal with a new one
-//! and holds the commanded posture when a goal is cancelled.
+//! and holds the commanded posture when a goal is cancelled. It also takes trajectories on its
+//! `~/joint_trajectory` topic, checked the same way; an empty one holds where the arm is.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
@@ -23,7 +24,8 @@ use nullstiff_schemas::live::TrialEventSample;
 use nullstiff_schemas::service::{ServiceSettings, create_subscriber, open_service};
 use nullstiff_schemas::trajectory::{
     FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, INVALID_GOAL,
-    INVALID_JOINTS, MOTION_READY, MotionReadyEnum, SUCCESSFUL, StartTrajModeRequest, StartTrajModeResponse,
+    INVALID_JOINTS, JointTrajectory, MOTION_READY, MotionReadyEnum, SUCCESSFUL, StartTrajModeRequest,
+    StartTrajModeResponse,
 };
 use ros2_client::action::{ActionServer, GetResultResponse, GoalId, SendGoalResponse};
 use ros2_client::action_msgs::{
@@ -58,7 +60,8 @@ type Knots = Vec<(u64, DVector<f64>)>;
 
 /// A goal being followed: from the posture where it was accepted through its points.
 struct Goal {
-    id: GoalId,
+    /// The action's goal id; `None` for a trajectory from the topic, which has no status or result.
+    id: Option<GoalId>,
     accepted: Time,
     /// (true time ns, commanded posture), in time order; the first is where the arm was.
     knots: Knots,
@@ -69,11 +72,11 @@ struct Goal {
 }
 
 impl Goal {
-    fn info(&self) -> GoalInfo {
-        GoalInfo {
-            goal_id: self.id,
+    fn info(&self) -> Option<GoalInfo> {
+        Some(GoalInfo {
+            goal_id: self.id?,
             stamp: self.accepted,
-        }
+        })
     }
 
     fn is_active(&self) -> bool {
@@ -321,6 +324,21 @@ pub fn serve_controller(
             ),
             false => None,
         };
+    // MotoROS2 takes trajectories only through its action.
+    let trajectory_topic = match options.action.strip_suffix("/follow_joint_trajectory") {
+        Some(controller) if !options.motoros2 => {
+            let name = format!("{controller}/joint_trajectory");
+            let qos = ros2_client::QosProfile::from(&dds::qos(dds::Reliability::Reliable, 10));
+            let topic = node
+                .create_topic(&dds::ros_name(&name)?, dds::joint_trajectory_type(), &qos)
+                .map_err(|e| ros2_error("create the trajectory topic", e))?;
+            let subscription: ros2_client::Subscription<JointTrajectory> = node
+                .create_subscription(&topic, None)
+                .map_err(|e| ros2_error("subscribe to the trajectory topic", e))?;
+            Some(subscription)
+        }
+        _ => None,
+    };
     let requests = match options.loads_on_request {
         true => Some(LoadRequests::open(&opts.rig)?),
         false => None,
@@ -379,6 +397,9 @@ pub fn serve_controller(
             }
         }
         serve_goals(&mut server, &mut rig, now)?;
+        if let Some(topic) = &trajectory_topic {
+            serve_topic(topic, &server, &mut rig, now)?;
+        }
         if let Some(requests) = &requests {
             for force_n in requests.requested()? {
                 if rig.loaded_at(now) {
@@ -414,13 +435,20 @@ pub fn serve_controller(
     Ok(written)
 }
 
-fn status_array(goal: &Goal) -> GoalStatusArray {
-    GoalStatusArray {
+/// Publishes the action goal's status; a topic's trajectory has none.
+fn send_status(server: &TrajectoryServer, goal: &Goal) -> Result<()> {
+    let Some(goal_info) = goal.info() else {
+        return Ok(());
+    };
+    let status = GoalStatusArray {
         status_list: vec![GoalStatus {
-            goal_info: goal.info(),
+            goal_info,
             status: goal.status,
         }],
-    }
+    };
+    server
+        .send_goal_statuses(status)
+        .map_err(|e| ros2_error("publish the goal status", e))
 }
 
 /// Ends the current goal with `status` and answers the result requests waiting for it.
@@ -432,9 +460,7 @@ fn finish_goal(
 ) -> Result<()> {
     goal.status = status;
     goal.result = result;
-    server
-        .send_goal_statuses(status_array(goal))
-        .map_err(|e| ros2_error("publish the goal status", e))?;
+    send_status(server, goal)?;
     for request in goal.waiting.drain(..) {
         server
             .send_result(
@@ -445,6 +471,67 @@ fn finish_goal(
                 },
             )
             .map_err(|e| ros2_error("send a result", e))?;
+    }
+    Ok(())
+}
+
+/// A running goal ends where the arm is, for a new one.
+fn preempt(server: &TrajectoryServer, rig: &mut Rig<'_>, q_now: &DVector<f64>) -> Result<()> {
+    if let Some(old) = rig.goal.as_mut().filter(|g| g.is_active()) {
+        rig.hold = q_now.clone();
+        finish_goal(
+            server,
+            old,
+            GoalStatusEnum::Aborted,
+            FollowJointTrajectoryResult {
+                error_code: SUCCESSFUL,
+                error_string: "preempted by a new goal".into(),
+            },
+        )?;
+    }
+    Ok(())
+}
+
+/// Trajectories on the topic: each replaces the running goal; an empty one holds the arm.
+fn serve_topic(
+    topic: &ros2_client::Subscription<JointTrajectory>,
+    server: &TrajectoryServer,
+    rig: &mut Rig<'_>,
+    now: u64,
+) -> Result<()> {
+    while let Some((trajectory, _)) = topic
+        .take()
+        .map_err(|e| ros2_error("take a trajectory from the topic", e))?
+    {
+        let q_now = rig.command_at(now);
+        if trajectory.points.is_empty() {
+            preempt(server, rig, &q_now)?;
+            rig.goal = None;
+            eprintln!("an empty trajectory: holding");
+            continue;
+        }
+        let goal = FollowJointTrajectoryGoal {
+            trajectory,
+            ..FollowJointTrajectoryGoal::default()
+        };
+        match rig.plan_goal(&goal, now, &q_now) {
+            Ok(knots) => {
+                preempt(server, rig, &q_now)?;
+                eprintln!(
+                    "following a trajectory of {} points from the topic",
+                    knots.len() - 1
+                );
+                rig.goal = Some(Goal {
+                    id: None,
+                    accepted: Time::now(),
+                    knots,
+                    status: GoalStatusEnum::Executing,
+                    result: FollowJointTrajectoryResult::default(),
+                    waiting: Vec::new(),
+                });
+            }
+            Err((code, why)) => eprintln!("ignored a trajectory from the topic ({code}): {why}"),
+        }
     }
     Ok(())
 }
@@ -474,29 +561,16 @@ fn serve_goals(server: &mut TrajectoryServer, rig: &mut Rig<'_>, now: u64) -> Re
                 continue;
             }
         };
-        if let Some(old) = rig.goal.as_mut().filter(|g| g.is_active()) {
-            rig.hold = q_now.clone();
-            finish_goal(
-                server,
-                old,
-                GoalStatusEnum::Aborted,
-                FollowJointTrajectoryResult {
-                    error_code: SUCCESSFUL,
-                    error_string: "preempted by a new goal".into(),
-                },
-            )?;
-        }
+        preempt(server, rig, &q_now)?;
         let goal = Goal {
-            id: new.goal_id,
+            id: Some(new.goal_id),
             accepted: Time::now(),
             knots,
             status: GoalStatusEnum::Executing,
             result: FollowJointTrajectoryResult::default(),
             waiting: Vec::new(),
         };
-        server
-            .send_goal_statuses(status_array(&goal))
-            .map_err(|e| ros2_error("publish the goal status", e))?;
+        send_status(server, &goal)?;
         eprintln!("following a goal of {} points", goal.knots.len() - 1);
         rig.goal = Some(goal);
     }
@@ -519,7 +593,7 @@ fn serve_goals(server: &mut TrajectoryServer, rig: &mut Rig<'_>, now: u64) -> Re
                     },
                 )?;
                 eprintln!("cancelled the goal; holding");
-                (CancelGoalResponseEnum::None, vec![info])
+                (CancelGoalResponseEnum::None, info.into_iter().collect())
             }
             None => (CancelGoalResponseEnum::UnknownGoal, Vec::new()),
         };
@@ -537,7 +611,7 @@ fn serve_goals(server: &mut TrajectoryServer, rig: &mut Rig<'_>, now: u64) -> Re
         .receive_result_request()
         .map_err(|e| ros2_error("receive a result request", e))?
     {
-        match rig.goal.as_mut().filter(|g| g.id == asked.goal_id) {
+        match rig.goal.as_mut().filter(|g| g.id == Some(asked.goal_id)) {
             Some(goal) if goal.is_active() => goal.waiting.push(request),
             Some(goal) => server
                 .send_result(
