@@ -132,6 +132,9 @@ pub(crate) enum LoadsArg {
     Enter,
     /// After the plan's ramps and the hold (`--hold-s`, else the plan's).
     Timed,
+    /// When the live analysis (`analyze live`, started by the run) has seen the hold and the zero
+    /// plateau after it.
+    Live,
 }
 
 /// `acquire run`.
@@ -166,6 +169,10 @@ pub(crate) struct RunArgs {
     /// How each load ends: on Enter, or timed.
     #[arg(long, value_enum, default_value = "enter")]
     pub(crate) loads: LoadsArg,
+    /// After the plan, identify the joint stiffness live, move to the null-space optimum for this
+    /// desired TCP stiffness (`k1,k2` or rows `a,b;c,d`, N/m) and measure it there.
+    #[arg(long, value_name = "KXD")]
+    pub(crate) verify_kxd: Option<String>,
     /// The hold of a timed load (s; default: the plan's).
     #[arg(long)]
     pub(crate) hold_s: Option<f64>,
@@ -216,10 +223,24 @@ impl RunArgs {
         };
         opts.loads = match self.loads {
             LoadsArg::Enter => LoadAdvance::Enter,
+            LoadsArg::Live => LoadAdvance::Live,
             LoadsArg::Timed => LoadAdvance::Timed {
                 hold_s: self.hold_s.map(|h| positive("hold-s", h)).transpose()?,
             },
         };
+        if let Some(kxd) = &self.verify_kxd {
+            let numbers = kxd.split([',', ';']).map(|v| v.trim().parse::<f64>());
+            if kxd.trim().is_empty()
+                || numbers
+                    .into_iter()
+                    .any(|v| !v.is_ok_and(|v| v.is_finite() && v >= 0.0))
+            {
+                return Err(AcquireError::Config(format!(
+                    "--verify-kxd {kxd}: stiffnesses in N/m expected, `k1,k2` or rows `a,b;c,d`"
+                )));
+            }
+            opts.verify_kxd = Some(kxd.clone());
+        }
         opts.max_speed_rad_per_s = positive("max-speed", self.max_speed)?;
         opts.tolerance_rad = positive("tolerance", self.tolerance)?;
         opts.stale_after = seconds("stale-s", positive("stale-s", self.stale_s)?)?;

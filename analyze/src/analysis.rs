@@ -1,6 +1,6 @@
 //! The whole analysis of one or many recordings: fits, comparison with the model, null-space optimum.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
 use nullstiff_model::{
@@ -471,6 +471,12 @@ pub fn compare_files(
     source: &StiffnessSource,
     kxd: Option<&DMatrix<f64>>,
 ) -> Result<Analysis> {
+    let (fits, robot) = fit_files(files, opts)?;
+    compare_fits(fits, robot, source, kxd)
+}
+
+/// Every file's fit, and the robot they share.
+pub fn fit_files(files: &[&Path], opts: &AnalysisOptions) -> Result<(Vec<FileFit>, Robot)> {
     let mut fits = Vec::new();
     let mut robot: Option<Robot> = None;
     for path in files {
@@ -487,8 +493,67 @@ pub fn compare_files(
         robot.get_or_insert(r);
         fits.push(fit);
     }
-    let robot = robot.ok_or(AnalyzeError::NoFiles)?;
-    compare_fits(fits, robot, source, kxd)
+    Ok((fits, robot.ok_or(AnalyzeError::NoFiles)?))
+}
+
+/// Where the posture measured at the optimum comes from.
+#[derive(Debug, Clone, PartialEq)]
+pub enum VerifySource {
+    /// A recording of its own (`--verify FILE`: `acquire run` of `analyze plan --optimum-of`).
+    File(PathBuf),
+    /// The postures from this index on, in the recordings analysed (`--verify-from N`: `acquire run
+    /// --verify-kxd` records the optimum after the N planned postures).
+    From(usize),
+}
+
+/// The posture at the optimum, taken out of `fits` for [`VerifySource::From`] so that it is verified,
+/// not identified from; with the file it came from.
+pub fn hold_out(fits: &mut [FileFit], verify: &VerifySource) -> Result<Option<(String, PostureFit)>> {
+    let VerifySource::From(from) = *verify else {
+        return Ok(None);
+    };
+    let mut held = None;
+    for f in fits.iter_mut() {
+        let (keep, out): (Vec<PostureFit>, Vec<PostureFit>) = std::mem::take(&mut f.postures)
+            .into_iter()
+            .partition(|p| p.index < from);
+        f.postures = keep;
+        if held.is_none() {
+            held = out.into_iter().next().map(|p| (f.file.clone(), p));
+        }
+    }
+    match held {
+        Some(held) => Ok(Some(held)),
+        None => Err(AnalyzeError::Verify {
+            file: fits.first().map(|f| f.file.clone()).unwrap_or_default(),
+            why: format!("--verify-from {from}: no posture from index {from} on"),
+        }),
+    }
+}
+
+/// Sets the optimum's measurement from `verify` (with the posture [`hold_out`] took) on `analysis`.
+pub fn attach_verified(
+    analysis: &mut Analysis,
+    verify: &VerifySource,
+    held: Option<(String, PostureFit)>,
+    opts: &AnalysisOptions,
+) -> Result<()> {
+    let verified = match (verify, held) {
+        (VerifySource::File(path), _) => verify_optimum(analysis, path, opts)?,
+        (VerifySource::From(_), Some((file, fit))) => {
+            verify_fit(&analysis.robot, &analysis.comparison, &fit, &file)?
+        }
+        (VerifySource::From(from), None) => {
+            return Err(AnalyzeError::Verify {
+                file: String::new(),
+                why: format!("--verify-from {from}: no posture held out"),
+            });
+        }
+    };
+    if let Some(o) = analysis.comparison.optimum.as_mut() {
+        o.verified = Some(verified);
+    }
+    Ok(())
 }
 
 /// [`compare_files`] on fits already made.
@@ -686,16 +751,19 @@ pub fn optimum(
 /// not determine it. Its standard errors propagate the covariance of the identified compliances by
 /// the delta method, ∂Kx/∂cᵢ = −Kx Jᵢ Jᵢᵀ Kx.
 pub fn verify_optimum(analysis: &Analysis, path: &Path, opts: &AnalysisOptions) -> Result<VerifiedOptimum> {
-    let robot = &analysis.robot;
-    let c = &analysis.comparison;
-    let optimum = c.optimum.as_ref().ok_or_else(|| AnalyzeError::Verify {
-        file: path.display().to_string(),
-        why: "no optimum to verify: give --kxd".into(),
-    })?;
     let (file, _) = fit_file(path, opts)?;
     let fit = file.postures.first().ok_or_else(|| AnalyzeError::Verify {
         file: path.display().to_string(),
         why: "the recording has no posture".into(),
+    })?;
+    verify_fit(&analysis.robot, &analysis.comparison, fit, &file.file)
+}
+
+/// [`verify_optimum`] of a posture fitted already, from the recording (or live source) `file`.
+pub fn verify_fit(robot: &Robot, c: &Comparison, fit: &PostureFit, file: &str) -> Result<VerifiedOptimum> {
+    let optimum = c.optimum.as_ref().ok_or_else(|| AnalyzeError::Verify {
+        file: file.to_owned(),
+        why: "no optimum to verify: give --kxd".into(),
     })?;
     let target = optimum
         .optima
@@ -706,7 +774,7 @@ pub fn verify_optimum(analysis: &Analysis, path: &Path, opts: &AnalysisOptions) 
         .unwrap_or_else(|| fit.q.clone());
     if target.len() != fit.q.len() {
         return Err(AnalyzeError::Verify {
-            file: path.display().to_string(),
+            file: file.to_owned(),
             why: format!(
                 "its posture has {} joints, the robot {}",
                 fit.q.len(),
@@ -750,7 +818,7 @@ pub fn verify_optimum(analysis: &Analysis, path: &Path, opts: &AnalysisOptions) 
     };
     let combined = fit.kx_stderr.zip_map(&predicted_stderr, |a, b| a.hypot(b));
     Ok(VerifiedOptimum {
-        file: file.file.clone(),
+        file: file.to_owned(),
         distance_rad: (&fit.q - &target).amax(),
         q: fit.q.clone(),
         error_rel: relative_error(&fit.kx, &predicted),

@@ -6,7 +6,7 @@ use std::path::PathBuf;
 
 use clap::{Args, Parser, Subcommand};
 use nalgebra::DVector;
-use nullstiff_analyze::analysis::AnalysisOptions;
+use nullstiff_analyze::analysis::{AnalysisOptions, VerifySource};
 use nullstiff_analyze::commands::{
     self, BatchOptions, CompareOptions, FitOptions, OptimizeOptions, OutputOptions, Overrides, ReportOptions,
     parse_kxd,
@@ -90,6 +90,10 @@ pub(crate) struct LiveArgs {
     /// Stop after this many seconds.
     #[arg(long)]
     pub(crate) duration: Option<f64>,
+    /// Postures from this index on measure the null-space optimum for `--kxd`: each is verified
+    /// against the identification from the postures before it (as `acquire run --verify-kxd` runs it).
+    #[arg(long, value_name = "POSTURE", requires = "kxd")]
+    pub(crate) verify_from: Option<usize>,
     /// Segmentation.
     #[command(flatten)]
     pub(crate) segment: SegmentArgs,
@@ -185,8 +189,12 @@ pub(crate) struct CompareArgs {
     pub(crate) kxd: Option<String>,
     /// A recording made at the optimum (`acquire run` of `analyze plan --optimum-of`): its measured
     /// Kx against the prediction there, each with its interval.
-    #[arg(long, value_name = "FILE", requires = "kxd")]
+    #[arg(long, value_name = "FILE", requires = "kxd", conflicts_with = "verify_from")]
     pub(crate) verify: Option<PathBuf>,
+    /// The postures from this index on were measured at the optimum (`acquire run --verify-kxd` after
+    /// N planned postures): they are verified, not identified from.
+    #[arg(long, value_name = "N", requires = "kxd")]
+    pub(crate) verify_from: Option<usize>,
     /// Output.
     #[command(flatten)]
     pub(crate) output: OutputArgs,
@@ -223,8 +231,11 @@ pub(crate) struct ReportArgs {
     #[arg(long)]
     pub(crate) kxd: Option<String>,
     /// A recording made at the optimum: the report's "Verified optimum" section.
-    #[arg(long, value_name = "FILE", requires = "kxd")]
+    #[arg(long, value_name = "FILE", requires = "kxd", conflicts_with = "verify_from")]
     pub(crate) verify: Option<PathBuf>,
+    /// The postures from this index on were measured at the optimum (`acquire run --verify-kxd`).
+    #[arg(long, value_name = "N", requires = "kxd")]
+    pub(crate) verify_from: Option<usize>,
 }
 
 /// `analyze predict`.
@@ -443,7 +454,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.identify,
                 a.output.into(),
             )?;
-            opts.verify = a.verify;
+            opts.verify = verify_source(a.verify, a.verify_from);
             commands::compare(&opts, out)
         }
         Command::Plan(a) => {
@@ -546,7 +557,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.out,
                 a.force,
             )?;
-            opts.verify = a.verify;
+            opts.verify = verify_source(a.verify, a.verify_from);
             report::run(&opts, out)
         }
         Command::Live(a) => {
@@ -572,7 +583,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                     })
                 })
                 .transpose()?;
-            let opts = LiveOptions::from_config(
+            let mut opts = LiveOptions::from_config(
                 a.rig,
                 a.config.as_deref(),
                 &overrides,
@@ -581,7 +592,13 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 a.once,
                 duration,
             )?;
+            opts.verify_from = a.verify_from;
             live::run(&opts, out)
         }
     }
+}
+
+/// `--verify FILE` or `--verify-from N` (clap lets one through at most).
+fn verify_source(file: Option<PathBuf>, from: Option<usize>) -> Option<VerifySource> {
+    file.map(VerifySource::File).or(from.map(VerifySource::From))
 }

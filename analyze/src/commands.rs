@@ -11,8 +11,8 @@ use polars_io::prelude::{CsvWriter, ParquetWriter, SerWriter};
 use serde::{Deserialize, Serialize};
 
 use crate::analysis::{
-    AnalysisOptions, Comparison, FileFit, StiffnessSource, check_kxd, compare_files, fit_file, optimum,
-    true_kx, verify_optimum,
+    AnalysisOptions, Comparison, FileFit, StiffnessSource, VerifySource, attach_verified, check_kxd,
+    compare_fits, fit_file, fit_files, hold_out, optimum, true_kx,
 };
 use crate::compare::relative_error;
 use crate::error::{AnalyzeError, Result};
@@ -140,8 +140,8 @@ pub struct CompareOptions {
     pub stiffness: StiffnessSource,
     /// Desired TCP stiffness for the null-space optimum (N/m).
     pub kxd: Option<DMatrix<f64>>,
-    /// A recording made at the optimum, to measure it (`--verify`).
-    pub verify: Option<PathBuf>,
+    /// The posture measured at the optimum (`--verify FILE`, `--verify-from N`).
+    pub verify: Option<VerifySource>,
     /// Output.
     pub output: OutputOptions,
 }
@@ -197,8 +197,8 @@ pub struct ReportOptions {
     pub identify: bool,
     /// Desired TCP stiffness for the optimum (N/m); the mean measured Kx when `None`.
     pub kxd: Option<DMatrix<f64>>,
-    /// A recording made at the optimum, to measure it (`--verify`).
-    pub verify: Option<PathBuf>,
+    /// The posture measured at the optimum (`--verify FILE`, `--verify-from N`).
+    pub verify: Option<VerifySource>,
 }
 
 impl ReportOptions {
@@ -411,12 +411,14 @@ pub fn fit(opts: &FitOptions, out: &mut dyn Write) -> Result<()> {
 /// `analyze compare`.
 pub fn compare(opts: &CompareOptions, out: &mut dyn Write) -> Result<()> {
     let paths: Vec<&Path> = opts.files.iter().map(PathBuf::as_path).collect();
-    let mut analysis = compare_files(&paths, &opts.analysis, &opts.stiffness, opts.kxd.as_ref())?;
-    if let Some(path) = &opts.verify {
-        let verified = verify_optimum(&analysis, path, &opts.analysis)?;
-        if let Some(o) = analysis.comparison.optimum.as_mut() {
-            o.verified = Some(verified);
-        }
+    let (mut fits, robot) = fit_files(&paths, &opts.analysis)?;
+    let held = match &opts.verify {
+        Some(verify) => hold_out(&mut fits, verify)?,
+        None => None,
+    };
+    let mut analysis = compare_fits(fits, robot, &opts.stiffness, opts.kxd.as_ref())?;
+    if let Some(verify) = &opts.verify {
+        attach_verified(&mut analysis, verify, held, &opts.analysis)?;
     }
     let comparison = &analysis.comparison;
     write_tables(&opts.output, fit_table(&analysis.files, Some(comparison))?)?;

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector};
 use nullstiff_reports::{RecorderRow, ReportInput};
 
-use crate::analysis::{Analysis, StiffnessSource, compare_files};
+use crate::analysis::{Analysis, StiffnessSource, compare_fits};
 use crate::commands::ReportOptions;
 use crate::error::{AnalyzeError, Result};
 
@@ -70,10 +70,15 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
         });
     }
     let paths: Vec<&Path> = opts.files.iter().map(PathBuf::as_path).collect();
-    let mut analysis = match compare_files(&paths, &opts.analysis, &StiffnessSource::Identified, None) {
+    let (mut fits, robot) = crate::analysis::fit_files(&paths, &opts.analysis)?;
+    let held = match &opts.verify {
+        Some(verify) => crate::analysis::hold_out(&mut fits, verify)?,
+        None => None,
+    };
+    let mut analysis = match compare_fits(fits.clone(), robot.clone(), &StiffnessSource::Identified, None) {
         Ok(a) => a,
         Err(e @ AnalyzeError::Unidentifiable { .. }) if !opts.identify => {
-            let mut a = compare_files(&paths, &opts.analysis, &StiffnessSource::Nominal(None), None)?;
+            let mut a = compare_fits(fits, robot, &StiffnessSource::Nominal(None), None)?;
             a.comparison.warnings.push(format!(
                 "joint stiffness not identified ({e}); predictions use the nominal stiffness"
             ));
@@ -104,11 +109,8 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
     if optimum.is_some() {
         analysis.comparison.optimum = optimum;
     }
-    if let Some(path) = &opts.verify {
-        let verified = crate::analysis::verify_optimum(&analysis, path, &opts.analysis)?;
-        if let Some(o) = analysis.comparison.optimum.as_mut() {
-            o.verified = Some(verified);
-        }
+    if let Some(verify) = &opts.verify {
+        crate::analysis::attach_verified(&mut analysis, verify, held, &opts.analysis)?;
     }
     let robot = analysis.robot.clone();
     let input = report_input(analysis);

@@ -95,6 +95,7 @@ fn session(robot: &str, target_rel_ci: Option<f64>) -> Session {
         kxd: None,
         target_rel_ci,
         name: "live:test".into(),
+        verify_from: None,
     })
     .unwrap()
 }

@@ -619,6 +619,75 @@ pub struct Comparison {
     pub warnings: Vec<String>,
 }
 
+/// A fitted posture, as `analyze live` reports it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LivePosture {
+    /// The fit, exactly as `analyze fit` gives it on the recording.
+    #[serde(flatten)]
+    pub fit: PostureFit,
+    /// What the fit warns about (the file's rules).
+    pub posture_warnings: Vec<String>,
+    /// How it was segmented: `events` or `automatic`.
+    pub segmentation: String,
+    /// Stamp of the end of its last zero plateau (ns).
+    pub closed_at_ns: i64,
+    /// From the arrival of the sample that ended the posture to this result (ms).
+    pub latency_ms: f64,
+}
+
+/// The predicted Kx at a point of the self-motion.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct UpcomingPrediction {
+    /// Self-motion coordinate (rad), where the robot has one.
+    pub self_motion_coordinate: Option<f64>,
+    /// Joint vector (rad).
+    #[serde(with = "row_major")]
+    pub q: DVector<f64>,
+    /// Predicted Kx (N/m) with the joint stiffness of the comparison.
+    #[serde(with = "row_major")]
+    pub kx_predicted: DMatrix<f64>,
+}
+
+/// The comparison with the model over the postures so far.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct LiveIdentification {
+    /// Postures the identification is made from.
+    pub postures: usize,
+    /// Predictions, identification (with its identifiability) and optimum, as `analyze compare`.
+    pub comparison: Comparison,
+    /// The prediction along the self-motion through the last posture, where the postures still to
+    /// come lie.
+    pub upcoming: Vec<UpcomingPrediction>,
+}
+
+/// One thing `analyze live` reports: a line of its `--json`, which `acquire run` reads.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "event", rename_all = "snake_case")]
+pub enum LiveEvent {
+    /// A load's hold and the zero plateau after it have been seen: the operator may go on.
+    LoadDone {
+        /// The posture.
+        posture: usize,
+        /// The load step's label (`x+`).
+        label: String,
+        /// How long the force was held within 3 % of its level (s).
+        hold_s: f64,
+    },
+    /// A posture was fitted.
+    PostureFitted(Box<LivePosture>),
+    /// The comparison with the model was updated.
+    IdentificationUpdated(Box<LiveIdentification>),
+    /// A posture at the optimum (`--verify-from`) measured against the identification before it.
+    OptimumVerified(Box<VerifiedOptimum>),
+    /// Something the operator should know now.
+    Warning {
+        /// Posture concerned, if any.
+        posture: Option<usize>,
+        /// What is wrong and what to do.
+        message: String,
+    },
+}
+
 #[cfg(test)]
 mod tests {
     use nalgebra::{dmatrix, dvector};

@@ -74,7 +74,7 @@ fn start_controller(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Resu
     Ok(proc)
 }
 
-/// `acquire run` of the plan with timed loads.
+/// `acquire run` of the plan, with timed loads unless `extra` says otherwise.
 fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc> {
     let (domain, plan) = (domain.to_string(), plan.to_string_lossy().into_owned());
     let mut args = vec![
@@ -86,8 +86,6 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
         &domain,
         "--peer",
         "127.0.0.1",
-        "--loads",
-        "timed",
         "--max-speed",
         "1.0",
         // Two cores shared with the rest of the suite: a second of silence is not yet a dead driver.
@@ -96,6 +94,9 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
     ];
     if !extra.contains(&"--motoros2") && !extra.contains(&"--controller") {
         args.extend(["--controller", CONTROLLER]);
+    }
+    if !extra.contains(&"--loads") {
+        args.extend(["--loads", "timed"]);
     }
     args.extend_from_slice(extra);
     Proc::spawn_with_env(&bin("acquire")?, &args, &ENV)
@@ -439,5 +440,93 @@ fn a_controller_that_takes_trajectories_on_its_topic_is_driven_through_the_plan_
         log.join("\n")
     );
     ensure!(count("an empty trajectory: holding") == 1, "{}", log.join("\n"));
+    Ok(())
+}
+
+#[test]
+fn one_run_advances_each_load_when_the_live_analysis_has_seen_it_then_measures_the_optimum_it_identifies()
+-> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (rig, domain) = (rig("closed-loop-live"), 78);
+    let plan = plan(dir.path())?;
+    let controller = start_controller(&rig, domain, &plan, &[])?;
+    let domain_text = domain.to_string();
+    // `analyze live`, which the run starts, reads the rig's iceoryx2 services: the bridge fills them.
+    let mut bridge = Proc::spawn_with_env(
+        &bin("acquire")?,
+        &[
+            "ros2",
+            "--rig",
+            &rig,
+            "--robot",
+            ROBOT,
+            "--domain-id",
+            &domain_text,
+            "--peer",
+            "127.0.0.1",
+        ],
+        &ENV,
+    )?;
+    bridge.wait_line(Duration::from_secs(60), |l| l.starts_with("ros2: ROS 2 domain"))?;
+    let out = dir.path().join("run.mcap");
+    let recorder = start_recorder(&out, &rig, &["--robot", ROBOT])?;
+    let (status, stdout, stderr) =
+        start_run(&rig, domain, &plan, &["--loads", "live", "--verify-kxd", KXD])?.wait(WATCHDOG)?;
+    std::thread::sleep(Duration::from_millis(500));
+    recorder.signal("INT")?;
+    let (recorded, _, recorder_log) = recorder.wait(WATCHDOG)?;
+    bridge.signal("INT")?;
+    controller.signal("TERM")?;
+    let (_, _, controller_log) = controller.wait(WATCHDOG)?;
+    ensure!(status.success(), "run failed:\n{stdout}\n{}", stderr.join("\n"));
+    // Every load advanced on the live analysis' word: one "released" per load, none timed out.
+    let released = stderr
+        .iter()
+        .filter(|l| l.contains("hold it, then release it"))
+        .count();
+    ensure!(released == 6, "{released} live loads:\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("ran 3 postures with 6 loads"), "{stdout}");
+    let goals = controller_log
+        .iter()
+        .filter(|l| l.starts_with("following a goal"))
+        .count();
+    ensure!(goals == 3, "{goals} goals:\n{}", controller_log.join("\n"));
+    // The target: the Kx measured at the optimum within 1 % of its prediction.
+    let line = stdout
+        .lines()
+        .find(|l| l.starts_with("optimum:"))
+        .context("no optimum line")?;
+    eprintln!("{line}");
+    let apart: f64 = line
+        .split(" % apart")
+        .next()
+        .and_then(|head| head.rsplit(' ').next())
+        .context("no % apart")?
+        .parse()?;
+    ensure!(apart < 1.0, "{line}");
+    ensure!(line.contains("the prediction within the intervals"), "{line}");
+
+    // The recording, analysed afterwards: the optimum after the 2 planned postures, held out of the
+    // identification and verified against it, as the run did live.
+    ensure!(recorded.success(), "record failed:\n{}", recorder_log.join("\n"));
+    let compared = std::process::Command::new(bin("analyze")?)
+        .args(["compare", "--robot", ROBOT, "--identify", "--json", "--kxd", KXD])
+        .args(["--verify-from", "2"])
+        .arg(&out)
+        .output()?;
+    ensure!(
+        compared.status.success(),
+        "{}",
+        String::from_utf8_lossy(&compared.stderr)
+    );
+    let json: serde_json::Value = serde_json::from_slice(&compared.stdout)?;
+    ensure!(json["postures"].as_array().map(Vec::len) == Some(2), "{json}");
+    let error = json["optimum"]["verified"]["error_rel"]
+        .as_f64()
+        .context("error_rel")?;
+    ensure!(
+        (100.0 * error - apart).abs() < 0.05,
+        "offline {error}, live {apart} %"
+    );
     Ok(())
 }

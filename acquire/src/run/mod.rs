@@ -11,6 +11,7 @@
 //! rejected or aborted goal, a joint that leaves its tolerance of the planned posture, and joint
 //! states that stop arriving each stop the run with an event that says why, and an error (exit 1).
 
+mod analysis;
 mod path;
 mod rig;
 
@@ -22,6 +23,7 @@ use nalgebra::DVector;
 use nullstiff_model::{Robot, RobotDescription, RobotSpec};
 use nullstiff_schemas::dds::{Discovery, RequestReply};
 use nullstiff_schemas::plan::{Plan, PlannedLoad};
+use nullstiff_schemas::results::{LiveEvent, StiffnessOrigin, VerifiedOptimum};
 use nullstiff_schemas::trajectory::SUCCESSFUL;
 use ros2_client::action_msgs::GoalStatusEnum;
 
@@ -30,6 +32,7 @@ pub use path::{TimedPath, along_self_motion, check_limits, straight, timed};
 use crate::error::{AcquireError, Result, io_error};
 use crate::ros2::joints::JointMapping;
 use crate::stop::StopFlag;
+use analysis::LiveAnalysis;
 use rig::{Controller, Events, GoalState, JointWatch};
 
 /// How the run moves on from a load.
@@ -42,6 +45,9 @@ pub enum LoadAdvance {
     },
     /// When the operator presses Enter.
     Enter,
+    /// When the live analysis (`analyze live`, a child of the run) has seen the load's hold and the
+    /// zero plateau after it.
+    Live,
 }
 
 /// Where the run sends its trajectories.
@@ -96,6 +102,9 @@ pub struct RunOptions {
     pub wait_for_server: Duration,
     /// The controller is MotoROS2: put it in trajectory mode (`/start_traj_mode`) before the first goal.
     pub motoros2: bool,
+    /// After the plan: identify the joint stiffness live, move to the null-space optimum for this
+    /// desired TCP stiffness (`k1,k2` or rows `a,b;c,d`, N/m, as `analyze` takes it) and measure it.
+    pub verify_kxd: Option<String>,
 }
 
 impl RunOptions {
@@ -121,6 +130,7 @@ impl RunOptions {
             settle_s: 0.5,
             wait_for_server: Duration::from_secs(20),
             motoros2: false,
+            verify_kxd: None,
         }
     }
 }
@@ -128,22 +138,52 @@ impl RunOptions {
 /// What a finished run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RunReport {
-    /// Postures measured.
+    /// Postures measured, the optimum's included.
     pub postures: usize,
     /// Loads asked for.
     pub loads: usize,
     /// Seconds from the first goal to the last zero plateau.
     pub duration_s: f64,
+    /// With `--verify-kxd`: the Kx measured at the optimum against the prediction there.
+    pub verified: Option<VerifiedOptimum>,
 }
 
 impl RunReport {
-    /// The line `acquire run` prints.
+    /// The lines `acquire run` prints.
     pub fn print(&self, out: &mut dyn Write) -> std::io::Result<()> {
         writeln!(
             out,
             "ran {} postures with {} loads in {:.1} s",
             self.postures, self.loads, self.duration_s
-        )
+        )?;
+        if let Some(v) = &self.verified {
+            let entries = |m: &nalgebra::DMatrix<f64>, se: &nalgebra::DMatrix<f64>| {
+                let diagonal: Vec<String> = (0..m.nrows().min(m.ncols()))
+                    .map(|i| format!("{:.0} ± {:.0}", m[(i, i)], 1.96 * se[(i, i)]))
+                    .collect();
+                diagonal.join(", ")
+            };
+            writeln!(
+                out,
+                "optimum: Kx measured diag [{}] N/m, predicted [{}] N/m (95 % intervals): {:.2} % apart, \
+                 the prediction {} the intervals; {:.1} % from Kxd, Kxd {} the measured interval",
+                entries(&v.kx_measured, &v.kx_measured_stderr),
+                entries(&v.kx_predicted, &v.kx_predicted_stderr),
+                100.0 * v.error_rel,
+                if v.prediction_within_interval {
+                    "within"
+                } else {
+                    "outside"
+                },
+                100.0 * v.kxd_error_rel,
+                if v.kxd_within_interval {
+                    "within"
+                } else {
+                    "outside"
+                },
+            )?;
+        }
+        Ok(())
     }
 }
 
@@ -173,6 +213,11 @@ fn read_plan(path: &std::path::Path) -> Result<(Plan, Robot)> {
     Ok((plan, robot))
 }
 
+/// How long an operator may take over a load before the run gives up on it.
+const LIVE_LOAD_TIMEOUT: Duration = Duration::from_secs(600);
+/// How long the live analysis may take to fit a posture once it is over.
+const LIVE_FIT_TIMEOUT: Duration = Duration::from_secs(60);
+
 /// The prompt for a load: "apply +40 N along x".
 fn prompt(load: &PlannedLoad) -> String {
     let f = load.force_n;
@@ -192,6 +237,8 @@ struct Run<'a> {
     controller: Controller,
     /// The controller's names of the robot's joints, in the robot's order.
     driver_names: Vec<String>,
+    /// `analyze live` beside the run, for live loads and the optimum.
+    analysis: Option<LiveAnalysis>,
 }
 
 impl Run<'_> {
@@ -226,6 +273,50 @@ impl Run<'_> {
             }
         }
         Ok(q)
+    }
+
+    /// One posture: the move event (unless `move_note` is empty: sent already), the move, the zero
+    /// plateau and every load; the loads asked for.
+    fn measure(
+        &mut self,
+        index: usize,
+        path: &TimedPath,
+        hold: &DVector<f64>,
+        plan: &Plan,
+        move_note: &str,
+    ) -> Result<usize> {
+        let posture = index as i32;
+        if !move_note.is_empty() {
+            self.events.send(posture, "move", [0.0; 3], move_note)?;
+        }
+        eprintln!(
+            "posture {index}: moving ({:.1} s)",
+            path.due_s.last().copied().unwrap_or(0.0)
+        );
+        self.move_along(path)?;
+        self.events.send(posture, "zero", [0.0; 3], "")?;
+        self.watch(Duration::from_secs_f64(plan.timing.zero_s), hold)?;
+        for load in &plan.loads {
+            self.load(posture, load, plan, hold)?;
+        }
+        Ok(plan.loads.len())
+    }
+
+    /// Waits for the live analysis' event that `pick` takes, watching the joints (held at `hold`).
+    fn wait_for_live<T>(
+        &mut self,
+        timeout: Duration,
+        what: &str,
+        hold: Option<&DVector<f64>>,
+        pick: impl FnMut(LiveEvent) -> Option<T>,
+    ) -> Result<T> {
+        let mut analysis = self
+            .analysis
+            .take()
+            .ok_or_else(|| AcquireError::Run("no live analysis runs beside the run".into()))?;
+        let found = analysis.wait_for(timeout, what, || self.check(hold).map(drop), pick);
+        self.analysis = Some(analysis);
+        found
     }
 
     /// Moves along `path`: the goal, its result, then the joints settled at its end.
@@ -292,6 +383,28 @@ impl Run<'_> {
                 eprintln!("posture {posture}: {prompt} ({hold_s} s hold)");
                 self.watch(Duration::from_secs_f64(2.0 * timing.ramp_s + hold_s), hold)?;
             }
+            LoadAdvance::Live => {
+                eprintln!("posture {posture}: {prompt}, hold it, then release it");
+                let hold_s = self.wait_for_live(
+                    LIVE_LOAD_TIMEOUT,
+                    &format!("the hold of {} at posture {posture}", load.label),
+                    Some(hold),
+                    |event| match event {
+                        LiveEvent::LoadDone {
+                            posture: p,
+                            label,
+                            hold_s,
+                        } if p as i32 == posture && label == load.label => Some(hold_s),
+                        _ => None,
+                    },
+                )?;
+                if hold_s < 0.5 * timing.hold_s {
+                    eprintln!(
+                        "posture {posture}: the {} hold lasted {hold_s:.1} s, the plan asks for {} s",
+                        load.label, timing.hold_s
+                    );
+                }
+            }
             LoadAdvance::Enter => {
                 eprintln!("posture {posture}: {prompt}, hold it, release it, then press Enter");
                 let (tx, rx) = std::sync::mpsc::channel();
@@ -345,6 +458,7 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
         events,
         controller,
         driver_names: Vec::new(),
+        analysis: None,
     };
     // The robot's current state: its names must map onto the robot's joints.
     let started = Instant::now();
@@ -383,24 +497,68 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
             options.rig
         );
     }
+    if options.loads == LoadAdvance::Live || options.verify_kxd.is_some() {
+        run.analysis = Some(LiveAnalysis::start(
+            &options.rig,
+            &plan.robot,
+            plan.tip_link.as_deref(),
+            options.verify_kxd.as_deref(),
+            postures.len(),
+            LIVE_FIT_TIMEOUT,
+        )?);
+    }
     let t0 = Instant::now();
     let mut loads = 0;
+    let mut verified = None;
     let result = (|| -> Result<()> {
         for (p, (path, hold)) in paths.iter().zip(&postures).enumerate() {
-            let posture = p as i32;
-            run.events
-                .send(posture, "move", [0.0; 3], &format!("self-motion to posture {p}"))?;
-            eprintln!(
-                "posture {p}: moving ({:.1} s)",
-                path.due_s.last().copied().unwrap_or(0.0)
-            );
-            run.move_along(path)?;
-            run.events.send(posture, "zero", [0.0; 3], "")?;
-            run.watch(Duration::from_secs_f64(plan.timing.zero_s), hold)?;
-            for load in &plan.loads {
-                run.load(posture, load, &plan, hold)?;
-                loads += 1;
+            loads += run.measure(p, path, hold, &plan, &format!("self-motion to posture {p}"))?;
+        }
+        if options.verify_kxd.is_some() {
+            let n = postures.len();
+            let last = &postures[n - 1];
+            // The move event ends the last planned posture, which the live analysis then fits.
+            run.events.send(
+                n as i32,
+                "move",
+                [0.0; 3],
+                "self-motion to the null-space optimum for Kxd",
+            )?;
+            let optimum = run.wait_for_live(
+                LIVE_FIT_TIMEOUT,
+                "the identification from the planned postures",
+                Some(last),
+                |event| match event {
+                    LiveEvent::IdentificationUpdated(id) if id.postures == n => Some(id.comparison),
+                    _ => None,
+                },
+            )?;
+            if optimum.joint_stiffness.source != StiffnessOrigin::Identified {
+                return Err(AcquireError::Run(format!(
+                    "the joint stiffness could not be identified from the {n} planned postures, so \
+                     there is no optimum to measure: {}",
+                    optimum.warnings.join("; ")
+                )));
             }
+            let q_optimum = optimum
+                .optimum
+                .and_then(|o| o.optima.into_iter().find(|c| c.criterion == "mismatch"))
+                .map(|c| c.q)
+                .ok_or_else(|| AcquireError::Run("the live analysis found no optimum for Kxd".into()))?;
+            let points = along_self_motion(&robot, last, &q_optimum)?;
+            check_limits(&robot, &points, "the move to the optimum")?;
+            let path = timed(points, options.max_speed_rad_per_s);
+            let hold = path.points.last().cloned().unwrap_or(q_optimum);
+            loads += run.measure(n, &path, &hold, &plan, "")?;
+            run.events.send(-1, "end", [0.0; 3], "")?;
+            verified = Some(
+                run.wait_for_live(LIVE_FIT_TIMEOUT, "the optimum's fit", None, |event| match event {
+                    LiveEvent::OptimumVerified(v) => Some(*v),
+                    _ => None,
+                })?,
+            );
+        } else {
+            run.events.send(-1, "end", [0.0; 3], "")?;
         }
         Ok(())
     })();
@@ -412,8 +570,9 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
     }
     result?;
     Ok(RunReport {
-        postures: postures.len(),
+        postures: postures.len() + usize::from(verified.is_some()),
         loads,
         duration_s: t0.elapsed().as_secs_f64(),
+        verified,
     })
 }

@@ -64,6 +64,8 @@ pub struct LiveOptions {
     pub once: bool,
     /// Stop after this long.
     pub duration: Option<Duration>,
+    /// Postures from this index on measure the optimum (`--verify-from`).
+    pub verify_from: Option<usize>,
 }
 
 impl LiveOptions {
@@ -104,6 +106,7 @@ impl LiveOptions {
             output,
             once,
             duration,
+            verify_from: None,
         })
     }
 }
@@ -129,6 +132,7 @@ pub fn run(opts: &LiveOptions, out: &mut dyn Write) -> Result<()> {
         kxd: opts.kxd.clone(),
         target_rel_ci: opts.target_rel_ci,
         name: format!("live:{}", opts.rig),
+        verify_from: opts.verify_from,
     })?;
     // iceoryx2's warning that no config file exists is noise to an operator; IOX2_LOG_LEVEL still wins.
     iceoryx2::prelude::set_log_level_from_env_or(iceoryx2::prelude::LogLevel::Error);

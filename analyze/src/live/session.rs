@@ -22,10 +22,10 @@ use nullstiff_model::{Robot, SelfMotionOptions, continue_self_motion, self_motio
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::FileExtras;
 use nullstiff_schemas::results::{Comparison, FileFit};
+pub use nullstiff_schemas::results::{LiveEvent, LiveIdentification, LivePosture, UpcomingPrediction};
 use nullstiff_schemas::ros::AnyMessage;
-use serde::Serialize;
 
-use crate::analysis::{StiffnessSource, compare_fits, posture_warnings};
+use crate::analysis::{StiffnessSource, compare_fits, posture_warnings, verify_fit};
 use crate::compare::predict_series;
 use crate::fit::noise::variance_factor;
 use crate::fit::{PostureFit, fit_posture, task_components};
@@ -66,64 +66,63 @@ pub struct SessionOptions {
     pub target_rel_ci: Option<f64>,
     /// The name of the live source in results (`live:<rig>`).
     pub name: String,
+    /// Postures from this index on measure the optimum: they are verified against the identification
+    /// from the postures before them, and not identified from.
+    pub verify_from: Option<usize>,
 }
 
-/// A fitted posture, as the live view reports it.
-#[derive(Debug, Clone, Serialize)]
-pub struct LivePosture {
-    /// The fit, exactly as `analyze fit` gives it on the recording.
-    #[serde(flatten)]
-    pub fit: PostureFit,
-    /// What the fit warns about (the file's rules).
-    pub posture_warnings: Vec<String>,
-    /// How it was segmented: `events` or `automatic`.
-    pub segmentation: &'static str,
-    /// Stamp of the end of its last zero plateau (ns).
-    pub closed_at_ns: i64,
-    /// From the arrival of the sample that ended the posture to this result (ms).
-    pub latency_ms: f64,
+/// How long the force must stay off after a load before the load counts as done (its zero plateau).
+const ZERO_AFTER_NS: i64 = 500_000_000;
+
+/// The load an event asked for, watched until its hold and the zero plateau after it are seen.
+#[derive(Debug, Clone)]
+struct LoadWatch {
+    posture: usize,
+    label: String,
+    /// The event's commanded force (N); 0 when it gave none.
+    commanded_n: f64,
+    peak_n: f64,
+    /// The level of the hold so far (N), and the time the force has spent within 3 % of it (ns).
+    hold_level_n: f64,
+    held_ns: i64,
+    last_ns: Option<i64>,
+    loaded: bool,
+    /// Since when the force has been off again, after the load.
+    off_since_ns: Option<i64>,
 }
 
-/// The predicted Kx at a point of the self-motion.
-#[derive(Debug, Clone, Serialize)]
-pub struct UpcomingPrediction {
-    /// Self-motion coordinate (rad), where the robot has one.
-    pub self_motion_coordinate: Option<f64>,
-    /// Joint vector (rad).
-    #[serde(with = "nullstiff_schemas::results::row_major")]
-    pub q: DVector<f64>,
-    /// Predicted Kx (N/m) with the joint stiffness of the comparison.
-    #[serde(with = "nullstiff_schemas::results::row_major")]
-    pub kx_predicted: DMatrix<f64>,
-}
-
-/// The comparison with the model over the postures so far.
-#[derive(Debug, Clone, Serialize)]
-pub struct LiveIdentification {
-    /// Postures fitted so far.
-    pub postures: usize,
-    /// Predictions, identification (with its identifiability) and optimum, as `analyze compare`.
-    pub comparison: Comparison,
-    /// The prediction along the self-motion through the last posture, where the postures still to
-    /// come lie.
-    pub upcoming: Vec<UpcomingPrediction>,
-}
-
-/// One thing the live view reports.
-#[derive(Debug, Clone, Serialize)]
-#[serde(tag = "event", rename_all = "snake_case")]
-pub enum LiveEvent {
-    /// A posture was fitted.
-    PostureFitted(Box<LivePosture>),
-    /// The comparison with the model was updated.
-    IdentificationUpdated(Box<LiveIdentification>),
-    /// Something the operator should know now.
-    Warning {
-        /// Posture concerned, if any.
-        posture: Option<usize>,
-        /// What is wrong and what to do.
-        message: String,
-    },
+impl LoadWatch {
+    /// One force sample; whether the load is done.
+    fn force(&mut self, magnitude_n: f64, t_ns: i64) -> bool {
+        self.peak_n = self.peak_n.max(magnitude_n);
+        let dt = self.last_ns.map_or(0, |last| t_ns.saturating_sub(last).max(0));
+        self.last_ns = Some(t_ns);
+        let reference = if self.commanded_n > 0.0 {
+            self.commanded_n
+        } else {
+            self.peak_n
+        };
+        // The hysteresis of the automatic segmentation: on above 15 %, off below 5 % of the peak.
+        if !self.loaded {
+            self.loaded = magnitude_n > 0.15 * reference && magnitude_n > 1.0;
+            return false;
+        }
+        // The hold is the time within 3 % of a level the force then stays under: a force still
+        // rising (the ramp) raises the level and starts the count again.
+        if magnitude_n * 0.97 > self.hold_level_n {
+            self.hold_level_n = magnitude_n;
+            self.held_ns = 0;
+        } else if magnitude_n >= 0.97 * self.hold_level_n {
+            self.held_ns += dt;
+        }
+        if magnitude_n < 0.05 * self.peak_n {
+            let since = *self.off_since_ns.get_or_insert(t_ns);
+            t_ns.saturating_sub(since) >= ZERO_AFTER_NS
+        } else {
+            self.off_since_ns = None;
+            false
+        }
+    }
 }
 
 /// One received message, with the time the analysis orders it by.
@@ -296,6 +295,8 @@ pub struct Session {
     hold: Vec<f64>,
     zero: Vec<Vector3<f64>>,
     load_label: String,
+    /// The load the last event asked for (event segmentation).
+    watch: Option<LoadWatch>,
     step: Step,
     traces: Traces,
 }
@@ -339,6 +340,7 @@ impl Session {
             hold: Vec::new(),
             zero: Vec::new(),
             load_label: String::new(),
+            watch: None,
             step: Step::default(),
             traces: Traces::default(),
             opts,
@@ -400,6 +402,22 @@ impl Session {
         match &message {
             AnyMessage::Event(e) => {
                 let (posture, label) = (e.posture_index, e.load_step.clone());
+                let f = &e.commanded_force;
+                let commanded_n = Vector3::new(f.x, f.y, f.z).norm();
+                self.watch = usize::try_from(posture)
+                    .ok()
+                    .filter(|_| !matches!(label.as_str(), "" | "zero" | "move" | "stopped" | "end"))
+                    .map(|posture| LoadWatch {
+                        posture,
+                        label: label.clone(),
+                        commanded_n: if commanded_n.is_finite() { commanded_n } else { 0.0 },
+                        peak_n: 0.0,
+                        hold_level_n: 0.0,
+                        held_ns: 0,
+                        last_ns: None,
+                        loaded: false,
+                        off_since_ns: None,
+                    });
                 let entry = Entry {
                     t_ns,
                     log_ns,
@@ -562,6 +580,18 @@ impl Session {
             self.traces.force.pop_front();
         }
         if self.with_events {
+            if let Some(watch) = &mut self.watch
+                && watch.force(magnitude, t_ns)
+            {
+                let (posture, label, hold_s) =
+                    (watch.posture, watch.label.clone(), watch.held_ns as f64 * 1e-9);
+                self.watch = None;
+                self.events.push(LiveEvent::LoadDone {
+                    posture,
+                    label,
+                    hold_s,
+                });
+            }
             return;
         }
         // Without events the step is the force's: the file's hysteresis thresholds on the peak so far.
@@ -807,7 +837,7 @@ impl Session {
                 let posture = LivePosture {
                     fit,
                     posture_warnings,
-                    segmentation: if self.with_events { "events" } else { "automatic" },
+                    segmentation: if self.with_events { "events" } else { "automatic" }.into(),
                     closed_at_ns: closing.end_ns.unwrap_or(self.latest_ns[0]),
                     // Wall time, whatever clock the waits run on: the fit's own time counts.
                     latency_ms: Instant::now()
@@ -815,9 +845,15 @@ impl Session {
                         .as_secs_f64()
                         * 1e3,
                 };
-                self.fitted.push(posture.clone());
-                self.events.push(LiveEvent::PostureFitted(Box::new(posture)));
-                self.update_identification();
+                let verifies = self.opts.verify_from.is_some_and(|from| index >= from);
+                self.events
+                    .push(LiveEvent::PostureFitted(Box::new(posture.clone())));
+                if verifies {
+                    self.verify(&posture.fit);
+                } else {
+                    self.fitted.push(posture);
+                    self.update_identification();
+                }
             }
             Err(e) => self.warn(Some(index), format!("posture {index} could not be fitted: {e}")),
         }
@@ -909,6 +945,23 @@ impl Session {
         self.identification = Some(identification);
     }
 
+    /// A posture at the optimum against the identification so far.
+    fn verify(&mut self, fit: &PostureFit) {
+        let Some(identification) = &self.identification else {
+            return self.warn(
+                Some(fit.index),
+                format!(
+                    "posture {}: no identification to verify the optimum against",
+                    fit.index
+                ),
+            );
+        };
+        match verify_fit(&self.opts.robot, &identification.comparison, fit, &self.opts.name) {
+            Ok(verified) => self.events.push(LiveEvent::OptimumVerified(Box::new(verified))),
+            Err(e) => self.warn(Some(fit.index), format!("posture {}: {e}", fit.index)),
+        }
+    }
+
     /// The prediction along the self-motion through the last posture.
     fn upcoming(&self, comparison: &Comparison) -> Option<Vec<UpcomingPrediction>> {
         let robot = &self.opts.robot;
@@ -964,6 +1017,48 @@ pub fn relative_half_width(fit: &PostureFit) -> f64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_load_is_done_once_its_hold_is_over_and_the_force_has_been_off_for_the_zero_plateau() {
+        let mut watch = LoadWatch {
+            posture: 0,
+            label: "x+".into(),
+            commanded_n: 40.0,
+            peak_n: 0.0,
+            hold_level_n: 0.0,
+            held_ns: 0,
+            last_ns: None,
+            loaded: false,
+            off_since_ns: None,
+        };
+        // 1 kHz: 0.5 s before the push, a 0.3 s ramp up, a 1.2 s hold, 0.3 s down, then zero.
+        let force = |t: f64| match t {
+            t if t < 0.5 => 0.0,
+            t if t < 0.8 => 40.0 * (t - 0.5) / 0.3,
+            t if t < 2.0 => 40.0,
+            t if t < 2.3 => 40.0 * (2.3 - t) / 0.3,
+            _ => 0.0,
+        };
+        let done_at = (0..5000)
+            .map(|i| i as f64 * 1e-3)
+            .find(|&t| watch.force(force(t) + 0.05 * (t * 7e3).sin(), (t * 1e9) as i64));
+        let done_at = done_at.expect("the load was never done");
+        // Off below 5 % of the peak from about 2.285 s, then the 0.5 s zero plateau.
+        assert!((2.75..2.85).contains(&done_at), "done at {done_at} s");
+        let hold_s = watch.held_ns as f64 * 1e-9;
+        assert!((1.2..1.3).contains(&hold_s), "held {hold_s} s");
+        // A force that never comes back down is never done.
+        let mut stuck = LoadWatch {
+            loaded: false,
+            peak_n: 0.0,
+            hold_level_n: 0.0,
+            last_ns: None,
+            held_ns: 0,
+            off_since_ns: None,
+            ..watch
+        };
+        assert!(!(0..3000).any(|i| stuck.force(40.0, i * 1_000_000)));
+    }
 
     #[test]
     fn the_joint_steps_kept_for_the_motion_threshold_are_bounded_and_keep_its_median() {

@@ -458,6 +458,12 @@ impl Lines {
                 }
             }
             LiveEvent::IdentificationUpdated(id) => writeln!(out, "model: {}", identification_text(id))?,
+            LiveEvent::LoadDone {
+                posture,
+                label,
+                hold_s,
+            } => writeln!(out, "posture {posture} {label}: held {hold_s:.1} s, released")?,
+            LiveEvent::OptimumVerified(v) => writeln!(out, "optimum: {}", verified_text(v))?,
             LiveEvent::Warning { message, .. } => writeln!(out, "warning: {message}")?,
         }
         Ok(())
@@ -475,4 +481,20 @@ impl Lines {
         }
         Ok(())
     }
+}
+
+/// The optimum measured against its prediction, in a line.
+pub fn verified_text(v: &nullstiff_schemas::results::VerifiedOptimum) -> String {
+    format!(
+        "Kx measured diag {} N/m, predicted {} N/m: {:.2} % apart ({} the 95 % intervals), {:.1} % from Kxd",
+        diagonal(&v.kx_measured),
+        diagonal(&v.kx_predicted),
+        100.0 * v.error_rel,
+        if v.prediction_within_interval {
+            "within"
+        } else {
+            "outside"
+        },
+        100.0 * v.kxd_error_rel
+    )
 }
