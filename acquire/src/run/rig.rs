@@ -288,7 +288,7 @@ impl Controller {
         } else {
             Err(AcquireError::Run(format!(
                 "no FollowJointTrajectory server at {} after {:.0} s: is the controller active, and \
-                 is --controller (or --rmw) right?",
+                 is --controller right?",
                 self.action,
                 timeout.as_secs_f64()
             )))
@@ -330,8 +330,12 @@ impl Controller {
                 break response;
             }
             if started.elapsed() > GOAL_RESPONSE_TIMEOUT {
+                // Both mappings use the same topics and types: a server on the other mapping is
+                // found, but cannot read our requests (Cyclone DDS drops them) or we its replies.
+                // A wrong --rmw shows only here.
                 return Err(AcquireError::Run(format!(
-                    "{} did not answer the goal within {:.0} s",
+                    "{} did not answer the goal within {:.0} s: does --rmw name the controller's rmw \
+                     (fastdds or cyclonedds)?",
                     self.action,
                     GOAL_RESPONSE_TIMEOUT.as_secs_f64()
                 )));
