@@ -2,7 +2,8 @@
 //! (`datasets publish --ros2 --controller`, which applies each load the run asks for) over real DDS on
 //! loopback, while `acquire ros2` bridges its topics and `acquire record` records → `analyze compare
 //! --identify`. And the run's safety stops: joint names that do not match, Ctrl-C/SIGTERM during a
-//! move, joint states that stop arriving.
+//! move, joint states that stop arriving. And `--rmw cyclonedds` against a controller on Cyclone DDS
+//! (its Python binding) that serves the action as rmw_cyclonedds maps it.
 //!
 //! Each test has its own ROS 2 domain, `ROS_LOCALHOST_ONLY=1` and the static peer 127.0.0.1, as the
 //! bridge's tests do.
@@ -22,20 +23,21 @@ const KXD: &str = "200000,100000";
 
 /// `analyze plan` of two postures with short holds into `dir/plan.toml`.
 fn plan(dir: &Path) -> Result<std::path::PathBuf> {
+    plan_of(
+        dir,
+        &[
+            "--loads", "x+,y+", "--hold-s", "1.2", "--ramp-s", "0.3", "--zero-s", "0.8",
+        ],
+    )
+}
+
+/// `analyze plan` of two postures with `loads_and_timing` into `dir/plan.toml`.
+fn plan_of(dir: &Path, loads_and_timing: &[&str]) -> Result<std::path::PathBuf> {
     let path = dir.join("plan.toml");
     let out = std::process::Command::new(bin("analyze")?)
-        .args([
-            "plan",
-            "--robot",
-            ROBOT,
-            "--at",
-            "0.55,0.25",
-            "--postures",
-            "2",
-            "--loads",
-            "x+,y+",
-        ])
-        .args(["--hold-s", "1.2", "--ramp-s", "0.3", "--zero-s", "0.8", "--out"])
+        .args(["plan", "--robot", ROBOT, "--at", "0.55,0.25", "--postures", "2"])
+        .args(loads_and_timing)
+        .arg("--out")
         .arg(&path)
         .output()?;
     ensure!(
@@ -88,12 +90,13 @@ fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc
         "127.0.0.1",
         "--loads",
         "timed",
-        "--max-speed",
-        "1.0",
         // Two cores shared with the rest of the suite: a second of silence is not yet a dead driver.
         "--stale-s",
         "3",
     ];
+    if !extra.contains(&"--max-speed") {
+        args.extend(["--max-speed", "1.0"]);
+    }
     if !extra.contains(&"--motoros2") && !extra.contains(&"--controller") {
         args.extend(["--controller", CONTROLLER]);
     }
@@ -405,6 +408,112 @@ fn a_plan_outside_the_joint_limits_is_refused_before_any_connection() -> Result<
     ensure!(
         all.contains("posture 1 of the plan") && all.contains("nothing was sent"),
         "{all}"
+    );
+    Ok(())
+}
+
+/// The interop test's controller: a Cyclone DDS node (the Python binding, in the test venv) serving
+/// the action as a ROS 2 node on rmw_cyclonedds does, each request and reply behind its request
+/// header (`tests/cyclone/trajectory_server.py`), its arm starting at `q0`.
+fn start_cyclone_controller(domain: u16, q0: &[f64]) -> Result<Proc> {
+    let python = nullstiff_e2e::python::venv(Path::new(env!("CARGO_TARGET_TMPDIR")))?;
+    let here = Path::new(env!("CARGO_MANIFEST_DIR")).join("cyclone");
+    let uri = format!("file://{}", here.join("loopback.xml").display());
+    let robot = nullstiff_model::Robot::preset(ROBOT)?;
+    let names: Vec<&str> = robot.joints().iter().map(|j| j.name.as_str()).collect();
+    let q0: Vec<String> = q0.iter().map(f64::to_string).collect();
+    let mut proc = Proc::spawn_with_env(
+        &python,
+        &[
+            &here.join("trajectory_server.py").to_string_lossy(),
+            &domain.to_string(),
+            CONTROLLER,
+            &names.join(","),
+            &q0.join(","),
+        ],
+        &[("CYCLONEDDS_URI", &uri)],
+    )?;
+    proc.wait_line(Duration::from_secs(60), |l| l.contains("serving"))?;
+    Ok(proc)
+}
+
+#[test]
+fn a_cyclone_dds_controller_is_driven_with_rmw_cyclonedds_and_not_with_fastdds() -> Result<()> {
+    let dir = tempfile::tempdir()?;
+    let (rig, domain) = (rig("closed-loop-cyclone"), 74);
+    let plan = plan_of(
+        dir.path(),
+        &[
+            "--loads", "x+", "--hold-s", "0.2", "--ramp-s", "0.1", "--zero-s", "0.2",
+        ],
+    )?;
+    let planned =
+        nullstiff_schemas::plan::Plan::parse(&std::fs::read_to_string(&plan)?).map_err(anyhow::Error::msg)?;
+    // The arm starts a little off the first posture: the first goal moves it there.
+    let q0: Vec<f64> = planned.postures[0].q.iter().map(|q| q + 0.05).collect();
+    let cyclone = ["--rmw", "cyclonedds", "--max-speed", "3"];
+
+    let controller = start_cyclone_controller(domain, &q0)?;
+    // SIGTERM during the move to the second posture: the cancel's reply is matched to its request.
+    let mut run = start_run(&rig, domain, &plan, &cyclone)?;
+    run.wait_line(WATCHDOG, |l| l.starts_with("posture 1: moving"))?;
+    std::thread::sleep(Duration::from_millis(300));
+    run.signal("TERM")?;
+    let (status, _, stderr) = run.wait(WATCHDOG)?;
+    let all = stderr.join("\n");
+    ensure!(
+        status.code() == Some(1) && all.contains("stopped by sigterm"),
+        "{status}: {all}"
+    );
+    ensure!(!all.contains("did not confirm the cancel"), "{all}");
+
+    // The whole plan, from where the cancel left the arm.
+    let started = std::time::Instant::now();
+    let (status, stdout, stderr) = start_run(&rig, domain, &plan, &cyclone)?.wait(WATCHDOG)?;
+    let ran = started.elapsed();
+    ensure!(status.success(), "run failed:\n{stdout}\n{}", stderr.join("\n"));
+    ensure!(stdout.contains("ran 2 postures with 2 loads"), "{stdout}");
+
+    // The Fast DDS mapping finds the same topics, but its requests lack rmw_cyclonedds's request
+    // header: Cyclone DDS cannot read them, and no goal gets through.
+    let started = std::time::Instant::now();
+    let (status, _, stderr) = start_run(&rig, domain, &plan, &["--rmw", "fastdds"])?.wait(WATCHDOG)?;
+    let failed_after = started.elapsed();
+    ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
+    let all = stderr.join("\n");
+    ensure!(
+        all.contains("did not answer the goal") && all.contains("--rmw"),
+        "{all}"
+    );
+    ensure!(
+        failed_after < Duration::from_secs(20),
+        "failed after {failed_after:?}: {all}"
+    );
+
+    controller.signal("TERM")?;
+    let (status, server_out, server_log) = controller.wait(WATCHDOG)?;
+    eprintln!("cyclonedds run {ran:?}, fastdds run failed after {failed_after:?}");
+    ensure!(status.success(), "{status}: {}", server_log.join("\n"));
+    // One goal per posture of each run (the server takes only goals for its joints, with points), the
+    // first run's second one cancelled; Cyclone DDS dropped the Fast DDS run's request.
+    let goals: Vec<&str> = server_out.lines().filter(|l| l.starts_with("GOAL ")).collect();
+    let cancels: Vec<&str> = server_out.lines().filter(|l| l.starts_with("CANCEL ")).collect();
+    ensure!(
+        goals.len() == 2 * planned.postures.len() && cancels == ["CANCEL 2"],
+        "{goals:?}:\n{server_out}\n{}",
+        server_log.join("\n")
+    );
+    // The arm ended at the last posture.
+    let last = server_out
+        .lines()
+        .find_map(|l| l.strip_prefix("FINAL "))
+        .context("no FINAL line")?;
+    let q: Vec<f64> = last.split(',').map(str::parse).collect::<Result<_, _>>()?;
+    let want = &planned.postures.last().context("no posture")?.q;
+    let off = q.iter().zip(want).map(|(a, b)| (a - b).abs()).fold(0.0, f64::max);
+    ensure!(
+        q.len() == want.len() && off < 1e-6,
+        "the arm is at {q:?}, {off} rad from {want:?}"
     );
     Ok(())
 }
