@@ -250,6 +250,8 @@ pub const START_TRAJ_MODE: (&str, &str) = ("motoros2_interfaces", "StartTrajMode
 pub const FOLLOW_JOINT_TRAJECTORY: (&str, &str) = ("control_msgs", "FollowJointTrajectory");
 /// The message of a controller's bare trajectory topic (`~/joint_trajectory`, `--topic-only`).
 pub const JOINT_TRAJECTORY: (&str, &str) = ("trajectory_msgs", "JointTrajectory");
+/// [`JOINT_TRAJECTORY`] as a ROS 2 type name.
+pub const JOINT_TRAJECTORY_TYPE: &str = "trajectory_msgs/msg/JointTrajectory";
 
 #[cfg(feature = "dds")]
 mod message {

@@ -448,7 +448,7 @@ pub fn run_plan(options: &RunOptions, stop: &StopFlag) -> Result<RunReport> {
     let joints = JointWatch::open(&node, &options.joint_states_topic, mapping)?;
     let controller = match &options.controller {
         TrajectoryInput::Action(action) => Controller::open(&mut node, action, options.request_reply)?,
-        TrajectoryInput::Topic(topic) => Controller::open_topic(&mut node, topic)?,
+        TrajectoryInput::Topic(topic) => Controller::open_topic(&node, topic)?,
     };
     let events = Events::open(&options.rig)?;
     let mut run = Run {

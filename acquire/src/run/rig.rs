@@ -14,15 +14,16 @@ use nullstiff_schemas::live::{FixedString, TrialEventSample};
 use nullstiff_schemas::ros::{self, JointState, RosMessage};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
 use nullstiff_schemas::trajectory::{
-    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult, JointTrajectory,
-    JointTrajectoryPoint, MOTION_READY, RosDuration, StartTrajModeRequest, StartTrajModeResponse,
+    FollowJointTrajectoryFeedback, FollowJointTrajectoryGoal, FollowJointTrajectoryResult,
+    JOINT_TRAJECTORY_TYPE, JointTrajectory, JointTrajectoryPoint, MOTION_READY, RosDuration,
+    StartTrajModeRequest, StartTrajModeResponse,
 };
 use nullstiff_schemas::{Role, live::now_ns};
 use ros2_client::action::{ActionClient, GoalId};
 use ros2_client::action_msgs::GoalStatusEnum;
 use ros2_client::service::RmwRequestId;
-use rustdds::TopicKind;
 use rustdds::no_key::SimpleDataReader;
+use rustdds::{DataWriterStatus, StatusEvented, TopicKind};
 
 use super::path::TimedPath;
 use crate::error::{AcquireError, Result, ipc_error};
@@ -234,6 +235,8 @@ pub(crate) fn start_traj_mode(node: &mut RosNode, mapping: RequestReply, timeout
     Err(AcquireError::Run(format!("{name} did not answer within 5 s")))
 }
 
+type TrajectoryWriter = rustdds::no_key::DataWriterCdr<JointTrajectory>;
+
 type TrajectoryClient =
     ActionClient<FollowJointTrajectoryGoal, FollowJointTrajectoryResult, FollowJointTrajectoryFeedback>;
 
@@ -261,7 +264,7 @@ enum Link {
     /// Its `FollowJointTrajectory` action.
     Action(Box<TrajectoryClient>),
     /// Its `~/joint_trajectory` topic (`--topic-only`).
-    Topic(Box<ros2_client::Publisher<JointTrajectory>>),
+    Topic(Box<TrajectoryWriter>),
 }
 
 /// The controller, by its action or its trajectory topic.
@@ -292,21 +295,41 @@ impl Controller {
     }
 
     /// A controller that takes `trajectory_msgs/JointTrajectory` on `topic`, as ros2_control's joint
-    /// trajectory controller does on `~/joint_trajectory`.
-    pub(crate) fn open_topic(node: &mut RosNode, topic: &str) -> Result<Self> {
-        let qos = ros2_client::QosProfile::from(&dds::qos(Reliability::Reliable, 10));
-        let dds_topic = node
-            .node
-            .create_topic(&dds::ros_name(topic)?, dds::joint_trajectory_type(), &qos)
+    /// trajectory controller does on `~/joint_trajectory`. A plain RustDDS writer: a trajectory is
+    /// waited on until the controller has it, the hold sent on Ctrl-C above all.
+    pub(crate) fn open_topic(node: &RosNode, topic: &str) -> Result<Self> {
+        let participant = node.participant();
+        let qos = dds::qos(Reliability::Reliable, 10);
+        let dds_topic = participant
+            .create_topic(
+                dds::topic_name(topic)?,
+                dds::type_name(JOINT_TRAJECTORY_TYPE)?,
+                &qos,
+                TopicKind::NoKey,
+            )
             .map_err(|e| dds_error(format!("create topic {topic}"), e))?;
-        let publisher = node
-            .node
-            .create_publisher(&dds_topic, None)
-            .map_err(|e| dds_error(format!("create a publisher on {topic}"), e))?;
+        let writer = participant
+            .create_publisher(&qos)
+            .and_then(|p| p.create_datawriter_no_key_cdr::<JointTrajectory>(&dds_topic, Some(qos)))
+            .map_err(|e| dds_error(format!("create a writer on {topic}"), e))?;
         Ok(Self {
-            link: Link::Topic(Box::new(publisher)),
+            link: Link::Topic(Box::new(writer)),
             name: topic.to_owned(),
         })
+    }
+
+    /// Writes a trajectory on the topic and waits until the controller has acknowledged it.
+    fn publish(&self, writer: &TrajectoryWriter, trajectory: JointTrajectory) -> Result<()> {
+        writer
+            .write(trajectory, None)
+            .map_err(|e| dds_error(format!("publish on {}", self.name), e))?;
+        match writer.wait_for_acknowledgments(Duration::from_secs(2)) {
+            Ok(true) => Ok(()),
+            _ => Err(AcquireError::Run(format!(
+                "the controller did not acknowledge the trajectory on {} within 2 s",
+                self.name
+            ))),
+        }
     }
 
     /// Waits until the action's goal and result services, or the topic's subscriber, are matched,
@@ -317,7 +340,19 @@ impl Controller {
                 client.goal_client().wait_for_service(&node.node).await;
                 client.result_client().wait_for_service(&node.node).await;
             }),
-            Link::Topic(publisher) => within(timeout, publisher.wait_for_subscription(&node.node)),
+            Link::Topic(writer) => {
+                let until = Instant::now() + timeout;
+                let mut matched = 0;
+                while matched == 0 && Instant::now() < until {
+                    while let Some(status) = writer.try_recv_status() {
+                        if let DataWriterStatus::PublicationMatched { current, .. } = status {
+                            matched = current.count();
+                        }
+                    }
+                    std::thread::sleep(Duration::from_millis(20));
+                }
+                matched > 0
+            }
         };
         if matched {
             return Ok(());
@@ -327,8 +362,7 @@ impl Controller {
             Link::Topic(_) => "subscriber of the trajectory topic",
         };
         Err(AcquireError::Run(format!(
-            "no {what} at {} after {:.0} s: is the controller active, and is --controller (or --rmw) \
-             right?",
+            "no {what} at {} after {:.0} s: is the controller active, and is --controller right?",
             self.name,
             timeout.as_secs_f64()
         )))
@@ -353,10 +387,8 @@ impl Controller {
         };
         let client = match &self.link {
             Link::Action(client) => client,
-            Link::Topic(publisher) => {
-                publisher
-                    .publish(trajectory)
-                    .map_err(|e| dds_error(format!("publish on {}", self.name), e))?;
+            Link::Topic(writer) => {
+                self.publish(writer, trajectory)?;
                 let duration_s = path.due_s.last().copied().unwrap_or(0.0);
                 return Ok(RunningGoal::Topic {
                     due: Instant::now() + Duration::from_secs_f64(duration_s),
@@ -380,8 +412,12 @@ impl Controller {
                 break response;
             }
             if started.elapsed() > GOAL_RESPONSE_TIMEOUT {
+                // Both mappings use the same topics and types: a server on the other mapping is
+                // found, but cannot read our requests (Cyclone DDS drops them) or we its replies.
+                // A wrong --rmw shows only here.
                 return Err(AcquireError::Run(format!(
-                    "{} did not answer the goal within {:.0} s",
+                    "{} did not answer the goal within {:.0} s: does --rmw name the controller's rmw \
+                     (fastdds or cyclonedds)?",
                     self.name,
                     GOAL_RESPONSE_TIMEOUT.as_secs_f64()
                 )));
@@ -423,18 +459,14 @@ impl Controller {
     pub(crate) fn cancel(&self, goal: &RunningGoal) -> Result<()> {
         let (client, id) = match (&self.link, goal) {
             (Link::Action(client), RunningGoal::Action { id, .. }) => (client, *id),
-            (Link::Topic(publisher), _) => {
-                return publisher
-                    .publish(JointTrajectory::default())
-                    .map_err(|e| dds_error(format!("publish on {}", self.name), e));
-            }
+            (Link::Topic(writer), _) => return self.publish(writer, JointTrajectory::default()),
             (Link::Action(_), RunningGoal::Topic { .. }) => return Ok(()),
         };
         let request = client
             .cancel_goal(id)
             .map_err(|e| dds_error("cancel the goal", e))?;
         let started = Instant::now();
-        while started.elapsed() < Duration::from_secs(2) {
+        while started.elapsed() < GOAL_RESPONSE_TIMEOUT {
             if client
                 .receive_cancel_response(request)
                 .map_err(|e| dds_error("receive the cancel response", e))?
