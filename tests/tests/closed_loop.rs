@@ -602,14 +602,15 @@ fn a_cyclone_dds_controller_is_driven_with_rmw_cyclonedds_and_not_with_fastdds()
     ensure!(stdout.contains("ran 2 postures with 2 loads"), "{stdout}");
 
     // The Fast DDS mapping finds the same topics, but its requests lack rmw_cyclonedds's request
-    // header: Cyclone DDS cannot read them, and no goal gets through.
+    // header: no goal gets through.
     let started = std::time::Instant::now();
     let (status, _, stderr) = start_run(&rig, domain, &plan, &["--rmw", "fastdds"])?.wait(WATCHDOG)?;
     let failed_after = started.elapsed();
     ensure!(status.code() == Some(1), "{status}: {}", stderr.join("\n"));
     let all = stderr.join("\n");
+    // Cyclone DDS drops the request, or its reply reaches us in a layout we cannot read.
     ensure!(
-        all.contains("did not answer the goal") && all.contains("--rmw"),
+        (all.contains("did not answer the goal") || all.contains("cannot read")) && all.contains("--rmw"),
         "{all}"
     );
     ensure!(

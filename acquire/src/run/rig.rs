@@ -405,10 +405,14 @@ impl Controller {
             .map_err(|e| dds_error(format!("send a goal to {}", self.name), e))?;
         let started = Instant::now();
         let response = loop {
-            if let Some(response) = client
-                .receive_goal_response(request)
-                .map_err(|e| dds_error("receive the goal response", e))?
-            {
+            // A reply in the other mapping's layout does not decode: the same question as silence.
+            if let Some(response) = client.receive_goal_response(request).map_err(|e| {
+                AcquireError::Run(format!(
+                    "{} answered the goal in a form this client cannot read ({e:?}): does --rmw name \
+                     the controller's rmw (fastdds or cyclonedds)?",
+                    self.name
+                ))
+            })? {
                 break response;
             }
             if started.elapsed() > GOAL_RESPONSE_TIMEOUT {
