@@ -76,6 +76,25 @@ fn start_controller(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Resu
     Ok(proc)
 }
 
+/// `acquire ros2` of the simulated rig's topics onto its services, started when it says so.
+fn start_bridge(rig: &str, domain: u16) -> Result<Proc> {
+    let domain = domain.to_string();
+    let args = [
+        "ros2",
+        "--rig",
+        rig,
+        "--robot",
+        ROBOT,
+        "--domain-id",
+        &domain,
+        "--peer",
+        "127.0.0.1",
+    ];
+    let mut bridge = Proc::spawn_with_env(&bin("acquire")?, &args, &ENV)?;
+    bridge.wait_line(Duration::from_secs(60), |l| l.starts_with("ros2: ROS 2 domain"))?;
+    Ok(bridge)
+}
+
 /// `acquire run` of the plan, with timed loads unless `extra` says otherwise.
 fn start_run(rig: &str, domain: u16, plan: &Path, extra: &[&str]) -> Result<Proc> {
     let (domain, plan) = (domain.to_string(), plan.to_string_lossy().into_owned());
@@ -111,23 +130,7 @@ fn a_planned_trial_runs_itself_over_ros2_and_its_recording_identifies_the_joints
     let (rig, domain) = (rig("closed-loop"), 71);
     let plan = plan(dir.path())?;
     let controller = start_controller(&rig, domain, &plan, &[])?;
-    let domain_text = domain.to_string();
-    let mut bridge = Proc::spawn_with_env(
-        &bin("acquire")?,
-        &[
-            "ros2",
-            "--rig",
-            &rig,
-            "--robot",
-            ROBOT,
-            "--domain-id",
-            &domain_text,
-            "--peer",
-            "127.0.0.1",
-        ],
-        &ENV,
-    )?;
-    bridge.wait_line(Duration::from_secs(60), |l| l.starts_with("ros2: ROS 2 domain"))?;
+    let bridge = start_bridge(&rig, domain)?;
     let out = dir.path().join("run.mcap");
     let recorder = start_recorder(&out, &rig, &["--robot", ROBOT])?;
     let run = start_run(&rig, domain, &plan, &[])?;
@@ -458,24 +461,8 @@ fn one_run_advances_each_load_when_the_live_analysis_has_seen_it_then_measures_t
     let (rig, domain) = (rig("closed-loop-live"), 78);
     let plan = plan(dir.path())?;
     let controller = start_controller(&rig, domain, &plan, &[])?;
-    let domain_text = domain.to_string();
     // `analyze live`, which the run starts, reads the rig's iceoryx2 services: the bridge fills them.
-    let mut bridge = Proc::spawn_with_env(
-        &bin("acquire")?,
-        &[
-            "ros2",
-            "--rig",
-            &rig,
-            "--robot",
-            ROBOT,
-            "--domain-id",
-            &domain_text,
-            "--peer",
-            "127.0.0.1",
-        ],
-        &ENV,
-    )?;
-    bridge.wait_line(Duration::from_secs(60), |l| l.starts_with("ros2: ROS 2 domain"))?;
+    let bridge = start_bridge(&rig, domain)?;
     let out = dir.path().join("run.mcap");
     let recorder = start_recorder(&out, &rig, &["--robot", ROBOT])?;
     let (status, stdout, stderr) =

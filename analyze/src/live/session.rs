@@ -92,6 +92,21 @@ struct LoadWatch {
 }
 
 impl LoadWatch {
+    /// A load of `commanded_n` (0 or not finite: none given) asked for at `posture`.
+    fn new(posture: usize, label: &str, commanded_n: f64) -> Self {
+        Self {
+            posture,
+            label: label.to_owned(),
+            commanded_n: if commanded_n.is_finite() { commanded_n } else { 0.0 },
+            peak_n: 0.0,
+            hold_level_n: 0.0,
+            held_ns: 0,
+            last_ns: None,
+            loaded: false,
+            off_since_ns: None,
+        }
+    }
+
     /// One force sample; whether the load is done.
     fn force(&mut self, magnitude_n: f64, t_ns: i64) -> bool {
         self.peak_n = self.peak_n.max(magnitude_n);
@@ -407,17 +422,7 @@ impl Session {
                 self.watch = usize::try_from(posture)
                     .ok()
                     .filter(|_| !matches!(label.as_str(), "" | "zero" | "move" | "stopped" | "end"))
-                    .map(|posture| LoadWatch {
-                        posture,
-                        label: label.clone(),
-                        commanded_n: if commanded_n.is_finite() { commanded_n } else { 0.0 },
-                        peak_n: 0.0,
-                        hold_level_n: 0.0,
-                        held_ns: 0,
-                        last_ns: None,
-                        loaded: false,
-                        off_since_ns: None,
-                    });
+                    .map(|posture| LoadWatch::new(posture, &label, commanded_n));
                 let entry = Entry {
                     t_ns,
                     log_ns,
@@ -1020,17 +1025,7 @@ mod tests {
 
     #[test]
     fn a_load_is_done_once_its_hold_is_over_and_the_force_has_been_off_for_the_zero_plateau() {
-        let mut watch = LoadWatch {
-            posture: 0,
-            label: "x+".into(),
-            commanded_n: 40.0,
-            peak_n: 0.0,
-            hold_level_n: 0.0,
-            held_ns: 0,
-            last_ns: None,
-            loaded: false,
-            off_since_ns: None,
-        };
+        let mut watch = LoadWatch::new(0, "x+", 40.0);
         // 1 kHz: 0.5 s before the push, a 0.3 s ramp up, a 1.2 s hold, 0.3 s down, then zero.
         let force = |t: f64| match t {
             t if t < 0.5 => 0.0,
@@ -1048,15 +1043,7 @@ mod tests {
         let hold_s = watch.held_ns as f64 * 1e-9;
         assert!((1.2..1.3).contains(&hold_s), "held {hold_s} s");
         // A force that never comes back down is never done.
-        let mut stuck = LoadWatch {
-            loaded: false,
-            peak_n: 0.0,
-            hold_level_n: 0.0,
-            last_ns: None,
-            held_ns: 0,
-            off_since_ns: None,
-            ..watch
-        };
+        let mut stuck = LoadWatch::new(0, "x+", 40.0);
         assert!(!(0..3000).any(|i| stuck.force(40.0, i * 1_000_000)));
     }
 
