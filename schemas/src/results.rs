@@ -104,6 +104,40 @@ pub struct LoadPoint {
     /// of the zero plateau after the load (s); 0 without one.
     #[serde(default)]
     pub zero_settled_after_s: f64,
+    /// The load's ramps, hold and the zero plateau after it, as its force shows them; `None` where the
+    /// force does not show a ramp's edges.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub timing: Option<LoadTiming>,
+}
+
+/// The timing of one load as its force along the load shows it (s), each ramp taken as linear: what
+/// `analyze plan --like` plans the next trial with.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+pub struct LoadTiming {
+    /// The ramp up: its time from 10 % to 90 % of the hold's force, over 0.8 (s).
+    pub ramp_up_s: f64,
+    /// The hold: from the ramp up's half-force crossing to the ramp down's, less half of each ramp (s).
+    pub hold_s: f64,
+    /// The ramp down, as `ramp_up_s` (s).
+    pub ramp_down_s: f64,
+    /// The zero plateau after the load up to the next load of the posture, timed as the hold (s);
+    /// `None` after the posture's last load.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub zero_after_s: Option<f64>,
+}
+
+/// The tracker's noise at one posture as the fit's noise model estimates it from the residuals of
+/// the posture's plateaus ([`PostureFit::interval_method`]).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct TrackerNoise {
+    /// Stationary standard deviation per task coordinate (m).
+    #[serde(with = "row_major")]
+    pub sd_m: DVector<f64>,
+    /// AR(1) coefficient per tracker sample, per task coordinate.
+    #[serde(with = "row_major")]
+    pub ar1: DVector<f64>,
+    /// Distinct tracker samples per second over the posture's plateaus (Hz): the rate `ar1` is per.
+    pub rate_hz: f64,
 }
 
 /// The fit of the TCP stiffness at one posture. An empty (0×0) matrix means "not measured".
@@ -171,6 +205,9 @@ pub struct PostureFit {
     /// The even-order (loaded, CCT) part of the displacement along each direction loaded both ways.
     #[serde(default)]
     pub even_order: Vec<EvenOrder>,
+    /// The tracker's noise behind the intervals; `None` where too few samples gave no noise model.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tracker_noise: Option<TrackerNoise>,
 }
 
 /// Whether the loads along the task directions push one way or both.
@@ -647,6 +684,7 @@ mod tests {
         )
         .unwrap();
         assert_eq!((old.settled_after_s, old.zero_settled_after_s), (0.0, 0.0));
+        assert_eq!(old.timing, None);
     }
 
     #[test]

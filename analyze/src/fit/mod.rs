@@ -18,7 +18,8 @@ pub const Z95: f64 = 1.959_963_984_540_054;
 const SPAN_RATIO: f64 = 0.01;
 
 pub use nullstiff_schemas::results::{
-    EvenOrder, Hysteresis, HysteresisCause, LoadPoint, LoadProtocol, LoadSides, PostureFit,
+    EvenOrder, Hysteresis, HysteresisCause, LoadPoint, LoadProtocol, LoadSides, LoadTiming, PostureFit,
+    TrackerNoise,
 };
 
 /// Position rows of the task; rotation axes cannot be fitted from a force and a tracked position.
@@ -37,6 +38,7 @@ pub fn task_components(robot: &Robot) -> Result<Vec<usize>> {
 }
 
 mod hysteresis;
+mod timing;
 /// The AR(1) noise model, below the fit since segmentation's settling test uses it too.
 pub use crate::noise;
 #[cfg(test)]
@@ -200,17 +202,20 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         .iter()
         .map(|r| r.apply(|k| stats[k].x_m.clone()))
         .collect();
+    let timings = timing::load_timings(a, &segment.plateaus, origin_ns);
     let loads: Vec<LoadPoint> = segment
         .plateaus
         .iter()
         .zip(forces.iter().zip(&displacements))
-        .map(|(p, (f, x))| LoadPoint {
+        .zip(timings)
+        .map(|((p, (f, x)), timing)| LoadPoint {
             label: p.label.clone(),
             force_n: f.clone(),
             displacement_m: x.clone(),
             samples: p.span.len(),
             settled_after_s: p.settling.hold.after_s,
             zero_settled_after_s: p.zero_after.map_or(0.0, |_| p.settling.zero_after.after_s),
+            timing,
         })
         .collect();
     let load_condition = check_span(&forces, m, components, segment.index)?;
@@ -320,6 +325,14 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
             .map(|&(h, _, _)| model.effective_samples(stats[h].tracker.len()))
             .sum()
     });
+    let tracker_noise = noise
+        .as_ref()
+        .zip(timing::tracker_rate_hz(a, &spans))
+        .map(|(model, rate_hz)| TrackerNoise {
+            sd_m: model.variance.map(|v| v.max(0.0).sqrt()),
+            ar1: model.phi.clone(),
+            rate_hz,
+        });
     let (hysteresis, elastic_kx) = elastic(
         a,
         segment,
@@ -353,6 +366,7 @@ pub fn fit_posture(a: &Aligned, segment: &PostureSegment, components: &[usize]) 
         kx_elastic_stderr: elastic_kx.as_ref().map(|e| e.stderr.clone()),
         elastic_compliance_covariance: elastic_kx.map(|e| e.compliance_covariance),
         even_order,
+        tracker_noise,
     })
 }
 
