@@ -13,7 +13,7 @@ use nullstiff_analyze::commands::{
 };
 use nullstiff_analyze::live::{self, LiveOptions, LiveOutput};
 use nullstiff_analyze::paper::{self, PaperOptions};
-use nullstiff_analyze::plan::{self, PlanCriterion, PlanOptions, PlanTiming};
+use nullstiff_analyze::plan::{self, GivenTiming, PlanCriterion, PlanOptions};
 use nullstiff_analyze::predict::{self, PredictOptions};
 use nullstiff_analyze::read::TopicMap;
 use nullstiff_analyze::robot::{RobotSpec, parse_numbers};
@@ -281,30 +281,42 @@ pub(crate) struct PlanArgs {
     /// Loads at every posture, comma separated: x+, x-, y+, y-, z+, z-.
     #[arg(long, default_value = "x+,x-,y+,y-", allow_hyphen_values = true)]
     pub(crate) loads: String,
-    /// Load magnitude (N).
-    #[arg(long, default_value_t = 40.0)]
-    pub(crate) force: f64,
+    /// Load magnitude (N) [default: --like's, else 40].
+    #[arg(long)]
+    pub(crate) force: Option<f64>,
     /// What the postures are chosen for.
     #[arg(long, value_enum, default_value = "d-optimal")]
     pub(crate) criterion: CriterionArg,
-    /// Hold per load (s).
-    #[arg(long, default_value_t = 2.0)]
-    pub(crate) hold_s: f64,
-    /// Each ramp (s).
-    #[arg(long, default_value_t = 0.5)]
-    pub(crate) ramp_s: f64,
-    /// Each zero plateau (s).
-    #[arg(long, default_value_t = 1.0)]
-    pub(crate) zero_s: f64,
-    /// Tracker rate (Hz).
-    #[arg(long, default_value_t = 250.0)]
-    pub(crate) tracker_hz: f64,
-    /// Tracker noise, standard deviation per axis (m).
-    #[arg(long, default_value_t = 5e-6)]
-    pub(crate) tracker_noise: f64,
-    /// AR(1) coefficient of the tracker noise per sample.
-    #[arg(long, default_value_t = 0.0)]
-    pub(crate) tracker_ar1: f64,
+    /// Estimate the noise and timing (and the load magnitude) from a previous recording, read as
+    /// `analyze fit` reads it: the tracker's noise, AR(1) and rate, the hold, ramp and zero plateau.
+    /// Flags given beside it win.
+    #[arg(long, value_name = "FILE")]
+    pub(crate) like: Option<PathBuf>,
+    /// `--like`: map a role to a topic: ROLE=NAME (roles: joint_state, wrench, tcp_pose,
+    /// tcp_displacement, events).
+    #[arg(long = "topic", value_name = "ROLE=NAME", requires = "like")]
+    pub(crate) topics: Vec<String>,
+    /// `--like`: segmentation.
+    #[command(flatten)]
+    pub(crate) segment: SegmentArgs,
+    /// Hold per load (s) [default: --like's, else 2].
+    #[arg(long)]
+    pub(crate) hold_s: Option<f64>,
+    /// Each ramp (s) [default: --like's, else 0.5].
+    #[arg(long)]
+    pub(crate) ramp_s: Option<f64>,
+    /// Each zero plateau (s) [default: --like's, else 1].
+    #[arg(long)]
+    pub(crate) zero_s: Option<f64>,
+    /// Tracker rate (Hz) [default: --like's, else 250].
+    #[arg(long)]
+    pub(crate) tracker_hz: Option<f64>,
+    /// Tracker noise, standard deviation per axis (m) [default: --like's, else 5e-6].
+    #[arg(long)]
+    pub(crate) tracker_noise: Option<f64>,
+    /// AR(1) coefficient of the tracker noise per sample [default: --like's, else 0].
+    #[arg(long)]
+    pub(crate) tracker_ar1: Option<f64>,
     /// Smallest joint-space distance between two planned postures (rad).
     #[arg(long, default_value_t = 0.2)]
     pub(crate) min_separation: f64,
@@ -460,7 +472,7 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 CriterionArg::DOptimal => PlanCriterion::DOptimal,
                 CriterionArg::IOptimal => PlanCriterion::IOptimal,
             };
-            opts.timing = PlanTiming {
+            opts.timing = GivenTiming {
                 hold_s: a.hold_s,
                 ramp_s: a.ramp_s,
                 zero_s: a.zero_s,
@@ -468,6 +480,9 @@ pub(crate) fn run(cli: Cli, out: &mut dyn Write) -> Result<()> {
                 tracker_noise_m: a.tracker_noise,
                 tracker_noise_ar1: a.tracker_ar1,
             };
+            opts.like = a.like;
+            opts.topics = TopicMap::parse(&a.topics)?;
+            opts.segment = (&a.segment).into();
             opts.min_separation_rad = a.min_separation;
             opts.joint_stiffness = optional_vector("--joint-stiffness", a.joint_stiffness.as_deref())?;
             if let Some(kxd) = a.kxd.as_deref().filter(|_| !a.optimum_of.is_empty()) {

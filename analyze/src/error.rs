@@ -245,6 +245,15 @@ pub enum AnalyzeError {
     /// A bad configuration file.
     #[error("bad analysis configuration: {0}")]
     Config(String),
+    /// `analyze plan --like FILE`: the recording could not be fitted for its noise and timing.
+    #[error("--like `{path}`: cannot estimate the noise and timing from it")]
+    Like {
+        /// The recording.
+        path: String,
+        /// Why its fit failed.
+        #[source]
+        source: Box<AnalyzeError>,
+    },
     /// The live view's connection to the rig failed.
     #[error("live view: {0}")]
     Live(String),

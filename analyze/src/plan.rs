@@ -9,6 +9,9 @@
 //! The planner picks, among points of the self-motion at least a minimum separation apart, the set
 //! that maximises det M (D-optimal) or minimises the average relative variance of the Kx predicted
 //! along the self-motion (I-optimal): greedily, then by exchanges until no swap improves it.
+//!
+//! The noise and timing come from flags, or from a previous recording (`--like FILE`, [`estimate_like`]),
+//! flags given beside it winning.
 
 use std::path::{Path, PathBuf};
 
@@ -18,17 +21,53 @@ use nullstiff_model::{
     Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, self_motion_coordinate,
 };
 pub use nullstiff_schemas::plan::{
-    Plan, PlanBaseline, PlanCriterion, PlanPrediction, PlanReport, PlanTiming, PlannedLoad, PlannedPosture,
+    Plan, PlanBaseline, PlanCriterion, PlanLike, PlanPrediction, PlanReport, PlanTiming, PlannedLoad,
+    PlannedPosture,
 };
 
+use crate::analysis::AnalysisOptions;
 use crate::error::{AnalyzeError, Result};
 use crate::noise::variance_factor;
+use crate::read::TopicMap;
+use crate::segment::SegmentOptions;
 
 /// A plan whose information matrix is worse conditioned than this identifies some joint poorly.
 pub const MAX_PLAN_CONDITION: f64 = 100.0;
 
 /// Steps of the homotopy that brings the start posture's TCP to `--at`.
 const REACH_STEPS: usize = 20;
+
+/// The timing and noise of a plan that neither flags nor `--like` set: the paper's timing and
+/// datasets' default noise.
+pub const DEFAULT_TIMING: PlanTiming = PlanTiming {
+    hold_s: 2.0,
+    ramp_s: 0.5,
+    zero_s: 1.0,
+    tracker_hz: 250.0,
+    tracker_noise_m: 5e-6,
+    tracker_noise_ar1: 0.0,
+};
+
+/// The load magnitude of a plan that neither `--force` nor `--like` set (N).
+pub const DEFAULT_FORCE_N: f64 = 40.0;
+
+/// The noise and timing flags: each value given wins over `--like`'s estimate, which wins over
+/// [`DEFAULT_TIMING`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GivenTiming {
+    /// Hold per load (s).
+    pub hold_s: Option<f64>,
+    /// Each ramp (s).
+    pub ramp_s: Option<f64>,
+    /// Each zero plateau (s).
+    pub zero_s: Option<f64>,
+    /// Tracker rate (Hz).
+    pub tracker_hz: Option<f64>,
+    /// Tracker noise, stationary standard deviation per axis (m).
+    pub tracker_noise_m: Option<f64>,
+    /// AR(1) coefficient of the tracker noise per sample.
+    pub tracker_noise_ar1: Option<f64>,
+}
 
 /// What `analyze plan` is asked.
 #[derive(Debug, Clone)]
@@ -43,12 +82,18 @@ pub struct PlanOptions {
     pub postures: usize,
     /// Load labels (`x+`, `y-`, …).
     pub loads: Vec<String>,
-    /// Load magnitude (N).
-    pub force_n: f64,
+    /// Load magnitude (N): `--like`'s, else [`DEFAULT_FORCE_N`], when `None`.
+    pub force_n: Option<f64>,
     /// The criterion.
     pub criterion: PlanCriterion,
-    /// Noise and timing.
-    pub timing: PlanTiming,
+    /// Noise and timing given as flags.
+    pub timing: GivenTiming,
+    /// A previous recording to estimate the noise and timing from (`--like`).
+    pub like: Option<PathBuf>,
+    /// `--topic ROLE=NAME` for reading `like`.
+    pub topics: TopicMap,
+    /// Segmentation of `like`.
+    pub segment: SegmentOptions,
     /// Smallest joint-space distance between two planned postures (rad).
     pub min_separation_rad: f64,
     /// Largest condition number of J at a candidate.
@@ -59,8 +104,8 @@ pub struct PlanOptions {
 }
 
 impl PlanOptions {
-    /// The defaults for `robot`: 3 postures, ±x and ±y at 40 N, the paper's timing and datasets'
-    /// default noise.
+    /// The defaults for `robot`: 3 postures, ±x and ±y, the magnitude, timing and noise of
+    /// [`DEFAULT_FORCE_N`] and [`DEFAULT_TIMING`].
     pub fn new(robot: RobotSpec) -> Self {
         Self {
             robot,
@@ -68,21 +113,157 @@ impl PlanOptions {
             q0_rad: None,
             postures: 3,
             loads: ["x+", "x-", "y+", "y-"].map(String::from).to_vec(),
-            force_n: 40.0,
+            force_n: None,
             criterion: PlanCriterion::DOptimal,
-            timing: PlanTiming {
-                hold_s: 2.0,
-                ramp_s: 0.5,
-                zero_s: 1.0,
-                tracker_hz: 250.0,
-                tracker_noise_m: 5e-6,
-                tracker_noise_ar1: 0.0,
-            },
+            timing: GivenTiming::default(),
+            like: None,
+            topics: TopicMap::default(),
+            segment: SegmentOptions::default(),
             min_separation_rad: 0.2,
             max_jacobian_condition: 25.0,
             joint_stiffness: None,
         }
     }
+
+    /// How `like` is read: as `analyze fit` reads it, with the plan's robot.
+    pub fn like_analysis(&self) -> AnalysisOptions {
+        AnalysisOptions {
+            topics: self.topics.clone(),
+            robot: Some(self.robot.clone()),
+            segment: self.segment,
+        }
+    }
+}
+
+/// The median of `values` (`None` when empty); NaNs are left out.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.retain(|v| v.is_finite());
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    Some(if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        0.5 * (values[mid - 1] + values[mid])
+    })
+}
+
+/// The noise and timing of a previous recording, as `analyze fit` fits it with `analysis`: the
+/// tracker's noise and rate from each posture's noise model, the timing and magnitude from each
+/// load's force. The error names the file.
+pub fn estimate_like(path: &Path, analysis: &AnalysisOptions) -> Result<PlanLike> {
+    let file = path.display().to_string();
+    let (fit, _) = crate::analysis::fit_file(path, analysis).map_err(|source| AnalyzeError::Like {
+        path: file.clone(),
+        source: Box::new(source),
+    })?;
+    let noises: Vec<_> = fit
+        .postures
+        .iter()
+        .filter_map(|p| p.tracker_noise.as_ref())
+        .collect();
+    let loads: Vec<_> = fit.postures.iter().flat_map(|p| &p.loads).collect();
+    let timings: Vec<_> = loads.iter().filter_map(|l| l.timing).collect();
+    let like = PlanLike {
+        file,
+        postures: fit.postures.len(),
+        loads: loads.len(),
+        tracker_noise_m: median(noises.iter().flat_map(|n| n.sd_m.iter().copied()).collect()),
+        tracker_noise_ar1: median(noises.iter().flat_map(|n| n.ar1.iter().copied()).collect()),
+        tracker_hz: median(noises.iter().map(|n| n.rate_hz).collect()),
+        hold_s: median(timings.iter().map(|t| t.hold_s).collect()),
+        ramp_s: median(
+            timings
+                .iter()
+                .flat_map(|t| [t.ramp_up_s, t.ramp_down_s])
+                .collect(),
+        ),
+        zero_s: median(timings.iter().filter_map(|t| t.zero_after_s).collect()),
+        force_n: median(loads.iter().map(|l| l.force_n.norm()).collect()),
+    };
+    if like.tracker_noise_m.is_none() && like.hold_s.is_none() {
+        return Err(AnalyzeError::Config(format!(
+            "--like `{}`: its {} postures show neither the tracker's noise nor a load's ramps",
+            like.file, like.postures
+        )));
+    }
+    Ok(like)
+}
+
+/// The noise, timing and load magnitude a plan is made for, and where they come from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedTiming {
+    /// Noise and timing.
+    pub timing: PlanTiming,
+    /// Load magnitude (N).
+    pub force_n: f64,
+    /// As [`PlanReport::timing_source`].
+    pub source: String,
+    /// What `--like` estimated.
+    pub like: Option<PlanLike>,
+}
+
+/// Each value of `opts` from its flag, else from `--like`'s recording, else the default.
+pub fn resolve_timing(opts: &PlanOptions) -> Result<ResolvedTiming> {
+    let like = opts
+        .like
+        .as_deref()
+        .map(|path| estimate_like(path, &opts.like_analysis()))
+        .transpose()?;
+    let (given, estimated) = (&opts.timing, like.clone().unwrap_or_default());
+    let (mut flags, mut defaults) = (Vec::new(), Vec::new());
+    let mut pick = |name: &'static str, flag: Option<f64>, estimate: Option<f64>, default: f64| match flag {
+        Some(v) => {
+            flags.push(name);
+            v
+        }
+        None => estimate.unwrap_or_else(|| {
+            defaults.push(name);
+            default
+        }),
+    };
+    let d = DEFAULT_TIMING;
+    // A white tracker can estimate a little below 0, which the planner's model does not take.
+    let ar1 = estimated.tracker_noise_ar1.map(|v| v.max(0.0));
+    let timing = PlanTiming {
+        hold_s: pick("hold_s", given.hold_s, estimated.hold_s, d.hold_s),
+        ramp_s: pick("ramp_s", given.ramp_s, estimated.ramp_s, d.ramp_s),
+        zero_s: pick("zero_s", given.zero_s, estimated.zero_s, d.zero_s),
+        tracker_hz: pick("tracker_hz", given.tracker_hz, estimated.tracker_hz, d.tracker_hz),
+        tracker_noise_m: pick(
+            "tracker_noise_m",
+            given.tracker_noise_m,
+            estimated.tracker_noise_m,
+            d.tracker_noise_m,
+        ),
+        tracker_noise_ar1: pick(
+            "tracker_noise_ar1",
+            given.tracker_noise_ar1,
+            ar1,
+            d.tracker_noise_ar1,
+        ),
+    };
+    let force_n = pick("force_n", opts.force_n, estimated.force_n, DEFAULT_FORCE_N);
+    let source = match &like {
+        None => "flags".to_string(),
+        Some(l) => {
+            let mut s = format!("like:{}", l.file);
+            for (what, names) in [("flags", &flags), ("defaults", &defaults)] {
+                if !names.is_empty() {
+                    s.push_str(&format!("; {what}: {}", names.join(", ")));
+                }
+            }
+            s
+        }
+    };
+    Ok(ResolvedTiming {
+        timing,
+        force_n,
+        source,
+        like,
+    })
 }
 
 /// The start posture of `--orientation-from FILE`: a TOML file with `q = [...]` (rad).
@@ -414,7 +595,8 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
     let k = crate::robot::given_or_nominal(robot, opts.joint_stiffness.as_ref())?;
     nullstiff_model::check_joint_stiffness(&k, n)?;
     let c = k.map(|v| 1.0 / v);
-    let t = &opts.timing;
+    let resolved = resolve_timing(opts)?;
+    let t = &resolved.timing;
     for (name, v) in [
         ("hold", t.hold_s),
         ("zero", t.zero_s),
@@ -431,16 +613,16 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
             t.tracker_noise_ar1
         )));
     }
-    if !(opts.force_n.is_finite() && opts.force_n > 0.0) {
+    let force_n = resolved.force_n;
+    if !(force_n.is_finite() && force_n > 0.0) {
         return Err(AnalyzeError::Config(format!(
-            "--force {}: must be above 0 N",
-            opts.force_n
+            "--force {force_n}: must be above 0 N"
         )));
     }
     let loads = opts
         .loads
         .iter()
-        .map(|l| load_of(l, opts.force_n))
+        .map(|l| load_of(l, force_n))
         .collect::<Result<Vec<_>>>()?;
     if loads.is_empty() {
         return Err(AnalyzeError::Config("--loads: at least one".into()));
@@ -547,7 +729,9 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
         },
         predicted,
         candidates: candidates.len(),
-        timing: opts.timing,
+        timing: resolved.timing,
+        timing_source: resolved.source,
+        like: resolved.like,
         warnings,
     })
 }
@@ -589,6 +773,18 @@ pub fn render(report: &PlanReport, robot: &Robot) -> String {
         "  worst joint: the even spread's error is {:.2}× the plan's; condition {:.1} (even spread {:.1})\n",
         report.worst_joint_ratio, report.predicted.condition, report.baseline.condition
     ));
+    let t = &report.timing;
+    out.push_str(&format!(
+        "  noise and timing ({}): hold {:.2} s, ramp {:.2} s, zero {:.2} s, tracker {:.1} Hz, σ {:.2} µm, \
+         AR(1) {:.2}\n",
+        report.timing_source,
+        t.hold_s,
+        t.ramp_s,
+        t.zero_s,
+        t.tracker_hz,
+        1e6 * t.tracker_noise_m,
+        t.tracker_noise_ar1
+    ));
     for w in &report.warnings {
         out.push_str(&format!("warning: {w}\n"));
     }
@@ -617,10 +813,11 @@ pub fn optimum_plan(
         .as_ref()
         .and_then(|o| o.optima.iter().find(|c| c.criterion == "mismatch"))
         .ok_or(AnalyzeError::NoFiles)?;
+    let resolved = resolve_timing(opts)?;
     let loads = opts
         .loads
         .iter()
-        .map(|l| load_of(l, opts.force_n))
+        .map(|l| load_of(l, resolved.force_n))
         .collect::<Result<Vec<_>>>()?;
     Ok(Plan {
         robot: opts.robot.spec.clone(),
@@ -631,7 +828,7 @@ pub fn optimum_plan(
             q: optimum.q.iter().copied().collect(),
             coordinate: optimum.self_motion_coordinate.unwrap_or(0.0),
         }],
-        timing: opts.timing,
+        timing: resolved.timing,
     })
 }
 
@@ -703,7 +900,7 @@ mod tests {
         opts.postures = 500;
         assert!(plan(&opts).unwrap_err().to_string().contains("asked for"));
         let mut opts = PlanOptions::new("sia10f-planar".into());
-        opts.timing.tracker_noise_ar1 = 1.0;
+        opts.timing.tracker_noise_ar1 = Some(1.0);
         assert!(plan(&opts).is_err());
     }
 

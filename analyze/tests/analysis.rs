@@ -823,3 +823,68 @@ fn the_kx_measured_at_the_optimum_falls_within_its_propagated_interval_as_often_
         100.0 * coverage
     );
 }
+
+/// `analyze plan --like`: a trial made with tracker noise, timing and a rate unlike the planner's
+/// defaults gives them back, whether segmented by its events or by the force alone; a flag given
+/// beside it wins and the report says which value came from where.
+#[test]
+fn issue_32_plan_like_recovers_the_noise_and_timing_of_a_recording() {
+    use nullstiff_analyze::plan::{DEFAULT_TIMING, PlanOptions, estimate_like, plan};
+    let mut config = TrialConfig {
+        postures: 3,
+        ..TrialConfig::default()
+    };
+    config.sensors.tracker_noise_m = 8e-6;
+    config.sensors.tracker_noise_ar1 = 0.6;
+    config.rates.tracker_hz = 200.0;
+    config.protocol.hold_s = 3.0;
+    config.protocol.ramp_s = 0.8;
+    config.protocol.zero_s = 1.5;
+    config.protocol.force_n = 30.0;
+    let (path, _) = trial_file("plan-like", "sia10f-planar", config, keep);
+    let mut opts = PlanOptions::new("sia10f-planar".into());
+    let by_force = SegmentOptions {
+        ignore_events: true,
+        ..SegmentOptions::default()
+    };
+    for segment in [SegmentOptions::default(), by_force] {
+        opts.segment = segment;
+        let like = estimate_like(&path, &opts.like_analysis()).unwrap();
+        eprintln!("{like:?}");
+        let near = |what: &str, got: Option<f64>, want: f64, tol: f64| {
+            let got = got.unwrap_or_else(|| panic!("{what}: not estimated"));
+            assert!(
+                (got / want - 1.0).abs() < tol,
+                "{what}: {got} for {want} (ignore events: {})",
+                segment.ignore_events
+            );
+        };
+        near("tracker noise", like.tracker_noise_m, 8e-6, 0.15);
+        let ar1 = like.tracker_noise_ar1.unwrap();
+        assert!((ar1 - 0.6).abs() < 0.1, "AR(1) {ar1}");
+        near("tracker rate", like.tracker_hz, 200.0, 0.01);
+        near("hold", like.hold_s, 3.0, 0.1);
+        near("ramp", like.ramp_s, 0.8, 0.1);
+        near("zero", like.zero_s, 1.5, 0.1);
+        near("force", like.force_n, 30.0, 0.02);
+        assert_eq!((like.postures, like.loads), (3, 12));
+    }
+    opts.segment = SegmentOptions::default();
+    opts.like = Some(path.clone());
+    opts.timing.hold_s = Some(2.5);
+    let report = plan(&opts).unwrap();
+    let like = report.like.as_ref().unwrap();
+    assert_eq!(report.timing.hold_s, 2.5);
+    assert_eq!(report.timing.ramp_s, like.ramp_s.unwrap());
+    assert_eq!(report.timing.tracker_noise_m, like.tracker_noise_m.unwrap());
+    assert_eq!(report.loads[0].force_n[0], like.force_n.unwrap());
+    assert_ne!(report.timing.tracker_hz, DEFAULT_TIMING.tracker_hz);
+    assert_eq!(
+        report.timing_source,
+        format!("like:{}; flags: hold_s", path.display())
+    );
+    let json = serde_json::to_value(&report).unwrap();
+    assert_eq!(json["timing"]["hold_s"], 2.5);
+    assert!(json["like"]["tracker_noise_ar1"].is_f64(), "{json}");
+    std::fs::remove_file(&path).unwrap();
+}

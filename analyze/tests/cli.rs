@@ -343,3 +343,53 @@ fn plan_prints_its_postures_beside_the_even_spread_and_writes_the_plan_file() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("`q+`"));
 }
+
+#[test]
+fn issue_32_plan_like_reads_a_recording_and_names_one_it_cannot_read() {
+    let file = sample("sia10f-planar.mcap");
+    let (ok, stdout, err) = analyze(&[
+        "plan",
+        "--robot",
+        "sia10f-planar",
+        "--postures",
+        "2",
+        "--like",
+        &file,
+        "--tracker-hz",
+        "300",
+        "--json",
+    ]);
+    assert!(ok, "{err}");
+    let json: serde_json::Value = serde_json::from_str(&stdout).unwrap();
+    assert_eq!(json["timing"]["tracker_hz"], 300.0);
+    assert_eq!(
+        json["timing_source"],
+        format!("like:{file}; flags: tracker_hz"),
+        "{json}"
+    );
+    assert!(json["timing"]["tracker_noise_m"].as_f64().unwrap() > 0.0);
+    assert_eq!(json["like"]["file"], file.as_str());
+
+    let (ok, _, err) = analyze(&["plan", "--robot", "sia10f-planar", "--like", "missing.mcap"]);
+    assert!(!ok && err.contains("`missing.mcap`"), "{err}");
+    assert_eq!(
+        output(&["plan", "--robot", "sia10f-planar", "--like", "missing.mcap"])
+            .status
+            .code(),
+        Some(1)
+    );
+    let garbage = format!(
+        "{}/garbage-{}.mcap",
+        env!("CARGO_TARGET_TMPDIR"),
+        std::process::id()
+    );
+    std::fs::write(&garbage, b"\x89MCAP0\r\n not a recording at all \x00\xff\xfe").unwrap();
+    let out = output(&["plan", "--robot", "sia10f-planar", "--like", &garbage]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains(&format!("`{garbage}`")) && !err.contains("panicked"),
+        "{err}"
+    );
+    std::fs::remove_file(&garbage).unwrap();
+}

@@ -69,6 +69,33 @@ pub struct PlanTiming {
     pub tracker_noise_ar1: f64,
 }
 
+/// What `analyze plan --like FILE` estimated from a previous recording: the tracker's noise (medians
+/// over its postures and task coordinates, as the fit's noise model gives them), its rate, and the
+/// load timing and magnitude (medians over its loads). `None` where the recording does not show it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlanLike {
+    /// The recording.
+    pub file: String,
+    /// Postures fitted.
+    pub postures: usize,
+    /// Loads fitted, over all postures.
+    pub loads: usize,
+    /// Tracker noise, stationary standard deviation per axis (m).
+    pub tracker_noise_m: Option<f64>,
+    /// AR(1) coefficient of the tracker noise per tracker sample.
+    pub tracker_noise_ar1: Option<f64>,
+    /// Tracker rate (Hz).
+    pub tracker_hz: Option<f64>,
+    /// Hold per load (s).
+    pub hold_s: Option<f64>,
+    /// Each ramp (s).
+    pub ramp_s: Option<f64>,
+    /// Each zero plateau between two loads (s).
+    pub zero_s: Option<f64>,
+    /// Load magnitude (N).
+    pub force_n: Option<f64>,
+}
+
 /// A planned trial, as `--out plan.toml` writes it.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -171,6 +198,13 @@ pub struct PlanReport {
     pub candidates: usize,
     /// Timing and noise the prediction assumed.
     pub timing: PlanTiming,
+    /// Where they, and the load magnitude, come from: `flags` (the flags and their defaults),
+    /// `like:FILE` (estimated from a recording), or `like:FILE; flags: …` naming the values flags
+    /// gave, `; defaults: …` those the recording did not show.
+    pub timing_source: String,
+    /// What `--like` estimated, beside what was used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub like: Option<PlanLike>,
     /// What the planner warns about.
     pub warnings: Vec<String>,
 }
