@@ -1,14 +1,19 @@
 //! `analyze plan`: the postures along a TCP point's self-motion, and the loads, that identify the joint
 //! compliances best for the noise and timing of the rig.
 //!
-//! The displacement a load F makes at posture q is δx = Σᵢ cᵢ Jᵢ (Jᵢᵀ F): linear in the compliances
-//! cᵢ = 1/kᵢ, with the column Jᵢ Jᵢᵀ F per joint. A hold's mean displacement, referred to the zero
-//! plateaus around it, has the variance of those means under the tracker's AR(1) noise, so each
-//! posture adds
-//! Gᵀ G / σ² to the information matrix M of c, and M⁻¹ is the covariance the identification will have.
-//! The planner picks, among points of the self-motion at least a minimum separation apart, the set
-//! that maximises det M (D-optimal) or minimises the average relative variance of the Kx predicted
-//! along the self-motion (I-optimal): greedily, then by exchanges until no swap improves it.
+//! The displacement a load F makes at posture q is, to first order in the deflection and with the
+//! loaded model the identification fits (`compare::identify_loaded`), δx = J A⁻¹ Jᵀ F with
+//! A = C⁻¹ − K_g(q, F): C = diag(cᵢ) the joint compliances cᵢ = 1/kᵢ, K_g the load's geometric
+//! stiffness ∂(JᵀF)/∂q less gravity's ∂g/∂q for a robot with link inertials. Its sensitivity to cᵢ is
+//! ∂δx/∂cᵢ = J A⁻¹ eᵢ (eᵢᵀ A⁻¹ Jᵀ F)/cᵢ², computed as (J N)ᵢ (N′ Jᵀ F)ᵢ with N = (I − C K_g)⁻¹ and
+//! N′ = (I − K_g C)⁻¹, so that K_g = 0 gives series compliance's column Jᵢ Jᵢᵀ F exactly. Each hold's
+//! mean displacement is referred to the zero plateaus around it, so the loads of a posture have the
+//! covariance Σ of those means under the tracker's AR(1) noise, consecutive loads sharing a zero
+//! plateau; each posture adds Gᵀ Σ⁻¹ G (G the loads' sensitivities stacked) to the information matrix
+//! M of c, and M⁻¹ is the covariance the identification will have. The planner picks, among points of
+//! the self-motion at least a minimum separation apart, the set that maximises det M (D-optimal) or
+//! minimises the average relative variance of the Kx predicted along the self-motion (I-optimal):
+//! greedily, then by exchanges until no swap improves it.
 //!
 //! The noise and timing come from flags, or from a previous recording (`--like FILE`, [`estimate_like`]),
 //! flags given beside it winning.
@@ -18,12 +23,14 @@ use std::path::{Path, PathBuf};
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3};
 use nullstiff_model::spread::{acceptable, default_q0, self_motion_curve, spread_picks};
 use nullstiff_model::{
-    Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, self_motion_coordinate,
+    Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, geometric_stiffness,
+    self_motion_coordinate,
 };
 pub use nullstiff_schemas::plan::{
     Plan, PlanBaseline, PlanCriterion, PlanLike, PlanPrediction, PlanReport, PlanTiming, PlannedLoad,
     PlannedPosture,
 };
+use nullstiff_schemas::results::IdentificationModel;
 
 use crate::analysis::AnalysisOptions;
 use crate::error::{AnalyzeError, Result};
@@ -339,7 +346,7 @@ fn task_force(robot: &Robot, force_n: &[f64; 3]) -> DVector<f64> {
 /// One candidate posture and what it tells about the compliances.
 struct Candidate {
     q: DVector<f64>,
-    /// Its Fisher information about c (n×n), per unit of noise variance already divided in.
+    /// Its Fisher information about c (n×n), the loads' noise covariance already divided in.
     information: DMatrix<f64>,
     /// The predicted compliance's unique entries as a linear map of c, scaled by their size.
     prediction: DMatrix<f64>,
@@ -347,14 +354,74 @@ struct Candidate {
     arc_rad: f64,
 }
 
-/// The variance of a hold's mean displacement, per axis (m²): the fit refers each hold to the zero
-/// plateaus before and after it, so it has the hold mean's variance and half a zero plateau's.
-fn displacement_variance(t: &PlanTiming) -> f64 {
+/// The covariance, per axis (m²), of the mean displacements of a posture's `loads` loads in the order
+/// they are applied. The fit refers each hold to the zero plateaus before and after it, halfway between
+/// them in time: a load has its hold mean's variance and half a zero plateau's, and two loads in a row
+/// share the zero plateau between them, a quarter of its variance. A zero plateau's first and last
+/// tenth are not used ([`crate::segment::ZERO_TRIM_DIVISOR`]); plateaus a ramp apart are independent.
+fn load_covariance(t: &PlanTiming, loads: usize) -> DMatrix<f64> {
     let mean = |seconds: f64| {
         let n = (seconds * t.tracker_hz).floor().max(1.0) as usize;
         t.tracker_noise_m.powi(2) * variance_factor(n, t.tracker_noise_ar1) / n as f64
     };
-    mean(t.hold_s) + 0.5 * mean(t.zero_s)
+    let used = 1.0 - 2.0 / crate::segment::ZERO_TRIM_DIVISOR as f64;
+    let (hold, zero) = (mean(t.hold_s), mean(used * t.zero_s));
+    DMatrix::from_fn(loads, loads, |k, l| match k.abs_diff(l) {
+        0 => hold + 0.5 * zero,
+        1 => 0.25 * zero,
+        _ => 0.0,
+    })
+}
+
+/// The sensitivity G (m×n) of the displacement δx = J A⁻¹ Jᵀ F to the compliances c, A = C⁻¹ − K_g:
+/// column i is (J N)ᵢ (N′ Jᵀ F)ᵢ with N = (I − C K_g)⁻¹, N′ = (I − K_g C)⁻¹. With K_g = 0 both are
+/// the identity and G is series compliance's, Jᵢ (Jᵢᵀ F), to the last bit. `None` where I − C K_g is
+/// singular: the load buckles the arm.
+fn load_sensitivity(
+    j: &DMatrix<f64>,
+    kg: &DMatrix<f64>,
+    c: &DVector<f64>,
+    f: &DVector<f64>,
+) -> Option<DMatrix<f64>> {
+    let (m, n) = j.shape();
+    let ck = DMatrix::from_fn(n, n, |r, s| c[r] * kg[(r, s)]);
+    let kc = DMatrix::from_fn(n, n, |r, s| kg[(r, s)] * c[s]);
+    let identity = DMatrix::<f64>::identity(n, n);
+    // (J N)ᵀ = Nᵀ Jᵀ solves (I − C K_g)ᵀ X = Jᵀ.
+    let jn = (&identity - ck)
+        .transpose()
+        .lu()
+        .solve(&j.transpose())?
+        .transpose();
+    let w = (&identity - kc).lu().solve(&(j.transpose() * f))?;
+    Some(DMatrix::from_fn(m, n, |r, i| jn[(r, i)] * w[i]))
+}
+
+/// The stiffness the loaded model takes off C⁻¹ at a posture under task force `f`: the load's
+/// geometric stiffness, less gravity's ∂g/∂q (`gravity`, for a robot with link inertials), as the
+/// identification's equilibrium has them.
+fn loaded_stiffness(
+    state: &nullstiff_model::KinematicState,
+    gravity: Option<&DMatrix<f64>>,
+    f: &DVector<f64>,
+) -> Result<DMatrix<f64>> {
+    let kg = geometric_stiffness(state, f)?;
+    Ok(match gravity {
+        Some(g) => kg - g,
+        None => kg,
+    })
+}
+
+/// Gᵀ Σ⁻¹ G of one posture: G its loads' sensitivities stacked, Σ = S ⊗ I (the axes independent),
+/// `weight` = S⁻¹.
+fn posture_information(sensitivities: &[DMatrix<f64>], weight: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
+    let mut information = DMatrix::zeros(n, n);
+    for (k, gk) in sensitivities.iter().enumerate() {
+        for (l, gl) in sensitivities.iter().enumerate() {
+            information += gk.transpose() * gl * weight[(k, l)];
+        }
+    }
+    information
 }
 
 fn candidate(
@@ -363,16 +430,29 @@ fn candidate(
     arc_rad: f64,
     forces: &[DVector<f64>],
     c: &DVector<f64>,
-    variance: f64,
+    weight: &DMatrix<f64>,
 ) -> Result<Candidate> {
-    let j = robot.kinematics(&q)?.jacobian();
+    let state = robot.kinematics(&q)?;
+    let j = state.jacobian();
     let (m, n) = j.shape();
-    let mut information = DMatrix::zeros(n, n);
-    for f in forces {
-        let tau = j.transpose() * f;
-        let g = DMatrix::from_fn(m, n, |r, i| j[(r, i)] * tau[i]);
-        information += g.transpose() * &g / variance;
-    }
+    let gravity = robot
+        .has_inertials()
+        .then(|| robot.gravity_stiffness(&q))
+        .transpose()?;
+    let sensitivities = forces
+        .iter()
+        .map(|f| {
+            let kg = loaded_stiffness(&state, gravity.as_ref(), f)?;
+            load_sensitivity(&j, &kg, c, f).ok_or_else(|| {
+                AnalyzeError::Config(format!(
+                    "a load of {:.1} N buckles the arm at q = {:?}: lower --force",
+                    f.norm(),
+                    q.as_slice()
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let information = posture_information(&sensitivities, weight, n);
     let compliance = &j * DMatrix::from_diagonal(c) * j.transpose();
     let scale = compliance.norm().max(f64::MIN_POSITIVE);
     let entries = m * (m + 1) / 2;
@@ -636,7 +716,9 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
     };
     let curve = self_motion_curve(robot, &start)?;
     let good = acceptable(robot, &curve, opts.max_jacobian_condition);
-    let variance = displacement_variance(t);
+    let weight = load_covariance(t, forces.len())
+        .try_inverse()
+        .ok_or_else(|| AnalyzeError::Config("the loads' noise covariance is singular".into()))?;
     let mut arc = 0.0;
     let mut candidates = Vec::new();
     let mut index_of_point = vec![None; curve.len()];
@@ -646,7 +728,7 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
         }
         if good[p] {
             index_of_point[p] = Some(candidates.len());
-            candidates.push(candidate(robot, q.clone(), arc, &forces, &c, variance)?);
+            candidates.push(candidate(robot, q.clone(), arc, &forces, &c, &weight)?);
         }
     }
     if candidates.len() < opts.postures {
@@ -728,6 +810,11 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
             condition: even.condition,
         },
         predicted,
+        identification_model: if robot.has_inertials() {
+            IdentificationModel::LoadedWithGravity
+        } else {
+            IdentificationModel::Loaded
+        },
         candidates: candidates.len(),
         timing: resolved.timing,
         timing_source: resolved.source,
@@ -774,6 +861,10 @@ pub fn render(report: &PlanReport, robot: &Robot) -> String {
         report.worst_joint_ratio, report.predicted.condition, report.baseline.condition
     ));
     let t = &report.timing;
+    out.push_str(&format!(
+        "  predicted for the identification by {}\n",
+        report.identification_model
+    ));
     out.push_str(&format!(
         "  noise and timing ({}): hold {:.2} s, ramp {:.2} s, zero {:.2} s, tracker {:.1} Hz, σ {:.2} µm, \
          AR(1) {:.2}\n",
@@ -885,6 +976,105 @@ mod tests {
             if criterion == PlanCriterion::DOptimal {
                 assert!(report.worst_joint_ratio > 2.0, "{report:?}");
             }
+        }
+    }
+
+    /// The sensitivity of one load at a posture of `robot`, with its K_g and without.
+    fn sensitivities(preset: &str, force: [f64; 3]) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let robot = RobotDescription::read(preset).unwrap().into_robot();
+        let q = default_q0(&robot);
+        let state = robot.kinematics(&q).unwrap();
+        let j = state.jacobian();
+        let c = robot.nominal_joint_stiffness.clone().unwrap().map(|k| 1.0 / k);
+        let f = task_force(&robot, &force);
+        let gravity = robot
+            .has_inertials()
+            .then(|| robot.gravity_stiffness(&q).unwrap());
+        let kg = loaded_stiffness(&state, gravity.as_ref(), &f).unwrap();
+        let n = robot.dof();
+        let loaded = load_sensitivity(&j, &kg, &c, &f).unwrap();
+        let none = load_sensitivity(&j, &DMatrix::zeros(n, n), &c, &f).unwrap();
+        // δx(c) = J (C⁻¹ − K_g)⁻¹ Jᵀ F by central differences in each cᵢ.
+        let dx = |c: &DVector<f64>| {
+            let a = DMatrix::from_diagonal(&c.map(|v| 1.0 / v)) - &kg;
+            &j * a.try_inverse().unwrap() * j.transpose() * &f
+        };
+        let numeric = DMatrix::from_fn(j.nrows(), n, |r, i| {
+            let h = 1e-4 * c[i];
+            let (mut up, mut down) = (c.clone(), c.clone());
+            up[i] += h;
+            down[i] -= h;
+            (dx(&up)[r] - dx(&down)[r]) / (2.0 * h)
+        });
+        (loaded, none, numeric)
+    }
+
+    #[test]
+    fn without_geometric_stiffness_the_information_is_series_compliances_to_the_last_bit() {
+        let weight = load_covariance(&DEFAULT_TIMING, 4).try_inverse().unwrap();
+        for preset in ["sia10f-planar", "iiwa14"] {
+            let robot = RobotDescription::read(preset).unwrap().into_robot();
+            let (q, n) = (default_q0(&robot), robot.dof());
+            let j = robot.kinematics(&q).unwrap().jacobian();
+            let c = robot.nominal_joint_stiffness.clone().unwrap().map(|k| 1.0 / k);
+            let (mut series, mut none) = (Vec::new(), Vec::new());
+            for force in [
+                [40.0, 0.0, 0.0],
+                [-40.0, 0.0, 0.0],
+                [0.0, 40.0, 0.0],
+                [0.0, -40.0, 0.0],
+            ] {
+                let f = task_force(&robot, &force);
+                let tau = j.transpose() * &f;
+                series.push(DMatrix::from_fn(j.nrows(), n, |r, i| j[(r, i)] * tau[i]));
+                none.push(load_sensitivity(&j, &DMatrix::zeros(n, n), &c, &f).unwrap());
+            }
+            assert_eq!(none, series, "{preset}: the sensitivities");
+            assert_eq!(
+                posture_information(&none, &weight, n),
+                posture_information(&series, &weight, n),
+                "{preset}: the information matrix"
+            );
+        }
+    }
+
+    #[test]
+    fn one_load_has_its_hold_means_variance_and_half_a_zero_plateaus() {
+        let t = PlanTiming {
+            tracker_noise_ar1: 0.5,
+            ..DEFAULT_TIMING
+        };
+        let mean = |n: usize| t.tracker_noise_m.powi(2) * variance_factor(n, 0.5) / n as f64;
+        // 2 s of hold and 0.8 of a 1 s zero plateau at 250 Hz.
+        let (hold, zero) = (mean(500), mean(200));
+        approx::assert_relative_eq!(
+            load_covariance(&t, 1)[(0, 0)],
+            hold + 0.5 * zero,
+            max_relative = 1e-12
+        );
+        let s = load_covariance(&t, 3);
+        approx::assert_relative_eq!(s[(0, 1)], 0.25 * zero, max_relative = 1e-12);
+        assert_eq!((s[(0, 2)], s[(1, 0)]), (0.0, s[(0, 1)]));
+    }
+
+    #[test]
+    fn the_loaded_sensitivity_is_the_derivative_of_the_loaded_displacement() {
+        // One-sided, as the paper loads; on the 7-DOF arm gravity's stiffness is in K_g too.
+        for (preset, force) in [
+            ("sia10f-planar", [40.0, 0.0, 0.0]),
+            ("sia10f-planar", [0.0, 40.0, 0.0]),
+            ("iiwa14", [0.0, 40.0, 0.0]),
+        ] {
+            let (loaded, none, numeric) = sensitivities(preset, force);
+            approx::assert_relative_eq!(
+                loaded,
+                numeric,
+                max_relative = 1e-6,
+                epsilon = 1e-9 * numeric.amax()
+            );
+            let change = (&loaded - &none).norm() / none.norm();
+            eprintln!("{preset} {force:?}: the loaded sensitivity differs from series by {change:.2e}");
+            assert!(change > 1e-6, "{preset}: K_g should change the sensitivity");
         }
     }
 

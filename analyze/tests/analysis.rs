@@ -676,21 +676,36 @@ fn issue_31_the_posture_tolerance_follows_the_deflections_of_a_soft_arm_at_80_n(
 /// joints of each set).
 #[test]
 fn a_d_optimal_plan_identifies_the_joints_better_than_an_even_spread_as_predicted() {
+    planned_against_even("plan", &["x+", "x-", "y+", "y-"], 20, true);
+}
+
+/// The same with the paper's one-sided loads (+40 N along x, then y): the identification fits them
+/// with the loaded model, and so does the plan's prediction.
+#[test]
+fn issue_32_a_plan_of_one_sided_loads_predicts_the_loaded_identifications_errors() {
+    planned_against_even("plan-one-sided", &["x+", "y+"], 60, true);
+}
+
+/// Trials at the D-optimal plan of two postures for `loads` and at the even spread, `seeds` each:
+/// the predicted relative errors within 25 % of the scatter of the identified stiffness (pooled over
+/// the joints), and where `planned_better`, the planned worst joint's RMS error below the spread's.
+fn planned_against_even(name: &str, loads: &[&str], seeds: u64, planned_better: bool) {
     use nullstiff_analyze::plan::{PlanOptions, plan};
     // Two postures: the fewer there are, the more their choice matters.
     let mut opts = PlanOptions::new("sia10f-planar".into());
     opts.postures = 2;
+    opts.loads = loads.iter().map(|l| l.to_string()).collect();
     let report = plan(&opts).unwrap();
     eprintln!(
-        "plan {:?}\neven {:?}\nratio {:.2}",
+        "{name}: plan {:?}\neven {:?}\nratio {:.2}",
         report.predicted, report.baseline.joint_relative_stderr, report.worst_joint_ratio
     );
     let planned = report.plan(None);
     let mut even = planned.clone();
     even.postures = report.baseline.postures.clone();
-    let seeds = 1..=20u64;
+    let seeds = 1..=seeds;
     let mut worst_rms = Vec::new();
-    for (name, plan, predicted) in [
+    for (set, plan, predicted) in [
         ("planned", &planned, &report.predicted.joint_relative_stderr),
         ("even", &even, &report.baseline.joint_relative_stderr),
     ] {
@@ -702,7 +717,7 @@ fn a_d_optimal_plan_identifies_the_joints_better_than_an_even_spread_as_predicte
                 ..TrialConfig::default()
             }
             .with_plan(plan);
-            let (path, trial) = trial_file(&format!("plan-{name}-{seed}"), "sia10f-planar", config, keep);
+            let (path, trial) = trial_file(&format!("{name}-{set}-{seed}"), "sia10f-planar", config, keep);
             let k_true = trial.robot().nominal_joint_stiffness.clone().unwrap();
             let js = identified(&path).joint_stiffness;
             std::fs::remove_file(&path).unwrap();
@@ -720,27 +735,31 @@ fn a_d_optimal_plan_identifies_the_joints_better_than_an_even_spread_as_predicte
                 .sqrt();
             let p = predicted[i].unwrap();
             eprintln!(
-                "{name} joint {i}: sd {:.3} %, predicted {:.3} %, rms {:.3} %",
+                "{name} {set} joint {i}: sd {:.3} %, predicted {:.3} %, rms {:.3} %, mean {:+.3} %",
                 100.0 * sd,
                 100.0 * p,
-                100.0 * rms
+                100.0 * rms,
+                100.0 * mean
             );
             ratio_sq += (sd / p).powi(2) / n as f64;
             worst = worst.max(rms);
         }
         let ratio = ratio_sq.sqrt();
+        eprintln!("{name} {set}: empirical over predicted {ratio:.3}");
         assert!(
             (ratio - 1.0).abs() < 0.25,
-            "{name}: empirical over predicted {ratio:.2}"
+            "{name} {set}: empirical over predicted {ratio:.2}"
         );
         worst_rms.push(worst);
     }
-    assert!(
-        worst_rms[0] < worst_rms[1],
-        "worst joint's RMS error: planned {:.3e}, even {:.3e}",
-        worst_rms[0],
-        worst_rms[1]
-    );
+    if planned_better {
+        assert!(
+            worst_rms[0] < worst_rms[1],
+            "worst joint's RMS error: planned {:.3e}, even {:.3e}",
+            worst_rms[0],
+            worst_rms[1]
+        );
+    }
 }
 
 /// The optimum measured, as `analyze plan --optimum-of` and `compare --verify` do it: identify from a

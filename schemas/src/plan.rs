@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::results::IdentificationModel;
+
 /// What the postures are chosen for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -187,8 +189,11 @@ pub struct PlanReport {
     pub postures: Vec<PlannedPosture>,
     /// The loads.
     pub loads: Vec<PlannedLoad>,
-    /// What the planned postures predict.
+    /// What the planned postures predict, for the identification's model: the loads' geometric
+    /// stiffness (and gravity's, for a robot with link inertials) in each posture's sensitivity.
     pub predicted: PlanPrediction,
+    /// The identification model the prediction is for.
+    pub identification_model: IdentificationModel,
     /// The even spread of as many postures along the same self-motion.
     pub baseline: PlanBaseline,
     /// Worst joint's predicted relative standard error, baseline over plan (above 1: the plan is

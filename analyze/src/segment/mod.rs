@@ -20,6 +20,7 @@ pub(crate) mod testing;
 use nalgebra::DVector;
 
 pub use self::align::{Aligned, JointRows, Streams, align_rows, align_streams, nearest_rows};
+pub(crate) use self::plateaus::ZERO_TRIM_DIVISOR;
 use self::plateaus::span_of;
 pub use self::plateaus::{posture_of_events, posture_of_samples};
 #[cfg(test)]

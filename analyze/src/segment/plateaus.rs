@@ -36,9 +36,12 @@ fn is_zero_label(label: &str) -> bool {
     label.is_empty() || label == "zero"
 }
 
+/// A zero window loses this fraction of its samples at each end ([`settled`]).
+pub(crate) const ZERO_TRIM_DIVISOR: usize = 10;
+
 /// Trims a zero window to its settled part (drops the first and last 10 %).
 pub(super) fn settled(span: Span) -> Span {
-    let trim = span.len() / 10;
+    let trim = span.len() / ZERO_TRIM_DIVISOR;
     Span {
         start: span.start + trim,
         end: span.end - trim,
