@@ -1,34 +1,80 @@
 //! `analyze plan`: the postures along a TCP point's self-motion, and the loads, that identify the joint
 //! compliances best for the noise and timing of the rig.
 //!
-//! The displacement a load F makes at posture q is δx = Σᵢ cᵢ Jᵢ (Jᵢᵀ F): linear in the compliances
-//! cᵢ = 1/kᵢ, with the column Jᵢ Jᵢᵀ F per joint. A hold's mean displacement, referred to the zero
-//! plateaus around it, has the variance of those means under the tracker's AR(1) noise, so each
-//! posture adds
-//! Gᵀ G / σ² to the information matrix M of c, and M⁻¹ is the covariance the identification will have.
-//! The planner picks, among points of the self-motion at least a minimum separation apart, the set
-//! that maximises det M (D-optimal) or minimises the average relative variance of the Kx predicted
-//! along the self-motion (I-optimal): greedily, then by exchanges until no swap improves it.
+//! The displacement a load F makes at posture q is, to first order in the deflection and with the
+//! loaded model the identification fits (`compare::identify_loaded`), δx = J A⁻¹ Jᵀ F with
+//! A = C⁻¹ − K_g(q, F): C = diag(cᵢ) the joint compliances cᵢ = 1/kᵢ, K_g the load's geometric
+//! stiffness ∂(JᵀF)/∂q less gravity's ∂g/∂q for a robot with link inertials. Its sensitivity to cᵢ is
+//! ∂δx/∂cᵢ = J A⁻¹ eᵢ (eᵢᵀ A⁻¹ Jᵀ F)/cᵢ², computed as (J N)ᵢ (N′ Jᵀ F)ᵢ with N = (I − C K_g)⁻¹ and
+//! N′ = (I − K_g C)⁻¹, so that K_g = 0 gives series compliance's column Jᵢ Jᵢᵀ F exactly. Each hold's
+//! mean displacement is referred to the zero plateaus around it, so the loads of a posture have the
+//! covariance Σ of those means under the tracker's AR(1) noise, consecutive loads sharing a zero
+//! plateau; each posture adds Gᵀ Σ⁻¹ G (G the loads' sensitivities stacked) to the information matrix
+//! M of c, and M⁻¹ is the covariance the identification will have. The planner picks, among points of
+//! the self-motion at least a minimum separation apart, the set that maximises det M (D-optimal) or
+//! minimises the average relative variance of the Kx predicted along the self-motion (I-optimal):
+//! greedily, then by exchanges until no swap improves it.
+//!
+//! The noise and timing come from flags, or from a previous recording (`--like FILE`, [`estimate_like`]),
+//! flags given beside it winning.
 
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector, Isometry3, Translation3};
 use nullstiff_model::spread::{acceptable, default_q0, self_motion_curve, spread_picks};
 use nullstiff_model::{
-    Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, self_motion_coordinate,
+    Robot, RobotDescription, RobotSpec, SelfMotionOptions, TaskAxis, correct_onto, geometric_stiffness,
+    self_motion_coordinate,
 };
 pub use nullstiff_schemas::plan::{
-    Plan, PlanBaseline, PlanCriterion, PlanPrediction, PlanReport, PlanTiming, PlannedLoad, PlannedPosture,
+    Plan, PlanBaseline, PlanCriterion, PlanLike, PlanPrediction, PlanReport, PlanTiming, PlannedLoad,
+    PlannedPosture,
 };
+use nullstiff_schemas::results::IdentificationModel;
 
+use crate::analysis::AnalysisOptions;
 use crate::error::{AnalyzeError, Result};
 use crate::noise::variance_factor;
+use crate::read::TopicMap;
+use crate::segment::SegmentOptions;
 
 /// A plan whose information matrix is worse conditioned than this identifies some joint poorly.
 pub const MAX_PLAN_CONDITION: f64 = 100.0;
 
 /// Steps of the homotopy that brings the start posture's TCP to `--at`.
 const REACH_STEPS: usize = 20;
+
+/// The timing and noise of a plan that neither flags nor `--like` set: the paper's timing and
+/// datasets' default noise.
+pub const DEFAULT_TIMING: PlanTiming = PlanTiming {
+    hold_s: 2.0,
+    ramp_s: 0.5,
+    zero_s: 1.0,
+    tracker_hz: 250.0,
+    tracker_noise_m: 5e-6,
+    tracker_noise_ar1: 0.0,
+};
+
+/// The load magnitude of a plan that neither `--force` nor `--like` set (N).
+pub const DEFAULT_FORCE_N: f64 = 40.0;
+
+/// The noise and timing flags: each value given wins over `--like`'s estimate, which wins over
+/// [`DEFAULT_TIMING`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct GivenTiming {
+    /// Hold per load (s).
+    pub hold_s: Option<f64>,
+    /// Each ramp (s).
+    pub ramp_s: Option<f64>,
+    /// Each zero plateau (s).
+    pub zero_s: Option<f64>,
+    /// Tracker rate (Hz).
+    pub tracker_hz: Option<f64>,
+    /// Tracker noise, stationary standard deviation per axis (m).
+    pub tracker_noise_m: Option<f64>,
+    /// AR(1) coefficient of the tracker noise per sample.
+    pub tracker_noise_ar1: Option<f64>,
+}
 
 /// What `analyze plan` is asked.
 #[derive(Debug, Clone)]
@@ -43,12 +89,18 @@ pub struct PlanOptions {
     pub postures: usize,
     /// Load labels (`x+`, `y-`, …).
     pub loads: Vec<String>,
-    /// Load magnitude (N).
-    pub force_n: f64,
+    /// Load magnitude (N): `--like`'s, else [`DEFAULT_FORCE_N`], when `None`.
+    pub force_n: Option<f64>,
     /// The criterion.
     pub criterion: PlanCriterion,
-    /// Noise and timing.
-    pub timing: PlanTiming,
+    /// Noise and timing given as flags.
+    pub timing: GivenTiming,
+    /// A previous recording to estimate the noise and timing from (`--like`).
+    pub like: Option<PathBuf>,
+    /// `--topic ROLE=NAME` for reading `like`.
+    pub topics: TopicMap,
+    /// Segmentation of `like`.
+    pub segment: SegmentOptions,
     /// Smallest joint-space distance between two planned postures (rad).
     pub min_separation_rad: f64,
     /// Largest condition number of J at a candidate.
@@ -59,8 +111,8 @@ pub struct PlanOptions {
 }
 
 impl PlanOptions {
-    /// The defaults for `robot`: 3 postures, ±x and ±y at 40 N, the paper's timing and datasets'
-    /// default noise.
+    /// The defaults for `robot`: 3 postures, ±x and ±y, the magnitude, timing and noise of
+    /// [`DEFAULT_FORCE_N`] and [`DEFAULT_TIMING`].
     pub fn new(robot: RobotSpec) -> Self {
         Self {
             robot,
@@ -68,21 +120,157 @@ impl PlanOptions {
             q0_rad: None,
             postures: 3,
             loads: ["x+", "x-", "y+", "y-"].map(String::from).to_vec(),
-            force_n: 40.0,
+            force_n: None,
             criterion: PlanCriterion::DOptimal,
-            timing: PlanTiming {
-                hold_s: 2.0,
-                ramp_s: 0.5,
-                zero_s: 1.0,
-                tracker_hz: 250.0,
-                tracker_noise_m: 5e-6,
-                tracker_noise_ar1: 0.0,
-            },
+            timing: GivenTiming::default(),
+            like: None,
+            topics: TopicMap::default(),
+            segment: SegmentOptions::default(),
             min_separation_rad: 0.2,
             max_jacobian_condition: 25.0,
             joint_stiffness: None,
         }
     }
+
+    /// How `like` is read: as `analyze fit` reads it, with the plan's robot.
+    pub fn like_analysis(&self) -> AnalysisOptions {
+        AnalysisOptions {
+            topics: self.topics.clone(),
+            robot: Some(self.robot.clone()),
+            segment: self.segment,
+        }
+    }
+}
+
+/// The median of `values` (`None` when empty); NaNs are left out.
+fn median(mut values: Vec<f64>) -> Option<f64> {
+    values.retain(|v| v.is_finite());
+    if values.is_empty() {
+        return None;
+    }
+    values.sort_by(f64::total_cmp);
+    let mid = values.len() / 2;
+    Some(if values.len() % 2 == 1 {
+        values[mid]
+    } else {
+        0.5 * (values[mid - 1] + values[mid])
+    })
+}
+
+/// The noise and timing of a previous recording, as `analyze fit` fits it with `analysis`: the
+/// tracker's noise and rate from each posture's noise model, the timing and magnitude from each
+/// load's force. The error names the file.
+pub fn estimate_like(path: &Path, analysis: &AnalysisOptions) -> Result<PlanLike> {
+    let file = path.display().to_string();
+    let (fit, _) = crate::analysis::fit_file(path, analysis).map_err(|source| AnalyzeError::Like {
+        path: file.clone(),
+        source: Box::new(source),
+    })?;
+    let noises: Vec<_> = fit
+        .postures
+        .iter()
+        .filter_map(|p| p.tracker_noise.as_ref())
+        .collect();
+    let loads: Vec<_> = fit.postures.iter().flat_map(|p| &p.loads).collect();
+    let timings: Vec<_> = loads.iter().filter_map(|l| l.timing).collect();
+    let like = PlanLike {
+        file,
+        postures: fit.postures.len(),
+        loads: loads.len(),
+        tracker_noise_m: median(noises.iter().flat_map(|n| n.sd_m.iter().copied()).collect()),
+        tracker_noise_ar1: median(noises.iter().flat_map(|n| n.ar1.iter().copied()).collect()),
+        tracker_hz: median(noises.iter().map(|n| n.rate_hz).collect()),
+        hold_s: median(timings.iter().map(|t| t.hold_s).collect()),
+        ramp_s: median(
+            timings
+                .iter()
+                .flat_map(|t| [t.ramp_up_s, t.ramp_down_s])
+                .collect(),
+        ),
+        zero_s: median(timings.iter().filter_map(|t| t.zero_after_s).collect()),
+        force_n: median(loads.iter().map(|l| l.force_n.norm()).collect()),
+    };
+    if like.tracker_noise_m.is_none() && like.hold_s.is_none() {
+        return Err(AnalyzeError::Config(format!(
+            "--like `{}`: its {} postures show neither the tracker's noise nor a load's ramps",
+            like.file, like.postures
+        )));
+    }
+    Ok(like)
+}
+
+/// The noise, timing and load magnitude a plan is made for, and where they come from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedTiming {
+    /// Noise and timing.
+    pub timing: PlanTiming,
+    /// Load magnitude (N).
+    pub force_n: f64,
+    /// As [`PlanReport::timing_source`].
+    pub source: String,
+    /// What `--like` estimated.
+    pub like: Option<PlanLike>,
+}
+
+/// Each value of `opts` from its flag, else from `--like`'s recording, else the default.
+pub fn resolve_timing(opts: &PlanOptions) -> Result<ResolvedTiming> {
+    let like = opts
+        .like
+        .as_deref()
+        .map(|path| estimate_like(path, &opts.like_analysis()))
+        .transpose()?;
+    let (given, estimated) = (&opts.timing, like.clone().unwrap_or_default());
+    let (mut flags, mut defaults) = (Vec::new(), Vec::new());
+    let mut pick = |name: &'static str, flag: Option<f64>, estimate: Option<f64>, default: f64| match flag {
+        Some(v) => {
+            flags.push(name);
+            v
+        }
+        None => estimate.unwrap_or_else(|| {
+            defaults.push(name);
+            default
+        }),
+    };
+    let d = DEFAULT_TIMING;
+    // A white tracker can estimate a little below 0, which the planner's model does not take.
+    let ar1 = estimated.tracker_noise_ar1.map(|v| v.max(0.0));
+    let timing = PlanTiming {
+        hold_s: pick("hold_s", given.hold_s, estimated.hold_s, d.hold_s),
+        ramp_s: pick("ramp_s", given.ramp_s, estimated.ramp_s, d.ramp_s),
+        zero_s: pick("zero_s", given.zero_s, estimated.zero_s, d.zero_s),
+        tracker_hz: pick("tracker_hz", given.tracker_hz, estimated.tracker_hz, d.tracker_hz),
+        tracker_noise_m: pick(
+            "tracker_noise_m",
+            given.tracker_noise_m,
+            estimated.tracker_noise_m,
+            d.tracker_noise_m,
+        ),
+        tracker_noise_ar1: pick(
+            "tracker_noise_ar1",
+            given.tracker_noise_ar1,
+            ar1,
+            d.tracker_noise_ar1,
+        ),
+    };
+    let force_n = pick("force_n", opts.force_n, estimated.force_n, DEFAULT_FORCE_N);
+    let source = match &like {
+        None => "flags".to_string(),
+        Some(l) => {
+            let mut s = format!("like:{}", l.file);
+            for (what, names) in [("flags", &flags), ("defaults", &defaults)] {
+                if !names.is_empty() {
+                    s.push_str(&format!("; {what}: {}", names.join(", ")));
+                }
+            }
+            s
+        }
+    };
+    Ok(ResolvedTiming {
+        timing,
+        force_n,
+        source,
+        like,
+    })
 }
 
 /// The start posture of `--orientation-from FILE`: a TOML file with `q = [...]` (rad).
@@ -158,7 +346,7 @@ fn task_force(robot: &Robot, force_n: &[f64; 3]) -> DVector<f64> {
 /// One candidate posture and what it tells about the compliances.
 struct Candidate {
     q: DVector<f64>,
-    /// Its Fisher information about c (n×n), per unit of noise variance already divided in.
+    /// Its Fisher information about c (n×n), the loads' noise covariance already divided in.
     information: DMatrix<f64>,
     /// The predicted compliance's unique entries as a linear map of c, scaled by their size.
     prediction: DMatrix<f64>,
@@ -166,14 +354,74 @@ struct Candidate {
     arc_rad: f64,
 }
 
-/// The variance of a hold's mean displacement, per axis (m²): the fit refers each hold to the zero
-/// plateaus before and after it, so it has the hold mean's variance and half a zero plateau's.
-fn displacement_variance(t: &PlanTiming) -> f64 {
+/// The covariance, per axis (m²), of the mean displacements of a posture's `loads` loads in the order
+/// they are applied. The fit refers each hold to the zero plateaus before and after it, halfway between
+/// them in time: a load has its hold mean's variance and half a zero plateau's, and two loads in a row
+/// share the zero plateau between them, a quarter of its variance. A zero plateau's first and last
+/// tenth are not used ([`crate::segment::ZERO_TRIM_DIVISOR`]); plateaus a ramp apart are independent.
+fn load_covariance(t: &PlanTiming, loads: usize) -> DMatrix<f64> {
     let mean = |seconds: f64| {
         let n = (seconds * t.tracker_hz).floor().max(1.0) as usize;
         t.tracker_noise_m.powi(2) * variance_factor(n, t.tracker_noise_ar1) / n as f64
     };
-    mean(t.hold_s) + 0.5 * mean(t.zero_s)
+    let used = 1.0 - 2.0 / crate::segment::ZERO_TRIM_DIVISOR as f64;
+    let (hold, zero) = (mean(t.hold_s), mean(used * t.zero_s));
+    DMatrix::from_fn(loads, loads, |k, l| match k.abs_diff(l) {
+        0 => hold + 0.5 * zero,
+        1 => 0.25 * zero,
+        _ => 0.0,
+    })
+}
+
+/// The sensitivity G (m×n) of the displacement δx = J A⁻¹ Jᵀ F to the compliances c, A = C⁻¹ − K_g:
+/// column i is (J N)ᵢ (N′ Jᵀ F)ᵢ with N = (I − C K_g)⁻¹, N′ = (I − K_g C)⁻¹. With K_g = 0 both are
+/// the identity and G is series compliance's, Jᵢ (Jᵢᵀ F), to the last bit. `None` where I − C K_g is
+/// singular: the load buckles the arm.
+fn load_sensitivity(
+    j: &DMatrix<f64>,
+    kg: &DMatrix<f64>,
+    c: &DVector<f64>,
+    f: &DVector<f64>,
+) -> Option<DMatrix<f64>> {
+    let (m, n) = j.shape();
+    let ck = DMatrix::from_fn(n, n, |r, s| c[r] * kg[(r, s)]);
+    let kc = DMatrix::from_fn(n, n, |r, s| kg[(r, s)] * c[s]);
+    let identity = DMatrix::<f64>::identity(n, n);
+    // (J N)ᵀ = Nᵀ Jᵀ solves (I − C K_g)ᵀ X = Jᵀ.
+    let jn = (&identity - ck)
+        .transpose()
+        .lu()
+        .solve(&j.transpose())?
+        .transpose();
+    let w = (&identity - kc).lu().solve(&(j.transpose() * f))?;
+    Some(DMatrix::from_fn(m, n, |r, i| jn[(r, i)] * w[i]))
+}
+
+/// The stiffness the loaded model takes off C⁻¹ at a posture under task force `f`: the load's
+/// geometric stiffness, less gravity's ∂g/∂q (`gravity`, for a robot with link inertials), as the
+/// identification's equilibrium has them.
+fn loaded_stiffness(
+    state: &nullstiff_model::KinematicState,
+    gravity: Option<&DMatrix<f64>>,
+    f: &DVector<f64>,
+) -> Result<DMatrix<f64>> {
+    let kg = geometric_stiffness(state, f)?;
+    Ok(match gravity {
+        Some(g) => kg - g,
+        None => kg,
+    })
+}
+
+/// Gᵀ Σ⁻¹ G of one posture: G its loads' sensitivities stacked, Σ = S ⊗ I (the axes independent),
+/// `weight` = S⁻¹.
+fn posture_information(sensitivities: &[DMatrix<f64>], weight: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
+    let mut information = DMatrix::zeros(n, n);
+    for (k, gk) in sensitivities.iter().enumerate() {
+        for (l, gl) in sensitivities.iter().enumerate() {
+            information += gk.transpose() * gl * weight[(k, l)];
+        }
+    }
+    information
 }
 
 fn candidate(
@@ -182,16 +430,29 @@ fn candidate(
     arc_rad: f64,
     forces: &[DVector<f64>],
     c: &DVector<f64>,
-    variance: f64,
+    weight: &DMatrix<f64>,
 ) -> Result<Candidate> {
-    let j = robot.kinematics(&q)?.jacobian();
+    let state = robot.kinematics(&q)?;
+    let j = state.jacobian();
     let (m, n) = j.shape();
-    let mut information = DMatrix::zeros(n, n);
-    for f in forces {
-        let tau = j.transpose() * f;
-        let g = DMatrix::from_fn(m, n, |r, i| j[(r, i)] * tau[i]);
-        information += g.transpose() * &g / variance;
-    }
+    let gravity = robot
+        .has_inertials()
+        .then(|| robot.gravity_stiffness(&q))
+        .transpose()?;
+    let sensitivities = forces
+        .iter()
+        .map(|f| {
+            let kg = loaded_stiffness(&state, gravity.as_ref(), f)?;
+            load_sensitivity(&j, &kg, c, f).ok_or_else(|| {
+                AnalyzeError::Config(format!(
+                    "a load of {:.1} N buckles the arm at q = {:?}: lower --force",
+                    f.norm(),
+                    q.as_slice()
+                ))
+            })
+        })
+        .collect::<Result<Vec<_>>>()?;
+    let information = posture_information(&sensitivities, weight, n);
     let compliance = &j * DMatrix::from_diagonal(c) * j.transpose();
     let scale = compliance.norm().max(f64::MIN_POSITIVE);
     let entries = m * (m + 1) / 2;
@@ -414,7 +675,8 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
     let k = crate::robot::given_or_nominal(robot, opts.joint_stiffness.as_ref())?;
     nullstiff_model::check_joint_stiffness(&k, n)?;
     let c = k.map(|v| 1.0 / v);
-    let t = &opts.timing;
+    let resolved = resolve_timing(opts)?;
+    let t = &resolved.timing;
     for (name, v) in [
         ("hold", t.hold_s),
         ("zero", t.zero_s),
@@ -431,16 +693,16 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
             t.tracker_noise_ar1
         )));
     }
-    if !(opts.force_n.is_finite() && opts.force_n > 0.0) {
+    let force_n = resolved.force_n;
+    if !(force_n.is_finite() && force_n > 0.0) {
         return Err(AnalyzeError::Config(format!(
-            "--force {}: must be above 0 N",
-            opts.force_n
+            "--force {force_n}: must be above 0 N"
         )));
     }
     let loads = opts
         .loads
         .iter()
-        .map(|l| load_of(l, opts.force_n))
+        .map(|l| load_of(l, force_n))
         .collect::<Result<Vec<_>>>()?;
     if loads.is_empty() {
         return Err(AnalyzeError::Config("--loads: at least one".into()));
@@ -454,7 +716,9 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
     };
     let curve = self_motion_curve(robot, &start)?;
     let good = acceptable(robot, &curve, opts.max_jacobian_condition);
-    let variance = displacement_variance(t);
+    let weight = load_covariance(t, forces.len())
+        .try_inverse()
+        .ok_or_else(|| AnalyzeError::Config("the loads' noise covariance is singular".into()))?;
     let mut arc = 0.0;
     let mut candidates = Vec::new();
     let mut index_of_point = vec![None; curve.len()];
@@ -464,7 +728,7 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
         }
         if good[p] {
             index_of_point[p] = Some(candidates.len());
-            candidates.push(candidate(robot, q.clone(), arc, &forces, &c, variance)?);
+            candidates.push(candidate(robot, q.clone(), arc, &forces, &c, &weight)?);
         }
     }
     if candidates.len() < opts.postures {
@@ -546,8 +810,15 @@ pub fn plan(opts: &PlanOptions) -> Result<PlanReport> {
             condition: even.condition,
         },
         predicted,
+        identification_model: if robot.has_inertials() {
+            IdentificationModel::LoadedWithGravity
+        } else {
+            IdentificationModel::Loaded
+        },
         candidates: candidates.len(),
-        timing: opts.timing,
+        timing: resolved.timing,
+        timing_source: resolved.source,
+        like: resolved.like,
         warnings,
     })
 }
@@ -589,6 +860,22 @@ pub fn render(report: &PlanReport, robot: &Robot) -> String {
         "  worst joint: the even spread's error is {:.2}× the plan's; condition {:.1} (even spread {:.1})\n",
         report.worst_joint_ratio, report.predicted.condition, report.baseline.condition
     ));
+    let t = &report.timing;
+    out.push_str(&format!(
+        "  predicted for the identification by {}\n",
+        report.identification_model
+    ));
+    out.push_str(&format!(
+        "  noise and timing ({}): hold {:.2} s, ramp {:.2} s, zero {:.2} s, tracker {:.1} Hz, σ {:.2} µm, \
+         AR(1) {:.2}\n",
+        report.timing_source,
+        t.hold_s,
+        t.ramp_s,
+        t.zero_s,
+        t.tracker_hz,
+        1e6 * t.tracker_noise_m,
+        t.tracker_noise_ar1
+    ));
     for w in &report.warnings {
         out.push_str(&format!("warning: {w}\n"));
     }
@@ -617,10 +904,11 @@ pub fn optimum_plan(
         .as_ref()
         .and_then(|o| o.optima.iter().find(|c| c.criterion == "mismatch"))
         .ok_or(AnalyzeError::NoFiles)?;
+    let resolved = resolve_timing(opts)?;
     let loads = opts
         .loads
         .iter()
-        .map(|l| load_of(l, opts.force_n))
+        .map(|l| load_of(l, resolved.force_n))
         .collect::<Result<Vec<_>>>()?;
     Ok(Plan {
         robot: opts.robot.spec.clone(),
@@ -631,7 +919,7 @@ pub fn optimum_plan(
             q: optimum.q.iter().copied().collect(),
             coordinate: optimum.self_motion_coordinate.unwrap_or(0.0),
         }],
-        timing: opts.timing,
+        timing: resolved.timing,
     })
 }
 
@@ -691,6 +979,105 @@ mod tests {
         }
     }
 
+    /// The sensitivity of one load at a posture of `robot`, with its K_g and without.
+    fn sensitivities(preset: &str, force: [f64; 3]) -> (DMatrix<f64>, DMatrix<f64>, DMatrix<f64>) {
+        let robot = RobotDescription::read(preset).unwrap().into_robot();
+        let q = default_q0(&robot);
+        let state = robot.kinematics(&q).unwrap();
+        let j = state.jacobian();
+        let c = robot.nominal_joint_stiffness.clone().unwrap().map(|k| 1.0 / k);
+        let f = task_force(&robot, &force);
+        let gravity = robot
+            .has_inertials()
+            .then(|| robot.gravity_stiffness(&q).unwrap());
+        let kg = loaded_stiffness(&state, gravity.as_ref(), &f).unwrap();
+        let n = robot.dof();
+        let loaded = load_sensitivity(&j, &kg, &c, &f).unwrap();
+        let none = load_sensitivity(&j, &DMatrix::zeros(n, n), &c, &f).unwrap();
+        // δx(c) = J (C⁻¹ − K_g)⁻¹ Jᵀ F by central differences in each cᵢ.
+        let dx = |c: &DVector<f64>| {
+            let a = DMatrix::from_diagonal(&c.map(|v| 1.0 / v)) - &kg;
+            &j * a.try_inverse().unwrap() * j.transpose() * &f
+        };
+        let numeric = DMatrix::from_fn(j.nrows(), n, |r, i| {
+            let h = 1e-4 * c[i];
+            let (mut up, mut down) = (c.clone(), c.clone());
+            up[i] += h;
+            down[i] -= h;
+            (dx(&up)[r] - dx(&down)[r]) / (2.0 * h)
+        });
+        (loaded, none, numeric)
+    }
+
+    #[test]
+    fn without_geometric_stiffness_the_information_is_series_compliances_to_the_last_bit() {
+        let weight = load_covariance(&DEFAULT_TIMING, 4).try_inverse().unwrap();
+        for preset in ["sia10f-planar", "iiwa14"] {
+            let robot = RobotDescription::read(preset).unwrap().into_robot();
+            let (q, n) = (default_q0(&robot), robot.dof());
+            let j = robot.kinematics(&q).unwrap().jacobian();
+            let c = robot.nominal_joint_stiffness.clone().unwrap().map(|k| 1.0 / k);
+            let (mut series, mut none) = (Vec::new(), Vec::new());
+            for force in [
+                [40.0, 0.0, 0.0],
+                [-40.0, 0.0, 0.0],
+                [0.0, 40.0, 0.0],
+                [0.0, -40.0, 0.0],
+            ] {
+                let f = task_force(&robot, &force);
+                let tau = j.transpose() * &f;
+                series.push(DMatrix::from_fn(j.nrows(), n, |r, i| j[(r, i)] * tau[i]));
+                none.push(load_sensitivity(&j, &DMatrix::zeros(n, n), &c, &f).unwrap());
+            }
+            assert_eq!(none, series, "{preset}: the sensitivities");
+            assert_eq!(
+                posture_information(&none, &weight, n),
+                posture_information(&series, &weight, n),
+                "{preset}: the information matrix"
+            );
+        }
+    }
+
+    #[test]
+    fn one_load_has_its_hold_means_variance_and_half_a_zero_plateaus() {
+        let t = PlanTiming {
+            tracker_noise_ar1: 0.5,
+            ..DEFAULT_TIMING
+        };
+        let mean = |n: usize| t.tracker_noise_m.powi(2) * variance_factor(n, 0.5) / n as f64;
+        // 2 s of hold and 0.8 of a 1 s zero plateau at 250 Hz.
+        let (hold, zero) = (mean(500), mean(200));
+        approx::assert_relative_eq!(
+            load_covariance(&t, 1)[(0, 0)],
+            hold + 0.5 * zero,
+            max_relative = 1e-12
+        );
+        let s = load_covariance(&t, 3);
+        approx::assert_relative_eq!(s[(0, 1)], 0.25 * zero, max_relative = 1e-12);
+        assert_eq!((s[(0, 2)], s[(1, 0)]), (0.0, s[(0, 1)]));
+    }
+
+    #[test]
+    fn the_loaded_sensitivity_is_the_derivative_of_the_loaded_displacement() {
+        // One-sided, as the paper loads; on the 7-DOF arm gravity's stiffness is in K_g too.
+        for (preset, force) in [
+            ("sia10f-planar", [40.0, 0.0, 0.0]),
+            ("sia10f-planar", [0.0, 40.0, 0.0]),
+            ("iiwa14", [0.0, 40.0, 0.0]),
+        ] {
+            let (loaded, none, numeric) = sensitivities(preset, force);
+            approx::assert_relative_eq!(
+                loaded,
+                numeric,
+                max_relative = 1e-6,
+                epsilon = 1e-9 * numeric.amax()
+            );
+            let change = (&loaded - &none).norm() / none.norm();
+            eprintln!("{preset} {force:?}: the loaded sensitivity differs from series by {change:.2e}");
+            assert!(change > 1e-6, "{preset}: K_g should change the sensitivity");
+        }
+    }
+
     #[test]
     fn bad_requests_are_errors_that_say_why() {
         let mut opts = PlanOptions::new("sia10f-planar".into());
@@ -703,7 +1090,7 @@ mod tests {
         opts.postures = 500;
         assert!(plan(&opts).unwrap_err().to_string().contains("asked for"));
         let mut opts = PlanOptions::new("sia10f-planar".into());
-        opts.timing.tracker_noise_ar1 = 1.0;
+        opts.timing.tracker_noise_ar1 = Some(1.0);
         assert!(plan(&opts).is_err());
     }
 

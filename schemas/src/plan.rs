@@ -3,6 +3,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::results::IdentificationModel;
+
 /// What the postures are chosen for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -67,6 +69,33 @@ pub struct PlanTiming {
     pub tracker_noise_m: f64,
     /// AR(1) coefficient of the tracker noise per sample.
     pub tracker_noise_ar1: f64,
+}
+
+/// What `analyze plan --like FILE` estimated from a previous recording: the tracker's noise (medians
+/// over its postures and task coordinates, as the fit's noise model gives them), its rate, and the
+/// load timing and magnitude (medians over its loads). `None` where the recording does not show it.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PlanLike {
+    /// The recording.
+    pub file: String,
+    /// Postures fitted.
+    pub postures: usize,
+    /// Loads fitted, over all postures.
+    pub loads: usize,
+    /// Tracker noise, stationary standard deviation per axis (m).
+    pub tracker_noise_m: Option<f64>,
+    /// AR(1) coefficient of the tracker noise per tracker sample.
+    pub tracker_noise_ar1: Option<f64>,
+    /// Tracker rate (Hz).
+    pub tracker_hz: Option<f64>,
+    /// Hold per load (s).
+    pub hold_s: Option<f64>,
+    /// Each ramp (s).
+    pub ramp_s: Option<f64>,
+    /// Each zero plateau between two loads (s).
+    pub zero_s: Option<f64>,
+    /// Load magnitude (N).
+    pub force_n: Option<f64>,
 }
 
 /// A planned trial, as `--out plan.toml` writes it.
@@ -160,8 +189,11 @@ pub struct PlanReport {
     pub postures: Vec<PlannedPosture>,
     /// The loads.
     pub loads: Vec<PlannedLoad>,
-    /// What the planned postures predict.
+    /// What the planned postures predict, for the identification's model: the loads' geometric
+    /// stiffness (and gravity's, for a robot with link inertials) in each posture's sensitivity.
     pub predicted: PlanPrediction,
+    /// The identification model the prediction is for.
+    pub identification_model: IdentificationModel,
     /// The even spread of as many postures along the same self-motion.
     pub baseline: PlanBaseline,
     /// Worst joint's predicted relative standard error, baseline over plan (above 1: the plan is
@@ -171,6 +203,13 @@ pub struct PlanReport {
     pub candidates: usize,
     /// Timing and noise the prediction assumed.
     pub timing: PlanTiming,
+    /// Where they, and the load magnitude, come from: `flags` (the flags and their defaults),
+    /// `like:FILE` (estimated from a recording), or `like:FILE; flags: …` naming the values flags
+    /// gave, `; defaults: …` those the recording did not show.
+    pub timing_source: String,
+    /// What `--like` estimated, beside what was used.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub like: Option<PlanLike>,
     /// What the planner warns about.
     pub warnings: Vec<String>,
 }
