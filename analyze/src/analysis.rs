@@ -833,6 +833,9 @@ pub fn verify_fit(robot: &Robot, c: &Comparison, fit: &PostureFit, file: &str) -
 }
 
 #[cfg(test)]
+mod verify_tests;
+
+#[cfg(test)]
 mod tests {
     use nalgebra::{dmatrix, dvector};
     use nullstiff_schemas::metadata::PostureTruth;
