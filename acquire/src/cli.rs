@@ -327,6 +327,10 @@ pub(crate) struct RecordArgs {
     /// and stays as it is.
     #[arg(long)]
     pub(crate) force: bool,
+    /// Rate of `/tf` from the joint states and of the measured TCP frame (Hz; 0: every sample). With
+    /// a robot, the file also gets `/robot_description` and `/tf_static`, for Foxglove and Rerun.
+    #[arg(long = "tf-rate", value_name = "HZ", default_value_t = nullstiff_schemas::viewer::DEFAULT_TF_RATE_HZ)]
+    pub(crate) tf_rate_hz: f64,
     /// Print the final summary as JSON on stdout.
     #[arg(long)]
     pub(crate) json: bool,
@@ -560,6 +564,7 @@ impl RecordArgs {
             chunk_size_bytes: self.chunk_size,
             fsync: !self.no_fsync,
             force: self.force,
+            tf_rate_hz: self.tf_rate_hz,
         }
     }
 

@@ -7,6 +7,8 @@ use std::path::Path;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::TrialMetadata;
+use nullstiff_schemas::ros::ToRos;
+use nullstiff_schemas::viewer::{DEFAULT_TF_RATE_HZ, Drawing, Frames, TF_TOPIC};
 
 use crate::config::TrialConfig;
 use crate::error::{Result, io_error};
@@ -79,13 +81,36 @@ pub fn write_trial<W: Write + Seek>(
         duration_s: trial.duration_ns() as f64 * 1e-9,
         ..Written::default()
     };
+    // The viewer topics, as `acquire record` writes them for the same robot.
+    let mut frames = Frames::new(Drawing::of(source)?, DEFAULT_TF_RATE_HZ);
+    let viewer = frames.start_file(&mut writer, trial.config().start_ns)?;
     for item in trial.samples() {
         let (log_ns, sample) = item?;
-        match sample {
-            Sample::JointState(s) => writer.write_sample(&s, log_ns)?,
-            Sample::Wrench(s) => writer.write_sample(&s, log_ns)?,
-            Sample::TcpPose(s) => writer.write_sample(&s, log_ns)?,
-            Sample::Event(s) => writer.write_sample(&s, log_ns)?,
+        let tf = match &sample {
+            Sample::JointState(s) => {
+                let msg = s.to_ros()?;
+                writer.write_message(s.stamp_ns, log_ns, s.sequence as u32, &msg)?;
+                frames.of_joints(s.stamp_ns, &msg)?.map(|tf| (s.stamp_ns, tf))
+            }
+            Sample::TcpPose(s) => {
+                let msg = s.to_ros()?;
+                writer.write_message(s.stamp_ns, log_ns, s.sequence as u32, &msg)?;
+                frames
+                    .of_measured_tcp(s.stamp_ns, &msg)?
+                    .map(|tf| (s.stamp_ns, tf))
+            }
+            Sample::Wrench(s) => {
+                writer.write_sample(s, log_ns)?;
+                None
+            }
+            Sample::Event(s) => {
+                writer.write_sample(s, log_ns)?;
+                None
+            }
+        };
+        if let Some((stamp_ns, tf)) = tf {
+            writer.write_encoded(viewer.tf, stamp_ns, log_ns, frames.next_sequence(), &tf)?;
+            *written.messages.entry(TF_TOPIC.to_string()).or_default() += 1;
         }
         *written
             .messages

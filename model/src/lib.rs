@@ -36,6 +36,7 @@ mod description;
 mod dynamics;
 mod error;
 mod file;
+mod frames;
 mod kinematics;
 mod linalg;
 mod load_design;
@@ -50,6 +51,7 @@ pub use description::{DescriptionFile, MEDIA_TYPE_TOML, MEDIA_TYPE_URDF, RobotDe
 pub use dynamics::{BodyInertia, DEFAULT_GRAVITY_M_S2};
 pub use error::{ModelError, Result};
 pub use file::{ChainSpec, IIWA14_URDF, PRESETS, Preset, RobotFile, SIA10F_URDF, ToolSpec};
+pub use frames::{Drawing, Frame, GENERATED_BASE_LINK, TCP_FRAME, TCP_MEASURED_FRAME};
 pub use kinematics::KinematicState;
 pub use linalg::{Pinv, PinvOptions, null_basis, null_projector, pinv, pinv_by_svd};
 pub use load_design::{LoadDesign, Prediction};

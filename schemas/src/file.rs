@@ -270,6 +270,42 @@ impl<W: Write + Seek> TrialWriter<W> {
         self.write_metadata_record(RECORDER_SUMMARY_RECORD, summary.to_map()?)
     }
 
+    /// Registers `/robot_description`, `/tf_static` and `/tf` (see [`crate::viewer`]); no role has
+    /// their types, so readers of the trial pass them by.
+    pub fn add_viewer_channels(&mut self) -> Result<crate::viewer::ViewerChannels> {
+        use crate::schema::{STRING_FULL, TF_MESSAGE_FULL};
+        use crate::viewer::{
+            ROBOT_DESCRIPTION_TOPIC, STRING_TYPE, TF_STATIC_TOPIC, TF_TOPIC, ViewerChannels,
+        };
+        let w = self.live()?;
+        let string = w.add_schema(STRING_TYPE, SCHEMA_ENCODING, STRING_FULL.as_bytes())?;
+        let tf = w.add_schema(
+            crate::ros::TfMessage::TYPE_NAME,
+            SCHEMA_ENCODING,
+            TF_MESSAGE_FULL.as_bytes(),
+        )?;
+        let none = BTreeMap::new();
+        Ok(ViewerChannels {
+            robot_description: w.add_channel(string, ROBOT_DESCRIPTION_TOPIC, MESSAGE_ENCODING, &none)?,
+            tf_static: w.add_channel(tf, TF_STATIC_TOPIC, MESSAGE_ENCODING, &none)?,
+            tf: w.add_channel(tf, TF_TOPIC, MESSAGE_ENCODING, &none)?,
+        })
+    }
+
+    /// Encodes `msg` as CDR and writes it to a channel id from [`TrialWriter::add_viewer_channels`]
+    /// or [`TrialWriter::channels`].
+    pub fn write_encoded<T: serde::Serialize>(
+        &mut self,
+        channel_id: u16,
+        publish_time_ns: u64,
+        log_time_ns: u64,
+        sequence: u32,
+        msg: &T,
+    ) -> Result<()> {
+        let cdr = encode(msg)?;
+        self.write_to_channel(channel_id, publish_time_ns, log_time_ns, sequence, &cdr)
+    }
+
     /// Attaches the robot description as `robot_description/<name>` (the prefix is not doubled).
     pub fn attach_robot_description(&mut self, name: &str, media_type: &str, bytes: &[u8]) -> Result<()> {
         let name = if name.starts_with(ROBOT_DESCRIPTION_PREFIX) {

@@ -32,6 +32,8 @@
 //!   tare on [`netft_control_service_name`] `nullstiff/<rig>/netft/control`).
 //! * [`trajectory`]: `control_msgs/action/FollowJointTrajectory` and its `trajectory_msgs`, the
 //!   goals `acquire run` sends a robot's controller.
+//! * [`viewer`]: `/robot_description`, `/tf_static` and `/tf` as robot_state_publisher publishes
+//!   them, from the joint states through the model, with the model's and the measured TCP as frames.
 //! * [`SchemaError`]: the one error type; decoders return it, never panic, on bad input.
 //!
 //! # Sequence numbers and stamps
@@ -103,6 +105,7 @@ pub mod ros;
 pub mod schema;
 pub mod service;
 pub mod trajectory;
+pub mod viewer;
 
 pub use error::{Result, SchemaError};
 pub use role::{MAX_RIG_NAME_LEN, Role, SERVICE_PREFIX, netft_control_service_name, parse_role_topic};

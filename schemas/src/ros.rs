@@ -438,7 +438,7 @@ impl RosMessage for RecorderStats {
 }
 
 /// Encodes a message as CDR little endian with the encapsulation header `00 01 00 00`.
-pub fn encode<T: RosMessage>(msg: &T) -> Result<Vec<u8>> {
+pub fn encode<T: Serialize>(msg: &T) -> Result<Vec<u8>> {
     let mut out = Vec::with_capacity(128);
     encode_into(msg, &mut out)?;
     Ok(out)
@@ -446,7 +446,7 @@ pub fn encode<T: RosMessage>(msg: &T) -> Result<Vec<u8>> {
 
 /// [`encode`], appended to `out` (CDR alignment counts from the message's own start, so whatever
 /// `out` holds already does not matter). On an error `out` is left as it was.
-pub fn encode_into<T: RosMessage>(msg: &T, out: &mut Vec<u8>) -> Result<()> {
+pub fn encode_into<T: Serialize>(msg: &T, out: &mut Vec<u8>) -> Result<()> {
     let start = out.len();
     out.extend_from_slice(&CDR_LE_HEADER);
     cdr_encoding::to_writer::<T, LittleEndian, _>(&mut *out, msg).inspect_err(|_| out.truncate(start))?;

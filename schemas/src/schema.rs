@@ -143,6 +143,35 @@ geometry_msgs/Vector3 commanded_force
 string note
 "
     };
+    (STRING_MSG) => {
+        "\
+# A string (here: the URDF of the robot the recording is for, on /robot_description).
+
+string data
+"
+    };
+    (TRANSFORM_MSG) => {
+        "\
+# The transform between two coordinate frames in free space.
+
+Vector3 translation
+Quaternion rotation
+"
+    };
+    (TRANSFORM_STAMPED_MSG) => {
+        "\
+# The pose of the frame child_frame_id in the frame header.frame_id, at header.stamp.
+
+std_msgs/Header header
+string child_frame_id
+Transform transform
+"
+    };
+    (TF_MESSAGE_MSG) => {
+        "\
+geometry_msgs/TransformStamped[] transforms
+"
+    };
     (RECORDER_STATS_MSG) => {
         "\
 # The recorder's counters, one entry per recorded topic; all arrays have the length of topics.
@@ -258,6 +287,19 @@ const TRIAL_EVENT_FULL: &str = concat_msgs!(
 );
 const RECORDER_STATS_FULL: &str = concat_msgs!(
     RECORDER_STATS_MSG,
+    "std_msgs/Header" => HEADER_MSG,
+    "builtin_interfaces/Time" => TIME_MSG,
+);
+
+/// `std_msgs/msg/String`, complete.
+pub const STRING_FULL: &str = msg_text!(STRING_MSG);
+/// `tf2_msgs/msg/TFMessage`, complete.
+pub const TF_MESSAGE_FULL: &str = concat_msgs!(
+    TF_MESSAGE_MSG,
+    "geometry_msgs/TransformStamped" => TRANSFORM_STAMPED_MSG,
+    "geometry_msgs/Transform" => TRANSFORM_MSG,
+    "geometry_msgs/Quaternion" => QUATERNION_MSG,
+    "geometry_msgs/Vector3" => VECTOR3_MSG,
     "std_msgs/Header" => HEADER_MSG,
     "builtin_interfaces/Time" => TIME_MSG,
 );

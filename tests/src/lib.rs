@@ -237,13 +237,22 @@ pub struct Msg {
     pub data: Vec<u8>,
 }
 
-/// Messages per topic, in file order.
+/// The topics a recording draws the robot with (see `nullstiff_schemas::viewer`).
+pub const VIEWER_TOPICS: [&str; 3] = [
+    nullstiff_schemas::viewer::ROBOT_DESCRIPTION_TOPIC,
+    nullstiff_schemas::viewer::TF_STATIC_TOPIC,
+    nullstiff_schemas::viewer::TF_TOPIC,
+];
+
+/// Messages per topic, in file order; each trial message is decoded, the viewer topics' only kept.
 pub fn messages_by_topic(bytes: &[u8]) -> Result<BTreeMap<String, Vec<Msg>>> {
     let mut out: BTreeMap<String, Vec<Msg>> = BTreeMap::new();
     for message in mcap::MessageStream::new(bytes)? {
         let message = message?;
-        nullstiff_schemas::file::decode_message(&message)
-            .with_context(|| format!("decode {} #{}", message.channel.topic, message.sequence))?;
+        if !VIEWER_TOPICS.contains(&message.channel.topic.as_str()) {
+            nullstiff_schemas::file::decode_message(&message)
+                .with_context(|| format!("decode {} #{}", message.channel.topic, message.sequence))?;
+        }
         out.entry(message.channel.topic.clone()).or_default().push(Msg {
             sequence: message.sequence,
             publish_ns: message.publish_time,
@@ -255,8 +264,16 @@ pub fn messages_by_topic(bytes: &[u8]) -> Result<BTreeMap<String, Vec<Msg>>> {
 }
 
 /// The messages `datasets publish --robot mrr-r1 --postures N` sends, per topic in sequence order:
-/// the same trial written to a file in-process.
+/// the same trial written to a file in-process, without the viewer topics (a recorder given no robot
+/// draws none).
 pub fn expected_trial(postures: usize) -> Result<BTreeMap<String, Vec<Msg>>> {
+    let mut messages = generated_trial(postures)?;
+    messages.retain(|topic, _| !VIEWER_TOPICS.contains(&topic.as_str()));
+    Ok(messages)
+}
+
+/// [`expected_trial`] with the viewer topics `datasets` draws for the robot.
+pub fn generated_trial(postures: usize) -> Result<BTreeMap<String, Vec<Msg>>> {
     use nullstiff_datasets::{RobotDescription, Trial, TrialConfig, write::write_trial};
     let source = RobotDescription::read("mrr-r1")?;
     let trial = Trial::plan(

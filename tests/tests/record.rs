@@ -3,8 +3,11 @@
 use std::time::Duration;
 
 use anyhow::{Result, ensure};
+use std::collections::BTreeMap;
+
 use nullstiff_e2e::{
-    Proc, expected_trial, messages_by_topic, rig, start_publisher, start_recorder, status_topics,
+    Msg, Proc, expected_trial, generated_trial, messages_by_topic, rig, start_publisher, start_recorder,
+    status_topics,
 };
 use nullstiff_schemas::file::read_extras;
 use nullstiff_schemas::ros::{AnyMessage, decode_any};
@@ -109,6 +112,86 @@ fn a_published_trial_arrives_exactly_once_with_its_content_and_stamps() -> Resul
             "{t:?}, expected {want}"
         );
     }
+    the_robot_is_drawn_as_datasets_draws_it(&got)
+}
+
+/// Issue 33: a recording of a robot draws it for viewers as `datasets` does for the same trial: the
+/// same URDF, the same fixed frames, and `/tf` at the same stamps (100 Hz of the joint states' and of
+/// the tracker's) with the same transforms. The recorder writes them in the order the samples
+/// arrived, so they are compared as sets.
+fn the_robot_is_drawn_as_datasets_draws_it(got: &BTreeMap<String, Vec<Msg>>) -> Result<()> {
+    use nullstiff_schemas::ros::{TfMessage, decode};
+    use nullstiff_schemas::viewer::{
+        ROBOT_DESCRIPTION_TOPIC, TCP_FRAME, TCP_MEASURED_FRAME, TF_STATIC_TOPIC, TF_TOPIC,
+    };
+
+    let generated = generated_trial(2)?;
+    let topic = |files: &BTreeMap<String, Vec<Msg>>, t: &str| files.get(t).cloned().unwrap_or_default();
+    let (urdf, want_urdf) = (
+        topic(got, ROBOT_DESCRIPTION_TOPIC),
+        topic(&generated, ROBOT_DESCRIPTION_TOPIC),
+    );
+    ensure!(
+        urdf.len() == 1 && urdf[0].data == want_urdf[0].data,
+        "{ROBOT_DESCRIPTION_TOPIC}: {} messages",
+        urdf.len()
+    );
+    // Each transform with its stamp; the fixed frames are stamped when their file started.
+    let transforms = |msgs: &[Msg], stamped: bool| -> Result<Vec<(u64, String)>> {
+        let mut out = Vec::new();
+        for m in msgs {
+            let tf: TfMessage = decode(&m.data)?;
+            for t in tf.transforms {
+                let stamp = if stamped { m.publish_ns } else { 0 };
+                out.push((
+                    stamp,
+                    format!("{} in {}: {:?}", t.child_frame_id, t.header.frame_id, t.transform),
+                ));
+            }
+        }
+        out.sort();
+        Ok(out)
+    };
+    let fixed = transforms(&topic(got, TF_STATIC_TOPIC), false)?;
+    ensure!(
+        fixed == transforms(&topic(&generated, TF_STATIC_TOPIC), false)?,
+        "{TF_STATIC_TOPIC} differs"
+    );
+    let tf = topic(got, TF_TOPIC);
+    ensure!(
+        transforms(&tf, true)? == transforms(&topic(&generated, TF_TOPIC), true)?,
+        "{TF_TOPIC} differs"
+    );
+    let frames: Vec<TfMessage> = tf.iter().map(|m| decode(&m.data)).collect::<Result<_, _>>()?;
+    let measured = frames
+        .iter()
+        .filter(|f| {
+            f.transforms
+                .iter()
+                .any(|t| t.child_frame_id == TCP_MEASURED_FRAME)
+        })
+        .count();
+    // At 100 Hz of the joint states' stamps, and of the tracker's.
+    let span_s = |t: &str| {
+        let stamps: Vec<u64> = got
+            .get(t)
+            .map(|m| m.iter().map(|m| m.publish_ns).collect())
+            .unwrap_or_default();
+        (stamps.iter().max().unwrap_or(&0) - stamps.iter().min().unwrap_or(&0)) as f64 * 1e-9
+    };
+    let near =
+        |count: usize, span_s: f64| (count as f64 - 100.0 * span_s).abs() <= 0.02 * 100.0 * span_s + 2.0;
+    ensure!(
+        near(tf.len() - measured, span_s("/joint_states")) && near(measured, span_s("/tcp_pose")),
+        "{} /tf messages, {measured} of the measured TCP, over {:.1} s",
+        tf.len(),
+        span_s("/joint_states")
+    );
+    let fixed_tcp = decode::<TfMessage>(&topic(got, TF_STATIC_TOPIC)[0].data)?;
+    ensure!(
+        fixed_tcp.transforms.iter().any(|t| t.child_frame_id == TCP_FRAME),
+        "no {TCP_FRAME} frame"
+    );
     Ok(())
 }
 

@@ -12,6 +12,7 @@ use nullstiff_schemas::Role;
 use nullstiff_schemas::file::Compression;
 use nullstiff_schemas::metadata::TrialMetadata;
 use nullstiff_schemas::service::{ServiceSettings, nominal_rate_hz};
+use nullstiff_schemas::viewer::{Drawing, Frames};
 use serde::Deserialize;
 
 use crate::error::{AcquireError, Result, io_error};
@@ -78,6 +79,9 @@ pub struct SinkOptions {
     pub trial: TrialMetadata,
     /// Robot description files for every file.
     pub robot: Vec<DescriptionFile>,
+    /// The robot's viewer topics (`/robot_description`, `/tf_static`, `/tf`) for every file, when a
+    /// robot is given.
+    pub frames: Option<Frames>,
 }
 
 /// What and how to record: the receive side, the write side, and what the calling thread watches.
@@ -120,6 +124,7 @@ impl RecordOptions {
                     ..TrialMetadata::default()
                 },
                 robot: Vec::new(),
+                frames: None,
             },
             receive: ReceiveOptions {
                 rig,
@@ -214,8 +219,18 @@ impl RecordOptions {
         let robot = flags
             .robot
             .or_else(|| RobotSpec::given(config.robot.clone(), config.tip_link.clone()));
+        if !(flags.tf_rate_hz.is_finite() && flags.tf_rate_hz >= 0.0) {
+            return Err(AcquireError::Config(format!(
+                "--tf-rate {}: must be a rate in Hz (0: every joint state)",
+                flags.tf_rate_hz
+            )));
+        }
         if let Some(spec) = &robot {
-            opts.sink.robot = RobotDescription::read_spec(spec)?.files().to_vec();
+            let description = RobotDescription::read_spec(spec)?;
+            let drawing = Drawing::of(&description)
+                .map_err(|e| AcquireError::Config(format!("--robot {}: {e}", spec.spec)))?;
+            opts.sink.frames = Some(Frames::new(drawing, flags.tf_rate_hz));
+            opts.sink.robot = description.files().to_vec();
         }
         let trial = &mut opts.sink.trial;
         trial.extra = config.metadata;
@@ -314,6 +329,8 @@ pub struct RecordFlags {
     pub fsync: bool,
     /// Replace existing output files.
     pub force: bool,
+    /// Rate of `/tf` from the joint states (Hz; 0: every joint state).
+    pub tf_rate_hz: f64,
 }
 
 impl RecordFlags {
@@ -343,6 +360,7 @@ impl RecordFlags {
             chunk_size_bytes: defaults.sink.chunk_size_bytes,
             fsync: defaults.sink.fsync,
             force: defaults.sink.force,
+            tf_rate_hz: nullstiff_schemas::viewer::DEFAULT_TF_RATE_HZ,
         }
     }
 }

@@ -12,7 +12,8 @@ use std::time::Instant;
 use nullstiff_schemas::Role;
 use nullstiff_schemas::file::{TrialWriter, TrialWriterOptions};
 use nullstiff_schemas::metadata::RecorderSummary;
-use nullstiff_schemas::ros::{RecorderStats, encode};
+use nullstiff_schemas::ros::{JointState, PoseStamped, RecorderStats, decode, encode};
+use nullstiff_schemas::viewer::{Frames, ViewerChannels};
 
 use crate::error::{AcquireError, Result, io_error};
 use crate::now_ns;
@@ -169,6 +170,33 @@ pub(crate) struct Sink {
     written_total: u64,
     /// Per counters' topic, messages written when the last flush completed: what is safely on disk.
     flushed_per_topic: Vec<u64>,
+    /// The robot's viewer topics, drawn from the joint states and the tracker's poses.
+    viewer: Option<Viewer>,
+}
+
+/// `/tf` from what is recorded: the topics it is drawn from, and the current file's channels.
+struct Viewer {
+    frames: Frames,
+    channels: ViewerChannels,
+    joint_topic: Option<usize>,
+    pose_topic: Option<usize>,
+}
+
+impl Viewer {
+    /// The `/tf` message of a recorded message on topic `index`, if it is drawn from and due. A
+    /// message that does not decode draws nothing: it is recorded as it came.
+    fn frames_of(&mut self, index: usize, publish_ns: u64, cdr: &[u8]) -> Option<Vec<u8>> {
+        let tf = if Some(index) == self.joint_topic {
+            let joints: JointState = decode(cdr).ok()?;
+            self.frames.of_joints(publish_ns, &joints)
+        } else if Some(index) == self.pose_topic {
+            let pose: PoseStamped = decode(cdr).ok()?;
+            self.frames.of_measured_tcp(publish_ns, &pose)
+        } else {
+            return None;
+        };
+        encode(&tf.ok()??).ok()
+    }
 }
 
 impl Sink {
@@ -180,9 +208,22 @@ impl Sink {
         started: Instant,
     ) -> Result<Self> {
         check_outputs_absent(&opts)?;
+        let mut opts = opts;
+        let mut frames = opts.frames.take();
         let path = part_path(&opts.out, 0, opts.split_size_bytes.is_some());
-        let (writer, channel_ids, stats_channel) = open_part(&opts, &roles, &path, &counters)?;
+        let Part {
+            writer,
+            channel_ids,
+            stats_channel,
+            viewer_channels,
+        } = open_part(&opts, &roles, &path, &counters, frames.as_mut())?;
         let flushed_per_topic = vec![0; counters.topics.len()];
+        let viewer = frames.zip(viewer_channels).map(|(frames, channels)| Viewer {
+            frames,
+            channels,
+            joint_topic: roles.iter().position(|r| *r == Role::JointState),
+            pose_topic: roles.iter().position(|r| *r == Role::TcpPose),
+        });
         Ok(Self {
             opts,
             roles,
@@ -199,6 +240,7 @@ impl Sink {
             newest_log_ns: 0,
             written_total: 0,
             flushed_per_topic,
+            viewer,
         })
     }
 
@@ -314,6 +356,15 @@ impl Sink {
             }
             self.written_total += 1;
             self.newest_log_ns = self.newest_log_ns.max(entry.log_ns);
+            if let Some(viewer) = &mut self.viewer
+                && let Some(tf) = viewer.frames_of(index, entry.publish_ns, cdr)
+            {
+                let (channel, sequence) = (viewer.channels.tf, viewer.frames.next_sequence());
+                let write_error = self.write_error();
+                self.writer()?
+                    .write_to_channel(channel, entry.publish_ns, entry.log_ns, sequence, &tf)
+                    .map_err(write_error)?;
+            }
         }
         Ok(())
     }
@@ -362,7 +413,16 @@ impl Sink {
         self.mark_flushed();
         self.part += 1;
         let path = part_path(&self.opts.out, self.part, true);
-        let (writer, channel_ids, stats_channel) = open_part(&self.opts, &self.roles, &path, &self.counters)?;
+        let frames = self.viewer.as_mut().map(|v| &mut v.frames);
+        let Part {
+            writer,
+            channel_ids,
+            stats_channel,
+            viewer_channels,
+        } = open_part(&self.opts, &self.roles, &path, &self.counters, frames)?;
+        if let (Some(viewer), Some(channels)) = (&mut self.viewer, viewer_channels) {
+            viewer.channels = channels;
+        }
         self.writer = Some(writer);
         self.channel_ids = channel_ids;
         self.stats_channel = stats_channel;
@@ -449,12 +509,22 @@ impl Sink {
     }
 }
 
+/// A file just opened: its writer and its channels.
+struct Part {
+    writer: TrialWriter<SyncFile>,
+    /// MCAP channel id per counters' topic index.
+    channel_ids: Vec<u16>,
+    stats_channel: u16,
+    viewer_channels: Option<ViewerChannels>,
+}
+
 fn open_part(
     opts: &SinkOptions,
     recorded: &[Role],
     path: &Path,
     counters: &Arc<Counters>,
-) -> Result<(TrialWriter<SyncFile>, Vec<u16>, u16)> {
+    frames: Option<&mut Frames>,
+) -> Result<Part> {
     let file = SyncFile::create(path, counters.clone(), opts.fsync, opts.force)?;
     let write_error = |source| AcquireError::Write {
         path: path.to_path_buf(),
@@ -488,10 +558,19 @@ fn open_part(
             .attach_robot_description(&file.name, &file.media_type, &file.bytes)
             .map_err(write_error)?;
     }
+    let viewer_channels = frames
+        .map(|f| f.start_file(&mut writer, crate::now_ns()))
+        .transpose()
+        .map_err(write_error)?;
     // On disk now: a file that is readable (and a disk that is writable) from the first second.
     writer.flush().map_err(write_error)?;
     counters.files.fetch_add(1, Ordering::Relaxed);
-    Ok((writer, channel_ids, stats_channel))
+    Ok(Part {
+        writer,
+        channel_ids,
+        stats_channel,
+        viewer_channels,
+    })
 }
 
 /// A value as JSON text, `null` if it cannot be serialised.
