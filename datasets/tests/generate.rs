@@ -1,5 +1,6 @@
 //! Generated trials, read back through the generic mcap reader and the schemas decoders.
 
+use nullstiff_schemas::viewer::{ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC};
 use std::collections::BTreeMap;
 use std::io::Cursor;
 
@@ -38,6 +39,10 @@ fn decode(bytes: &[u8]) -> Decoded {
     for message in mcap::MessageStream::new(bytes).unwrap() {
         let message = message.unwrap();
         *d.counts.entry(message.channel.topic.clone()).or_default() += 1;
+        // The viewer topics have no role; `schemas::viewer` tests them.
+        if [ROBOT_DESCRIPTION_TOPIC, TF_STATIC_TOPIC, TF_TOPIC].contains(&message.channel.topic.as_str()) {
+            continue;
+        }
         match decode_message(&message).unwrap() {
             AnyMessage::TcpPose(p) => {
                 let v = &p.pose.position;

@@ -134,6 +134,11 @@ impl Drawing {
                     "the chain's last joint `{last}` is not a moving joint of its URDF"
                 ))
             })?;
+        let urdf = with_drawn_links(
+            &urdf,
+            &joints,
+            (&tcp_parent, robot.last_from_tcp.translation.vector),
+        );
         Ok(Self {
             urdf,
             base_frame: base_frame.to_owned(),
@@ -212,23 +217,7 @@ impl Robot {
                 None => self.last_from_tcp.translation.vector,
             };
             let _ = writeln!(out, "  <link name=\"{}\">", link_name(i));
-            if i > 0 {
-                let _ = writeln!(
-                    out,
-                    "    <visual><geometry><sphere radius=\"{JOINT_RADIUS_M}\"/></geometry><material name=\"joint\"/></visual>"
-                );
-            }
-            let length = to.norm();
-            if length > 1e-9 {
-                let rotation = UnitQuaternion::rotation_between(&Vector3::z(), &to).unwrap_or_else(|| {
-                    UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI)
-                });
-                let _ = writeln!(
-                    out,
-                    "    <visual><origin {}/><geometry><cylinder radius=\"{LINK_RADIUS_M}\" length=\"{length}\"/></geometry><material name=\"link\"/></visual>",
-                    origin(&Isometry3::from_parts(Translation3::from(to / 2.0), rotation))
-                );
-            }
+            out.push_str(&link_visuals(i > 0, &[to]));
             let _ = writeln!(out, "  </link>");
         }
         for (i, joint) in self.joints.iter().enumerate() {
@@ -266,6 +255,83 @@ impl Robot {
         let _ = writeln!(out, "</robot>");
         out
     }
+}
+
+/// The visuals drawn for a link: a sphere at its joint (if it is a joint's child) and a cylinder along
+/// each segment from its origin (m, in its frame) to a child joint or the TCP.
+fn link_visuals(at_joint: bool, segments: &[Vector3<f64>]) -> String {
+    let mut out = String::new();
+    if at_joint {
+        let _ = writeln!(
+            out,
+            "    <visual><geometry><sphere radius=\"{JOINT_RADIUS_M}\"/></geometry><material name=\"nullstiff_joint\"><color rgba=\"0.95 0.6 0.2 1\"/></material></visual>"
+        );
+    }
+    for to in segments.iter().filter(|to| to.norm() > 1e-9) {
+        let rotation = UnitQuaternion::rotation_between(&Vector3::z(), to)
+            .unwrap_or_else(|| UnitQuaternion::from_axis_angle(&Vector3::x_axis(), std::f64::consts::PI));
+        let _ = writeln!(
+            out,
+            "    <visual><origin {}/><geometry><cylinder radius=\"{LINK_RADIUS_M}\" length=\"{}\"/></geometry><material name=\"nullstiff_link\"><color rgba=\"0.55 0.6 0.68 1\"/></material></visual>",
+            origin(&Isometry3::from_parts(Translation3::from(to / 2.0), rotation)),
+            to.norm()
+        );
+    }
+    out
+}
+
+/// A URDF without a single visual (a kinematic skeleton, as the iiwa14 and sia10f presets are), with
+/// the links drawn as a made URDF draws them; any other URDF as it is. The text is kept and the
+/// visuals inserted into its link elements, so that nothing else of it changes.
+fn with_drawn_links(urdf: &str, joints: &[TreeJoint], tcp: (&str, Vector3<f64>)) -> String {
+    if urdf.contains("<visual") {
+        return urdf.to_owned();
+    }
+    let mut out = String::with_capacity(urdf.len() * 2);
+    let mut rest = urdf;
+    while let Some(at) = rest.find("<link") {
+        let (before, tag_on) = rest.split_at(at);
+        out.push_str(before);
+        let Some(end) = tag_on.find('>') else { break };
+        let tag = &tag_on[..=end];
+        let name = ["name=\"", "name='"].iter().find_map(|q| {
+            let start = tag.find(q)? + q.len();
+            let close = if q.ends_with('"') { '"' } else { '\'' };
+            Some(&tag[start..start + tag[start..].find(close)?])
+        });
+        let is_link = tag_on[5..].starts_with(|c: char| c.is_whitespace() || c == '>' || c == '/');
+        match (name, is_link) {
+            (Some(name), true) => {
+                let mut segments: Vec<Vector3<f64>> = joints
+                    .iter()
+                    .filter(|j| j.parent == name)
+                    .map(|j| j.origin.translation.vector)
+                    .collect();
+                if tcp.0 == name {
+                    segments.push(tcp.1);
+                }
+                let at_joint = joints.iter().any(|j| j.child == name && j.moving.is_some());
+                let visuals = link_visuals(at_joint, &segments);
+                match tag.strip_suffix("/>") {
+                    Some(open) => {
+                        out.push_str(open.trim_end());
+                        out.push_str(">\n");
+                        out.push_str(&visuals);
+                        out.push_str("  </link>");
+                    }
+                    None => {
+                        out.push_str(tag);
+                        out.push('\n');
+                        out.push_str(&visuals);
+                    }
+                }
+            }
+            _ => out.push_str(tag),
+        }
+        rest = &tag_on[end + 1..];
+    }
+    out.push_str(rest);
+    out
 }
 
 /// A URDF `origin`'s attributes: `xyz` (m) and `rpy` (rad, roll-pitch-yaw about fixed axes).
@@ -333,6 +399,17 @@ mod tests {
                 "{}",
                 preset.name
             );
+            // Drawn: a sphere at every joint, whether the URDF had visuals or was a skeleton, and
+            // still a URDF of the same joints.
+            assert_eq!(
+                drawing.urdf.matches("<sphere").count(),
+                robot.dof(),
+                "{}",
+                preset.name
+            );
+            let drawn = urdf_rs::read_from_string(&drawing.urdf).unwrap();
+            assert_eq!(drawn.joints.len(), drawing.joints.len(), "{}", preset.name);
+            assert!(drawn.links.iter().filter(|l| !l.visual.is_empty()).count() >= robot.dof());
             for q in postures(robot) {
                 let expected = robot.kinematics(&q).unwrap().base_from_tcp;
                 let drawn = tcp_through_frames(&drawing, robot, &q);
