@@ -15,6 +15,15 @@ pub enum ReportError {
         #[source]
         source: std::io::Error,
     },
+    /// The Foxglove layout could not be serialised.
+    #[error("cannot write the Foxglove layout {path}")]
+    Json {
+        /// The path.
+        path: PathBuf,
+        /// The cause.
+        #[source]
+        source: serde_json::Error,
+    },
     /// The model refused an input (e.g. a posture with the wrong number of joints).
     #[error(transparent)]
     Model(#[from] nullstiff_model::ModelError),

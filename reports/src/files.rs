@@ -27,6 +27,8 @@ pub struct ReportFiles {
     pub markdown: PathBuf,
     /// Every figure, in report order (each also inline in the HTML).
     pub figures: Vec<FigureFiles>,
+    /// `foxglove-layout.json`, when the input names the recording's topics.
+    pub foxglove_layout: Option<PathBuf>,
 }
 
 /// Writes the figures' SVG and PNG files under `dir/figures/`.

@@ -6,6 +6,8 @@ use nullstiff_schemas::results::{Comparison, row_major};
 use nullstiff_schemas::ros::TopicStats;
 use serde::{Deserialize, Serialize};
 
+use crate::foxglove_layout::RecordingTopics;
+
 /// Everything a validation report shows.
 #[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
 pub struct ReportInput {
@@ -25,6 +27,10 @@ pub struct ReportInput {
     /// True joint stiffness of a synthetic trial (N·m/rad).
     #[serde(with = "row_major", default)]
     pub true_joint_stiffness: Option<DVector<f64>>,
+    /// The topics of the recording the Foxglove layout beside the report is for (the first file); no
+    /// layout without them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub recording_topics: Option<RecordingTopics>,
     /// The analysis results: postures, joint stiffness, optimum, robot and task, warnings. The robot is
     /// a preset or robot file name; the `robot` given to [`crate::render`] draws it.
     #[serde(flatten)]

@@ -6,8 +6,11 @@
 //!   ([`nullstiff_schemas::results::Comparison`]: postures, measured and predicted Kx, loads, joint
 //!   stiffness, the null-space optimum, warnings) and what only the report shows (title, files, trial
 //!   metadata, recorder statistics, joint names, nominal and true joint stiffness).
-//! - [`render`]: writes `report.html` (self-contained, inline SVG), `summary.md` and every figure as
-//!   `figures/<name>.svg` and `.png`; returns the [`ReportFiles`].
+//! - [`render`]: writes `report.html` (self-contained, inline SVG), `summary.md`, every figure as
+//!   `figures/<name>.svg` and `.png`, and `foxglove-layout.json` for the recording; returns the
+//!   [`ReportFiles`].
+//! - [`foxglove_layout`]: the Foxglove layout ([`FoxgloveLayout`]) of a recording's topics
+//!   ([`RecordingTopics`]).
 //! - [`markdown`]: the Markdown summary alone.
 //! - [`paper_figures`]: the paper's MRR-R1 Fig. 8a, 8b and 9 with both stiffness-map conventions
 //!   ([`PaperFigures`]).
@@ -29,6 +32,7 @@ mod error;
 mod escape;
 mod figure;
 mod files;
+pub mod foxglove_layout;
 mod html;
 pub mod input;
 mod markdown;
@@ -42,12 +46,13 @@ use std::path::Path;
 
 pub use error::{ReportError, Result};
 pub use files::{FigureFiles, ReportFiles};
+pub use foxglove_layout::{FoxgloveLayout, RecordingTopics};
 pub use input::{RecorderRow, ReportInput};
 pub use markdown::markdown;
 pub use paper::{PaperFigures, paper_figures};
 
-/// Renders the report of `input` for `robot` into `out_dir`: `report.html`, `summary.md` and
-/// `figures/<name>.svg|png`. Figures the input cannot support (no optimum, redundancy > 1) are left out
+/// Renders the report of `input` for `robot` into `out_dir`: `report.html`, `summary.md`,
+/// `figures/<name>.svg|png` and, when `input` has the recording's topics, `foxglove-layout.json`. Figures the input cannot support (no optimum, redundancy > 1) are left out
 /// with a note in the report.
 pub fn render(input: &ReportInput, robot: &nullstiff_model::Robot, out_dir: &Path) -> Result<ReportFiles> {
     let (figures, notes) = report::figures(input, robot)?;
@@ -66,11 +71,19 @@ pub fn render(input: &ReportInput, robot: &nullstiff_model::Robot, out_dir: &Pat
     for n in &notes {
         md.push_str(&format!("\n{n}\n"));
     }
+    let foxglove_layout = match &input.recording_topics {
+        Some(topics) => {
+            md.push_str(&foxglove_layout::summary(topics));
+            Some(foxglove_layout::write(out_dir, topics)?)
+        }
+        None => None,
+    };
     let markdown_path = out_dir.join("summary.md");
     files::write(&markdown_path, md.as_bytes())?;
     Ok(ReportFiles {
         html,
         markdown: markdown_path,
         figures: written,
+        foxglove_layout,
     })
 }

@@ -210,6 +210,7 @@ pub fn build_sample(preset: &str) -> ReportInput {
         joint_names: robot.joints().iter().map(|j| j.name.clone()).collect(),
         nominal_joint_stiffness: Some(nominal.clone()),
         true_joint_stiffness: Some(truth),
+        recording_topics: None,
         comparison: Comparison {
             postures,
             joint_stiffness: JointStiffness {
