@@ -4,14 +4,20 @@ use std::io::Write;
 use std::path::{Path, PathBuf};
 
 use nalgebra::{DMatrix, DVector};
-use nullstiff_reports::{RecorderRow, ReportInput};
+use nullstiff_reports::{RecorderRow, RecordingTopics, ReportInput};
+use nullstiff_schemas::Role;
 
 use crate::analysis::{Analysis, StiffnessSource, compare_fits};
 use crate::commands::ReportOptions;
 use crate::error::{AnalyzeError, Result};
 
 /// The files of a report folder that an existing report leaves, besides its figures.
-const REPORT_FILES: [&str; 3] = ["report.html", "summary.md", "report.json"];
+const REPORT_FILES: [&str; 4] = [
+    "report.html",
+    "summary.md",
+    "report.json",
+    nullstiff_reports::foxglove_layout::FILE_NAME,
+];
 
 /// The report input of an analysis: its comparison, and the files' metadata and recorder counters.
 pub fn report_input(analysis: Analysis) -> ReportInput {
@@ -54,8 +60,29 @@ pub fn report_input(analysis: Analysis) -> ReportInput {
             .iter()
             .find_map(|f| f.ground_truth.as_ref())
             .map(|t| DVector::from_vec(t.joint_stiffness_nm_per_rad.clone())),
+        recording_topics: None,
         comparison,
     }
+}
+
+/// The topics of the recording at `path` for its Foxglove layout, each role's as `opts` maps them;
+/// `None` without a wrench topic.
+pub fn recording_topics(
+    path: &Path,
+    opts: &crate::analysis::AnalysisOptions,
+) -> Result<Option<RecordingTopics>> {
+    let mut roles = crate::read::role_topics(path, &opts.topics)?;
+    let Some(wrench) = roles.remove(&Role::Wrench) else {
+        return Ok(None);
+    };
+    Ok(Some(RecordingTopics {
+        file: path.display().to_string(),
+        wrench,
+        tcp_pose: roles.remove(&Role::TcpPose),
+        tcp_displacement: roles.remove(&Role::TcpDisplacement),
+        events: roles.remove(&Role::Events),
+        recorder_stats: roles.remove(&Role::RecorderStats),
+    }))
 }
 
 /// `analyze report`: identified joint stiffness when the postures allow it (else nominal, with a
@@ -113,7 +140,12 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
         crate::analysis::attach_verified(&mut analysis, verify, held, &opts.analysis)?;
     }
     let robot = analysis.robot.clone();
-    let input = report_input(analysis);
+    let mut input = report_input(analysis);
+    // The layout is the first recording's: Foxglove opens one file at a time.
+    input.recording_topics = match paths.first() {
+        Some(first) => recording_topics(first, &opts.analysis)?,
+        None => None,
+    };
     let files = nullstiff_reports::render(&input, &robot, &opts.out)?;
     // The report's numbers, for scripts and tests.
     let json = opts.out.join("report.json");
@@ -123,6 +155,9 @@ pub fn run(opts: &ReportOptions, out: &mut dyn Write) -> Result<()> {
     })?;
     writeln!(out, "report: {}", files.html.display())?;
     writeln!(out, "summary: {}", files.markdown.display())?;
+    if let Some(layout) = &files.foxglove_layout {
+        writeln!(out, "foxglove layout: {}", layout.display())?;
+    }
     crate::commands::print_comparison(&input.comparison, out)?;
     Ok(())
 }

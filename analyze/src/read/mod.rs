@@ -55,6 +55,17 @@ pub struct Recording {
     pub topics: Vec<TopicInfo>,
 }
 
+/// The topic of each role in the file at `path`, among its topics with messages, as `topics` maps
+/// them, the recorder's counters included. From the summary when the file has one, else from a read
+/// of the whole file.
+pub fn role_topics(path: &Path, topics: &TopicMap) -> Result<std::collections::BTreeMap<Role, String>> {
+    let found = match stream::summary_topics(path)? {
+        Some(found) => found,
+        None => read_recording(path, topics)?.topics,
+    };
+    Ok(topics.roles_in(&found))
+}
+
 /// Reads a recording. A damaged or truncated file is read up to the damage, with a warning.
 pub fn read_recording(path: &Path, topics: &TopicMap) -> Result<Recording> {
     let bytes = std::fs::read(path).map_err(|source| AnalyzeError::Read {

@@ -157,6 +157,63 @@ fn record_body(bytes: &[u8], opcode: u8) -> Option<&[u8]> {
     (prefix[0] == opcode && u64::from_le_bytes(len) == body.len() as u64).then_some(body)
 }
 
+/// The offset and bytes of the summary section of `file` (of `len` bytes), if its footer points to one
+/// of at most `limit` bytes.
+fn read_summary_section(file: &File, len: u64, limit: usize) -> Option<(u64, Vec<u8>)> {
+    let footer_at = len.checked_sub(FOOTER_TAIL_LEN as u64)?;
+    let tail = read_at(file, len, footer_at, FOOTER_TAIL_LEN as u64, limit)?;
+    let summary_start = summary_start(&tail).filter(|&s| s > 0 && s < footer_at)?;
+    Some((
+        summary_start,
+        read_at(file, len, summary_start, footer_at - summary_start, limit)?,
+    ))
+}
+
+/// Every topic of the file at `path` with its message count, from its summary alone (channels,
+/// schemas and statistics): `None` if it has no summary with statistics to read them from.
+pub(super) fn summary_topics(path: &Path) -> Result<Option<Vec<TopicInfo>>> {
+    let name = path.display().to_string();
+    let io = |source| AnalyzeError::Read {
+        path: name.clone(),
+        source,
+    };
+    let file = File::open(path).map_err(io)?;
+    let len = file.metadata().map_err(io)?.len();
+    let Some(limit) = usize::try_from(len).ok().map(record_length_limit) else {
+        return Ok(None);
+    };
+    let Some((_, summary)) = read_summary_section(&file, len, limit) else {
+        return Ok(None);
+    };
+    let mut schemas = std::collections::BTreeMap::new();
+    let (mut channels, mut statistics) = (Vec::new(), None);
+    for raw in TopLevel::section(&summary) {
+        let Ok(raw) = raw else { return Ok(None) };
+        match parse_record(raw.opcode, raw.body) {
+            Ok(Record::Schema { header, .. }) => {
+                schemas.insert(header.id, header.name);
+            }
+            Ok(Record::Channel(c)) => channels.push(c),
+            Ok(Record::Statistics(s)) => statistics = Some(s),
+            Ok(_) => {}
+            Err(_) => return Ok(None),
+        }
+    }
+    let Some(statistics) = statistics else {
+        return Ok(None);
+    };
+    Ok(Some(
+        channels
+            .into_iter()
+            .map(|c| TopicInfo {
+                schema: schemas.get(&c.schema_id).cloned().unwrap_or_default(),
+                messages: statistics.channel_message_counts.get(&c.id).copied().unwrap_or(0),
+                topic: c.topic,
+            })
+            .collect(),
+    ))
+}
+
 impl PostureStream {
     /// Opens `path` for streaming; `None` if it cannot be streamed (no summary, no statistics, a role
     /// without messages, a record where the index says none is): the whole-file reader then decides
@@ -179,10 +236,7 @@ impl PostureStream {
 
     fn index(file: File, path: String, len: u64, topics: &TopicMap) -> Option<Self> {
         let limit = record_length_limit(usize::try_from(len).ok()?);
-        let footer_at = len.checked_sub(FOOTER_TAIL_LEN as u64)?;
-        let tail = read_at(&file, len, footer_at, FOOTER_TAIL_LEN as u64, limit)?;
-        let summary_start = summary_start(&tail).filter(|&s| s > 0 && s < footer_at)?;
-        let summary = read_at(&file, len, summary_start, footer_at - summary_start, limit)?;
+        let (summary_start, summary) = read_summary_section(&file, len, limit)?;
         let mut schemas = std::collections::BTreeMap::new();
         let mut channels = Channels::default();
         let (mut chunks, mut statistics) = (Vec::new(), None);

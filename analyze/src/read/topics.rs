@@ -36,6 +36,22 @@ impl TopicMap {
         Ok(self)
     }
 
+    /// The topic of each role among `found` (those with messages; the first of a role where several
+    /// carry it), the recorder's counters included.
+    pub fn roles_in(&self, found: &[TopicInfo]) -> BTreeMap<Role, String> {
+        let mut roles = BTreeMap::new();
+        for t in found.iter().filter(|t| t.messages > 0) {
+            let role = self.role_of(&t.topic, &t.schema).or_else(|| {
+                Role::from_schema_name(&t.schema)
+                    .filter(|r| *r == Role::RecorderStats && !self.overrides.contains_key(r))
+            });
+            if let Some(role) = role {
+                roles.entry(role).or_insert_with(|| t.topic.clone());
+            }
+        }
+        roles
+    }
+
     /// The role a channel carries, if any.
     fn role_of(&self, topic: &str, schema: &str) -> Option<Role> {
         if let Some((role, _)) = self.overrides.iter().find(|(_, t)| t.as_str() == topic) {
@@ -201,6 +217,29 @@ mod tests {
         assert_eq!(m.role_of("/unknown", "std_msgs/msg/String"), None);
         // The recorder's statistics are read from the summary, not as a stream.
         assert_eq!(m.role_of("/stats", schema_name(Role::RecorderStats)), None);
+    }
+
+    #[test]
+    fn each_role_has_the_topic_that_carries_it_with_messages_the_recorders_counters_included() {
+        let info = |topic: &str, role: Role, messages| TopicInfo {
+            topic: topic.into(),
+            schema: schema_name(role).into(),
+            messages,
+        };
+        let found = [
+            info("/ft", Role::Wrench, 10),
+            info("/pose", Role::TcpPose, 10),
+            info("/displacement", Role::TcpDisplacement, 0),
+            info("/stats", Role::RecorderStats, 2),
+        ];
+        let roles = TopicMap::default().roles_in(&found);
+        assert_eq!(roles[&Role::Wrench], "/ft");
+        assert_eq!(roles[&Role::TcpPose], "/pose");
+        assert_eq!(roles[&Role::RecorderStats], "/stats");
+        // A channel without messages carries nothing.
+        assert!(!roles.contains_key(&Role::TcpDisplacement));
+        let mapped = map(&["wrench=/other"]).unwrap().roles_in(&found);
+        assert!(!mapped.contains_key(&Role::Wrench));
     }
 
     #[test]
