@@ -10,7 +10,8 @@
 //!
 //! The 3D panel has no display of `geometry_msgs/msg/WrenchStamped`, so the layout carries a user
 //! script that turns each wrench into an arrow (a `foxglove.SceneUpdate`) in the wrench's own
-//! `header.frame_id`, which the 3D panel shows. No `followTf` is set: Foxglove then displays in
+//! `header.frame_id` (the base frame), starting at the tracker's last TCP position, which the 3D
+//! panel shows. No `followTf` is set: Foxglove then displays in
 //! `base_link` when the transforms have it, else in the root of the transform tree — the robot's
 //! base either way.
 
@@ -349,7 +350,10 @@ impl FoxgloveLayout {
         Self {
             config_by_id,
             global_variables: GlobalVariables {},
-            user_nodes: BTreeMap::from([("wrench-arrow".to_string(), wrench_arrow(&topics.wrench))]),
+            user_nodes: BTreeMap::from([(
+                "wrench-arrow".to_string(),
+                wrench_arrow(&topics.wrench, topics.tcp_pose.as_deref()),
+            )]),
             playback_config: PlaybackConfig { speed: 1.0 },
             layout: split(LayoutNode::Panel(scene), right, Direction::Row, 50.0),
         }
@@ -517,23 +521,36 @@ fn raw(topic: &str) -> RawMessagesConfig {
 
 /// The user script that draws each wrench of `topic` as an arrow of its force from the origin of the
 /// wrench's frame (the TCP), [`ARROW_M_PER_N`] long per newton.
-fn wrench_arrow(topic: &str) -> UserScript {
+fn wrench_arrow(topic: &str, tcp_pose: Option<&str>) -> UserScript {
     // A JSON string is a TypeScript string literal.
     let topic = serde_json::to_string(topic).unwrap_or_default();
     let output = serde_json::to_string(WRENCH_ARROW_TOPIC).unwrap_or_default();
+    // The force and the tracker's TCP are both in the robot's base frame (the analysis takes them so):
+    // the arrow starts at the last TCP position, in the wrench's frame.
+    let (inputs, event, at_tcp) = match tcp_pose.map(|t| serde_json::to_string(t).unwrap_or_default()) {
+        Some(tcp) => (
+            format!("[{topic}, {tcp}]"),
+            format!("Input<{topic}> | Input<{tcp}>"),
+            format!(
+                "  if (event.topic === {tcp}) {{\n    tcp = event.message.pose.position;\n    return undefined;\n  }}\n"
+            ),
+        ),
+        None => (format!("[{topic}]"), format!("Input<{topic}>"), String::new()),
+    };
     let source_code = format!(
-        r#"// Written by nullstiff (analyze report): the force of {topic} as an arrow at the
-// origin of the wrench's frame (the TCP), {ARROW_M_PER_N} m per newton.
+        r#"// Written by nullstiff (analyze report): the force of {topic} as an arrow at the TCP
+// (the last position of the tracker's TCP, in the same base frame), {ARROW_M_PER_N} m per newton.
 import {{ Input }} from "./types.ts";
 import {{ SceneUpdate }} from "@foxglove/schemas";
 
-export const inputs = [{topic}];
+export const inputs = {inputs};
 export const output = {output};
 
 const M_PER_N = {ARROW_M_PER_N};
+let tcp = {{ x: 0, y: 0, z: 0 }};
 
-export default function script(event: Input<{topic}>): SceneUpdate {{
-  const {{ header, wrench }} = event.message;
+export default function script(event: {event}): SceneUpdate | undefined {{
+{at_tcp}  const {{ header, wrench }} = (event as Input<{topic}>).message;
   const {{ x, y, z }} = wrench.force;
   const n = Math.hypot(x, y, z);
   // An arrow points along its pose's x axis: the rotation of x onto the force.
@@ -557,7 +574,7 @@ export default function script(event: Input<{topic}>): SceneUpdate {{
         metadata: [{{ key: "force_n", value: n.toFixed(2) }}],
         arrows: [
           {{
-            pose: {{ position: {{ x: 0, y: 0, z: 0 }}, orientation: q }},
+            pose: {{ position: {{ x: tcp.x, y: tcp.y, z: tcp.z }}, orientation: q }},
             shaft_length: length * 0.8,
             shaft_diameter: 0.01,
             head_length: length * 0.2,
@@ -625,7 +642,8 @@ mod tests {
 
     #[test]
     fn the_recordings_topics_are_in_the_panels_that_show_them() {
-        let layout = FoxgloveLayout::for_recording(&topics(true));
+        let topics = topics(true);
+        let layout = FoxgloveLayout::for_recording(&topics);
         let values = plot_values(&layout);
         for v in [
             "/ft/wrench.wrench.force.x",
@@ -659,10 +677,11 @@ mod tests {
         assert!(scene.transforms["frame:tcp_measured"].visible);
         // The arrow is drawn from the recording's wrench topic.
         let script = &layout.user_nodes["wrench-arrow"].source_code;
-        assert!(
-            script.contains(r#"export const inputs = ["/ft/wrench"];"#),
-            "{script}"
-        );
+        let inputs = match &topics.tcp_pose {
+            Some(tcp) => format!(r#"export const inputs = ["/ft/wrench", "{tcp}"];"#),
+            None => r#"export const inputs = ["/ft/wrench"];"#.to_string(),
+        };
+        assert!(script.contains(&inputs), "{script}");
         assert!(script.contains(r#"Input<"/ft/wrench">"#));
         assert!(script.contains(&format!("export const output = \"{WRENCH_ARROW_TOPIC}\";")));
         // Every panel is placed once, and each id names its kind.
