@@ -56,7 +56,8 @@ for run in $(seq "$RUNS"); do
   for k in $LADDER; do
     rig="bench$$r${run}k$k"
     rates="wrench=$((7000 * k)),joint_state=$((1000 * k)),tcp_pose=$((1000 * k))"
-    "$T/acquire" record --out "$TMP/rate.mcap" --rig "$rig" --status off --rate "$rates" \
+    # A fresh file per step: the recorder rightly refuses to overwrite one.
+    "$T/acquire" record --out "$TMP/rate-$run-$k.mcap" --rig "$rig" --status off --rate "$rates" \
       --topics joint_state,wrench,tcp_pose --json > "$TMP/rate.json" 2>/dev/null &
     rp=$!
     sleep 0.5
@@ -79,28 +80,33 @@ for run in $(seq "$RUNS"); do
 done
 MAX="$(median < "$TMP/max")"
 
-echo "== recorder CPU at lab rate (7 kHz + 1 kHz + 1 kHz)"
+echo "== recorder CPU at lab rate (7 kHz + 1 kHz + 1 kHz), without and with --robot (its /tf drawn at 100 Hz)"
 for run in $(seq "$RUNS"); do
-  rig="benchlab$$r$run"
-  "$T/acquire" record --out "$TMP/lab.mcap" --rig "$rig" --duration 14 --status off \
-    --topics joint_state,wrench,tcp_pose --json > "$TMP/lab.json" 2>/dev/null &
-  rp=$!
-  sleep 0.5
-  "$E/bench_publisher" "$rig" 7000 1000 1000 12 > "$TMP/pub" 2>/dev/null &
-  pp=$!
-  sleep 3
-  a=$(awk '{print $14 + $15}' "/proc/$rp/stat")
-  sleep 8
-  b=$(awk '{print $14 + $15}' "/proc/$rp/stat")
-  wait "$pp" "$rp"
-  cpu=$(awk -v a="$a" -v b="$b" -v t="$TCK" 'BEGIN {printf "%.2f", 100 * (b - a) / t / 8}')
-  echo "  run $run: $cpu % ($(cat "$TMP/pub"); recorder received gaps dropped: $(summary_losses "$TMP/lab.json"))"
-  echo "$cpu" >> "$TMP/cpu"
+  for robot in none iiwa14; do
+    rig="benchlab$$r$run$robot"
+    flags=()
+    [ "$robot" = none ] || flags=(--robot "$robot")
+    "$T/acquire" record --out "$TMP/lab-$run-$robot.mcap" --rig "$rig" --duration 14 --status off \
+      --topics joint_state,wrench,tcp_pose "${flags[@]}" --json > "$TMP/lab.json" 2>/dev/null &
+    rp=$!
+    sleep 0.5
+    "$E/bench_publisher" "$rig" 7000 1000 1000 12 > "$TMP/pub" 2>/dev/null &
+    pp=$!
+    sleep 3
+    a=$(awk '{print $14 + $15}' "/proc/$rp/stat")
+    sleep 8
+    b=$(awk '{print $14 + $15}' "/proc/$rp/stat")
+    wait "$pp" "$rp"
+    cpu=$(awk -v a="$a" -v b="$b" -v t="$TCK" 'BEGIN {printf "%.2f", 100 * (b - a) / t / 8}')
+    echo "  run $run robot $robot: $cpu % ($(cat "$TMP/pub"); recorder received gaps dropped: $(summary_losses "$TMP/lab.json"))"
+    echo "$cpu" >> "$TMP/cpu-$robot"
+  done
 done
-CPU="$(median < "$TMP/cpu")"
+CPU="$(median < "$TMP/cpu-none")"
+CPU_ROBOT="$(median < "$TMP/cpu-iiwa14")"
 
 echo
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "raw writer median:          $RAW msg/s"
 echo "recorder loss-free median:  $MAX msg/s ($(awk -v m="$MAX" -v r="$RAW" 'BEGIN {printf "%.2f", m / r}') x raw; target 0.8)"
-echo "recorder CPU at lab median: $CPU % of one core (target < 5)"
+echo "recorder CPU at lab median: $CPU % of one core (target < 5); with --robot iiwa14: $CPU_ROBOT %"

@@ -40,7 +40,16 @@ fn main() -> anyhow::Result<()> {
     }
     std::thread::sleep(Duration::from_millis(300));
 
-    let names = ["j1", "j2", "j3", "j4", "j5", "j6", "j7"];
+    // The iiwa14 preset's joints, so that a recorder given `--robot iiwa14` draws its frames.
+    let names = [
+        "iiwa_joint_1",
+        "iiwa_joint_2",
+        "iiwa_joint_3",
+        "iiwa_joint_4",
+        "iiwa_joint_5",
+        "iiwa_joint_6",
+        "iiwa_joint_7",
+    ];
     let (mut sent, mut failed) = (0u64, 0u64);
     let mut seq = [0u64; 3];
     let t0 = Instant::now();

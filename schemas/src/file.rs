@@ -229,8 +229,11 @@ impl<W: Write + Seek> TrialWriter<W> {
         sequence: u32,
         msg: &T,
     ) -> Result<()> {
-        let cdr = encode(msg)?;
-        self.write(T::ROLE, publish_time_ns, log_time_ns, sequence, &cdr)
+        let channel_id = self
+            .channel(T::ROLE)
+            .ok_or(SchemaError::RoleNotRegistered { role: T::ROLE })?
+            .channel_id;
+        self.write_encoded(channel_id, publish_time_ns, log_time_ns, sequence, msg)
     }
 
     /// Converts, encodes and writes a live sample: `publish_time` is its stamp, `sequence` the low 32

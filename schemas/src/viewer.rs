@@ -54,12 +54,22 @@ pub struct ViewerChannels {
 struct Due(Option<u64>);
 
 impl Due {
+    /// Whether [`Due::take`] would take `stamp_ns`, without taking it.
+    fn is_due(&self, stamp_ns: u64, period_ns: u64) -> bool {
+        match self.0 {
+            Some(next) => stamp_ns >= next || stamp_ns.saturating_add(2 * period_ns) < next,
+            None => true,
+        }
+    }
+
     /// Whether `stamp_ns` is due. After a gap the grid starts again from the stamp, and so it does
     /// for a stamp far behind the last (a clock set back).
     fn take(&mut self, stamp_ns: u64, period_ns: u64) -> bool {
+        if !self.is_due(stamp_ns, period_ns) {
+            return false;
+        }
         let next = match self.0 {
             Some(next) if stamp_ns >= next => next.saturating_add(period_ns),
-            Some(next) if stamp_ns.saturating_add(2 * period_ns) >= next => return false,
             _ => stamp_ns.saturating_add(period_ns),
         };
         self.0 = Some(if next <= stamp_ns {
@@ -133,6 +143,17 @@ impl Frames {
         )
     }
 
+    /// Whether joint states stamped `stamp_ns` would be drawn now: a caller that has them only as
+    /// bytes decodes the ones that are.
+    pub fn joints_due(&self, stamp_ns: u64) -> bool {
+        self.joints.is_due(stamp_ns, self.period_ns)
+    }
+
+    /// Whether a tracker pose stamped `stamp_ns` would be drawn now.
+    pub fn tcp_due(&self, stamp_ns: u64) -> bool {
+        self.tcp.is_due(stamp_ns, self.period_ns)
+    }
+
     /// The moving frames at `joints`, stamped `stamp_ns` (their source stamp), if it is due under the
     /// rate limit.
     pub fn of_joints(&mut self, stamp_ns: u64, joints: &JointState) -> Result<Option<TfMessage>> {
@@ -143,6 +164,10 @@ impl Frames {
             let i = joints.name.iter().position(|n| n == name)?;
             joints.position.get(i).copied()
         });
+        // Joint states of other names (another robot's) draw nothing.
+        if frames.is_empty() {
+            return Ok(None);
+        }
         message(
             stamp_ns,
             frames.iter().map(|f| (f.parent, f.child, &f.parent_from_child)),
@@ -228,6 +253,7 @@ mod tests {
         let q = [0.1; 7];
         let t0 = 1_700_000_000_000_000_000u64;
         // 1 kHz joint states for 50 ms: 5 at 100 Hz.
+        assert!(frames.joints_due(t0));
         let sent = (0..50)
             .filter(|k| {
                 frames
@@ -249,6 +275,11 @@ mod tests {
             })
             .count();
         assert_eq!(sent, 100);
+        // Another robot's joints: nothing drawn.
+        let mut other = Frames::new(frames.drawing().clone(), 0.0);
+        let mut strange = joints(t0, &q);
+        strange.name = (1..=7).map(|i| format!("j{i}")).collect();
+        assert!(other.of_joints(t0, &strange).unwrap().is_none());
         // Set back by a second: due at once.
         assert!(
             frames

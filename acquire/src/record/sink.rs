@@ -186,10 +186,11 @@ impl Viewer {
     /// The `/tf` message of a recorded message on topic `index`, if it is drawn from and due. A
     /// message that does not decode draws nothing: it is recorded as it came.
     fn frames_of(&mut self, index: usize, publish_ns: u64, cdr: &[u8]) -> Option<Vec<u8>> {
-        let tf = if Some(index) == self.joint_topic {
+        // Only what is due is decoded: at lab rates most samples are not.
+        let tf = if Some(index) == self.joint_topic && self.frames.joints_due(publish_ns) {
             let joints: JointState = decode(cdr).ok()?;
             self.frames.of_joints(publish_ns, &joints)
-        } else if Some(index) == self.pose_topic {
+        } else if Some(index) == self.pose_topic && self.frames.tcp_due(publish_ns) {
             let pose: PoseStamped = decode(cdr).ok()?;
             self.frames.of_measured_tcp(publish_ns, &pose)
         } else {

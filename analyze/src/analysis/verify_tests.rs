@@ -4,7 +4,7 @@
 
 use nalgebra::{DMatrix, DVector, Vector3, dmatrix};
 use nullstiff_model::{Robot, series_compliance};
-use rand::{RngExt, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 use super::{optimum, verify_fit};
@@ -38,13 +38,7 @@ fn loads() -> Vec<Vector3<f64>> {
 /// through a servo mode of 6–16 Hz, under- or over-damped; segmented with the settling test.
 fn measured(robot: &Robot, q: &DVector<f64>, k: &DVector<f64>, noise: Noise, seed: u64) -> PostureFit {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let servo = Servo {
-        omega_rad_s: 40.0 + 60.0 * rng.random::<f64>(),
-        zeta: match seed % 2 {
-            0 => 0.3 + 0.4 * rng.random::<f64>(),
-            _ => 1.2 + 0.8 * rng.random::<f64>(),
-        },
-    };
+    let servo = Servo::random(&mut rng, seed.is_multiple_of(2));
     let c = series_compliance(&robot.kinematics(q).unwrap().jacobian(), k).unwrap();
     let (a, _) = simulate::posture_with_servo(
         &c,

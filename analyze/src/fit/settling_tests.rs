@@ -32,18 +32,6 @@ fn random_kx(rng: &mut ChaCha8Rng) -> DMatrix<f64> {
     DMatrix::from_fn(2, 2, |i, j| k[(i, j)])
 }
 
-/// A servo mode of 6–16 Hz, under-damped (ζ 0.3–0.7) or over-damped (ζ 1.2–2).
-fn random_servo(rng: &mut ChaCha8Rng, under: bool) -> Servo {
-    let zeta = match under {
-        true => 0.3 + 0.4 * rng.random::<f64>(),
-        false => 1.2 + 0.8 * rng.random::<f64>(),
-    };
-    Servo {
-        omega_rad_s: 40.0 + 60.0 * rng.random::<f64>(),
-        zeta,
-    }
-}
-
 #[derive(Debug)]
 struct Outcome {
     /// Mean error of Kx's diagonal (x, y, z) over the postures, relative.
@@ -112,7 +100,7 @@ fn monte_carlo(noise: Noise, postures: usize, settle: bool) -> Outcome {
     let mut tally = Tally::default();
     for seed in 0..postures as u64 {
         let kx = random_kx(&mut rng);
-        let servo = random_servo(&mut rng, seed % 2 == 0);
+        let servo = Servo::random(&mut rng, seed % 2 == 0);
         let c = kx.clone().try_inverse().unwrap();
         let (a, _) = simulate::posture_with_servo(
             &c,

@@ -98,6 +98,18 @@ pub(crate) struct Servo {
 }
 
 impl Servo {
+    /// A mode of 6–16 Hz, under-damped (ζ 0.3–0.7) or over-damped (ζ 1.2–2), as position servos have.
+    pub(crate) fn random(rng: &mut impl rand::RngExt, under: bool) -> Self {
+        let zeta = match under {
+            true => 0.3 + 0.4 * rng.random::<f64>(),
+            false => 1.2 + 0.8 * rng.random::<f64>(),
+        };
+        Self {
+            omega_rad_s: 40.0 + 60.0 * rng.random::<f64>(),
+            zeta,
+        }
+    }
+
     /// One step of `dt_s` of the mode, by RK4, with the force held.
     fn step(&self, y: &mut Vector3<f64>, v: &mut Vector3<f64>, f: &Vector3<f64>, dt_s: f64) {
         let (w, z) = (self.omega_rad_s, self.zeta);
