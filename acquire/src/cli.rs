@@ -331,6 +331,11 @@ pub(crate) struct RecordArgs {
     /// a robot, the file also gets `/robot_description` and `/tf_static`, for Foxglove and Rerun.
     #[arg(long = "tf-rate", value_name = "HZ", default_value_t = nullstiff_schemas::viewer::DEFAULT_TF_RATE_HZ)]
     pub(crate) tf_rate_hz: f64,
+    /// Serve the rig live to the Foxglove app on HOST:PORT (e.g. 127.0.0.1:8765; in Foxglove: Open
+    /// connection, ws://HOST:PORT): every recorded topic, the stats and the robot. A slow client
+    /// loses only its own messages, counted in the status line; the file is the same.
+    #[arg(long, value_name = "HOST:PORT")]
+    pub(crate) foxglove: Option<String>,
     /// Print the final summary as JSON on stdout.
     #[arg(long)]
     pub(crate) json: bool,
@@ -565,6 +570,7 @@ impl RecordArgs {
             fsync: !self.no_fsync,
             force: self.force,
             tf_rate_hz: self.tf_rate_hz,
+            foxglove: self.foxglove.clone(),
         }
     }
 

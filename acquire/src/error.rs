@@ -21,6 +21,15 @@ pub enum AcquireError {
         /// The operating system's error.
         source: std::io::Error,
     },
+    /// The live view could not be served: the address is in use or not this host's, or the server
+    /// did not start.
+    #[error("--foxglove {addr}: {message}")]
+    Foxglove {
+        /// The address asked for.
+        addr: std::net::SocketAddr,
+        /// Why.
+        message: String,
+    },
     /// Writing the recording failed (disk full, device gone, ...). The file is readable up to the last
     /// flush; `acquire recover` indexes it.
     #[error("writing {path}: {source}")]

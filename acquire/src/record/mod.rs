@@ -11,6 +11,8 @@
 //! * The **calling thread** prints the status line, watches the duration and the stop flag, and joins
 //!   the other two. On stop the receive thread takes what the subscribers still hold, closes the
 //!   queue; the write thread drains it, writes the summary record and finishes the file.
+//! * With `--foxglove`, the **viewer thread** takes copies of what the write thread wrote (never
+//!   waited on) into the Foxglove server (see [`foxglove`]).
 
 use std::io::{IsTerminal, Write};
 use std::path::PathBuf;
@@ -20,6 +22,7 @@ use std::time::{Duration, Instant};
 use crate::error::{AcquireError, Result};
 use crate::stop::{StopFlag, StopReason};
 
+pub mod foxglove;
 pub mod options;
 pub mod queue;
 pub(crate) mod receive;
@@ -82,8 +85,14 @@ pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport
         opts.roles.iter().map(|r| (*r, r.default_topic().to_owned())),
     ));
     let queue = Arc::new(BatchQueue::new(opts.effective_queue_capacity()));
+    // Before the file: an address that cannot be served leaves nothing behind.
+    let mut live = opts
+        .foxglove
+        .map(|addr| foxglove::Foxglove::start(addr, &opts.roles, opts.sink.frames.as_ref()))
+        .transpose()?;
     let started = Instant::now();
-    let sink = Sink::create(opts.sink.clone(), opts.roles.clone(), counters.clone(), started)?;
+    let sink = Sink::create(opts.sink.clone(), opts.roles.clone(), counters.clone(), started)?
+        .with_live(live.as_ref().and_then(|l| l.take_tap()));
     let first_file = (sink.paths().first().cloned()).unwrap_or_else(|| opts.sink.out.clone());
 
     let (receive_opts, roles) = (opts.receive.clone(), opts.roles.clone());
@@ -123,9 +132,12 @@ pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport
             opts.roles.iter().map(|r| r.name()).collect::<Vec<_>>().join(","),
             first_file.display()
         );
+        if let Some(live) = &live {
+            eprintln!("serving the rig to Foxglove on {} (Open connection)", live.url());
+        }
     }
 
-    watch(opts, &counters, stop_flag, started);
+    watch(opts, &counters, live.as_ref(), stop_flag, started);
 
     // Both are joined before either result counts: a receive thread that panicked has closed the
     // queue (see `receive`), and the writer must still finish and index the file.
@@ -136,7 +148,8 @@ pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport
     }
     let written = written.map_err(|_| AcquireError::ThreadPanicked { thread: "write" })?;
     let received = received.map_err(|_| AcquireError::ThreadPanicked { thread: "receive" });
-    let (snapshot, files) = written?;
+    let (mut snapshot, files) = written?;
+    snapshot.foxglove = live.as_mut().map(|l| l.stop());
     received??;
     Ok(RecordReport {
         snapshot,
@@ -146,7 +159,13 @@ pub fn record(opts: &RecordOptions, stop_flag: &StopFlag) -> Result<RecordReport
 }
 
 /// The calling thread's part: status lines and the duration, until something sets `stop`.
-fn watch(opts: &RecordOptions, counters: &Counters, stop_flag: &StopFlag, started: Instant) {
+fn watch(
+    opts: &RecordOptions,
+    counters: &Counters,
+    live: Option<&foxglove::Foxglove>,
+    stop_flag: &StopFlag,
+    started: Instant,
+) {
     let tty = std::io::stderr().is_terminal();
     let mut previous = (counters.snapshot(), started);
     let mut next_status = started + opts.status_interval;
@@ -164,6 +183,7 @@ fn watch(opts: &RecordOptions, counters: &Counters, stop_flag: &StopFlag, starte
         next_status = now + opts.status_interval;
         let mut snapshot = counters.snapshot();
         snapshot.elapsed_s = now.duration_since(started).as_secs_f64();
+        snapshot.foxglove = live.map(|l| l.snapshot());
         let snapshot = snapshot.with_rates(Some(&previous.0), now.duration_since(previous.1));
         let mut err = std::io::stderr().lock();
         let _ = match opts.status {

@@ -5,6 +5,7 @@
 //! recording: flags override the file, the file overrides the defaults of [`RecordOptions::new`].
 
 use std::collections::BTreeMap;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::time::Duration;
 
@@ -101,6 +102,8 @@ pub struct RecordOptions {
     pub status: StatusMode,
     /// Time between status lines.
     pub status_interval: Duration,
+    /// Serve the rig live to Foxglove on this address (`--foxglove`).
+    pub foxglove: Option<SocketAddr>,
 }
 
 impl RecordOptions {
@@ -135,6 +138,7 @@ impl RecordOptions {
             queue_capacity: None,
             status: StatusMode::Text,
             status_interval: Duration::from_secs(1),
+            foxglove: None,
         }
     }
 
@@ -215,6 +219,7 @@ impl RecordOptions {
         opts.queue_capacity = flags.queue_capacity;
         opts.status = flags.status;
         opts.status_interval = seconds("status-interval", flags.status_interval_s)?;
+        opts.foxglove = flags.foxglove.as_deref().map(parse_listen_address).transpose()?;
 
         let robot = flags
             .robot
@@ -331,6 +336,8 @@ pub struct RecordFlags {
     pub force: bool,
     /// Rate of `/tf` from the joint states (Hz; 0: every joint state).
     pub tf_rate_hz: f64,
+    /// Address (`HOST:PORT`) to serve the rig live to Foxglove on.
+    pub foxglove: Option<String>,
 }
 
 impl RecordFlags {
@@ -361,8 +368,26 @@ impl RecordFlags {
             fsync: defaults.sink.fsync,
             force: defaults.sink.force,
             tf_rate_hz: nullstiff_schemas::viewer::DEFAULT_TF_RATE_HZ,
+            foxglove: None,
         }
     }
+}
+
+/// The address of `--foxglove`: `IP:PORT`, or a host name that resolves (`localhost:8765`).
+fn parse_listen_address(s: &str) -> Result<SocketAddr> {
+    use std::net::ToSocketAddrs;
+    let bad = |why: String| {
+        AcquireError::Config(format!(
+            "--foxglove {s:?}: {why}; give HOST:PORT, e.g. 127.0.0.1:8765"
+        ))
+    };
+    if let Ok(addr) = s.parse::<SocketAddr>() {
+        return Ok(addr);
+    }
+    s.to_socket_addrs()
+        .map_err(|e| bad(e.to_string()))?
+        .next()
+        .ok_or_else(|| bad("the name resolves to no address".into()))
 }
 
 /// Parses `KEY=VALUE` (the key trimmed and not empty).
@@ -441,6 +466,24 @@ mod tests {
         let date = utc_now_iso8601();
         assert_eq!(date.len(), 20, "{date}");
         assert!(date.starts_with("20"), "{date}");
+    }
+
+    #[test]
+    fn the_foxglove_address_is_host_and_port() {
+        let opts = |addr: &str| {
+            let mut flags = RecordFlags::new("x.mcap");
+            flags.foxglove = Some(addr.into());
+            RecordOptions::from_config(None, flags)
+        };
+        assert_eq!(
+            opts("127.0.0.1:8765").unwrap().foxglove,
+            Some("127.0.0.1:8765".parse().unwrap())
+        );
+        assert!(opts("localhost:8765").unwrap().foxglove.is_some());
+        for bad in ["127.0.0.1", "8765", "127.0.0.1:port", "127.0.0.1:99999", ""] {
+            let err = opts(bad).unwrap_err();
+            assert!(err.to_string().contains("--foxglove"), "{bad}: {err}");
+        }
     }
 
     #[test]

@@ -17,6 +17,7 @@ use nullstiff_schemas::viewer::{Frames, ViewerChannels};
 
 use crate::error::{AcquireError, Result, io_error};
 use crate::now_ns;
+use crate::record::foxglove::{LiveTap, LiveTopic};
 use crate::record::options::SinkOptions;
 use crate::record::queue::{Batch, BatchQueue, Popped};
 use crate::record::stats::{Counters, Snapshot};
@@ -172,6 +173,8 @@ pub(crate) struct Sink {
     flushed_per_topic: Vec<u64>,
     /// The robot's viewer topics, drawn from the joint states and the tracker's poses.
     viewer: Option<Viewer>,
+    /// `--foxglove`: copies of what is written, for the live view; never waited on.
+    live: Option<LiveTap>,
 }
 
 /// `/tf` from what is recorded: the topics it is drawn from, and the current file's channels.
@@ -242,7 +245,14 @@ impl Sink {
             written_total: 0,
             flushed_per_topic,
             viewer,
+            live: None,
         })
+    }
+
+    /// Hands a copy of every message written to the live view too.
+    pub(crate) fn with_live(mut self, live: Option<LiveTap>) -> Self {
+        self.live = live;
+        self
     }
 
     /// The files written so far.
@@ -278,7 +288,11 @@ impl Sink {
         let (channel, write_error) = (self.stats_channel, self.write_error());
         self.writer()?
             .write_to_channel(channel, stamp_ns, stamp_ns, seq, &cdr)
-            .map_err(write_error)
+            .map_err(write_error)?;
+        if let Some(live) = &self.live {
+            live.offer(LiveTopic::Stats, stamp_ns, &cdr);
+        }
+        Ok(())
     }
 
     /// Stats message, chunk closed, data synced: everything written so far survives a crash.
@@ -357,6 +371,9 @@ impl Sink {
             }
             self.written_total += 1;
             self.newest_log_ns = self.newest_log_ns.max(entry.log_ns);
+            if let Some(live) = &self.live {
+                live.offer(LiveTopic::Role(index), entry.log_ns, cdr);
+            }
             if let Some(viewer) = &mut self.viewer
                 && let Some(tf) = viewer.frames_of(index, entry.publish_ns, cdr)
             {
@@ -365,6 +382,9 @@ impl Sink {
                 self.writer()?
                     .write_to_channel(channel, entry.publish_ns, entry.log_ns, sequence, &tf)
                     .map_err(write_error)?;
+                if let Some(live) = &self.live {
+                    live.offer(LiveTopic::Tf, entry.log_ns, &tf);
+                }
             }
         }
         Ok(())

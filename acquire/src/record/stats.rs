@@ -8,6 +8,8 @@ use nullstiff_schemas::Role;
 use nullstiff_schemas::ros::TopicStats;
 use serde::Serialize;
 
+use crate::record::foxglove::FoxgloveSnapshot;
+
 /// Counters of one recorded topic. All monotonic.
 #[derive(Debug, Default)]
 pub struct TopicCounters {
@@ -102,6 +104,7 @@ impl Counters {
             flushed_log_ns: load(&self.flushed_log_ns),
             files: load(&self.files),
             elapsed_s: 0.0,
+            foxglove: None,
         }
     }
 }
@@ -148,6 +151,9 @@ pub struct Snapshot {
     pub files: u64,
     /// Seconds since the recording started.
     pub elapsed_s: f64,
+    /// `--foxglove`: the live view's clients and what they lost (never part of the file).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub foxglove: Option<FoxgloveSnapshot>,
 }
 
 impl Snapshot {
@@ -203,6 +209,16 @@ impl Snapshot {
         if self.lost() > 0 {
             let _ = write!(line, " | LOST {}", self.lost());
         }
+        if let Some(f) = &self.foxglove {
+            let connected = f.clients.iter().filter(|c| c.connected).count();
+            let _ = write!(line, " | foxglove {connected} client{}", plural(connected));
+            for c in f.clients.iter().filter(|c| c.dropped > 0) {
+                let _ = write!(line, " #{} DROPPED {}", c.client, c.dropped);
+            }
+            if f.queue_dropped > 0 {
+                let _ = write!(line, " queue DROPPED {}", f.queue_dropped);
+            }
+        }
         line
     }
 
@@ -234,8 +250,26 @@ impl Snapshot {
             if self.files == 1 { "" } else { "s" },
             self.lost()
         );
+        if let Some(f) = &self.foxglove {
+            let _ = write!(
+                out,
+                "\nfoxglove {}: {} messages served, {} dropped before the server",
+                f.url, f.served, f.queue_dropped
+            );
+            for c in &f.clients {
+                let _ = write!(
+                    out,
+                    "\n  client #{} {}: {} sent, {} dropped",
+                    c.client, c.peer, c.sent, c.dropped
+                );
+            }
+        }
         out
     }
+}
+
+fn plural(n: usize) -> &'static str {
+    if n == 1 { "" } else { "s" }
 }
 
 /// `1.2 MiB`-style sizes.
@@ -284,5 +318,34 @@ mod tests {
         assert!(table.contains("out_of_order"), "{table}");
         assert_eq!(now.topic_stats()[0].out_of_order, 2);
         assert_eq!(human_bytes(17), "17 B");
+    }
+
+    #[test]
+    fn the_status_line_shows_each_foxglove_clients_losses_apart_from_the_recorders() {
+        use crate::record::foxglove::{ClientSnapshot, FoxgloveSnapshot};
+        let counters = Counters::new([(Role::Wrench, "/wrench".to_owned())]);
+        let mut now = counters.snapshot();
+        let client = |client, connected, dropped| ClientSnapshot {
+            client,
+            peer: "127.0.0.1:50000".into(),
+            connected,
+            sent: 10,
+            dropped,
+        };
+        now.foxglove = Some(FoxgloveSnapshot {
+            url: "ws://127.0.0.1:8765".into(),
+            served: 30,
+            queue_dropped: 0,
+            clients: vec![client(1, false, 0), client(2, true, 7)],
+        });
+        let line = now.status_line();
+        assert!(line.contains("foxglove 1 client #2 DROPPED 7"), "{line}");
+        assert!(!line.contains("LOST"), "the recorder lost nothing: {line}");
+        let table = now.summary_table();
+        assert!(table.contains("0 samples lost"), "{table}");
+        assert!(table.contains("client #2 127.0.0.1:50000: 10 sent, 7 dropped"), "{table}");
+        let json = serde_json::to_value(&now).unwrap();
+        assert_eq!(json["foxglove"]["clients"][1]["dropped"], 7);
+        assert!(serde_json::to_value(counters.snapshot()).unwrap().get("foxglove").is_none());
     }
 }
