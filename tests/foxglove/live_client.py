@@ -6,9 +6,8 @@ It speaks the subprotocol `foxglove.sdk.v1`, waits for `serverInfo` and the chan
 subscribes to every channel and counts the `messageData` it receives per topic. It decodes the
 first messages of each topic with the advertised `ros2msg` schema (mcap_ros2's CDR decoder) and
 keeps what the test checks. With --stall-until it stops reading right after subscribing, until FILE
-exists, as a client that falls behind (its socket's receive buffer kept small, so the server's side
-fills); then it reads what is left. It ends once nothing has come for 3 s (or the server closes) and
-writes OUT.json.
+exists, as a client that falls behind; then it reads what is left. It prints "caught up" once only the stats have come for 1 s, reads
+on until the server closes the connection, and writes OUT.json.
 """
 
 import json
@@ -30,9 +29,16 @@ def main():
     stall_until = sys.argv[4] if len(sys.argv) > 4 and sys.argv[3] == "--stall-until" else None
     host, port = url.removeprefix("ws://").rsplit(":", 1)
     sock = socket.create_connection((host, int(port)))
-    if stall_until:
-        sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, 4096)
-    ws = connect(url, sock=sock, subprotocols=["foxglove.sdk.v1"], max_size=None, max_queue=4)
+    # No keepalive pings: a stalled client would miss their pongs and close itself.
+    with connect(url, sock=sock, subprotocols=["foxglove.sdk.v1"], max_size=None, max_queue=4,
+                 ping_interval=None, close_timeout=5) as ws:
+        result = run(ws, stall_until)
+    with open(out, "w") as f:
+        json.dump(result, f)
+
+
+def run(ws, stall_until):
+    """Subscribes to everything and counts and decodes what comes."""
     result = {"subprotocol": ws.subprotocol, "server_info": None, "channels": {}, "counts": {},
               "decoded": {}, "raw": {}}
     channels = {}  # id -> channel
@@ -60,10 +66,18 @@ def main():
     if stall_until:
         while not os.path.exists(stall_until):
             time.sleep(0.05)
-    while True:
+    last_data = time.monotonic()
+    caught_up = False
+    give_up = time.monotonic() + 100
+    while time.monotonic() < give_up:
+        if not caught_up and time.monotonic() - last_data > 1:
+            print("caught up", flush=True)
+            caught_up = True
         try:
-            msg = ws.recv(timeout=3)
-        except (TimeoutError, ConnectionClosed):
+            msg = ws.recv(timeout=0.2)
+        except TimeoutError:
+            continue
+        except ConnectionClosed:
             break
         if isinstance(msg, str):
             op = json.loads(msg)
@@ -77,6 +91,8 @@ def main():
         channel = subscriptions[sub_id]
         topic = channel["topic"]
         result["counts"][topic] = result["counts"].get(topic, 0) + 1
+        if topic != "/recorder/stats":
+            last_data = time.monotonic()
         if stall_until or len(result["decoded"].setdefault(topic, [])) >= DECODED_PER_TOPIC:
             continue
         name = channel["schemaName"]
@@ -86,9 +102,7 @@ def main():
         decoded = decoders[name](payload)
         result["decoded"][topic].append(summary(topic, decoded))
         result["raw"].setdefault(topic, []).append(payload.hex())
-    ws.close()
-    with open(out, "w") as f:
-        json.dump(result, f)
+    return result
 
 
 def summary(topic, m):

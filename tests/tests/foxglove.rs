@@ -5,6 +5,7 @@
 use std::io::{BufRead, BufReader};
 use std::path::Path;
 use std::process::{Child, Command, Stdio};
+use std::sync::mpsc::Receiver;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, bail, ensure};
@@ -61,11 +62,18 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
     let shown = recorder.wait_status(WATCHDOG, |s| {
         received(s) >= total && client_counts(s, 2).is_some_and(|(_, dropped)| dropped > 0)
     })?;
+    // It reads again, and once it has caught up the recorder stops; both read until it closes them.
     std::fs::write(&go, b"")?;
-    let reads = finish(reads, &reads_json)?;
-    let stalls = finish(stalls, &stalls_json)?;
+    stalls
+        .1
+        .recv_timeout(WATCHDOG)
+        .ok()
+        .filter(|l| l == "caught up")
+        .context("the stalled client")?;
     recorder.signal("INT")?;
     let (status, stdout, stderr) = recorder.wait(WATCHDOG)?;
+    let reads = finish(reads.0, &reads_json)?;
+    let stalls = finish(stalls.0, &stalls_json)?;
     ensure!(status.success(), "record failed:\n{}", stderr.join("\n"));
     let report: Value = serde_json::from_str(&stdout).context("the --json summary")?;
     let summary = &report["summary"];
@@ -84,7 +92,12 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
     let got = messages_by_topic(&bytes)?;
     for (topic, want) in &expected {
         let have = got.get(topic).map(Vec::as_slice).unwrap_or_default();
-        ensure!(have.len() == want.len(), "{topic}: {} messages, expected {}", have.len(), want.len());
+        ensure!(
+            have.len() == want.len(),
+            "{topic}: {} messages, expected {}",
+            have.len(),
+            want.len()
+        );
         for (h, w) in have.iter().zip(want) {
             ensure!(
                 (h.sequence, h.publish_ns, &h.data) == (w.sequence, w.publish_ns, &w.data),
@@ -95,7 +108,11 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
     }
 
     // Every channel advertised as the file has it, and every channel with messages heard.
-    ensure!(reads["subprotocol"] == "foxglove.sdk.v1", "{}", reads["subprotocol"]);
+    ensure!(
+        reads["subprotocol"] == "foxglove.sdk.v1",
+        "{}",
+        reads["subprotocol"]
+    );
     ensure!(reads["server_info"]["op"] == "serverInfo", "no serverInfo");
     let channels = &reads["channels"];
     let mut schemas: Vec<(&str, &str, &str)> = [Role::JointState, Role::Wrench, Role::TcpPose]
@@ -127,7 +144,10 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
     // Decoded with the advertised schemas: the wrench as in the file, the frames, the URDF.
     let wrench = &reads["decoded"]["/wrench"][0];
     let raw = hex(reads["raw"]["/wrench"][0].as_str().unwrap_or_default())?;
-    let in_file = got["/wrench"].iter().find(|m| m.data == raw).context("a live /wrench not in the file")?;
+    let in_file = got["/wrench"]
+        .iter()
+        .find(|m| m.data == raw)
+        .context("a live /wrench not in the file")?;
     let file_wrench: WrenchStamped = decode(&in_file.data)?;
     let force = wrench["force"].as_array().context("force")?;
     ensure!(
@@ -135,25 +155,55 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
             && wrench["frame_id"] == file_wrench.header.frame_id.as_str(),
         "live {wrench} against the file's {file_wrench:?}"
     );
-    let frames = reads["decoded"]["/tf"][0]["frames"].as_array().context("/tf frames")?;
+    let frames = reads["decoded"]["/tf"][0]["frames"]
+        .as_array()
+        .context("/tf frames")?;
     ensure!(!frames.is_empty(), "an empty /tf");
-    let fixed = reads["decoded"]["/tf_static"][0]["frames"].as_array().context("/tf_static")?;
+    let fixed = reads["decoded"]["/tf_static"][0]["frames"]
+        .as_array()
+        .context("/tf_static")?;
     ensure!(fixed.iter().any(|f| f[1] == "tcp"), "no tcp frame in {fixed:?}");
-    let urdf = reads["decoded"]["/robot_description"][0]["urdf"].as_str().unwrap_or_default();
+    let urdf = reads["decoded"]["/robot_description"][0]["urdf"]
+        .as_str()
+        .unwrap_or_default();
     ensure!(urdf.contains("<robot"), "not a URDF: {:.80}", urdf);
 
     // Each client's count is what it got; the stalled one lost, and only it.
-    let clients = summary["foxglove"]["clients"].as_array().context("foxglove clients")?;
+    let clients = summary["foxglove"]["clients"]
+        .as_array()
+        .context("foxglove clients")?;
     ensure!(clients.len() == 2, "{clients:?}");
-    let heard = |r: &Value| r["counts"].as_object().map_or(0, |c| c.values().filter_map(Value::as_u64).sum::<u64>());
+    let heard = |r: &Value| {
+        r["counts"]
+            .as_object()
+            .map_or(0, |c| c.values().filter_map(Value::as_u64).sum::<u64>())
+    };
     let (reads_sent, _) = client_counts(summary, 1).context("client 1")?;
     let (stalls_sent, stalls_dropped) = client_counts(summary, 2).context("client 2")?;
-    ensure!(reads_sent == heard(&reads), "client 1 was sent {reads_sent}, heard {}", heard(&reads));
+    ensure!(
+        reads_sent == heard(&reads),
+        "client 1 was sent {reads_sent}, heard {}",
+        heard(&reads)
+    );
     ensure!(
         stalls_sent == heard(&stalls) && stalls_dropped > 0,
         "client 2: sent {stalls_sent}, dropped {stalls_dropped}, heard {}",
         heard(&stalls)
     );
+    // Every message is sent or dropped, none lost unseen: both subscribed before the trial, so each
+    // was offered at least every message of it the server got (the latched two sent on top).
+    let trial: u64 = ["/joint_states", "/wrench", "/tcp_pose", "/trial/events", "/tf"]
+        .iter()
+        .map(|t| got.get(*t).map_or(0, |m| m.len() as u64))
+        .sum();
+    let served = summary["foxglove"]["served"].as_u64().context("served")?;
+    for n in [1, 2] {
+        let (sent, dropped) = client_counts(summary, n).context("client")?;
+        ensure!(
+            (trial..=served + 2).contains(&(sent + dropped)),
+            "client {n}: {sent} sent + {dropped} dropped, {trial} in the trial, {served} served"
+        );
+    }
     let (_, shown_dropped) = client_counts(&shown, 2).context("shown")?;
     ensure!(
         shown_dropped <= stalls_dropped && client_counts(&shown, 1).is_some(),
@@ -162,8 +212,14 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
     Ok(())
 }
 
-/// Starts a client and waits until it has subscribed.
-fn client(python: &Path, script: &Path, url: &str, out: &Path, stall_until: Option<&Path>) -> Result<Child> {
+/// Starts a client and waits until it has subscribed; its further lines come on the receiver.
+fn client(
+    python: &Path,
+    script: &Path,
+    url: &str,
+    out: &Path,
+    stall_until: Option<&Path>,
+) -> Result<(Child, Receiver<String>)> {
     let mut cmd = Command::new(python);
     cmd.arg(script).arg(url).arg(out);
     if let Some(go) = stall_until {
@@ -178,7 +234,7 @@ fn client(python: &Path, script: &Path, url: &str, out: &Path, stall_until: Opti
         }
     });
     match rx.recv_timeout(Duration::from_secs(60)) {
-        Ok(line) if line == "subscribed" => Ok(child),
+        Ok(line) if line == "subscribed" => Ok((child, rx)),
         other => {
             let _ = child.kill();
             bail!("client did not subscribe: {other:?}")
@@ -203,12 +259,18 @@ fn finish(mut child: Child, out: &Path) -> Result<Value> {
 }
 
 fn received(status: &Value) -> u64 {
-    nullstiff_e2e::status_topics(status).values().map(|(r, _, _)| r).sum()
+    nullstiff_e2e::status_topics(status)
+        .values()
+        .map(|(r, _, _)| r)
+        .sum()
 }
 
 /// Client `n`'s (sent, dropped) in a status or summary.
 fn client_counts(status: &Value, n: u64) -> Option<(u64, u64)> {
-    let c = status["foxglove"]["clients"].as_array()?.iter().find(|c| c["client"] == n)?;
+    let c = status["foxglove"]["clients"]
+        .as_array()?
+        .iter()
+        .find(|c| c["client"] == n)?;
     Some((c["sent"].as_u64()?, c["dropped"].as_u64()?))
 }
 
@@ -218,4 +280,3 @@ fn hex(s: &str) -> Result<Vec<u8>> {
         .map(|i| u8::from_str_radix(s.get(i..i + 2).unwrap_or("zz"), 16).context("hex"))
         .collect()
 }
-

@@ -343,9 +343,17 @@ mod tests {
         assert!(!line.contains("LOST"), "the recorder lost nothing: {line}");
         let table = now.summary_table();
         assert!(table.contains("0 samples lost"), "{table}");
-        assert!(table.contains("client #2 127.0.0.1:50000: 10 sent, 7 dropped"), "{table}");
+        assert!(
+            table.contains("client #2 127.0.0.1:50000: 10 sent, 7 dropped"),
+            "{table}"
+        );
         let json = serde_json::to_value(&now).unwrap();
         assert_eq!(json["foxglove"]["clients"][1]["dropped"], 7);
-        assert!(serde_json::to_value(counters.snapshot()).unwrap().get("foxglove").is_none());
+        assert!(
+            serde_json::to_value(counters.snapshot())
+                .unwrap()
+                .get("foxglove")
+                .is_none()
+        );
     }
 }

@@ -19,7 +19,9 @@ use foxglove::websocket::{ChannelView, Client, ServerListener};
 use foxglove::{Context, PartialMetadata, RawChannel, Schema, WebSocketServer, WebSocketServerHandle};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::ros::{TfMessage, encode};
-use nullstiff_schemas::schema::{MESSAGE_ENCODING, SCHEMA_ENCODING, STRING_FULL, TF_MESSAGE_FULL, schema_text};
+use nullstiff_schemas::schema::{
+    MESSAGE_ENCODING, SCHEMA_ENCODING, STRING_FULL, TF_MESSAGE_FULL, schema_text,
+};
 use nullstiff_schemas::viewer::{
     Frames, ROBOT_DESCRIPTION_TOPIC, RosString, STRING_TYPE, TF_STATIC_TOPIC, TF_TOPIC,
 };
@@ -65,7 +67,9 @@ pub(crate) struct LiveTap {
 
 impl std::fmt::Debug for Live {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Live").field("topic", &self.topic).finish_non_exhaustive()
+        f.debug_struct("Live")
+            .field("topic", &self.topic)
+            .finish_non_exhaustive()
     }
 }
 
@@ -131,6 +135,8 @@ impl ServerListener for Latched {
 
 /// The running server: the SDK's, the relay in front of it, and the viewer thread.
 pub(crate) struct Foxglove {
+    /// The server and the channels hold it weakly only: dropped, it would close the channels.
+    _context: Arc<Context>,
     handle: Option<WebSocketServerHandle>,
     relay: relay::Relay,
     viewer: Option<std::thread::JoinHandle<()>>,
@@ -154,7 +160,11 @@ impl Foxglove {
         };
         let mut by_role = Vec::with_capacity(roles.len());
         for role in roles {
-            by_role.push(channel(role.default_topic(), role.ros_type(), schema_text(*role))?);
+            by_role.push(channel(
+                role.default_topic(),
+                role.ros_type(),
+                schema_text(*role),
+            )?);
         }
         let stats = channel(
             Role::RecorderStats.default_topic(),
@@ -207,6 +217,7 @@ impl Foxglove {
             dropped: dropped.clone(),
         };
         Ok(Self {
+            _context: ctx,
             handle: Some(handle),
             relay,
             viewer: Some(viewer),
@@ -242,12 +253,13 @@ impl Foxglove {
         if let Some(viewer) = self.viewer.take() {
             let _ = viewer.join();
         }
-        let snapshot = self.snapshot();
+        // The SDK closes its connections to the relay; the relay then lets each client take what
+        // is queued for it before it cuts it off, so that the counts are final.
         if let Some(handle) = self.handle.take() {
-            drop(handle.stop());
+            handle.stop().detach_all();
         }
         self.relay.stop();
-        snapshot
+        self.snapshot()
     }
 }
 

@@ -25,6 +25,16 @@ use crate::error::{AcquireError, Result, io_error};
 /// backlog, about 0.1 s of a lab rig's streams.
 pub(crate) const MAX_QUEUED_MESSAGES: usize = 1024;
 
+/// The kernel's send buffer of a client's connection (bytes; Linux doubles it): about 0.3 s of a
+/// lab rig's streams. Left to autotuning it grows to megabytes, which a stalled client would only
+/// get as seconds-old messages; bounded, the relay's queue is where its losses happen and are
+/// counted.
+const CLIENT_SEND_BUFFER_BYTES: libc::c_int = 256 * 1024;
+
+/// How long a stop waits for the clients to take what is queued for them, before their connections
+/// are cut and the rest counted as dropped.
+const STOP_GRACE: Duration = Duration::from_secs(2);
+
 /// The binary opcode of the protocol's `messageData` (a subscribed channel's message).
 const MESSAGE_DATA_OP: u8 = 0x01;
 
@@ -71,6 +81,8 @@ struct Shared {
     clients: Mutex<Vec<Arc<ClientCounts>>>,
     /// Both sockets of every connection, to be shut down on stop.
     sockets: Mutex<Vec<TcpStream>>,
+    /// Every connection's writer, which ends once the SDK has closed it and all is written.
+    writers: Mutex<Vec<std::thread::JoinHandle<()>>>,
 }
 
 /// The relay: its address, and the thread that accepts clients.
@@ -121,14 +133,25 @@ impl Relay {
         lock(&self.shared.clients).iter().map(|c| c.snapshot()).collect()
     }
 
-    /// Stops accepting and closes every connection.
+    /// Stops accepting and, once the SDK has closed its side, gives each client [`STOP_GRACE`] to
+    /// take what is queued for it, then cuts every connection; what a client did not take is counted
+    /// as dropped, so that each client's messages are sent or dropped.
     pub(crate) fn stop(&mut self) {
         self.shared.stop.store(true, Ordering::Relaxed);
         if let Some(accept) = self.accept.take() {
             let _ = accept.join();
         }
+        let deadline = std::time::Instant::now() + STOP_GRACE;
+        while std::time::Instant::now() < deadline
+            && lock(&self.shared.writers).iter().any(|w| !w.is_finished())
+        {
+            std::thread::sleep(Duration::from_millis(20));
+        }
         for socket in lock(&self.shared.sockets).drain(..) {
             let _ = socket.shutdown(Shutdown::Both);
+        }
+        for writer in lock(&self.shared.writers).drain(..) {
+            let _ = writer.join();
         }
     }
 }
@@ -169,6 +192,7 @@ fn connect(
     client.set_nonblocking(false)?;
     let sdk = TcpStream::connect(upstream)?;
     let _ = client.set_nodelay(true);
+    set_send_buffer(&client, CLIENT_SEND_BUFFER_BYTES);
     let _ = sdk.set_nodelay(true);
     let counts = {
         let mut clients = lock(&shared.clients);
@@ -189,27 +213,45 @@ fn connect(
     }
     let queue = Arc::new(Queue::default());
     let (mut client_in, mut sdk_out) = (client.try_clone()?, sdk.try_clone()?);
-    spawn("acquire-fox-up", move || {
+    let _ = spawn("acquire-fox-up", move || {
         let _ = std::io::copy(&mut client_in, &mut sdk_out);
         let _ = sdk_out.shutdown(Shutdown::Write);
     })?;
     let (reader_queue, reader_counts, mut sdk_in) = (queue.clone(), counts.clone(), sdk);
-    spawn("acquire-fox-down", move || {
+    let _ = spawn("acquire-fox-down", move || {
         read_frames(&mut sdk_in, &reader_queue, &reader_counts);
         reader_queue.close();
     })?;
     let mut client_out = client;
-    spawn("acquire-fox-out", move || {
+    let writer = spawn("acquire-fox-out", move || {
         write_frames(&mut client_out, &queue, &counts);
         counts.connected.store(false, Ordering::Relaxed);
-        queue.close();
+        let left = queue.close();
+        counts.dropped.fetch_add(left, Ordering::Relaxed);
         let _ = client_out.shutdown(Shutdown::Both);
     })?;
+    lock(&shared.writers).push(writer);
     Ok(())
 }
 
-fn spawn(name: &str, f: impl FnOnce() + Send + 'static) -> std::io::Result<()> {
-    std::thread::Builder::new().name(name.into()).spawn(f).map(|_| ())
+/// Sets `SO_SNDBUF`; where it fails, autotuning stays, and losses are counted all the same.
+fn set_send_buffer(socket: &TcpStream, bytes: libc::c_int) {
+    use std::os::fd::AsRawFd;
+    // SAFETY: a valid socket descriptor, and a pointer to an int of the size passed, as
+    // setsockopt(2) asks for SO_SNDBUF.
+    unsafe {
+        libc::setsockopt(
+            socket.as_raw_fd(),
+            libc::SOL_SOCKET,
+            libc::SO_SNDBUF,
+            (&raw const bytes).cast(),
+            std::mem::size_of::<libc::c_int>() as libc::socklen_t,
+        );
+    }
+}
+
+fn spawn(name: &str, f: impl FnOnce() + Send + 'static) -> std::io::Result<std::thread::JoinHandle<()>> {
+    std::thread::Builder::new().name(name.into()).spawn(f)
 }
 
 /// A run of the SDK's bytes to pass on: one whole WebSocket frame, or before the handshake is done
@@ -272,9 +314,13 @@ impl Queue {
         Some(())
     }
 
-    fn close(&self) {
-        lock(&self.state).closed = true;
+    /// Closes the queue: what is still queued stays, and later pushes are ignored. Returns the
+    /// messages still queued.
+    fn close(&self) -> u64 {
+        let mut state = lock(&self.state);
+        state.closed = true;
         self.ready.notify_all();
+        state.messages as u64
     }
 }
 
@@ -296,12 +342,24 @@ fn read_frames(sdk: &mut TcpStream, queue: &Queue, counts: &ClientCounts) {
             };
             let head: Vec<u8> = buf.drain(..end + 4).collect();
             framed = head.starts_with(b"HTTP/1.1 101");
-            queue.push(Chunk { bytes: head, message: false }, counts);
+            queue.push(
+                Chunk {
+                    bytes: head,
+                    message: false,
+                },
+                counts,
+            );
             handshake = false;
         }
         if !framed {
             if !buf.is_empty() {
-                queue.push(Chunk { bytes: std::mem::take(&mut buf), message: false }, counts);
+                queue.push(
+                    Chunk {
+                        bytes: std::mem::take(&mut buf),
+                        message: false,
+                    },
+                    counts,
+                );
             }
             continue;
         }
@@ -351,6 +409,8 @@ fn write_frames(client: &mut TcpStream, queue: &Queue, counts: &ClientCounts) {
             out.extend_from_slice(&chunk.bytes);
         }
         if client.write_all(&out).is_err() {
+            // Cut off (a stop, or the client gone): what it did not get is dropped.
+            counts.dropped.fetch_add(messages, Ordering::Relaxed);
             return;
         }
         counts.sent.fetch_add(messages, Ordering::Relaxed);
@@ -377,16 +437,31 @@ mod tests {
 
     #[test]
     fn a_full_queue_drops_its_oldest_message_never_control() {
-        let (queue, counts) = (Queue::default(), ClientCounts {
-            client: 1,
-            peer: "127.0.0.1:1".parse().unwrap(),
-            connected: AtomicBool::new(true),
-            sent: AtomicU64::new(0),
-            dropped: AtomicU64::new(0),
-        });
-        queue.push(Chunk { bytes: b"control".to_vec(), message: false }, &counts);
+        let (queue, counts) = (
+            Queue::default(),
+            ClientCounts {
+                client: 1,
+                peer: "127.0.0.1:1".parse().unwrap(),
+                connected: AtomicBool::new(true),
+                sent: AtomicU64::new(0),
+                dropped: AtomicU64::new(0),
+            },
+        );
+        queue.push(
+            Chunk {
+                bytes: b"control".to_vec(),
+                message: false,
+            },
+            &counts,
+        );
         for i in 0..MAX_QUEUED_MESSAGES + 5 {
-            queue.push(Chunk { bytes: i.to_le_bytes().to_vec(), message: true }, &counts);
+            queue.push(
+                Chunk {
+                    bytes: i.to_le_bytes().to_vec(),
+                    message: true,
+                },
+                &counts,
+            );
         }
         assert_eq!(counts.dropped.load(Ordering::Relaxed), 5);
         let mut taken = Vec::new();
