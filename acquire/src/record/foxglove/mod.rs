@@ -31,7 +31,7 @@ use crate::error::{AcquireError, Result};
 
 mod relay;
 
-pub use relay::ClientSnapshot;
+pub use relay::{ClientSnapshot, frame_at};
 
 /// Messages the write thread may have handed over and the viewer thread not yet logged: about 1 s of
 /// a lab rig (F/T 7 kHz, robot and tracker 1 kHz).

@@ -373,9 +373,9 @@ fn read_frames(sdk: &mut TcpStream, queue: &Queue, counts: &ClientCounts) {
     }
 }
 
-/// The length of the whole frame at the start of `b`, if it is all there, and whether it is a
-/// `messageData` message (a final binary frame whose payload starts with its opcode).
-fn frame_at(b: &[u8]) -> Option<(usize, bool)> {
+/// The length of the whole WebSocket frame at the start of `b`, if it is all there, and whether it
+/// is a `messageData` message (a final binary frame whose payload starts with its opcode).
+pub fn frame_at(b: &[u8]) -> Option<(usize, bool)> {
     let (&b0, &b1) = (b.first()?, b.get(1)?);
     let masked = b1 & 0x80 != 0;
     let (payload_len, mut header) = match b1 & 0x7F {
@@ -389,7 +389,8 @@ fn frame_at(b: &[u8]) -> Option<(usize, bool)> {
     if masked {
         header += 4;
     }
-    let len = header + usize::try_from(payload_len).ok()?;
+    // A length near 2⁶⁴ is no frame that can ever be complete, not an overflow.
+    let len = usize::try_from(payload_len).ok()?.checked_add(header)?;
     if b.len() < len {
         return None;
     }
@@ -433,6 +434,11 @@ mod tests {
         assert_eq!(frame_at(&bytes[209..]), None, "incomplete");
         // A binary frame of another op (a time, a service response) is control.
         assert_eq!(frame_at(&[0x82, 1, 0x02]), Some((3, false)));
+        // A 64-bit length that no buffer reaches is never complete.
+        assert_eq!(
+            frame_at(&[0x82, 127, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF, 0xFF]),
+            None
+        );
     }
 
     #[test]
