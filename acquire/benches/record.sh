@@ -3,6 +3,10 @@
 #
 #   acquire/benches/record.sh            (from the workspace root; about 7 minutes)
 #
+# Knobs (environment): RUNS (3), LADDER, SECONDS_PUB (10), RAW_MESSAGES (2000000), LAB_SECONDS (8, the
+# CPU window), NO_BUILD=1 (use the binaries and examples already in $CARGO_TARGET_DIR/release, as the
+# test suite's tiny run does: tests/tests/benches.rs).
+#
 # What it measures, each as the median of RUNS runs:
 #   raw      the raw `mcap` writer in-process (examples/raw_writer.rs): 2 M messages of the lab mix
 #            (7 wrench : 1 joint state (7 joints) : 1 pose), CDR encoded beforehand, with the recorder's
@@ -32,7 +36,9 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 RUNS="${RUNS:-3}"
 LADDER="${LADDER:-32 64 96 128 160 192 208 224 240}"
 SECONDS_PUB="${SECONDS_PUB:-10}"
-cargo build --release -q -p nullstiff-acquire --bins --examples
+RAW_MESSAGES="${RAW_MESSAGES:-2000000}"
+LAB_SECONDS="${LAB_SECONDS:-8}"
+[ "${NO_BUILD:-0}" = 1 ] || cargo build --release -q -p nullstiff-acquire --bins --examples
 T="$CARGO_TARGET_DIR/release"
 E="$T/examples"
 TMP="$(mktemp -d)"
@@ -46,7 +52,7 @@ summary_losses() { # file.json -> "received gaps dropped"
 
 echo "== raw mcap writer"
 for _ in $(seq "$RUNS"); do
-  "$E/raw_writer" "$TMP/raw.mcap" 2000000 | awk '{print $6}'
+  "$E/raw_writer" "$TMP/raw.mcap" "$RAW_MESSAGES" | awk '{print $6}'
 done | tee "$TMP/raw" | tr '\n' ' '; echo
 RAW="$(median < "$TMP/raw")"
 
@@ -80,24 +86,24 @@ for run in $(seq "$RUNS"); do
 done
 MAX="$(median < "$TMP/max")"
 
-echo "== recorder CPU at lab rate (7 kHz + 1 kHz + 1 kHz), without and with --robot (its /tf drawn at 100 Hz)"
+echo "== recorder CPU at lab rate (7 kHz + 1 kHz + 1 kHz) over $LAB_SECONDS s, without and with --robot (its /tf drawn at 100 Hz)"
 for run in $(seq "$RUNS"); do
   for robot in none iiwa14; do
     rig="benchlab$$r$run$robot"
     flags=()
     [ "$robot" = none ] || flags=(--robot "$robot")
-    "$T/acquire" record --out "$TMP/lab-$run-$robot.mcap" --rig "$rig" --duration 14 --status off \
+    "$T/acquire" record --out "$TMP/lab-$run-$robot.mcap" --rig "$rig" --duration $((LAB_SECONDS + 6)) --status off \
       --topics joint_state,wrench,tcp_pose "${flags[@]}" --json > "$TMP/lab.json" 2>/dev/null &
     rp=$!
     sleep 0.5
-    "$E/bench_publisher" "$rig" 7000 1000 1000 12 > "$TMP/pub" 2>/dev/null &
+    "$E/bench_publisher" "$rig" 7000 1000 1000 $((LAB_SECONDS + 4)) > "$TMP/pub" 2>/dev/null &
     pp=$!
     sleep 3
     a=$(awk '{print $14 + $15}' "/proc/$rp/stat")
-    sleep 8
+    sleep "$LAB_SECONDS"
     b=$(awk '{print $14 + $15}' "/proc/$rp/stat")
     wait "$pp" "$rp"
-    cpu=$(awk -v a="$a" -v b="$b" -v t="$TCK" 'BEGIN {printf "%.2f", 100 * (b - a) / t / 8}')
+    cpu=$(awk -v a="$a" -v b="$b" -v t="$TCK" -v s="$LAB_SECONDS" 'BEGIN {printf "%.2f", 100 * (b - a) / t / s}')
     echo "  run $run robot $robot: $cpu % ($(cat "$TMP/pub"); recorder received gaps dropped: $(summary_losses "$TMP/lab.json"))"
     echo "$cpu" >> "$TMP/cpu-$robot"
   done
@@ -108,5 +114,6 @@ CPU_ROBOT="$(median < "$TMP/cpu-iiwa14")"
 echo
 echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "raw writer median:          $RAW msg/s"
-echo "recorder loss-free median:  $MAX msg/s ($(awk -v m="$MAX" -v r="$RAW" 'BEGIN {printf "%.2f", m / r}') x raw; target 0.8)"
+echo "recorder loss-free median:  $MAX msg/s"
+echo "ratio recorder/raw writer:  $(awk -v m="$MAX" -v r="$RAW" 'BEGIN {printf "%.2f", m / r}') x (target 1.1)"
 echo "recorder CPU at lab median: $CPU % of one core (target < 5); with --robot iiwa14: $CPU_ROBOT %"
