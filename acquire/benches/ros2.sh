@@ -19,7 +19,9 @@ cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 RUNS="${RUNS:-3}"
 WINDOW="${WINDOW:-10}"
-cargo build --release -q --workspace --bins
+# Knobs: RUNS, WINDOW, NO_BUILD=1 (the binaries in $CARGO_TARGET_DIR/release as they are), PERF=DIR
+# (a `perf record -g` of the bridge over each run's window, into DIR/bridge<run>.data).
+[ "${NO_BUILD:-0}" = 1 ] || cargo build --release -q --workspace --bins
 T="$CARGO_TARGET_DIR/release"
 TMP="$(mktemp -d)"
 pids=()
@@ -59,7 +61,12 @@ for run in $(seq "$RUNS"); do
   until grep -q "publishing" "$TMP/pub$run.err" 2>/dev/null; do sleep 0.1; done
   sleep 3
   t0=$(ticks "$bridge"); s0=$(date +%s.%N)
-  sleep "$WINDOW"
+  if [ -n "${PERF:-}" ]; then
+    mkdir -p "$PERF"
+    perf record -q -g -p "$bridge" -o "$PERF/bridge$run.data" -- sleep "$WINDOW" 2>/dev/null
+  else
+    sleep "$WINDOW"
+  fi
   t1=$(ticks "$bridge"); s1=$(date +%s.%N)
   cpu=$(awk -v a="$t0" -v b="$t1" -v s="$s0" -v e="$s1" -v hz="$TCK" 'BEGIN {printf "%.2f", 100 * (b - a) / hz / (e - s)}')
   wait "$publisher"
