@@ -283,6 +283,56 @@ fn the_papers_one_sided_protocol_fits_every_posture_as_a_secant_within_its_inter
     }
 }
 
+/// A rig whose sensors are stamped on one clock, as the simulated ROS 2 controller stamps them: each
+/// tracker sample has the stamp of a wrench sample. Aligned to the wrench timeline, each tracker sample
+/// must still be one sample, so that the noise model counts as many as there are and the intervals are
+/// those of the same trial with the tracker a fraction of a period off the wrench's clock. Taking the
+/// tracker sample after the simultaneous one (an as-of match without exact matches) split each into
+/// three: 750 Hz instead of 250, and standard errors √3 too small.
+#[test]
+fn a_tracker_stamped_on_the_wrench_clock_counts_each_of_its_samples_once() {
+    let fit = |name: &str, tracker_offset_ns: i64| {
+        let config = TrialConfig {
+            explicit_postures: Some(vec![vec![0.3, 1.2, -0.9]]),
+            clock: nullstiff_datasets::Clock {
+                tracker_offset_ns,
+                ..nullstiff_datasets::Clock::ideal()
+            },
+            ..TrialConfig::default()
+        };
+        let (path, _) = trial_file(name, "sia10f-planar", config, keep);
+        let (fit, _) = fit_file(&path, &AnalysisOptions::default()).unwrap();
+        std::fs::remove_file(&path).unwrap();
+        fit.postures.into_iter().next().unwrap()
+    };
+    // The same samples with the same noise, the tracker on the wrench's clock or 0.3 ms before it.
+    let (shared, offset) = (fit("one-clock", 0), fit("one-clock-offset", -300_000));
+    let rates = [&shared, &offset].map(|p| p.tracker_noise.as_ref().map_or(0.0, |n| n.rate_hz));
+    let ratios = [(0, 0), (0, 1), (1, 1)].map(|(r, c)| shared.kx_stderr[(r, c)] / offset.kx_stderr[(r, c)]);
+    eprintln!("tracker {rates:.1?} Hz on one clock and off it; Kx standard errors in ratio {ratios:.3?}");
+    for p in [&shared, &offset] {
+        let rate = p.tracker_noise.as_ref().unwrap().rate_hz;
+        assert!((rate - 250.0).abs() < 1.0, "tracker at {rate} Hz");
+    }
+    let (a, b) = (shared.effective_samples, offset.effective_samples);
+    assert!(
+        (a / b - 1.0).abs() < 0.05,
+        "{a} effective samples on one clock, {b} off it"
+    );
+    for (r, c) in [(0, 0), (0, 1), (1, 1)] {
+        let (a, b) = (shared.kx_stderr[(r, c)], offset.kx_stderr[(r, c)]);
+        assert!(
+            (a / b - 1.0).abs() < 0.05,
+            "Kx[{r}][{c}] ± {a} on one clock, ± {b} off it"
+        );
+        let (a, b) = (shared.kx[(r, c)], offset.kx[(r, c)]);
+        assert!(
+            (a - b).abs() < 0.1 * offset.kx_stderr[(r, c)],
+            "Kx[{r}][{c}] {a} vs {b}"
+        );
+    }
+}
+
 /// Holds of 20 s with ramps of 5 s: noise-free, no bias whether segmented by events or automatically;
 /// with noise, within the intervals.
 #[test]

@@ -61,7 +61,8 @@ struct SpanStats {
     t_s: f64,
     /// Mean position over the distinct tracker samples (m, task coordinates).
     x_m: DVector<f64>,
-    /// Mean force over the wrench samples (N, task coordinates).
+    /// Mean force over the same tracker samples, each the mean of the wrench samples matched to it
+    /// (N, task coordinates).
     f_n: DVector<f64>,
     /// Each distinct tracker sample with the mean force of the wrench samples matched to it.
     tracker: TrackerSamples,
@@ -89,6 +90,12 @@ impl SpanStats {
 
     /// [`SpanStats::new`] of a task of (at most) `M` axes: `M` a constant, so that the sums stay in
     /// registers; each is summed in sample order, as a vector's components were summed before.
+    ///
+    /// Position and force are averaged over the same tracker samples. A hold's span starts and ends
+    /// on the ramps (the samples at 97 % of the load), where the tracker sample at each end stands for
+    /// wrench samples on both sides of the span's edge: the mean force of the span's wrench samples
+    /// against the mean position of its tracker samples put a secant 1e-5 to 1e-4 off on noise-free
+    /// data, by how the tracker's stamps fall among the wrench's.
     fn of<const M: usize>(a: &Aligned, span: Span, origin_ns: i64, axes: TaskAxes<'_>) -> Self {
         let n = span.len().max(1) as f64;
         let t_s = a.t_ns[span.start..span.end]
@@ -96,17 +103,14 @@ impl SpanStats {
             .map(|t| t.saturating_sub(origin_ns) as f64 * 1e-9)
             .sum::<f64>()
             / n;
-        let mut f_n = [0.0; M];
-        for f in &a.force_n[span.start..span.end] {
-            for (sum, &c) in f_n.iter_mut().zip(axes.0) {
-                *sum += f[c];
-            }
-        }
         let tracker = tracker_samples(a, span, axes);
-        let mut x_m = [0.0; M];
-        for (x, _) in tracker.iter() {
+        let (mut x_m, mut f_n) = ([0.0; M], [0.0; M]);
+        for (x, f) in tracker.iter() {
             for (sum, x) in x_m.iter_mut().zip(x) {
                 *sum += x;
+            }
+            for (sum, f) in f_n.iter_mut().zip(f) {
+                *sum += f;
             }
         }
         let samples = tracker.len().max(1) as f64;
@@ -115,7 +119,7 @@ impl SpanStats {
         Self {
             t_s,
             x_m: task(x_m, samples),
-            f_n: task(f_n, n),
+            f_n: task(f_n, samples),
             tracker,
         }
     }

@@ -802,7 +802,8 @@ impl<'p> Cutter<'p> {
             })?;
         }
         // What a later posture may need: the wrench rows and events from this one's end, the
-        // others from the last row before it (the nearest is never an equal stamp).
+        // others from the last row before it (a later wrench row's nearest is that one, an equal
+        // stamp or one after).
         let d = &mut self.pending;
         d.wrench.drop_front(end);
         let keep = |c: &Columns| c.stamps().partition_point(|&x| x < to_ns).saturating_sub(1);

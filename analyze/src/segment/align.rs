@@ -51,10 +51,17 @@ pub struct Streams<'a> {
     pub joint_names: &'a [String],
 }
 
-/// The row of `right` (sorted stamps) nearest to each of `left` (sorted stamps), as the as-of join
-/// this alignment was first written with (polars, strategy nearest, its default of no exact matches)
-/// picks it: the last row strictly before, or the last row of the first stamp strictly after,
-/// whichever is nearer, the later one on a tie; `None` where neither exists.
+/// The row of `right` (sorted stamps) nearest to each of `left` (sorted stamps), as an as-of join
+/// (strategy nearest) picks it: the last row at or before, or the last row of the first stamp strictly
+/// after, whichever is nearer, the later one on a tie; `None` where neither exists.
+///
+/// A row of the same stamp is the nearest. Sensors stamped on one clock (the simulated ROS 2 rig's,
+/// a rig triggered by one sync line) give a tracker sample the stamp of a wrench sample; without the
+/// exact match (the default of the polars join this alignment was first written with) that wrench
+/// sample took the tracker sample after it, the next wrench samples the one before, and the rows
+/// matched went k+1, k, k+1, k+1, k+2, …: not monotone, so that each tracker sample was counted as
+/// three (the runs of one stamp are one sample) and the fit's standard errors were √3 too small.
+/// With it the rows matched never go back.
 pub fn nearest_rows<'s>(left: &'s [i64], right: &'s [i64]) -> impl Iterator<Item = Option<usize>> + 's {
     let n = right.len();
     let (mut before, mut after) = (None::<usize>, 0usize);
@@ -66,7 +73,7 @@ pub fn nearest_rows<'s>(left: &'s [i64], right: &'s [i64]) -> impl Iterator<Item
             after += 1;
         }
         let mut cursor = before.unwrap_or(0);
-        while cursor < after && right[cursor] < v {
+        while cursor < after && right[cursor] <= v {
             before = Some(cursor);
             cursor += 1;
         }

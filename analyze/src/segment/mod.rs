@@ -169,12 +169,12 @@ mod tests {
     use super::testing::{HOLD, RAMP, ZERO, aligned, posture_forces, zero_span};
     use super::*;
 
-    /// The rows [`nearest_rows`]'s rule picks, by brute force: the last row strictly before each stamp
+    /// The rows [`nearest_rows`]'s rule picks, by brute force: the last row at or before each stamp
     /// or the last row of the first stamp strictly after it, the nearer, the later one on a tie.
     fn brute_force_rows(left: &[i64], right: &[i64]) -> Vec<Option<usize>> {
         left.iter()
             .map(|&v| {
-                let before = right.iter().rposition(|&r| r < v);
+                let before = right.iter().rposition(|&r| r <= v);
                 let after = right
                     .iter()
                     .find(|&&r| r > v)
@@ -206,10 +206,29 @@ mod tests {
                 "{left:?} {right:?}"
             );
         }
-        // Exact matches are not taken (the join's default), and a stamp with nothing else has none.
+        // A row of the same stamp is the nearest (the last of them), and only nothing at all is none.
         let rows = |l: &[i64], r: &[i64]| nearest_rows(l, r).collect::<Vec<_>>();
-        assert_eq!(rows(&[10, 20], &[10, 20, 30]), vec![Some(1), Some(2)]);
-        assert_eq!(rows(&[5], &[5]), vec![None]);
+        assert_eq!(rows(&[10, 20], &[10, 20, 30]), vec![Some(0), Some(1)]);
+        assert_eq!(rows(&[5], &[5, 5]), vec![Some(1)]);
+        assert_eq!(rows(&[5], &[]), vec![None]);
+    }
+
+    /// Sensors on one clock: a tracker at a quarter of the wrench's rate, each of its stamps a wrench
+    /// stamp. Each tracker sample is matched to one run of wrench samples, in order, the one of its own
+    /// stamp among them, so that the runs of one stamp count the tracker's samples. Without exact
+    /// matches the rows went 1, 0, 1, 1, 2, 1, 2, 2, …: three runs a sample.
+    #[test]
+    fn sensors_on_one_clock_match_each_wrench_sample_to_a_tracker_sample_in_order() {
+        let wrench: Vec<i64> = (0..400).map(|k| k * 1_000_000).collect();
+        let tracker: Vec<i64> = (0..100).map(|k| k * 4_000_000).collect();
+        let matched: Vec<usize> = nearest_rows(&wrench, &tracker).map(Option::unwrap).collect();
+        assert_eq!(&matched[..9], &[0, 0, 1, 1, 1, 1, 2, 2, 2]);
+        assert!(matched.windows(2).all(|w| w[0] <= w[1]), "{matched:?}");
+        let runs = matched.chunk_by(|a, b| a == b).count();
+        assert_eq!(runs, tracker.len());
+        for (k, &t) in tracker.iter().enumerate() {
+            assert_eq!(matched[(t / 1_000_000) as usize], k);
+        }
     }
 
     #[test]
