@@ -460,7 +460,14 @@ fn one_run_advances_each_load_when_the_live_analysis_has_seen_it_then_measures_t
     let dir = tempfile::tempdir()?;
     let (rig, domain) = (rig("closed-loop-live"), 78);
     let plan = plan(dir.path())?;
-    let controller = start_controller(&rig, domain, &plan, &[])?;
+    // The verdict below is a 95 % statement about one draw of the sensors' noise, and the simulated
+    // controller draws the same noise in every run: its streams are seeded by the trial's seed and
+    // indexed by the time since it started, and this test's timeline repeats to a tenth of a second.
+    // So the seed decides the verdict, not the run. Seed 1's draw puts the zero plateaus at the
+    // optimum ~0.8 µm high in y (2σ each), Kxy there 2.5–2.8σ off its prediction: a verdict at the
+    // edge of its interval that the run's start-up jitter tips either way. Seed 2's draw is a
+    // typical one.
+    let controller = start_controller(&rig, domain, &plan, &["--seed", "2"])?;
     // `analyze live`, which the run starts, reads the rig's iceoryx2 services: the bridge fills them.
     let bridge = start_bridge(&rig, domain)?;
     let out = dir.path().join("run.mcap");
