@@ -190,18 +190,25 @@ fn foxglove_clients_see_the_trial_live_and_a_stalled_one_costs_the_recorder_noth
         "client 2: sent {stalls_sent}, dropped {stalls_dropped}, heard {}",
         heard(&stalls)
     );
-    // Every message is sent or dropped, none lost unseen: both subscribed before the trial, so each
-    // was offered at least every message of it the server got (the latched two sent on top).
+    // Every message is sent or dropped, none lost unseen. The viewer thread may fall behind on a
+    // loaded machine, and what its queue then drops is counted before the server. Both clients
+    // subscribed before the trial, so each was offered every message of it the server got (the
+    // latched two sent on top).
     let trial: u64 = ["/joint_states", "/wrench", "/tcp_pose", "/trial/events", "/tf"]
         .iter()
         .map(|t| got.get(*t).map_or(0, |m| m.len() as u64))
         .sum();
     let served = summary["foxglove"]["served"].as_u64().context("served")?;
+    let queue_dropped = summary["foxglove"]["queue_dropped"]
+        .as_u64()
+        .context("queue_dropped")?;
+    let offered = trial.saturating_sub(queue_dropped);
     for n in [1, 2] {
         let (sent, dropped) = client_counts(summary, n).context("client")?;
         ensure!(
-            (trial..=served + 2).contains(&(sent + dropped)),
-            "client {n}: {sent} sent + {dropped} dropped, {trial} in the trial, {served} served"
+            (offered..=served + 2).contains(&(sent + dropped)),
+            "client {n}: {sent} sent + {dropped} dropped, {trial} in the trial, {queue_dropped} \
+             dropped before the server, {served} served"
         );
     }
     let (_, shown_dropped) = client_counts(&shown, 2).context("shown")?;
