@@ -165,9 +165,12 @@ pub enum SchemaError {
         /// The role.
         role: Role,
     },
-    /// A write after [`crate::file::TrialWriter::finish`].
+    /// A write after [`crate::file::TrialWriter::finish`] (or the pipelined writer's).
     #[error("the trial writer is already finished")]
     WriterFinished,
+    /// A thread that compresses chunks of [`crate::file::pipelined::PipelinedWriter`] has stopped.
+    #[error("a chunk compression thread stopped")]
+    ChunkWorkerStopped,
     /// A ROS 2 topic or type name that no `rmw` would accept.
     #[error("ROS 2 name {name:?}: {why}")]
     BadRosName {

@@ -5,6 +5,11 @@
 //! sample, and `sequence` the publisher's sequence number (its low 32 bits). Channels carry the
 //! metadata key [`ROLE_CHANNEL_KEY`] with the role name, as a hint; readers still pick decoders by
 //! schema name.
+//!
+//! [`TrialWriter`] writes through [`pipelined::PipelinedWriter`], which writes what `mcap::Writer`
+//! writes but compresses each chunk on a worker thread while the next one fills.
+
+pub mod pipelined;
 
 use std::collections::BTreeMap;
 use std::io::{Seek, Write};
@@ -21,6 +26,7 @@ use crate::metadata::{
 use crate::ros::{RosMessage, ToRos, encode};
 use crate::schema::{MESSAGE_ENCODING, PROFILE, SCHEMA_ENCODING, schema_text};
 use crate::{Result, Role, SchemaError};
+use pipelined::{PipelinedOptions, PipelinedWriter};
 
 /// Channel-metadata key holding the role name.
 pub const ROLE_CHANNEL_KEY: &str = "nullstiff.role";
@@ -46,7 +52,7 @@ pub struct ChannelInfo {
 pub struct TrialWriterOptions {
     compression: Option<Compression>,
     compression_level: u32,
-    compression_threads: Option<u32>,
+    compression_threads: u32,
     chunk_size: Option<u64>,
     roles: Vec<Role>,
     topics: BTreeMap<Role, String>,
@@ -57,7 +63,7 @@ impl Default for TrialWriterOptions {
         Self {
             compression: Some(Compression::Zstd),
             compression_level: 0,
-            compression_threads: None,
+            compression_threads: 1,
             chunk_size: Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE),
             roles: Role::ALL.to_vec(),
             topics: BTreeMap::new(),
@@ -66,7 +72,8 @@ impl Default for TrialWriterOptions {
 }
 
 impl TrialWriterOptions {
-    /// Defaults: zstd chunks of 1 MiB, a channel for every role on its default topic.
+    /// Defaults: zstd chunks of 1 MiB compressed on one thread beside the writing one, a channel for
+    /// every role on its default topic.
     pub fn new() -> Self {
         Self::default()
     }
@@ -83,10 +90,10 @@ impl TrialWriterOptions {
         self
     }
 
-    /// Worker threads of zstd (0: compress on the writing thread; default: the mcap crate's, one per
-    /// physical core).
+    /// Threads that compress chunks while the next one fills (0: compress on the writing thread;
+    /// default 1).
     pub fn compression_threads(mut self, threads: u32) -> Self {
-        self.compression_threads = Some(threads);
+        self.compression_threads = threads;
         self
     }
 
@@ -112,17 +119,14 @@ impl TrialWriterOptions {
 
     /// Starts the file: header, then one schema and one channel per role.
     pub fn create<W: Write + Seek>(self, w: W) -> Result<TrialWriter<W>> {
-        let options = mcap::WriteOptions::new()
+        let mut writer = PipelinedOptions::new()
             .profile(PROFILE)
             .library(LIBRARY)
             .compression(self.compression)
             .compression_level(self.compression_level)
-            .chunk_size(self.chunk_size);
-        let options = match self.compression_threads {
-            Some(threads) => options.compression_threads(threads),
-            None => options,
-        };
-        let mut writer = options.create(w)?;
+            .chunk_size(self.chunk_size)
+            .workers(self.compression_threads)
+            .create(w)?;
         let mut channels = Vec::with_capacity(self.roles.len());
         for role in self.roles {
             let topic = self
@@ -152,7 +156,7 @@ impl TrialWriterOptions {
 /// Writes one trial into an MCAP file. Call [`TrialWriter::finish`]; dropping finishes as a safety net
 /// but swallows errors.
 pub struct TrialWriter<W: Write + Seek> {
-    inner: mcap::Writer<W>,
+    inner: PipelinedWriter<W>,
     channels: Vec<ChannelInfo>,
     finished: bool,
 }
@@ -177,7 +181,7 @@ impl<W: Write + Seek> TrialWriter<W> {
         self.channels.iter().find(|c| c.role == role)
     }
 
-    fn live(&mut self) -> Result<&mut mcap::Writer<W>> {
+    fn live(&mut self) -> Result<&mut PipelinedWriter<W>> {
         if self.finished {
             Err(SchemaError::WriterFinished)
         } else {
@@ -201,8 +205,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             log_time: log_time_ns,
             publish_time: publish_time_ns,
         };
-        self.live()?.write_to_known_channel(&header, cdr)?;
-        Ok(())
+        self.live()?.write_to_known_channel(&header, cdr)
     }
 
     /// Writes already-encoded CDR (with encapsulation header) on a role's channel.
@@ -254,8 +257,7 @@ impl<W: Write + Seek> TrialWriter<W> {
             name: name.to_owned(),
             metadata,
         };
-        self.live()?.write_metadata(&record)?;
-        Ok(())
+        self.live()?.write_metadata(&record)
     }
 
     /// Writes the `nullstiff.trial` record.
@@ -323,14 +325,13 @@ impl<W: Write + Seek> TrialWriter<W> {
             media_type: media_type.to_owned(),
             data: bytes.into(),
         };
-        self.live()?.attach(&attachment)?;
-        Ok(())
+        self.live()?.attach(&attachment)
     }
 
-    /// Closes the current chunk and flushes, so that an interrupted file is readable up to here.
+    /// Closes the current chunk, writes it and every chunk still being compressed, and flushes, so
+    /// that an interrupted file is readable up to here.
     pub fn flush(&mut self) -> Result<()> {
-        self.live()?.flush()?;
-        Ok(())
+        self.live()?.flush()
     }
 
     /// Writes the summary section and the footer. Further writes fail with
@@ -346,7 +347,7 @@ impl<W: Write + Seek> TrialWriter<W> {
         if !self.finished {
             self.finish()?;
         }
-        Ok(self.inner.into_inner())
+        self.inner.into_inner()
     }
 }
 
