@@ -19,8 +19,10 @@
 //!   [`ros::encode`], [`ros::decode`], [`ros::decode_any`] by schema name, and live ⇄ ROS conversions.
 //! * [`schema`]: [`schema::schema_text`], the rosbag2-style concatenated `ros2msg` definitions, and the
 //!   encoding strings (`ros2msg`, `cdr`, profile `ros2`).
-//! * [`file`](mod@file): [`file::TrialWriter`], an MCAP writer with a channel per role; [`file::decode_message`]
-//!   and [`file::read_extras`] (metadata records and attachments) for readers.
+//! * [`file`](mod@file): [`file::TrialWriter`], an MCAP writer with a channel per role, over
+//!   [`file::pipelined::PipelinedWriter`], which writes `mcap::Writer`'s bytes but compresses each
+//!   chunk on a worker thread while the next fills; [`file::decode_message`] and [`file::read_extras`]
+//!   (metadata records and attachments) for readers.
 //! * [`metadata`]: MCAP metadata record names and keys ([`metadata::TRIAL_RECORD`] `nullstiff.trial`,
 //!   [`metadata::GROUND_TRUTH_RECORD`] `nullstiff.ground_truth`, [`metadata::RECORDER_SUMMARY_RECORD`]
 //!   `nullstiff.recorder_summary`), the robot-description attachment, and typed views

@@ -50,10 +50,7 @@ pub struct ChannelInfo {
 /// Options of a [`TrialWriter`], built like `mcap::WriteOptions`.
 #[derive(Debug, Clone)]
 pub struct TrialWriterOptions {
-    compression: Option<Compression>,
-    compression_level: u32,
-    compression_threads: u32,
-    chunk_size: Option<u64>,
+    writer: PipelinedOptions,
     roles: Vec<Role>,
     topics: BTreeMap<Role, String>,
 }
@@ -61,10 +58,7 @@ pub struct TrialWriterOptions {
 impl Default for TrialWriterOptions {
     fn default() -> Self {
         Self {
-            compression: Some(Compression::Zstd),
-            compression_level: 0,
-            compression_threads: 1,
-            chunk_size: Some(mcap::WriteOptions::DEFAULT_CHUNK_SIZE),
+            writer: PipelinedOptions::new().profile(PROFILE).library(LIBRARY),
             roles: Role::ALL.to_vec(),
             topics: BTreeMap::new(),
         }
@@ -80,26 +74,26 @@ impl TrialWriterOptions {
 
     /// Chunk compression (`None`: uncompressed).
     pub fn compression(mut self, compression: Option<Compression>) -> Self {
-        self.compression = compression;
+        self.writer = self.writer.compression(compression);
         self
     }
 
     /// Compression level (0: the library default).
     pub fn compression_level(mut self, level: u32) -> Self {
-        self.compression_level = level;
+        self.writer = self.writer.compression_level(level);
         self
     }
 
     /// Threads that compress chunks while the next one fills (0: compress on the writing thread;
     /// default 1).
     pub fn compression_threads(mut self, threads: u32) -> Self {
-        self.compression_threads = threads;
+        self.writer = self.writer.workers(threads);
         self
     }
 
     /// Target uncompressed chunk size in bytes (`None`: one chunk until [`TrialWriter::flush`]).
     pub fn chunk_size(mut self, chunk_size: Option<u64>) -> Self {
-        self.chunk_size = chunk_size;
+        self.writer = self.writer.chunk_size(chunk_size);
         self
     }
 
@@ -119,14 +113,7 @@ impl TrialWriterOptions {
 
     /// Starts the file: header, then one schema and one channel per role.
     pub fn create<W: Write + Seek>(self, w: W) -> Result<TrialWriter<W>> {
-        let mut writer = PipelinedOptions::new()
-            .profile(PROFILE)
-            .library(LIBRARY)
-            .compression(self.compression)
-            .compression_level(self.compression_level)
-            .chunk_size(self.chunk_size)
-            .workers(self.compression_threads)
-            .create(w)?;
+        let mut writer = self.writer.create(w)?;
         let mut channels = Vec::with_capacity(self.roles.len());
         for role in self.roles {
             let topic = self
