@@ -571,6 +571,34 @@ mod tests {
     }
 
     #[test]
+    fn a_file_cut_anywhere_keeps_exactly_the_chunks_before_the_cut() {
+        // Written as the recorder writes: chunks compressed on a worker, a flush per chunk.
+        let (bytes, starts) = trial(4);
+        let chunk_end = |start: usize| {
+            let len = u64::from_le_bytes(bytes[start + 1..start + 9].try_into().unwrap());
+            start + 9 + len as usize
+        };
+        // The first chunk holds the schemas and channels, each later one 10 wrenches.
+        let ends: Vec<usize> = starts[1..].iter().map(|&s| chunk_end(s)).collect();
+        for cut in (mcap::MAGIC.len()..bytes.len()).step_by(7).chain([bytes.len()]) {
+            let whole = ends.iter().filter(|&&end| end <= cut).count() as u32;
+            let mut out = Cursor::new(Vec::new());
+            let report = recover_bytes(&bytes[..cut], &mut out).unwrap();
+            let expected: Vec<u32> = (0..whole * 10).collect();
+            if whole == 0 {
+                assert_eq!(report.messages, 0, "cut at {cut}");
+                continue;
+            }
+            let out = out.into_inner();
+            assert_eq!(sequences(&out), expected, "cut at {cut} of {}", bytes.len());
+            assert!(
+                mcap::Summary::read(&out).unwrap().is_some(),
+                "cut at {cut}: indexed"
+            );
+        }
+    }
+
+    #[test]
     fn a_damaged_chunk_is_skipped_and_reading_goes_on() {
         let (mut bytes, starts) = trial(3);
         // Corrupt the compressed contents of the second message chunk, keep its length intact.
