@@ -2,7 +2,9 @@
 //! messages (CDR encoded beforehand) with the recorder's settings (zstd, 1 MiB chunks, a flush per
 //! second of data) into a file.
 //!
-//! `raw_writer OUT.mcap MESSAGES` prints `messages N seconds S rate R` on stdout.
+//! `raw_writer OUT.mcap MESSAGES [ZSTD_THREADS]` prints `messages N seconds S rate R` on stdout.
+//! `ZSTD_THREADS` (default 0) is mcap's `compression_threads`, zstd's own multithreading: its jobs
+//! at the default level are larger than a 1 MiB chunk, so it overlaps nothing (bench/README.md).
 
 use std::collections::BTreeMap;
 use std::io::BufWriter;
@@ -17,8 +19,12 @@ use nullstiff_schemas::schema_text;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    anyhow::ensure!(args.len() == 3, "usage: raw_writer OUT.mcap MESSAGES");
+    anyhow::ensure!(
+        (3..=4).contains(&args.len()),
+        "usage: raw_writer OUT.mcap MESSAGES [ZSTD_THREADS]"
+    );
     let n: u64 = args[2].parse()?;
+    let zstd_threads: u32 = args.get(3).map_or(Ok(0), |t| t.parse())?;
     // The lab mix: 7 wrenches, 1 joint state, 1 pose.
     let names = ["j1", "j2", "j3", "j4", "j5", "j6", "j7"];
     let mut messages = Vec::with_capacity(n as usize);
@@ -47,8 +53,8 @@ fn main() -> anyhow::Result<()> {
         .profile("ros2")
         .compression(Some(mcap::Compression::Zstd))
         .chunk_size(Some(1 << 20))
-        // As the recorder: zstd on the writing thread (cheaper per message than worker threads).
-        .compression_threads(0)
+        // The baseline compresses on the thread that writes, as the mcap crate's writer does.
+        .compression_threads(zstd_threads)
         .create(file)?;
     let mut channels = BTreeMap::new();
     for role in [Role::JointState, Role::Wrench, Role::TcpPose] {

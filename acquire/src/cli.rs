@@ -314,8 +314,9 @@ pub(crate) struct RecordArgs {
     /// Chunk compression.
     #[arg(long, value_enum, default_value_t = CompressionArg::Zstd)]
     pub(crate) compression: CompressionArg,
-    /// zstd worker threads (0: compress on the write thread, the cheapest per message).
-    #[arg(long, default_value_t = 0)]
+    /// Threads that compress chunks while the write thread fills the next (0: compress on the write
+    /// thread).
+    #[arg(long, default_value_t = 1)]
     pub(crate) compression_threads: u32,
     /// Target uncompressed chunk size.
     #[arg(long, value_parser = parse_size, default_value = "1MiB")]

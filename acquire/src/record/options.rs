@@ -67,8 +67,8 @@ pub struct SinkOptions {
     pub flush_interval: Duration,
     /// Chunk compression.
     pub compression: Option<Compression>,
-    /// zstd worker threads; 0 (the default) compresses on the write thread, which costs less CPU per
-    /// message than handing small writes to workers.
+    /// Threads that compress chunks while the write thread fills the next (default 1); 0 compresses
+    /// on the write thread.
     pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size_bytes: u64,
@@ -118,7 +118,7 @@ impl RecordOptions {
                 split_size_bytes: None,
                 flush_interval: Duration::from_secs(1),
                 compression: Some(Compression::Zstd),
-                compression_threads: 0,
+                compression_threads: 1,
                 chunk_size_bytes: 1 << 20,
                 fsync: true,
                 force: false,
@@ -326,7 +326,7 @@ pub struct RecordFlags {
     pub status_interval_s: f64,
     /// Chunk compression.
     pub compression: Option<Compression>,
-    /// zstd worker threads.
+    /// Threads that compress chunks beside the write thread (0: on it).
     pub compression_threads: u32,
     /// Target uncompressed chunk size (bytes).
     pub chunk_size_bytes: u64,
