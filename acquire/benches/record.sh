@@ -22,7 +22,9 @@
 #   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
 #            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
 #
-# Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13, this code:
+# Newest figures: bench/README.md (2026-12-24, chunks compressed on a worker: 0.52 M msg/s loss-free,
+# 0.79 x the raw writer of the same run, CPU at lab rate 5.00 %; 2-core AMD EPYC at load ~3).
+# Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13, the code then:
 #   raw writer 2.07 M msg/s (1.98, 2.07, 2.12); recorder loss-free 1.79 M msg/s (2.04, 1.67, 1.79)
 #   = 0.86 x raw (target 0.8: met); CPU at lab rate 3.38 % of one core (3.38, 3.00, 3.62; target < 5 %:
 #   met). Three earlier full runs the same day, before the receive clock was read once per 32 takes:
