@@ -280,9 +280,21 @@ impl Discovery {
         line
     }
 
-    /// A participant with these settings.
+    /// A participant with these settings, handling each datagram as it arrives.
     pub fn participant(&self) -> Result<DomainParticipant> {
-        let mut builder = DomainParticipantBuilder::new(self.domain_id).same_host_loopback(true);
+        self.participant_coalescing(std::time::Duration::ZERO)
+    }
+
+    /// A participant with these settings whose event loop, after a wake that received datagrams,
+    /// lets the next ones gather for up to `receive_coalescing` (see RustDDS's
+    /// `DomainParticipantBuilder::receive_coalescing`, `vendor/rustdds/PATCH.md`).
+    pub fn participant_coalescing(
+        &self,
+        receive_coalescing: std::time::Duration,
+    ) -> Result<DomainParticipant> {
+        let mut builder = DomainParticipantBuilder::new(self.domain_id)
+            .same_host_loopback(true)
+            .receive_coalescing(receive_coalescing);
         if self.range != DiscoveryRange::Subnet {
             // Multicast and advertised locators stay on loopback; the unicast announcements to this
             // host's discovery ports (RustDDS's same-host loopback) do the finding.
@@ -401,6 +413,87 @@ mod tests {
 
     fn env(vars: &'static [(&'static str, &'static str)]) -> impl Fn(&str) -> Option<String> {
         move |name| vars.iter().find(|(k, _)| *k == name).map(|(_, v)| v.to_string())
+    }
+
+    /// A reader polled through mio is woken for every sample that arrives after its last drain, so
+    /// a consumer that waits on the poll alone, with no timeout to fall back on, takes them all.
+    /// Our RustDDS (`vendor/rustdds/PATCH.md`) writes one notification byte per drain rather than one
+    /// per sample; a lost wakeup would leave the last samples waiting here until the 5 s timeout.
+    #[test]
+    fn a_polled_reader_is_woken_for_every_sample_after_its_last_drain() {
+        use rustdds::mio1::{Events, Interest, Poll, Token};
+        use rustdds::{DataWriterStatus, StatusEvented as _, TopicKind};
+        const SAMPLES: u64 = 3000;
+        let discovery =
+            Discovery::from_env(env(&[]), Some(59), vec![IpAddr::V4(Ipv4Addr::LOCALHOST)]).unwrap();
+        let participant = discovery.participant().unwrap();
+        let qos = qos(Reliability::Reliable, SAMPLES as i32);
+        let topic = participant
+            .create_topic(
+                "rt/nullstiff_wakeups".into(),
+                "std_msgs::msg::dds_::UInt64_".into(),
+                &qos,
+                TopicKind::NoKey,
+            )
+            .unwrap();
+        let mut reader = participant
+            .create_subscriber(&qos)
+            .unwrap()
+            .create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(&topic, Some(qos.clone()))
+            .unwrap();
+        let writer = participant
+            .create_publisher(&qos)
+            .unwrap()
+            .create_datawriter_no_key::<CdrBytes, CdrBytesAdapter>(&topic, None)
+            .unwrap();
+        let mut poll = Poll::new().unwrap();
+        poll.registry()
+            .register(&mut reader, Token(0), Interest::READABLE)
+            .unwrap();
+        let began = std::time::Instant::now();
+        let mut matched = false;
+        while !matched {
+            assert!(
+                began.elapsed().as_secs() < 10,
+                "the writer never matched its reader"
+            );
+            while let Some(status) = writer.try_recv_status() {
+                if let DataWriterStatus::PublicationMatched { current, .. } = status {
+                    matched = current.count() > 0;
+                }
+            }
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+        // The reader matches the writer back a moment later; what is sent before that is missed.
+        std::thread::sleep(std::time::Duration::from_millis(500));
+        // Bursts of a few samples with pauses between, so that drains and sends interleave.
+        let producer = std::thread::spawn(move || {
+            for i in 0..SAMPLES {
+                let mut bytes = vec![0, 1, 0, 0];
+                bytes.extend_from_slice(&i.to_le_bytes());
+                writer.write(CdrBytes(bytes), None).unwrap();
+                if i % 7 == 0 {
+                    std::thread::sleep(std::time::Duration::from_micros(300));
+                }
+            }
+            writer
+        });
+        let mut events = Events::with_capacity(8);
+        let mut taken = 0;
+        while taken < SAMPLES {
+            poll.poll(&mut events, Some(std::time::Duration::from_secs(5)))
+                .unwrap();
+            assert!(
+                !events.is_empty(),
+                "no wakeup in 5 s with {taken} of {SAMPLES} samples taken"
+            );
+            reader.drain_read_notifications();
+            while let Some(change) = reader.try_take_one().unwrap() {
+                assert_eq!(change.into_value().0[4..], taken.to_le_bytes());
+                taken += 1;
+            }
+        }
+        drop(producer.join().unwrap());
     }
 
     #[test]

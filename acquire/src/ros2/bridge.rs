@@ -25,7 +25,6 @@ use nullstiff_schemas::Role;
 use nullstiff_schemas::dds::{self, CdrBytes, CdrBytesAdapter, Reliability};
 use nullstiff_schemas::live::{FixedString, LivePayload, TrialEventSample};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
-use rustdds::mio1::{Events, Interest, Poll, Token};
 use rustdds::no_key::SimpleDataReader;
 use rustdds::{DomainParticipant, GUID, Subscriber, TopicKind};
 use serde::Serialize;
@@ -42,8 +41,15 @@ use crate::stop::{StopFlag, StopReason};
 const READER_DEPTH: i32 = 10_000;
 /// How often discovery is looked at for new and lost publishers.
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(200);
-/// Pause after a drain that took samples, so that the next one takes a batch.
-const BATCH: Duration = Duration::from_micros(500);
+/// How often the readers are drained. The bridge looks on this tick rather than waiting on the
+/// readers' notifications: a wake per sample (or per few) was most of its CPU at lab rates, and
+/// since nothing drains those notifications, RustDDS (`vendor/rustdds/PATCH.md`) sends one and then
+/// no more. A sample waits at most this long in the reader.
+const TICK: Duration = Duration::from_millis(1);
+/// How long RustDDS's event loop lets datagrams gather after a wake that received some: at 8 kHz of
+/// samples, a datagram each, one wake for about four of them instead of one each. A sample waits at
+/// most this long in the socket before RustDDS receives it (and the bridge's latency starts).
+const RECEIVE_COALESCING: Duration = Duration::from_micros(500);
 /// Latencies kept per topic for the median (the last this many).
 const LATENCY_WINDOW: usize = 8192;
 
@@ -295,60 +301,39 @@ impl Latencies {
 }
 
 impl Channel {
-    fn token(index: usize) -> Token {
-        Token(index + 1)
-    }
-
     /// Creates (or replaces) the reader with `reliability`.
-    fn open_reader(
-        &mut self,
-        subscriber: &Subscriber,
-        poll: &Poll,
-        token: Token,
-        reliability: Reliability,
-    ) -> Result<()> {
-        if let Some(mut old) = self.reader.take() {
-            // A reader that cannot be deregistered is dropped all the same.
-            let _ = poll.registry().deregister(&mut old);
-        }
-        let mut reader = subscriber
+    fn open_reader(&mut self, subscriber: &Subscriber, reliability: Reliability) -> Result<()> {
+        let reader = subscriber
             .create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(
                 &self.topic,
                 Some(dds::qos(reliability, READER_DEPTH)),
             )
             .map_err(|e| dds_error(format!("create a reader on {}", self.stats.topic), e))?;
-        poll.registry()
-            .register(&mut reader, token, Interest::READABLE)
-            .map_err(|e| dds_error(format!("poll the reader on {}", self.stats.topic), e))?;
         self.reader = Some(reader);
         self.reliability = Some(reliability);
         self.stats.qos = Some(reliability.as_str().to_owned());
         Ok(())
     }
 
-    /// Takes every sample the reader holds, publishing what decodes; says whether there was any.
-    fn drain(&mut self, publishers: &mut Publishers) -> Result<bool> {
+    /// Takes every sample the reader holds, publishing what decodes.
+    fn drain(&mut self, publishers: &mut Publishers) -> Result<()> {
         let Some(reader) = self.reader.as_ref() else {
-            return Ok(false);
+            return Ok(());
         };
-        // Notifications first: a sample that arrives after the takes below notifies anew.
-        reader.drain_read_notifications();
-        let mut took = false;
         loop {
             let change = match reader.try_take_one() {
                 Ok(Some(change)) => change,
-                Ok(None) => return Ok(took),
+                Ok(None) => return Ok(()),
                 Err(e) => {
                     // The reader could not hand a sample over (the adapter cannot fail, so this is
-                    // the cache itself): count it, and try again at the next wake rather than spin.
+                    // the cache itself): count it, and try again at the next tick rather than spin.
                     self.stats.received += 1;
                     self.stats.bad_samples += 1;
                     self.stats.last_bad = Some(e.to_string());
                     self.sequencer.skip_one();
-                    return Ok(took);
+                    return Ok(());
                 }
             };
-            took = true;
             self.stats.received += 1;
             let received_ns = rtps_ns(change.receive_instant);
             let writer: WriterId = change.writer_guid.to_bytes();
@@ -413,8 +398,6 @@ impl Channel {
         found: Vec<Writer>,
         qos: QosChoice,
         subscriber: &Subscriber,
-        poll: &Poll,
-        token: Token,
         publishers: &mut Publishers,
     ) -> Result<()> {
         for w in found
@@ -494,7 +477,7 @@ impl Channel {
                     self.stats.topic
                 );
             }
-            self.open_reader(subscriber, poll, token, wanted)?;
+            self.open_reader(subscriber, wanted)?;
         }
         Ok(())
     }
@@ -543,13 +526,12 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
         .map_err(|e| ipc_error("create node", e))?;
     let mut publishers = Publishers::open(&node, opts)?;
 
-    let participant = opts.discovery.participant()?;
+    let participant = opts.discovery.participant_coalescing(RECEIVE_COALESCING)?;
     let subscriber = participant
         .create_subscriber(&dds::qos(Reliability::BestEffort, READER_DEPTH))
         .map_err(|e| dds_error("create a subscriber", e))?;
-    let poll = Poll::new().map_err(|e| dds_error("create a poll", e))?;
     let mut channels = Vec::new();
-    for (i, bridged) in opts.topics.iter().enumerate() {
+    for bridged in &opts.topics {
         let tf = (bridged.role == Role::TcpPose).then(|| opts.tf.clone()).flatten();
         let decoder = Decoder::new(bridged.role, tf, opts.joints.clone())?;
         let ros_type = decoder.ros_type();
@@ -584,7 +566,7 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
             latencies: Latencies::default(),
         };
         if let QosChoice::Fixed(r) = opts.qos {
-            channel.open_reader(&subscriber, &poll, Channel::token(i), r)?;
+            channel.open_reader(&subscriber, r)?;
         }
         eprintln!(
             "ros2: {} ({}) → {}",
@@ -597,12 +579,10 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
     eprintln!("ros2: {}", opts.discovery.describe());
 
     let began = Instant::now();
-    let mut events = Events::with_capacity(64);
     let mut next_discovery = Instant::now();
     let mut next_status = Instant::now() + opts.status_interval;
     let mut last_status = Instant::now();
     let redraw = opts.status == StatusMode::Text && std::io::stderr().is_terminal();
-    let mut poll = poll;
     let stats = |channels: &[Channel], elapsed: Duration| Ros2Stats {
         elapsed_s: elapsed.as_secs_f64(),
         topics: channels
@@ -618,37 +598,21 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
             stop.stop(StopReason::Duration);
             break;
         }
-        match poll.poll(&mut events, Some(Duration::from_millis(20))) {
-            Ok(()) => {}
-            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
-            Err(e) => return Err(dds_error("poll the readers", e)),
-        }
-        let mut took = false;
+        let tick = Instant::now();
         for channel in &mut channels {
-            took |= channel.drain(&mut publishers)?;
+            channel.drain(&mut publishers)?;
         }
-        if took {
-            // Let samples gather: one wake per batch instead of one per sample is most of the
-            // bridge's CPU at lab rates, for at most this much added latency.
-            std::thread::sleep(BATCH);
-        }
+        std::thread::sleep(TICK.saturating_sub(tick.elapsed()));
         let now = Instant::now();
         if now >= next_discovery {
             let all = discovered(&participant);
-            for (i, channel) in channels.iter_mut().enumerate() {
+            for channel in &mut channels {
                 let found = all
                     .iter()
                     .filter(|(topic, _)| *topic == channel.dds_topic)
                     .map(|(_, w)| w.clone())
                     .collect();
-                channel.rediscover(
-                    found,
-                    opts.qos,
-                    &subscriber,
-                    &poll,
-                    Channel::token(i),
-                    &mut publishers,
-                )?;
+                channel.rediscover(found, opts.qos, &subscriber, &mut publishers)?;
             }
             next_discovery = now + DISCOVERY_INTERVAL;
         }
