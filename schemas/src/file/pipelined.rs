@@ -1,11 +1,15 @@
 //! A chunked MCAP writer that compresses each chunk on a worker thread while the next one fills.
 //!
-//! It writes what `mcap::Writer` 0.26 writes with its default options, record for record and byte
-//! for byte (the tests compare the two): the header; schemas, channels and messages in chunks, each
+//! It writes what `mcap::Writer` 0.26 writes with zstd on its writing thread
+//! (`compression_threads(0)`), record for record and byte for byte (the tests compare the two): the
+//! header; schemas, channels and messages in chunks, each
 //! chunk followed by its message indexes; metadata records and attachments between chunks; data end
 //! with the data section's CRC; the summary section (schemas, channels, statistics, chunk,
 //! attachment and metadata indexes), the summary offsets and the footer with the summary's CRC. The
-//! records are the mcap crate's own types, serialised with the crate's binrw derives.
+//! records are the mcap crate's own types, serialised with the crate's binrw derives. (mcap's
+//! default, zstd's own multithreading with a thread per physical core, can compress the same chunk
+//! into other bytes: `datasets/samples/mrr-r1.mcap`, written that way before, changed by a few bytes
+//! per chunk when it was regenerated with this writer.)
 //!
 //! What differs is where the work is done. The writing thread only appends records to the open
 //! chunk's buffer. A full chunk goes to a worker, which compresses it and computes its CRCs, while
