@@ -85,11 +85,14 @@ impl<const N: usize> FixedString<N> {
     /// copied out first and the copy is what is validated and returned: a concurrent writer cannot
     /// make the UTF-8 check and the use see different bytes.
     pub fn copy_str(&self) -> Result<String> {
-        let mut bytes = self.bytes.to_vec();
-        let len = bytes.iter().position(|&b| b == 0).unwrap_or(N);
-        bytes.truncate(len);
-        String::from_utf8(bytes).map_err(|e| SchemaError::InvalidUtf8 {
-            valid_up_to: e.utf8_error().valid_up_to(),
+        self.as_str().map(str::to_owned)
+    }
+
+    /// The text up to the first NUL, borrowed; fails as [`Self::copy_str`] does.
+    pub fn as_str(&self) -> Result<&str> {
+        let len = self.bytes.iter().position(|&b| b == 0).unwrap_or(N);
+        std::str::from_utf8(&self.bytes[..len]).map_err(|e| SchemaError::InvalidUtf8 {
+            valid_up_to: e.valid_up_to(),
         })
     }
 

@@ -555,6 +555,39 @@ pub trait ToRos {
     type Msg: RosMessage;
     /// The message; fails on invalid shared-memory contents or stamps past 2038.
     fn to_ros(&self) -> Result<Self::Msg>;
+
+    /// Appends the message's CDR (with its encapsulation header) to `out`, as [`encode_into`] of
+    /// [`Self::to_ros`] does, failing where it fails; on failure nothing is appended. The recorder's
+    /// hot path: the types of the fast sensors write their bytes directly, with no message built.
+    fn encode_ros_into(&self, out: &mut Vec<u8>) -> Result<()> {
+        encode_into(&self.to_ros()?, out)
+    }
+}
+
+/// A stamped message whose body after the header is `values`, all `float64` (`WrenchStamped`,
+/// `PoseStamped`), in the bytes `cdr_encoding` writes for it: the 4-byte encapsulation header, then,
+/// aligned from the body's start, `int32 sec`, `uint32 nanosec`, the frame as a `uint32` length with
+/// its NUL and the bytes, padding to 8, and the values.
+fn encode_stamped_f64s(out: &mut Vec<u8>, stamp_ns: u64, frame_id: &str, values: &[f64]) -> Result<()> {
+    let frame_len = u32::try_from(frame_id.len() + 1).map_err(|_| SchemaError::Oversized {
+        len: frame_id.len(),
+        max: u32::MAX as usize,
+    })?;
+    let time = Time::saturating_from_ns(stamp_ns);
+    out.reserve(4 + 12 + frame_id.len() + 8 + 8 * values.len());
+    out.extend_from_slice(&CDR_LE_HEADER);
+    let body = out.len();
+    out.extend_from_slice(&time.sec.to_le_bytes());
+    out.extend_from_slice(&time.nanosec.to_le_bytes());
+    out.extend_from_slice(&frame_len.to_le_bytes());
+    out.extend_from_slice(frame_id.as_bytes());
+    out.push(0);
+    let padded = (out.len() - body).next_multiple_of(8);
+    out.resize(body + padded, 0);
+    for v in values {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
+    Ok(())
 }
 
 impl ToRos for JointStateSample {
@@ -584,6 +617,16 @@ impl ToRos for WrenchSample {
             },
         })
     }
+
+    fn encode_ros_into(&self, out: &mut Vec<u8>) -> Result<()> {
+        let ([fx, fy, fz], [tx, ty, tz]) = (self.force_n, self.torque_nm);
+        encode_stamped_f64s(
+            out,
+            self.stamp_ns,
+            self.frame_id.as_str()?,
+            &[fx, fy, fz, tx, ty, tz],
+        )
+    }
 }
 
 impl ToRos for TcpPoseSample {
@@ -597,6 +640,16 @@ impl ToRos for TcpPoseSample {
                 orientation: Quaternion { x, y, z, w },
             },
         })
+    }
+
+    fn encode_ros_into(&self, out: &mut Vec<u8>) -> Result<()> {
+        let ([px, py, pz], [x, y, z, w]) = (self.position_m, self.orientation_xyzw);
+        encode_stamped_f64s(
+            out,
+            self.stamp_ns,
+            self.frame_id.as_str()?,
+            &[px, py, pz, x, y, z, w],
+        )
     }
 }
 
@@ -723,6 +776,31 @@ impl TrialEvent {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    proptest::proptest! {
+        /// The recorder's direct CDR of the fast sensors' samples is the bytes of their message.
+        #[test]
+        fn wrench_and_pose_cdr_written_directly_equal_their_message_encoded(
+            stamp_ns in proptest::prop_oneof![0..u64::MAX, proptest::strategy::Just(u64::MAX)],
+            // Up to 60 bytes (the field holds 63), with 2- and 4-byte characters.
+            frame in "[a-z_/0-9\u{e9}\u{1F600}]{0,15}",
+            values in proptest::array::uniform7(proptest::num::f64::ANY),
+            lead in proptest::collection::vec(proptest::num::u8::ANY, 0..5),
+        ) {
+            let [a, b, c, d, e, f, g] = values;
+            let wrench = crate::live::WrenchSample::new(stamp_ns, 7, &frame, [a, b, c], [d, e, f]).unwrap();
+            let pose = crate::live::TcpPoseSample::new(stamp_ns, 7, &frame, [a, b, c], [d, e, f, g]).unwrap();
+            // Appended after other bytes, as in the recorder's batch: alignment is the body's own.
+            let (mut direct, mut via_message) = (lead.clone(), lead.clone());
+            wrench.encode_ros_into(&mut direct).unwrap();
+            encode_into(&wrench.to_ros().unwrap(), &mut via_message).unwrap();
+            proptest::prop_assert_eq!(&direct, &via_message);
+            let (mut direct, mut via_message) = (lead.clone(), lead);
+            pose.encode_ros_into(&mut direct).unwrap();
+            encode_into(&pose.to_ros().unwrap(), &mut via_message).unwrap();
+            proptest::prop_assert_eq!(&direct, &via_message);
+        }
+    }
 
     #[test]
     fn stamps_past_2038_saturate_in_headers() {

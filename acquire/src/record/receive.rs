@@ -19,7 +19,7 @@ use nullstiff_schemas::live::{
     JointStateSample, LivePayload, TcpDisplacementSample, TcpPoseSample, TrialEventSample, WrenchSample,
     now_ns,
 };
-use nullstiff_schemas::ros::{ToRos, encode_into};
+use nullstiff_schemas::ros::ToRos;
 use nullstiff_schemas::service::{
     ServiceSettings, create_subscriber, nominal_rate_hz, open_existing_service, open_service,
 };
@@ -251,7 +251,7 @@ impl<T: Recordable> Input for TopicInput<T> {
                 payload.stamp_ns(),
                 log_ns,
                 payload.sequence() as u32,
-                |data| payload.to_ros().and_then(|msg| encode_into(&msg, data)),
+                |data| payload.encode_ros_into(data),
             );
             match encoded {
                 Ok(()) => round.room -= 1,
