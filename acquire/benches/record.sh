@@ -22,8 +22,9 @@
 #   cpu      the recorder's CPU (user+sys, % of one core, from /proc/<pid>/stat) over 8 s at lab rate:
 #            F/T 7 kHz + joint states 1 kHz + tracker 1 kHz.
 #
-# Newest figures: bench/README.md (2026-12-24, chunks compressed on a worker: 0.52 M msg/s loss-free,
-# 0.79 x the raw writer of the same run, CPU at lab rate 5.00 %; 2-core AMD EPYC at load ~3).
+# Newest figures: bench/README.md (2026-12-24, chunks compressed on a worker, wrench and pose written to
+# CDR directly, LADDER="64 72 80 88 96 104 112 120": 0.77 M msg/s loss-free, 1.14 x the raw writer of the
+# same runs, CPU at lab rate 4.75 %; 2-core AMD EPYC at load 0.7-1.9).
 # Figures (2-core Intel Xeon sandbox, load ~1 from other work; medians of 3 runs), 2026-12-13, the code then:
 #   raw writer 2.07 M msg/s (1.98, 2.07, 2.12); recorder loss-free 1.79 M msg/s (2.04, 1.67, 1.79)
 #   = 0.86 x raw (target 0.8: met); CPU at lab rate 3.38 % of one core (3.38, 3.00, 3.62; target < 5 %:
@@ -36,7 +37,8 @@ set -euo pipefail
 cd "$(dirname "$0")/../.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/nullstiff-target}"
 RUNS="${RUNS:-3}"
-LADDER="${LADDER:-32 64 96 128 160 192 208 224 240}"
+# Steps of K=8 (72 k msg/s) where this 2-core host tops out, coarser above.
+LADDER="${LADDER:-32 64 72 80 88 96 104 112 120 128 160 192 240}"
 SECONDS_PUB="${SECONDS_PUB:-10}"
 RAW_MESSAGES="${RAW_MESSAGES:-2000000}"
 LAB_SECONDS="${LAB_SECONDS:-8}"
