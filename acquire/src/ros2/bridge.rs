@@ -11,8 +11,9 @@
 //! * A payload that does not decode is counted, named in the status line, skipped, and leaves a
 //!   hole in the sequence, so the recorder counts it as missing too. A joint list that does not
 //!   match the robot stops the bridge with an error, since no later message would map either.
-//! * `header.stamp` is the published stamp; the recorder's receive time, within a millisecond of
-//!   the DDS receive, is the file's `log_time`.
+//! * `header.stamp` is the published stamp; the recorder's receive time is the file's `log_time`.
+//!   It is a few milliseconds after the datagram's arrival at most: RustDDS's receive coalescing
+//!   ([`RECEIVE_COALESCING`]), the bridge's [`TICK`], then the recorder's own idle sleep.
 //! * The iceoryx2 publishers never block (a real-time driver upstream must not wait for a
 //!   recorder): a sample no subscriber had room for is counted as `publish_failed`.
 
