@@ -20,8 +20,8 @@
 //! * [`schema`]: [`schema::schema_text`], the rosbag2-style concatenated `ros2msg` definitions, and the
 //!   encoding strings (`ros2msg`, `cdr`, profile `ros2`).
 //! * [`file`](mod@file): [`file::TrialWriter`], an MCAP writer with a channel per role, over
-//!   [`file::pipelined::PipelinedWriter`], which writes `mcap::Writer`'s bytes but compresses each
-//!   chunk on a worker thread while the next fills; [`file::decode_message`] and [`file::read_extras`]
+//!   [`file::pipelined::PipelinedWriter`], which writes `mcap::Writer`'s bytes (zstd on its writing
+//!   thread) but compresses each chunk on a worker thread while the next fills; [`file::decode_message`] and [`file::read_extras`]
 //!   (metadata records and attachments) for readers.
 //! * [`metadata`]: MCAP metadata record names and keys ([`metadata::TRIAL_RECORD`] `nullstiff.trial`,
 //!   [`metadata::GROUND_TRUTH_RECORD`] `nullstiff.ground_truth`, [`metadata::RECORDER_SUMMARY_RECORD`]
