@@ -9,7 +9,7 @@
 # records it, as at a rig. Each of RUNS runs reports:
 #   cpu      the bridge's CPU (user+sys from /proc/<pid>/stat, % of one core) over WINDOW s of steady
 #            streaming, starting 3 s after the publisher began;
-#   latency  the bridge's median time from taking a sample from its DDS reader to the end of its
+#   latency  the bridge's median time from RustDDS's receive of a sample to the end of its
 #            iceoryx2 publish (the report's latency_median_us, over each topic's last 8192 samples;
 #            the highest of the three topics);
 #   lost     gaps the bridge and the recorder counted (0 expected on loopback).
@@ -58,7 +58,12 @@ for run in $(seq "$RUNS"); do
   publisher=$!
   pids+=("$publisher")
   # Streaming has begun once the publisher says so; then skip discovery and start-up.
-  until grep -q "publishing" "$TMP/pub$run.err" 2>/dev/null; do sleep 0.1; done
+  until grep -q "publishing" "$TMP/pub$run.err" 2>/dev/null; do
+    if ! kill -0 "$publisher" 2>/dev/null; then
+      echo "the publisher exited before publishing:" >&2; cat "$TMP/pub$run.err" "$TMP/bridge$run.err" >&2; exit 1
+    fi
+    sleep 0.1
+  done
   sleep 3
   t0=$(ticks "$bridge"); s0=$(date +%s.%N)
   if [ -n "${PERF:-}" ]; then

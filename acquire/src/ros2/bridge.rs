@@ -11,23 +11,29 @@
 //! * A payload that does not decode is counted, named in the status line, skipped, and leaves a
 //!   hole in the sequence, so the recorder counts it as missing too. A joint list that does not
 //!   match the robot stops the bridge with an error, since no later message would map either.
+//! * A best-effort reader hands each sample to a listener on RustDDS's event loop, which decodes,
+//!   numbers and publishes it there and then (vendored patch 3): no cache, no notification, no
+//!   wait for the bridge's loop. Reliable readers keep RustDDS's cache, which orders repaired
+//!   samples, and the loop drains them every [`TICK`].
 //! * `header.stamp` is the published stamp; the recorder's receive time is the file's `log_time`.
 //!   It is a few milliseconds after the datagram's arrival at most: RustDDS's receive coalescing
-//!   ([`RECEIVE_COALESCING`]), the bridge's [`TICK`], then the recorder's own idle sleep.
+//!   ([`RECEIVE_COALESCING`]), for reliable topics the bridge's [`TICK`], then the recorder's own
+//!   idle sleep.
 //! * The iceoryx2 publishers never block (a real-time driver upstream must not wait for a
 //!   recorder): a sample no subscriber had room for is counted as `publish_failed`.
 
 use std::io::{IsTerminal as _, Write};
+use std::sync::{Arc, Mutex, MutexGuard, PoisonError};
 use std::time::{Duration, Instant};
 
 use iceoryx2::port::publisher::Publisher;
-use iceoryx2::prelude::{NodeBuilder, ipc};
+use iceoryx2::prelude::{NodeBuilder, ipc_threadsafe};
 use nullstiff_schemas::Role;
 use nullstiff_schemas::dds::{self, CdrBytes, CdrBytesAdapter, Reliability};
 use nullstiff_schemas::live::{FixedString, LivePayload, TrialEventSample};
 use nullstiff_schemas::service::{ServiceSettings, create_publisher, open_service};
 use rustdds::no_key::SimpleDataReader;
-use rustdds::{DomainParticipant, GUID, Subscriber, TopicKind};
+use rustdds::{DomainParticipant, GUID, ReceivedSample, SampleListener, Subscriber, TopicKind};
 use serde::Serialize;
 
 use crate::error::{AcquireError, Result, ipc_error};
@@ -42,15 +48,20 @@ use crate::stop::{StopFlag, StopReason};
 const READER_DEPTH: i32 = 10_000;
 /// How often discovery is looked at for new and lost publishers.
 const DISCOVERY_INTERVAL: Duration = Duration::from_millis(200);
-/// How often the readers are drained. The bridge looks on this tick rather than waiting on the
-/// readers' notifications: a wake per sample (or per few) was most of its CPU at lab rates, and
-/// since nothing drains those notifications, RustDDS (`vendor/rustdds/PATCH.md`) sends one and then
-/// no more. A sample waits at most this long in the reader.
+/// How often reliable readers are drained. The bridge looks on this tick rather than waiting on
+/// their notifications: a wake per sample (or per few) was most of its CPU at lab rates, and since
+/// nothing drains those notifications, RustDDS (`vendor/rustdds/PATCH.md`) sends one and then no
+/// more. A reliable sample waits at most this long in its reader.
 const TICK: Duration = Duration::from_millis(1);
+/// How often the loop looks at the stop, discovery and the listeners' notes when every reader is
+/// best effort, whose samples are published from RustDDS's event loop as they arrive.
+const IDLE_TICK: Duration = Duration::from_millis(10);
 /// How long RustDDS's event loop lets datagrams gather after a wake that received some: at 8 kHz of
-/// samples, a datagram each, one wake for about four of them instead of one each. A sample waits at
-/// most this long in the socket before RustDDS receives it (and the bridge's latency starts).
-const RECEIVE_COALESCING: Duration = Duration::from_micros(500);
+/// samples, a datagram each, one wake for about eight of them instead of one each; the wakes and
+/// their context switches are most of what is left of the bridge's CPU. A sample waits at most this
+/// long (half on average) in the socket before RustDDS receives it and the bridge's latency starts,
+/// which keeps the median added latency under a millisecond.
+const RECEIVE_COALESCING: Duration = Duration::from_millis(1);
 /// Latencies kept per topic for the median (the last this many).
 const LATENCY_WINDOW: usize = 8192;
 
@@ -159,23 +170,23 @@ impl Ros2Stats {
     }
 }
 
-/// The rig's iceoryx2 publishers, one per bridged role.
+type Ipc = ipc_threadsafe::Service;
+
+/// The rig's iceoryx2 publishers, one per bridged role. Thread-safe ports, since best-effort samples
+/// are published from RustDDS's event loop; the services are the same as those of `ipc` ports.
 struct Publishers {
-    joint_state: Option<Publisher<ipc::Service, nullstiff_schemas::live::JointStateSample, ()>>,
-    wrench: Option<Publisher<ipc::Service, nullstiff_schemas::live::WrenchSample, ()>>,
-    tcp_pose: Option<Publisher<ipc::Service, nullstiff_schemas::live::TcpPoseSample, ()>>,
-    tcp_displacement: Option<Publisher<ipc::Service, nullstiff_schemas::live::TcpDisplacementSample, ()>>,
-    events: Option<Publisher<ipc::Service, TrialEventSample, ()>>,
-    /// The bridge's own notes (restarts, lost publishers), numbered apart from bridged events.
-    notes: Publisher<ipc::Service, TrialEventSample, ()>,
-    note_sequence: u64,
+    joint_state: Option<Publisher<Ipc, nullstiff_schemas::live::JointStateSample, ()>>,
+    wrench: Option<Publisher<Ipc, nullstiff_schemas::live::WrenchSample, ()>>,
+    tcp_pose: Option<Publisher<Ipc, nullstiff_schemas::live::TcpPoseSample, ()>>,
+    tcp_displacement: Option<Publisher<Ipc, nullstiff_schemas::live::TcpDisplacementSample, ()>>,
+    events: Option<Publisher<Ipc, TrialEventSample, ()>>,
 }
 
 fn publisher<T: LivePayload>(
-    node: &iceoryx2::node::Node<ipc::Service>,
+    node: &iceoryx2::node::Node<Ipc>,
     rig: &str,
     wanted: bool,
-) -> Result<Option<Publisher<ipc::Service, T, ()>>> {
+) -> Result<Option<Publisher<Ipc, T, ()>>> {
     if !wanted {
         return Ok(None);
     }
@@ -185,25 +196,20 @@ fn publisher<T: LivePayload>(
 }
 
 impl Publishers {
-    fn open(node: &iceoryx2::node::Node<ipc::Service>, opts: &Ros2Options) -> Result<Self> {
+    fn open(node: &iceoryx2::node::Node<Ipc>, opts: &Ros2Options) -> Result<Self> {
         let has = |role: Role| opts.topics.iter().any(|b| b.role == role);
-        let mut note_settings = ServiceSettings::for_role(Role::Events);
-        note_settings.publisher_max_block = Some(Duration::from_millis(100));
-        let note_service = open_service::<_, TrialEventSample>(node, &opts.rig, &note_settings)?;
         Ok(Self {
             joint_state: publisher(node, &opts.rig, has(Role::JointState))?,
             wrench: publisher(node, &opts.rig, has(Role::Wrench))?,
             tcp_pose: publisher(node, &opts.rig, has(Role::TcpPose))?,
             tcp_displacement: publisher(node, &opts.rig, has(Role::TcpDisplacement))?,
             events: publisher(node, &opts.rig, has(Role::Events))?,
-            notes: create_publisher(&note_service, &note_settings)?,
-            note_sequence: 0,
         })
     }
 
     /// Publishes a sample on its role's service; `Ok(false)` if a subscriber had no room for it.
     fn send(&self, sample: LiveSample) -> Result<bool> {
-        fn on<T: LivePayload>(p: &Option<Publisher<ipc::Service, T, ()>>, s: T) -> Result<bool> {
+        fn on<T: LivePayload>(p: &Option<Publisher<Ipc, T, ()>>, s: T) -> Result<bool> {
             match p {
                 Some(p) => Ok(p.send_copy(s).is_ok()),
                 None => Err(ipc_error(format!("publish on {}", T::ROLE), "no publisher")),
@@ -217,19 +223,38 @@ impl Publishers {
             LiveSample::Event(s) => on(&self.events, s),
         }
     }
+}
+
+/// The bridge's own notes (restarts, lost publishers) as trial events, numbered apart from bridged
+/// events. Only the bridge's loop publishes them: this publisher may block up to 100 ms.
+struct Notes {
+    publisher: Publisher<Ipc, TrialEventSample, ()>,
+    sequence: u64,
+}
+
+impl Notes {
+    fn open(node: &iceoryx2::node::Node<Ipc>, rig: &str) -> Result<Self> {
+        let mut settings = ServiceSettings::for_role(Role::Events);
+        settings.publisher_max_block = Some(Duration::from_millis(100));
+        let service = open_service::<_, TrialEventSample>(node, rig, &settings)?;
+        Ok(Self {
+            publisher: create_publisher(&service, &settings)?,
+            sequence: 0,
+        })
+    }
 
     /// A trial event with a note from the bridge itself, and the same on stderr.
     fn note(&mut self, text: String) {
         eprintln!("ros2: {text}");
         let event = TrialEventSample {
             stamp_ns: now_ns(),
-            sequence: self.note_sequence,
+            sequence: self.sequence,
             posture_index: -1,
             note: FixedString::truncated(&format!("ros2: {text}")),
             ..TrialEventSample::default()
         };
-        self.note_sequence += 1;
-        if let Err(e) = self.notes.send_copy(event) {
+        self.sequence += 1;
+        if let Err(e) = self.publisher.send_copy(event) {
             eprintln!("ros2: could not publish the note as a trial event: {e:?}");
         }
     }
@@ -255,21 +280,147 @@ struct Writer {
     reliability: Reliability,
 }
 
-/// One bridged role: its reader, decoder, numbering and counters.
+/// One bridged role as the bridge's loop sees it: its topic, its reader and the publishers
+/// discovery reports. What happens to its samples is its [`Flow`], `core.flows[self.flow]`.
 struct Channel {
     role: Role,
+    topic_name: String,
+    ros_type: String,
     dds_topic: String,
     dds_type: String,
     topic: rustdds::Topic,
-    decoder: Decoder,
-    sequencer: Sequencer,
+    flow: usize,
     reader: Option<SimpleDataReader<CdrBytes, CdrBytesAdapter>>,
     reliability: Option<Reliability>,
     writers: Vec<Writer>,
     warned_types: Vec<GUID>,
-    stats: TopicStats,
     published_at_status: u64,
+}
+
+/// A role's samples from DDS to the rig's service: decoding, numbering, counters.
+struct Flow {
+    decoder: Decoder,
+    sequencer: Sequencer,
+    stats: TopicStats,
     latencies: Latencies,
+}
+
+/// What the bridge's loop and RustDDS's event loop share. A best-effort reader hands each sample to
+/// its listener on the event loop's thread, which publishes it at once: no cache, no notification
+/// and no wait for the loop's tick. Reliable readers keep RustDDS's cache, which puts repaired
+/// samples back in order, and are drained by the loop.
+struct Core {
+    flows: Vec<Flow>,
+    publishers: Publishers,
+    /// Notes for the loop to publish (the listener must not block on them).
+    notes: Vec<String>,
+    /// An error that ends the bridge, for the loop to return.
+    fatal: Option<AcquireError>,
+    /// Set at the stop: what arrives later is not the bridge's any more, as before a reader exists.
+    closed: bool,
+}
+
+/// One DDS sample, however it was taken.
+struct Taken<'a> {
+    writer: WriterId,
+    dds_sequence: i64,
+    received_ns: u64,
+    payload: &'a [u8],
+}
+
+impl Core {
+    fn lock(core: &Mutex<Core>) -> MutexGuard<'_, Core> {
+        // A panic while holding it would already have ended the bridge; the counters stay usable.
+        core.lock().unwrap_or_else(PoisonError::into_inner)
+    }
+
+    /// Decodes, numbers and publishes one sample of `flow`; a fatal error is kept for the loop.
+    fn take(&mut self, flow: usize, sample: Taken<'_>) {
+        if self.closed {
+            return;
+        }
+        let Core {
+            flows,
+            publishers,
+            notes,
+            fatal,
+            ..
+        } = self;
+        if let Err(e) = flows[flow].take(sample, publishers, notes) {
+            fatal.get_or_insert(e);
+        }
+    }
+}
+
+impl Flow {
+    fn take(&mut self, sample: Taken<'_>, publishers: &Publishers, notes: &mut Vec<String>) -> Result<()> {
+        self.stats.received += 1;
+        let Taken {
+            writer,
+            dds_sequence,
+            received_ns,
+            payload,
+        } = sample;
+        match self.decoder.decode(payload, 0) {
+            Ok(Decoded::Sample(mut live)) => match self.sequencer.accept(writer, dds_sequence, true) {
+                Step::Stale => self.stats.out_of_order += 1,
+                Step::Publish {
+                    sequence,
+                    lost,
+                    restart,
+                } => {
+                    self.stats.sequence_gaps += lost;
+                    if restart {
+                        self.stats.restarts += 1;
+                        notes.push(format!(
+                            "a new publisher took over {} (driver restart); numbering goes on",
+                            self.stats.topic
+                        ));
+                    }
+                    live.set_sequence(sequence);
+                    if publishers.send(live)? {
+                        self.stats.published += 1;
+                    } else {
+                        self.stats.publish_failed += 1;
+                    }
+                    self.latencies
+                        .record(Duration::from_nanos(now_ns().saturating_sub(received_ns)));
+                }
+            },
+            Ok(Decoded::NotForUs) => {
+                self.stats.not_for_us += 1;
+                match self.sequencer.accept(writer, dds_sequence, false) {
+                    Step::Publish { lost, .. } => self.stats.sequence_gaps += lost,
+                    Step::Stale => self.stats.out_of_order += 1,
+                }
+            }
+            Err(e) if is_fatal(&e) => return Err(e),
+            Err(e) => {
+                if self.stats.bad_samples == 0 {
+                    eprintln!(
+                        "ros2: a sample on {} does not decode as {}: {e} (counted and skipped)",
+                        self.stats.topic, self.stats.ros_type
+                    );
+                }
+                self.stats.bad_samples += 1;
+                self.stats.last_bad = Some(e.to_string());
+                if let Step::Publish { lost, .. } = self.sequencer.accept(writer, dds_sequence, false) {
+                    self.stats.sequence_gaps += lost;
+                    self.sequencer.skip_one();
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A sample the reader's cache could not hand over (the adapter cannot fail, so this is the
+    /// cache itself): counted, and a hole in the numbers.
+    fn lost_in_cache(&mut self, e: impl std::fmt::Display) {
+        self.stats.received += 1;
+        self.stats.bad_samples += 1;
+        self.stats.last_bad = Some(e.to_string());
+        self.sequencer.skip_one();
+    }
 }
 
 /// The last [`LATENCY_WINDOW`] latencies of a topic, for their median.
@@ -302,91 +453,73 @@ impl Latencies {
 }
 
 impl Channel {
-    /// Creates (or replaces) the reader with `reliability`.
-    fn open_reader(&mut self, subscriber: &Subscriber, reliability: Reliability) -> Result<()> {
-        let reader = subscriber
-            .create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(
-                &self.topic,
-                Some(dds::qos(reliability, READER_DEPTH)),
-            )
-            .map_err(|e| dds_error(format!("create a reader on {}", self.stats.topic), e))?;
+    /// Creates (or replaces) the reader with `reliability`: a best-effort one hands its samples to
+    /// the flow as they arrive, a reliable one keeps them for [`Channel::drain`].
+    fn open_reader(
+        &mut self,
+        subscriber: &Subscriber,
+        reliability: Reliability,
+        core: &Arc<Mutex<Core>>,
+    ) -> Result<()> {
+        let qos = Some(dds::qos(reliability, READER_DEPTH));
+        let reader = match reliability {
+            Reliability::Reliable => {
+                subscriber.create_simple_datareader_no_key::<CdrBytes, CdrBytesAdapter>(&self.topic, qos)
+            }
+            Reliability::BestEffort => {
+                let (core, flow) = (Arc::clone(core), self.flow);
+                let listener: SampleListener = Box::new(move |s: ReceivedSample<'_>| {
+                    let sample = Taken {
+                        writer: s.writer_guid.to_bytes(),
+                        dds_sequence: i64::from(s.sequence_number),
+                        received_ns: rtps_ns(s.receive_timestamp),
+                        payload: s.serialized_payload,
+                    };
+                    Core::lock(&core).take(flow, sample);
+                });
+                subscriber.create_simple_datareader_no_key_with_listener::<CdrBytes, CdrBytesAdapter>(
+                    &self.topic,
+                    qos,
+                    listener,
+                )
+            }
+        }
+        .map_err(|e| dds_error(format!("create a reader on {}", self.topic_name), e))?;
         self.reader = Some(reader);
         self.reliability = Some(reliability);
-        self.stats.qos = Some(reliability.as_str().to_owned());
+        Core::lock(core).flows[self.flow].stats.qos = Some(reliability.as_str().to_owned());
         Ok(())
     }
 
-    /// Takes every sample the reader holds, publishing what decodes.
-    fn drain(&mut self, publishers: &mut Publishers) -> Result<()> {
-        let Some(reader) = self.reader.as_ref() else {
-            return Ok(());
+    /// Whether the loop has samples of this channel to take.
+    fn drains(&self) -> bool {
+        self.reader.is_some() && self.reliability == Some(Reliability::Reliable)
+    }
+
+    /// Takes every sample a reliable reader holds, publishing what decodes.
+    fn drain(&self, core: &mut Core) {
+        let Some(reader) = self.reader.as_ref().filter(|_| self.drains()) else {
+            return;
         };
         loop {
-            let change = match reader.try_take_one() {
-                Ok(Some(change)) => change,
-                Ok(None) => return Ok(()),
-                Err(e) => {
-                    // The reader could not hand a sample over (the adapter cannot fail, so this is
-                    // the cache itself): count it, and try again at the next tick rather than spin.
-                    self.stats.received += 1;
-                    self.stats.bad_samples += 1;
-                    self.stats.last_bad = Some(e.to_string());
-                    self.sequencer.skip_one();
-                    return Ok(());
+            match reader.try_take_one() {
+                Ok(Some(change)) => {
+                    let (writer, dds_sequence) = (change.writer_guid.to_bytes(), change.sequence_number);
+                    let received_ns = rtps_ns(change.receive_instant);
+                    let payload = change.into_value();
+                    let sample = Taken {
+                        writer,
+                        dds_sequence: i64::from(dds_sequence),
+                        received_ns,
+                        payload: &payload.0,
+                    };
+                    core.take(self.flow, sample);
                 }
-            };
-            self.stats.received += 1;
-            let received_ns = rtps_ns(change.receive_instant);
-            let writer: WriterId = change.writer_guid.to_bytes();
-            let dds_sequence = i64::from(change.sequence_number);
-            let payload = change.into_value();
-            match self.decoder.decode(&payload.0, 0) {
-                Ok(Decoded::Sample(mut live)) => match self.sequencer.accept(writer, dds_sequence, true) {
-                    Step::Stale => self.stats.out_of_order += 1,
-                    Step::Publish {
-                        sequence,
-                        lost,
-                        restart,
-                    } => {
-                        self.stats.sequence_gaps += lost;
-                        if restart {
-                            self.stats.restarts += 1;
-                            publishers.note(format!(
-                                "a new publisher took over {} (driver restart); numbering goes on",
-                                self.stats.topic
-                            ));
-                        }
-                        live.set_sequence(sequence);
-                        if publishers.send(live)? {
-                            self.stats.published += 1;
-                        } else {
-                            self.stats.publish_failed += 1;
-                        }
-                        self.latencies
-                            .record(Duration::from_nanos(now_ns().saturating_sub(received_ns)));
-                    }
-                },
-                Ok(Decoded::NotForUs) => {
-                    self.stats.not_for_us += 1;
-                    match self.sequencer.accept(writer, dds_sequence, false) {
-                        Step::Publish { lost, .. } => self.stats.sequence_gaps += lost,
-                        Step::Stale => self.stats.out_of_order += 1,
-                    }
-                }
-                Err(e) if is_fatal(&e) => return Err(e),
+                Ok(None) => return,
                 Err(e) => {
-                    if self.stats.bad_samples == 0 {
-                        eprintln!(
-                            "ros2: a sample on {} does not decode as {}: {e} (counted and skipped)",
-                            self.stats.topic, self.stats.ros_type
-                        );
-                    }
-                    self.stats.bad_samples += 1;
-                    self.stats.last_bad = Some(e.to_string());
-                    if let Step::Publish { lost, .. } = self.sequencer.accept(writer, dds_sequence, false) {
-                        self.stats.sequence_gaps += lost;
-                        self.sequencer.skip_one();
-                    }
+                    // Try again at the next tick rather than spin.
+                    core.flows[self.flow].lost_in_cache(e);
+                    return;
                 }
             }
         }
@@ -399,7 +532,8 @@ impl Channel {
         found: Vec<Writer>,
         qos: QosChoice,
         subscriber: &Subscriber,
-        publishers: &mut Publishers,
+        notes: &mut Notes,
+        core: &Arc<Mutex<Core>>,
     ) -> Result<()> {
         for w in found
             .iter()
@@ -410,10 +544,10 @@ impl Channel {
                     self.warned_types.push(w.guid);
                     eprintln!(
                         "ros2: a publisher on {} offers type {} but {} needs {}: it is not bridged",
-                        self.stats.topic,
+                        self.topic_name,
                         dds::ros_type_of(&w.type_name).unwrap_or_else(|| w.type_name.clone()),
                         self.role,
-                        self.stats.ros_type
+                        self.ros_type
                     );
                 }
                 continue;
@@ -421,8 +555,8 @@ impl Channel {
             eprintln!(
                 "ros2: publisher {} on {} ({}, {})",
                 guid_text(&w.guid),
-                self.stats.topic,
-                self.stats.ros_type,
+                self.topic_name,
+                self.ros_type,
                 w.reliability
             );
         }
@@ -431,12 +565,14 @@ impl Channel {
             .iter()
             .filter(|o| !found.iter().any(|w| w.guid == o.guid))
         {
-            self.sequencer.forget(&w.guid.to_bytes());
+            Core::lock(core).flows[self.flow]
+                .sequencer
+                .forget(&w.guid.to_bytes());
             if w.type_name == self.dds_type {
                 eprintln!(
                     "ros2: publisher {} on {} is gone",
                     guid_text(&w.guid),
-                    self.stats.topic
+                    self.topic_name
                 );
             }
         }
@@ -451,12 +587,12 @@ impl Channel {
             .filter(|w| w.type_name == self.dds_type)
             .count();
         if had > 0 && ours.is_empty() {
-            publishers.note(format!(
+            notes.note(format!(
                 "no publisher on {} any more; waiting for it to come back",
-                self.stats.topic
+                self.topic_name
             ));
         }
-        self.stats.publishers = ours.len();
+        Core::lock(core).flows[self.flow].stats.publishers = ours.len();
         self.writers = found;
 
         let wanted = match qos {
@@ -475,10 +611,10 @@ impl Channel {
             if self.reliability.is_some() {
                 eprintln!(
                     "ros2: a best-effort publisher joined {}: its reader is now best effort",
-                    self.stats.topic
+                    self.topic_name
                 );
             }
-            self.open_reader(subscriber, wanted)?;
+            self.open_reader(subscriber, wanted, core)?;
         }
         Ok(())
     }
@@ -523,15 +659,16 @@ fn discovered(participant: &DomainParticipant) -> Vec<(String, Writer)> {
 /// Runs the bridge until `stop` is set (or `--duration` elapses).
 pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
     let node = NodeBuilder::new()
-        .create::<ipc::Service>()
+        .create::<Ipc>()
         .map_err(|e| ipc_error("create node", e))?;
-    let mut publishers = Publishers::open(&node, opts)?;
+    let mut notes = Notes::open(&node, &opts.rig)?;
 
     let participant = opts.discovery.participant_coalescing(RECEIVE_COALESCING)?;
     let subscriber = participant
         .create_subscriber(&dds::qos(Reliability::BestEffort, READER_DEPTH))
         .map_err(|e| dds_error("create a subscriber", e))?;
     let mut channels = Vec::new();
+    let mut flows = Vec::new();
     for bridged in &opts.topics {
         let tf = (bridged.role == Role::TcpPose).then(|| opts.tf.clone()).flatten();
         let decoder = Decoder::new(bridged.role, tf, opts.joints.clone())?;
@@ -546,36 +683,49 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
                 TopicKind::NoKey,
             )
             .map_err(|e| dds_error(format!("create topic {}", bridged.topic), e))?;
-        let mut channel = Channel {
+        channels.push(Channel {
             role: bridged.role,
+            topic_name: bridged.topic.clone(),
+            ros_type: ros_type.to_owned(),
             dds_topic,
             dds_type,
             topic,
-            decoder,
-            sequencer: Sequencer::default(),
+            flow: flows.len(),
             reader: None,
             reliability: None,
             writers: Vec::new(),
             warned_types: Vec::new(),
+            published_at_status: 0,
+        });
+        flows.push(Flow {
+            decoder,
+            sequencer: Sequencer::default(),
             stats: TopicStats {
                 role: bridged.role.name().to_owned(),
                 topic: bridged.topic.clone(),
                 ros_type: ros_type.to_owned(),
                 ..TopicStats::default()
             },
-            published_at_status: 0,
             latencies: Latencies::default(),
-        };
-        if let QosChoice::Fixed(r) = opts.qos {
-            channel.open_reader(&subscriber, r)?;
-        }
+        });
         eprintln!(
             "ros2: {} ({}) → {}",
             bridged.topic,
             ros_type,
             bridged.role.service_name(&opts.rig)?
         );
-        channels.push(channel);
+    }
+    let core = Arc::new(Mutex::new(Core {
+        flows,
+        publishers: Publishers::open(&node, opts)?,
+        notes: Vec::new(),
+        fatal: None,
+        closed: false,
+    }));
+    if let QosChoice::Fixed(r) = opts.qos {
+        for channel in &mut channels {
+            channel.open_reader(&subscriber, r, &core)?;
+        }
     }
     eprintln!("ros2: {}", opts.discovery.describe());
 
@@ -584,13 +734,14 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
     let mut next_status = Instant::now() + opts.status_interval;
     let mut last_status = Instant::now();
     let redraw = opts.status == StatusMode::Text && std::io::stderr().is_terminal();
-    let stats = |channels: &[Channel], elapsed: Duration| Ros2Stats {
+    let stats = |core: &Core, elapsed: Duration| Ros2Stats {
         elapsed_s: elapsed.as_secs_f64(),
-        topics: channels
+        topics: core
+            .flows
             .iter()
-            .map(|c| TopicStats {
-                latency_median_us: c.latencies.median_us(),
-                ..c.stats.clone()
+            .map(|f| TopicStats {
+                latency_median_us: f.latencies.median_us(),
+                ..f.stats.clone()
             })
             .collect(),
     };
@@ -600,10 +751,25 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
             break;
         }
         let tick = Instant::now();
-        for channel in &mut channels {
-            channel.drain(&mut publishers)?;
+        let pending = {
+            let mut core = Core::lock(&core);
+            for channel in &channels {
+                channel.drain(&mut core);
+            }
+            if let Some(e) = core.fatal.take() {
+                return Err(e);
+            }
+            std::mem::take(&mut core.notes)
+        };
+        for text in pending {
+            notes.note(text);
         }
-        std::thread::sleep(TICK.saturating_sub(tick.elapsed()));
+        let period = if channels.iter().any(Channel::drains) {
+            TICK
+        } else {
+            IDLE_TICK
+        };
+        std::thread::sleep(period.saturating_sub(tick.elapsed()));
         let now = Instant::now();
         if now >= next_discovery {
             let all = discovered(&participant);
@@ -613,18 +779,21 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
                     .filter(|(topic, _)| *topic == channel.dds_topic)
                     .map(|(_, w)| w.clone())
                     .collect();
-                channel.rediscover(found, opts.qos, &subscriber, &mut publishers)?;
+                channel.rediscover(found, opts.qos, &subscriber, &mut notes, &core)?;
             }
             next_discovery = now + DISCOVERY_INTERVAL;
         }
         if now >= next_status {
             let interval = now.duration_since(last_status).as_secs_f64().max(1e-9);
-            for channel in &mut channels {
-                channel.stats.rate_hz =
-                    (channel.stats.published - channel.published_at_status) as f64 / interval;
-                channel.published_at_status = channel.stats.published;
-            }
-            let snapshot = stats(&channels, began.elapsed());
+            let snapshot = {
+                let mut core = Core::lock(&core);
+                for channel in &mut channels {
+                    let stats = &mut core.flows[channel.flow].stats;
+                    stats.rate_hz = (stats.published - channel.published_at_status) as f64 / interval;
+                    channel.published_at_status = stats.published;
+                }
+                stats(&core, began.elapsed())
+            };
             match opts.status {
                 StatusMode::Text if redraw => eprint!("\r\x1b[2K{}", snapshot.status_line()),
                 StatusMode::Text => eprintln!("{}", snapshot.status_line()),
@@ -638,16 +807,24 @@ pub fn run_bridge(opts: &Ros2Options, stop: &StopFlag) -> Result<Ros2Report> {
             next_status = now + opts.status_interval;
         }
     }
-    // What arrived before the stop is still published.
-    for channel in &mut channels {
-        channel.drain(&mut publishers)?;
-    }
+    // What arrived before the stop is still published; what arrives after is not the bridge's.
+    let report = {
+        let mut core = Core::lock(&core);
+        for channel in &channels {
+            channel.drain(&mut core);
+        }
+        core.closed = true;
+        if let Some(e) = core.fatal.take() {
+            return Err(e);
+        }
+        stats(&core, began.elapsed())
+    };
     if redraw {
         eprintln!();
     }
     Ok(Ros2Report {
         stop_reason: stop.reason(),
-        stats: stats(&channels, began.elapsed()),
+        stats: report,
     })
 }
 
