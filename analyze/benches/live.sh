@@ -72,4 +72,5 @@ print(f"{lat[(len(lat) - 1) // 2]:.1f} {lat[-1]:.1f} {len(lat)} {gaps}")' "$TMP/
   echo "run $run: analyze live CPU $cpu % of one core; $fitted postures, latency median $lat_median ms, max $lat_max ms; live gaps $live_gaps, recorder gaps+dropped $rgaps"
   echo "$cpu" >> "$TMP/cpu"; echo "$lat_median" >> "$TMP/lat"; echo "$lat_max" >> "$TMP/max"
 done
+echo "machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | xargs), load $(cut -d' ' -f1-3 /proc/loadavg)"
 echo "median over $RUNS runs: analyze live CPU $(median < "$TMP/cpu") % of one core (target < 10 %), latency median $(median < "$TMP/lat") ms, worst posture $(median < "$TMP/max") ms (target < 100 ms)"
