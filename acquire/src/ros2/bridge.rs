@@ -498,7 +498,7 @@ impl Channel {
 
     /// Takes every sample a reliable reader holds, publishing what decodes.
     fn drain(&self, core: &mut Core) {
-        let Some(reader) = self.reader.as_ref().filter(|_| self.drains()) else {
+        let (Some(reader), Some(Reliability::Reliable)) = (&self.reader, self.reliability) else {
             return;
         };
         loop {
